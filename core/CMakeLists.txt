@@ -1,0 +1,14 @@
+# core: the runtime library. Depends on Eigen only; no heap allocation after initialisation,
+# no exceptions. Never depends on tools/.
+add_library(sparsecap_core STATIC
+  src/result.cpp
+  src/math.cpp
+  src/skeleton.cpp
+  src/pose.cpp
+  src/forward_kinematics.cpp
+  src/sensor_set.cpp
+)
+add_library(sparsecap::core ALIAS sparsecap_core)
+target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(sparsecap_core PUBLIC Eigen3::Eigen PRIVATE sparsecap_warnings)
+target_compile_options(sparsecap_core PRIVATE -fno-exceptions)

@@ -1,0 +1,1 @@
+# tools: host-side programs and the code only they need (file importers, bakers).
