@@ -1,1 +1,10 @@
 # tools: host-side programs and the code only they need (file importers, bakers).
+# Dependencies point one way: tools -> core, never core -> tools.
+
+add_subdirectory(bvh)
+
+add_executable(sparsecap-tool
+  cli/main.cpp
+  cli/cmd_bvh_info.cpp
+)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_bvh CLI11::CLI11 sparsecap_warnings)

@@ -1,0 +1,21 @@
+// sparsecap-tool: host-side commands (BVH inspection, database bake, evaluation).
+#include <cstdio>
+#include <exception>
+
+#include "commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"sparsecap-tool: host-side tools of sparsecap (motion database, BVH, evaluation)"};
+  app.require_subcommand(1);
+  int exit_status = 0;
+  sparsecap::cli::add_bvh_info_command(app, exit_status);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "sparsecap-tool: %s\n", e.what());
+    return 1;
+  }
+  return exit_status;
+}
