@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs every Debian package sparsecap builds, tests and cross-compiles with. Run as root on
+# Debian 12 (bookworm). Idempotent; safe to run again.
+set -euo pipefail
+
+if [ "$(id -u)" -ne 0 ]; then
+  echo "install-deps.sh: run as root (apt-get needs it)" >&2
+  exit 1
+fi
+export DEBIAN_FRONTEND=noninteractive
+
+# Target architectures of the board builds, through Debian multiarch.
+dpkg --add-architecture arm64
+dpkg --add-architecture armhf
+apt-get update -qq
+
+host_packages=(
+  cmake ninja-build g++ clang libclang-rt-14-dev pkg-config
+  libeigen3-dev libnanoflann-dev doctest-dev libcli11-dev libserialport-dev
+  g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
+  valgrind python3
+)
+target_packages=(libserialport-dev:arm64 libserialport-dev:armhf)
+
+apt-get install -y -qq --no-install-recommends "${host_packages[@]}" "${target_packages[@]}" >/dev/null
+echo "install-deps.sh: packages installed"
