@@ -7,6 +7,7 @@ add_library(sparsecap_core STATIC
   src/pose.cpp
   src/forward_kinematics.cpp
   src/sensor_set.cpp
+  src/sensor_features.cpp
 )
 add_library(sparsecap::core ALIAS sparsecap_core)
 target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -24,3 +24,4 @@ function(sparsecap_add_test name)
 endfunction()
 
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
+sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
