@@ -8,6 +8,10 @@ add_library(sparsecap_core STATIC
   src/forward_kinematics.cpp
   src/sensor_set.cpp
   src/sensor_features.cpp
+  src/blob_hash.cpp
+  src/blob_verify.cpp
+  src/blob_view.cpp
+  src/knn.cpp
 )
 add_library(sparsecap::core ALIAS sparsecap_core)
 target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

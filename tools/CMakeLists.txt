@@ -2,6 +2,7 @@
 # Dependencies point one way: tools -> core, never core -> tools.
 
 add_subdirectory(bvh)
+add_subdirectory(blob)
 
 add_executable(sparsecap-tool
   cli/main.cpp

@@ -1,0 +1,323 @@
+// On-disk layout of the motion database blob (docs/blob-format.md): plain fixed-width structs,
+// little-endian, no pointers, every section 64-byte aligned. The builder (tools/blob) writes
+// these records; the verifier (blob.h) checks every byte it relies on before a BlobView exists.
+//
+// Only trivially copyable records with explicit padding live here, and static_asserts pin every
+// size and every offset the document names, so a compiler or a careless edit cannot move a
+// field without the build failing.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <type_traits>
+
+#include "sparsecap/core/limits.h"
+#include "sparsecap/core/sensor_set.h"
+
+namespace sparsecap::blob {
+
+// ---- identity and versioning -----------------------------------------------------------------
+
+/// First eight bytes of every blob.
+inline constexpr std::array<char, 8> kMagic = {'S', 'P', 'C', 'A', 'P', 'D', 'B', '\0'};
+/// Format major version: a reader accepts only its own major.
+inline constexpr std::uint16_t kFormatMajor = 1;
+/// Format minor version: a newer minor only adds optional sections or uses reserved fields; a
+/// reader accepts it, reports the sections it does not know and ignores them.
+inline constexpr std::uint16_t kFormatMinor = 0;
+/// Written as a native u32 by a little-endian writer: bytes 04 03 02 01 on disk.
+inline constexpr std::uint32_t kEndianMarker = 0x01020304u;
+/// Every section (and the section table) starts at a multiple of this many bytes, and the
+/// buffer handed to the verifier must be aligned to it too.
+inline constexpr std::uint32_t kSectionAlignment = 64;
+
+// ---- compile-time bounds of the runtime ------------------------------------------------------
+
+/// Most sections one blob may list.
+inline constexpr std::uint32_t kMaxSections = 64;
+/// Most coordinates the kd-tree splits on (PCA components plus the residual coordinate).
+inline constexpr std::uint32_t kMaxTreeDimension = 32;
+/// Deepest root-to-leaf path (in nodes, root included); sizes the search stacks.
+inline constexpr std::uint32_t kMaxTreeDepth = 256;
+/// Most points in one leaf.
+inline constexpr std::uint32_t kMaxLeafSize = 256;
+/// Most poses (indices are u32, and tree positions must fit an int32 too).
+inline constexpr std::uint32_t kMaxPoseCount = 0x7fffffffu;
+/// Most clips.
+inline constexpr std::uint32_t kMaxClipCount = 1u << 20;
+/// Rows of FEATURES and PROJECTION are padded with zeros to a multiple of this many floats.
+inline constexpr std::uint32_t kFeatureStrideMultiple = 8;
+/// Rows of REDUCED_POINTS are padded with zeros to a multiple of this many floats.
+inline constexpr std::uint32_t kReducedStrideMultiple = 4;
+/// Longest feature row, padding included.
+inline constexpr std::uint32_t kMaxFeatureStride = 128;
+/// Longest clip name, without the terminating zero.
+inline constexpr int kMaxClipNameLength = 63;
+/// Tolerance on | |q|^2 - 1 | of a stored quaternion.
+inline constexpr float kUnitQuaternionTolerance = 1e-3f;
+/// Tolerance on |<b_i, b_j> - delta_ij| of the stored PCA basis.
+inline constexpr float kOrthonormalTolerance = 1e-3f;
+
+static_assert(kMaxFeatureStride % kFeatureStrideMultiple == 0);
+
+/// `value` rounded up to a multiple of `multiple` (> 0).
+constexpr std::uint64_t round_up(std::uint64_t value, std::uint64_t multiple) {
+  return (value + multiple - 1) / multiple * multiple;
+}
+
+/// Section identifiers: four ASCII characters read as a little-endian u32, so a hex dump shows
+/// the name.
+constexpr std::uint32_t fourcc(char a, char b, char c, char d) {
+  return static_cast<std::uint32_t>(static_cast<unsigned char>(a)) |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(b)) << 8 |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(c)) << 16 |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(d)) << 24;
+}
+
+enum class SectionId : std::uint32_t {
+  kInfo = fourcc('I', 'N', 'F', 'O'),              ///< DatabaseInfo: every count, once
+  kSkeleton = fourcc('S', 'K', 'E', 'L'),          ///< JointRecord per joint
+  kSensorSet = fourcc('S', 'E', 'N', 'S'),         ///< one SensorSetRecord
+  kNormalisation = fourcc('N', 'O', 'R', 'M'),     ///< rows: mean, scale (feature_stride floats)
+  kProjection = fourcc('P', 'R', 'O', 'J'),        ///< rows: centre, then d basis vectors
+  kFeatures = fourcc('F', 'E', 'A', 'T'),          ///< N rows of feature_stride floats, tree order
+  kReducedPoints = fourcc('R', 'E', 'D', 'U'),     ///< N rows of reduced_stride floats, tree order
+  kTreeNodes = fourcc('T', 'R', 'E', 'E'),         ///< TreeNodeRecord, depth-first pre-order
+  kPermutation = fourcc('P', 'E', 'R', 'M'),       ///< u32 per tree position: its pose index
+  kInversePermutation = fourcc('I', 'P', 'R', 'M'),///< u32 per pose index: its tree position
+  kAnimatedJoints = fourcc('A', 'N', 'I', 'M'),    ///< AnimatedJointRecord per joint
+  kPoses = fourcc('P', 'O', 'S', 'E'),             ///< N pose records, pose order
+  kClips = fourcc('C', 'L', 'I', 'P'),             ///< ClipRecord per clip
+  kCalibrationPose = fourcc('C', 'A', 'L', 'I'),   ///< one full pose (optional)
+};
+
+/// Four-character name of a section id ("INFO"), or "????" for a non-printable id. Writes
+/// into out (at least 5 chars) and returns it.
+const char* section_name(std::uint32_t id, std::span<char, 5> out);
+
+/// Number of section kinds this reader knows.
+inline constexpr int kKnownSectionCount = 14;
+/// Every section kind of this format version, in the order the builder writes them.
+inline constexpr std::array<SectionId, kKnownSectionCount> kKnownSections = {
+    SectionId::kInfo,          SectionId::kSkeleton,       SectionId::kSensorSet,
+    SectionId::kNormalisation, SectionId::kProjection,     SectionId::kTreeNodes,
+    SectionId::kPermutation,   SectionId::kInversePermutation, SectionId::kAnimatedJoints,
+    SectionId::kClips,         SectionId::kCalibrationPose, SectionId::kReducedPoints,
+    SectionId::kFeatures,      SectionId::kPoses,
+};
+
+/// Index of a section kind in kKnownSections, or -1.
+int known_section_index(std::uint32_t id);
+
+// ---- header and section table -------------------------------------------------------------
+
+/// SectionEntry::flags bit: a reader that does not know the section must reject the blob.
+inline constexpr std::uint16_t kSectionFlagRequired = 1u << 0;
+
+/// DatabaseInfo::flags bit: the blob holds a CALI section.
+inline constexpr std::uint32_t kInfoFlagHasCalibrationPose = 1u << 0;
+
+/// The first 128 bytes of a blob.
+struct FileHeader {
+  std::array<char, 8> magic;          ///< kMagic
+  std::uint16_t format_major;         ///< kFormatMajor
+  std::uint16_t format_minor;         ///< kFormatMinor of the writer
+  std::uint32_t endian_marker;        ///< kEndianMarker as a native little-endian u32
+  std::uint8_t size_of_float;         ///< 4
+  std::uint8_t size_of_index;         ///< 4 (u32 pose indices and tree positions)
+  std::uint8_t size_of_header;        ///< 128
+  std::uint8_t size_of_section_entry; ///< 64
+  std::uint32_t section_alignment;    ///< kSectionAlignment
+  std::uint64_t file_size;            ///< total bytes, equal to the buffer's size
+  std::uint64_t section_table_offset; ///< multiple of kSectionAlignment, after the header
+  std::uint32_t section_count;        ///< entries in the table, 1..kMaxSections
+  std::uint32_t flags;                ///< 0 in format 1.0
+  std::uint64_t source_hash;          ///< hash of the sources the blob was baked from (docs)
+  std::uint64_t section_table_checksum;  ///< blob_hash64 of the section table's bytes
+  std::array<std::uint8_t, 56> reserved; ///< zero in format 1.0
+  std::uint64_t header_checksum;      ///< blob_hash64 of bytes [0, 120) of the file
+};
+static_assert(std::is_trivially_copyable_v<FileHeader> && std::is_standard_layout_v<FileHeader>);
+static_assert(sizeof(FileHeader) == 128);
+static_assert(offsetof(FileHeader, format_major) == 8);
+static_assert(offsetof(FileHeader, endian_marker) == 12);
+static_assert(offsetof(FileHeader, size_of_float) == 16);
+static_assert(offsetof(FileHeader, section_alignment) == 20);
+static_assert(offsetof(FileHeader, file_size) == 24);
+static_assert(offsetof(FileHeader, section_table_offset) == 32);
+static_assert(offsetof(FileHeader, section_count) == 40);
+static_assert(offsetof(FileHeader, source_hash) == 48);
+static_assert(offsetof(FileHeader, section_table_checksum) == 56);
+static_assert(offsetof(FileHeader, reserved) == 64);
+static_assert(offsetof(FileHeader, header_checksum) == 120);
+
+/// One entry of the section table (64 bytes).
+struct SectionEntry {
+  std::uint32_t id;             ///< SectionId (fourcc)
+  std::uint16_t version;        ///< layout version of this section kind: 1
+  std::uint16_t flags;          ///< kSectionFlagRequired, ...
+  std::uint64_t offset;         ///< from the start of the file, multiple of kSectionAlignment
+  std::uint64_t size;           ///< bytes, == element_count * element_size
+  std::uint64_t element_count;  ///< records (or rows) in the section
+  std::uint32_t element_size;   ///< bytes per record (or row)
+  std::uint32_t reserved0;      ///< zero
+  std::uint64_t checksum;       ///< blob_hash64 of the section's size bytes
+  std::array<std::uint8_t, 16> reserved; ///< zero
+};
+static_assert(std::is_trivially_copyable_v<SectionEntry> && std::is_standard_layout_v<SectionEntry>);
+static_assert(sizeof(SectionEntry) == 64);
+static_assert(offsetof(SectionEntry, offset) == 8);
+static_assert(offsetof(SectionEntry, size) == 16);
+static_assert(offsetof(SectionEntry, element_count) == 24);
+static_assert(offsetof(SectionEntry, element_size) == 32);
+static_assert(offsetof(SectionEntry, checksum) == 40);
+
+// ---- section records ---------------------------------------------------------------------------
+
+/// INFO: the one place every count lives; every other section is checked against it.
+struct DatabaseInfo {
+  std::uint32_t pose_count;            ///< N
+  std::uint32_t joint_count;           ///< J, 1..kMaxJoints
+  std::uint32_t animated_joint_count;  ///< A, 0..J: joints whose rotation POSE stores
+  std::uint32_t clip_count;            ///< C, >= 1
+  std::uint32_t feature_dimension;     ///< D, == the sensor set's feature_dimension()
+  std::uint32_t feature_stride;        ///< floats per FEATURES row: round_up(D, 8)
+  std::uint32_t pca_dimension;         ///< d, 1..kMaxTreeDimension - 1, <= D
+  std::uint32_t tree_dimension;        ///< m = d + 1 (the last coordinate is the residual norm)
+  std::uint32_t reduced_stride;        ///< floats per REDUCED_POINTS row: round_up(m, 4)
+  std::uint32_t node_count;            ///< TREE records
+  std::uint32_t leaf_count;            ///< leaves among them
+  std::uint32_t tree_depth;            ///< nodes on the longest root-to-leaf path
+  std::uint32_t max_leaf_size;         ///< bound on points per leaf, <= kMaxLeafSize
+  std::uint32_t flags;                 ///< kInfoFlagHasCalibrationPose
+  float explained_variance;            ///< fraction of the features' variance the PCA keeps
+  float total_variance;                ///< trace of the features' covariance
+  std::array<float, kMaxTreeDimension> component_variance;  ///< variance per kept component
+  std::array<std::uint8_t, 64> reserved;  ///< zero
+};
+static_assert(std::is_trivially_copyable_v<DatabaseInfo> && std::is_standard_layout_v<DatabaseInfo>);
+static_assert(sizeof(DatabaseInfo) == 256);
+static_assert(offsetof(DatabaseInfo, explained_variance) == 56);
+static_assert(offsetof(DatabaseInfo, component_variance) == 64);
+
+/// SKEL: one joint (96 bytes). Joints are in skeleton order, parents first.
+struct JointRecord {
+  std::array<char, kMaxJointNameLength + 1> name;  ///< zero-terminated, zero-padded
+  std::int16_t parent;                             ///< -1 for joint 0, else < own index
+  std::uint8_t has_end_site;                       ///< 0 or 1
+  std::uint8_t reserved0;
+  std::uint32_t reserved1;
+  std::array<float, 3> rest_offset;                ///< metres, in the parent's frame
+  std::array<float, 3> end_site_offset;            ///< metres, in the joint's frame; 0 if none
+};
+static_assert(std::is_trivially_copyable_v<JointRecord> && std::is_standard_layout_v<JointRecord>);
+static_assert(sizeof(JointRecord) == 96);
+static_assert(offsetof(JointRecord, parent) == 64);
+static_assert(offsetof(JointRecord, rest_offset) == 72);
+static_assert(offsetof(JointRecord, end_site_offset) == 84);
+
+/// One sensor slot of SensorSetRecord (24 bytes).
+struct SensorRecord {
+  std::array<char, kMaxSensorNameLength + 1> name;  ///< zero-terminated, zero-padded
+  std::int16_t joint;                               ///< skeleton joint, 0..J-1
+  std::uint16_t reserved0;
+  std::uint32_t reserved1;
+};
+static_assert(sizeof(SensorRecord) == 24);
+
+/// SENS: the sensor set and the metric weights the features were computed with (192 bytes).
+struct SensorSetRecord {
+  std::uint32_t sensor_count;                           ///< 1..kMaxSensors
+  std::uint32_t feature_dimension;                      ///< == DatabaseInfo::feature_dimension
+  std::array<float, kFeatureTermCount> weights;         ///< c_p, c_q, c_v, c_w, c_d, c_e
+  std::array<float, 3> pelvis_forward_local;
+  std::uint32_t reserved0;
+  std::array<SensorRecord, kMaxSensors> sensors;        ///< unused slots zero
+};
+static_assert(std::is_trivially_copyable_v<SensorSetRecord> && std::is_standard_layout_v<SensorSetRecord>);
+static_assert(sizeof(SensorSetRecord) == 192);
+static_assert(offsetof(SensorSetRecord, weights) == 8);
+static_assert(offsetof(SensorSetRecord, pelvis_forward_local) == 32);
+static_assert(offsetof(SensorSetRecord, sensors) == 48);
+
+/// TREE node kinds.
+inline constexpr std::uint32_t kNodeInner = 0;
+inline constexpr std::uint32_t kNodeLeaf = 1;
+
+/// TREE: one kd-tree node (32 bytes), index-addressed, in depth-first pre-order: an inner
+/// node's left child is the next record, its right child is right_child. Every node covers the
+/// tree positions [begin, end) of REDUCED_POINTS / FEATURES / PERMUTATION.
+struct TreeNodeRecord {
+  std::uint32_t kind;         ///< kNodeInner or kNodeLeaf
+  std::uint32_t split_dim;    ///< inner: coordinate in [0, m); leaf: 0
+  std::uint32_t right_child;  ///< inner: index of the right child; leaf: 0
+  std::uint32_t begin;        ///< first tree position covered
+  std::uint32_t end;          ///< one past the last tree position covered
+  float split_low;            ///< inner: largest split_dim coordinate in the left subtree
+  float split_high;           ///< inner: smallest split_dim coordinate in the right subtree
+  std::uint32_t reserved;     ///< zero
+};
+static_assert(std::is_trivially_copyable_v<TreeNodeRecord> && std::is_standard_layout_v<TreeNodeRecord>);
+static_assert(sizeof(TreeNodeRecord) == 32);
+static_assert(offsetof(TreeNodeRecord, split_low) == 20);
+
+/// ANIM: one per skeleton joint (20 bytes).
+struct AnimatedJointRecord {
+  std::int16_t slot;                       ///< index among the animated joints, or -1 if constant
+  std::uint16_t reserved;                  ///< zero
+  std::array<float, 4> constant_rotation;  ///< w, x, y, z; unit; identity for animated joints
+};
+static_assert(std::is_trivially_copyable_v<AnimatedJointRecord>);
+static_assert(sizeof(AnimatedJointRecord) == 20);
+
+/// POSE records are root translation (3 floats, metres) then A quaternions (w, x, y, z): the
+/// local rotations of the animated joints in slot order.
+constexpr std::uint32_t pose_record_size(std::uint32_t animated_joint_count) {
+  return 12u + 16u * animated_joint_count;
+}
+/// The CALI record: root translation (3 floats), one zero float, then J quaternions (w, x, y, z).
+constexpr std::uint32_t calibration_record_size(std::uint32_t joint_count) {
+  return 16u + 16u * joint_count;
+}
+
+/// CLIP: one clip (96 bytes). Clips tile the poses: clip 0 starts at pose 0 and each clip
+/// starts where the previous one ends.
+struct ClipRecord {
+  std::array<char, kMaxClipNameLength + 1> name;  ///< source name, zero-terminated
+  std::uint32_t first_pose;           ///< first pose index of the clip
+  std::uint32_t pose_count;           ///< >= 1
+  float rate_hz;                      ///< sample rate of the poses in the database, > 0
+  std::uint32_t source_frame_offset;  ///< source file frame of the clip's first pose
+  std::uint32_t flags;                ///< builder-defined (e.g. mirrored); not interpreted
+  std::array<std::uint32_t, 3> reserved;
+};
+static_assert(std::is_trivially_copyable_v<ClipRecord> && std::is_standard_layout_v<ClipRecord>);
+static_assert(sizeof(ClipRecord) == 96);
+static_assert(offsetof(ClipRecord, first_pose) == 64);
+
+// ---- hashing ---------------------------------------------------------------------------------
+
+/// XXH64 (the 64-bit xxHash of Yann Collet) of bytes with the given seed: the checksum of
+/// the header, the section table and every section (seed 0), and the suggested source hash.
+/// Reads the bytes as little-endian u64/u32 words regardless of their alignment.
+std::uint64_t blob_hash64(std::span<const std::byte> bytes, std::uint64_t seed = 0);
+
+/// Streaming form of blob_hash64: update() any number of times, digest() gives the hash of the
+/// concatenation. No allocation; 80 bytes of state.
+class Hash64Stream {
+ public:
+  explicit Hash64Stream(std::uint64_t seed = 0);
+  void update(std::span<const std::byte> bytes);
+  std::uint64_t digest() const;
+
+ private:
+  std::array<std::uint64_t, 4> lanes_;
+  std::array<std::byte, 32> pending_{};
+  std::uint64_t seed_;
+  std::uint64_t total_ = 0;
+  std::uint32_t pending_size_ = 0;
+};
+
+}  // namespace sparsecap::blob

@@ -1,0 +1,90 @@
+// k-nearest-neighbour search on a verified blob (docs/blob-format.md, "Search"), as jobs:
+// caller-owned query and result spans, validate() then run(), no heap allocation, fixed-size
+// stacks bounded by blob::kMaxTreeDepth.
+//
+// Distances are squared Euclidean distances between standardised weighted feature vectors
+// (the metric of paper eq. 2). The kd-tree splits on the reduced coordinates of the blob (the
+// PCA components plus the norm of the residual), whose distance is a lower bound of the full
+// distance; the search prunes with that bound and ranks candidates by the full distance.
+// Results are ordered by (distance, pose index), so ties are broken the same way everywhere:
+// the exact search and the brute-force search return identical neighbours and distances.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <span>
+
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/limits.h"
+#include "sparsecap/core/result.h"
+
+namespace sparsecap {
+
+/// Pose index of an unused result slot.
+inline constexpr std::uint32_t kNoPose = 0xffffffffu;
+
+/// One neighbour: a pose index of the blob and its squared feature distance to the query.
+struct Neighbour {
+  std::uint32_t pose = kNoPose;
+  float distance_sq = std::numeric_limits<float>::infinity();
+};
+
+/// Work done by one search, for benchmarks and tuning.
+struct KnnStats {
+  std::uint32_t nodes_visited = 0;
+  std::uint32_t leaves_visited = 0;
+  std::uint32_t points_bounded = 0;    ///< reduced-space lower bounds computed
+  std::uint32_t full_distances = 0;    ///< full-dimension distances computed (started)
+};
+
+/// Squared distance between two feature rows of `stride` floats (zero padded), accumulated in
+/// a fixed order; once a partial sum exceeds `limit` it returns that partial sum (> limit).
+/// The kd-tree search and the brute-force search both use it, so their distances are
+/// bit-identical.
+float feature_distance_sq(const float* a, const float* b, int stride,
+                          float limit = std::numeric_limits<float>::infinity());
+
+/// k nearest neighbours of a query with the blob's kd-tree: exact by default, approximate when
+/// epsilon > 0 or max_leaves > 0.
+struct KnnSearchJob {
+  const BlobView* blob = nullptr;
+  /// Standardised weighted feature vector (BlobView::standardise), feature_dimension() numbers.
+  std::span<const float> query;
+  /// Neighbours wanted, 1..kMaxNeighbours.
+  int k = 8;
+  /// Approximation bound, >= 0: a subtree or point is skipped when its lower bound times
+  /// (1 + epsilon)^2 exceeds the current k-th distance, so each returned distance is at most
+  /// (1 + epsilon)^2 times the true i-th distance. 0: exact.
+  float epsilon = 0.0f;
+  /// Stop after this many leaves (0: no limit). Bounds the worst-case time; the result is then
+  /// approximate without a distance guarantee.
+  std::uint32_t max_leaves = 0;
+  /// Output, at least k elements: the neighbours, nearest first; slots past the pose count are
+  /// {kNoPose, infinity}.
+  std::span<Neighbour> out_neighbours;
+  /// Optional: receives min(k, pose count).
+  int* out_count = nullptr;
+  /// Optional: receives the work counters.
+  KnnStats* out_stats = nullptr;
+
+  /// True when the blob is valid, the query holds feature_dimension() finite-or-not numbers,
+  /// 1 <= k <= kMaxNeighbours, out_neighbours holds k elements and epsilon >= 0.
+  bool validate() const;
+  /// Runs the search; invalid_argument when validate() is false. Never allocates.
+  Result run() const;
+};
+
+/// k nearest neighbours by scanning every feature row: the reference for tests and benchmarks.
+struct BruteForceKnnJob {
+  const BlobView* blob = nullptr;
+  std::span<const float> query;
+  int k = 8;
+  std::span<Neighbour> out_neighbours;
+  int* out_count = nullptr;
+
+  bool validate() const;
+  /// Fills out_neighbours; invalid_argument when validate() is false. Never allocates.
+  Result run() const;
+};
+
+}  // namespace sparsecap

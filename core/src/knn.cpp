@@ -1,0 +1,279 @@
+// kd-tree search on the mapped blob (docs/blob-format.md, "Search").
+//
+// The tree lives in the reduced space R^m, m = d + 1: a point's coordinates are its d PCA
+// components and the norm of its residual (the part of the feature vector the d components
+// miss). For an orthonormal projection P and any two feature vectors q, p:
+//   |q - p|^2 = |P^T (q - p)|^2 + |r_q - r_p|^2 >= |P^T q - P^T p|^2 + (|r_q| - |r_p|)^2,
+// so the reduced distance is a lower bound of the full distance, and so is the distance from
+// the reduced query to a node's region. The search descends depth first (nearer child first),
+// prunes a subtree or a point when its bound exceeds the current k-th full distance (widened a
+// little so float rounding can never prune a true neighbour), and computes the full distance,
+// with early exit, only for points that survive.
+#include <algorithm>
+#include <cmath>
+
+#include "sparsecap/core/knn.h"
+
+namespace sparsecap {
+namespace {
+
+constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+/// Fixed-capacity result list, sorted by (distance, pose).
+class ResultSet {
+ public:
+  explicit ResultSet(int k) : k_(k) {}
+
+  /// The k-th distance, or infinity while fewer than k are held.
+  float worst() const { return count_ < k_ ? kInfinity : distance_[k_ - 1]; }
+  int count() const { return count_; }
+
+  /// Inserts (distance, pose) when it precedes the current k-th entry.
+  bool offer(float distance, std::uint32_t pose) {
+    if (count_ == k_) {
+      const float w = distance_[k_ - 1];
+      if (distance > w || (distance == w && pose >= pose_[k_ - 1])) return false;
+    }
+    int i = count_ < k_ ? count_++ : k_ - 1;
+    while (i > 0 && (distance_[i - 1] > distance || (distance_[i - 1] == distance && pose_[i - 1] > pose))) {
+      distance_[i] = distance_[i - 1];
+      pose_[i] = pose_[i - 1];
+      --i;
+    }
+    distance_[i] = distance;
+    pose_[i] = pose;
+    return true;
+  }
+
+  void write(std::span<Neighbour> out, int k, int* out_count) const {
+    for (int i = 0; i < k; ++i) {
+      const auto s = static_cast<std::size_t>(i);
+      out[s] = i < count_ ? Neighbour{pose_[s], distance_[s]} : Neighbour{};
+    }
+    if (out_count != nullptr) *out_count = count_;
+  }
+
+ private:
+  int k_;
+  int count_ = 0;
+  std::array<float, kMaxNeighbours> distance_{};
+  std::array<std::uint32_t, kMaxNeighbours> pose_{};
+};
+
+/// Sum of squared differences of two reduced rows (stride a multiple of 4).
+inline float reduced_distance_sq(const float* a, const float* b, int stride) {
+  float acc[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+  for (int i = 0; i < stride; i += 4) {
+    for (int j = 0; j < 4; ++j) {
+      const float d = a[i + j] - b[i + j];
+      acc[j] += d * d;
+    }
+  }
+  return (acc[0] + acc[2]) + (acc[1] + acc[3]);
+}
+
+/// Copies the query into a zero-padded row of the blob's feature stride.
+void pad_query(const BlobView& blob, std::span<const float> query, float* out) {
+  const int dim = blob.feature_dimension(), stride = blob.feature_stride();
+  for (int i = 0; i < stride; ++i) out[i] = i < dim ? query[static_cast<std::size_t>(i)] : 0.0f;
+}
+
+bool valid_common(const BlobView* blob, std::span<const float> query, int k, std::span<Neighbour> out) {
+  return blob != nullptr && blob->valid() && query.size() >= static_cast<std::size_t>(blob->feature_dimension()) &&
+         k >= 1 && k <= kMaxNeighbours && out.size() >= static_cast<std::size_t>(k);
+}
+
+}  // namespace
+
+float feature_distance_sq(const float* a, const float* b, int stride, float limit) {
+  // Eight lanes, blocks of eight floats; the lane sums are combined in one fixed order both for
+  // the early-exit check (every 16 floats) and for the result. Partial sums only grow, so a
+  // partial sum above limit proves the full one is too.
+  float acc[8] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+  const auto total = [&acc] {
+    return ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+  };
+  int i = 0;
+  for (; i + 16 <= stride; i += 16) {
+    for (int j = 0; j < 8; ++j) {
+      const float d0 = a[i + j] - b[i + j];
+      acc[j] += d0 * d0;
+    }
+    for (int j = 0; j < 8; ++j) {
+      const float d1 = a[i + 8 + j] - b[i + 8 + j];
+      acc[j] += d1 * d1;
+    }
+    if (i + 16 < stride) {
+      const float partial = total();
+      if (partial > limit) return partial;
+    }
+  }
+  for (; i < stride; i += 8) {
+    for (int j = 0; j < 8; ++j) {
+      const float d = a[i + j] - b[i + j];
+      acc[j] += d * d;
+    }
+  }
+  return total();
+}
+
+bool KnnSearchJob::validate() const {
+  return valid_common(blob, query, k, out_neighbours) && epsilon >= 0.0f && std::isfinite(epsilon);
+}
+
+Result KnnSearchJob::run() const {
+  if (!validate()) return Result::invalid_argument;
+  const BlobView& b = *blob;
+  const int stride = b.feature_stride();
+  const int dim = b.feature_dimension();
+  const int d = b.pca_dimension();
+  const int reduced_stride = b.reduced_stride();
+
+  alignas(64) std::array<float, blob::kMaxFeatureStride> q;
+  pad_query(b, query, q.data());
+
+  // Reduced query, in double: components x_i = <axis_i, q - centre>, and the residual norm.
+  alignas(64) std::array<float, blob::kMaxTreeDimension> qr{};
+  std::array<double, blob::kMaxFeatureStride> centred;
+  const float* centre = b.projection_centre();
+  for (int i = 0; i < dim; ++i) centred[static_cast<std::size_t>(i)] = double{q[static_cast<std::size_t>(i)]} - centre[i];
+  std::array<double, blob::kMaxFeatureStride> residual = centred;
+  double reduced_norm_sq = 0.0;
+  for (int c = 0; c < d; ++c) {
+    const float* axis = b.projection_axis(c);
+    double x = 0.0;
+    for (int i = 0; i < dim; ++i) x += axis[i] * centred[static_cast<std::size_t>(i)];
+    for (int i = 0; i < dim; ++i) residual[static_cast<std::size_t>(i)] -= x * axis[i];
+    qr[static_cast<std::size_t>(c)] = static_cast<float>(x);
+    reduced_norm_sq += x * x;
+  }
+  double residual_sq = 0.0;
+  for (int i = 0; i < dim; ++i) residual_sq += residual[static_cast<std::size_t>(i)] * residual[static_cast<std::size_t>(i)];
+  const double residual_norm = std::sqrt(residual_sq);
+  qr[static_cast<std::size_t>(d)] = static_cast<float>(residual_norm);
+
+  // Pruning threshold: a bound B is pruned when B > limit, with
+  //   limit = ((sqrt(kth) * (1 + 1e-4) + tau) / (1 + epsilon))^2,
+  // tau = 1e-6 * (1 + |reduced query|). The widening covers the rounding of the stored float
+  // coordinates and of the float sums (relative errors ~1e-6), so for epsilon = 0 a pruned
+  // point's full distance is certainly above the k-th.
+  const double tau = 1e-6 * (1.0 + std::sqrt(reduced_norm_sq + residual_sq));
+  const double shrink = 1.0 / (1.0 + static_cast<double>(epsilon));
+  ResultSet results(k);
+  double limit = kInfinity;
+  float limit_f = kInfinity;
+  const auto update_limit = [&] {
+    const float w = results.worst();
+    if (w == kInfinity) return;
+    const double r = (std::sqrt(static_cast<double>(w)) * (1.0 + 1e-4) + tau) * shrink;
+    limit = r * r;
+    limit_f = static_cast<float>(limit);
+  };
+
+  // Depth-first traversal with an explicit stack. An entry either visits a node (setting
+  // dists[dim] = value first, for a far child) or restores dists[dim] after a far child's
+  // subtree. dists[i] is the squared distance from the query to the current region along i.
+  struct Entry {
+    std::uint32_t node;     // kRestore for a restore entry
+    std::int32_t dim;       // -1: nothing to set
+    double value;
+    double mindist;
+  };
+  constexpr std::uint32_t kRestore = 0xffffffffu;
+  constexpr std::size_t kStackSize = 2 * blob::kMaxTreeDepth + 2;
+  std::array<Entry, kStackSize> stack;
+  std::size_t top = 0;
+  std::array<double, blob::kMaxTreeDimension> dists{};
+
+  const std::span<const blob::TreeNodeRecord> nodes = b.tree_nodes();
+  const std::span<const std::uint32_t> permutation = b.permutation();
+  KnnStats stats;
+  std::uint32_t node = 0;
+  double mindist = 0.0;
+  bool stop = false;
+  for (;;) {
+    // Descend from `node` (not pruned) to a leaf, deferring far children.
+    for (;;) {
+      ++stats.nodes_visited;
+      const blob::TreeNodeRecord& n = nodes[node];
+      if (n.kind == blob::kNodeLeaf) break;
+      const auto s = static_cast<std::size_t>(n.split_dim);
+      const double v = qr[s];
+      const double diff_low = v - n.split_low;
+      const double diff_high = v - n.split_high;
+      std::uint32_t near_child, far_child;
+      double cut;
+      if (diff_low + diff_high < 0.0) {
+        near_child = node + 1;
+        far_child = n.right_child;
+        cut = diff_high * diff_high;
+      } else {
+        near_child = n.right_child;
+        far_child = node + 1;
+        cut = diff_low * diff_low;
+      }
+      const double far_mindist = mindist - dists[s] + cut;
+      if (far_mindist <= limit && top + 2 <= kStackSize) {
+        stack[top++] = {kRestore, static_cast<std::int32_t>(s), dists[s], 0.0};
+        stack[top++] = {far_child, static_cast<std::int32_t>(s), cut, far_mindist};
+      }
+      node = near_child;
+    }
+
+    // Leaf: bound each point in the reduced space, then the full distance for survivors.
+    const blob::TreeNodeRecord& leaf = nodes[node];
+    ++stats.leaves_visited;
+    for (std::uint32_t t = leaf.begin; t < leaf.end; ++t) {
+      ++stats.points_bounded;
+      const float bound = reduced_distance_sq(qr.data(), b.reduced_row(t), reduced_stride);
+      if (bound > limit_f) continue;
+      ++stats.full_distances;
+      const float worst = results.worst();
+      const float dist = feature_distance_sq(q.data(), b.feature_row(t), stride, worst);
+      if (dist <= worst && results.offer(dist, permutation[t])) update_limit();
+    }
+    if (max_leaves != 0 && stats.leaves_visited >= max_leaves) stop = true;
+
+    // Next deferred subtree that survives the current limit.
+    bool found = false;
+    while (!stop && top > 0) {
+      const Entry e = stack[--top];
+      if (e.node == kRestore) {
+        dists[static_cast<std::size_t>(e.dim)] = e.value;
+        continue;
+      }
+      if (e.mindist > limit) continue;  // its restore entry below resets dists
+      dists[static_cast<std::size_t>(e.dim)] = e.value;
+      node = e.node;
+      mindist = e.mindist;
+      found = true;
+      break;
+    }
+    if (!found) break;
+  }
+  results.write(out_neighbours, k, out_count);
+  if (out_stats != nullptr) *out_stats = stats;
+  return Result::ok;
+}
+
+bool BruteForceKnnJob::validate() const { return valid_common(blob, query, k, out_neighbours); }
+
+Result BruteForceKnnJob::run() const {
+  if (!validate()) return Result::invalid_argument;
+  const BlobView& b = *blob;
+  alignas(64) std::array<float, blob::kMaxFeatureStride> q;
+  pad_query(b, query, q.data());
+  const int stride = b.feature_stride();
+  const std::span<const std::uint32_t> permutation = b.permutation();
+  ResultSet results(k);
+  const std::uint32_t n = b.pose_count();
+  for (std::uint32_t t = 0; t < n; ++t) {
+    const float worst = results.worst();
+    const float dist = feature_distance_sq(q.data(), b.feature_row(t), stride, worst);
+    if (dist <= worst) (void)results.offer(dist, permutation[t]);
+  }
+  results.write(out_neighbours, k, out_count);
+  return Result::ok;
+}
+
+}  // namespace sparsecap

@@ -1,0 +1,602 @@
+#include "sparsecap/tools/blob_builder.h"
+
+#include "sparsecap/core/sensor_features.h"
+
+#include <Eigen/Eigenvalues>
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <numeric>
+#include <stdexcept>
+#include <utility>
+
+namespace sparsecap::tools {
+namespace {
+
+using blob::SectionId;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+[[noreturn]] void bad_input(const std::string& what) { throw std::invalid_argument("blob builder: " + what); }
+
+template <std::size_t N>
+void copy_name(std::array<char, N>& field, std::string_view name, const char* what) {
+  if (name.size() >= N) bad_input(std::string(what) + " '" + std::string(name) + "' longer than " + std::to_string(N - 1) + " bytes");
+  field.fill('\0');
+  std::copy(name.begin(), name.end(), field.begin());
+}
+
+void check_finite(const float* p, std::size_t n, const std::string& what) {
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(p[i])) bad_input(what + " holds a non-finite value at index " + std::to_string(i));
+  }
+}
+
+void check_unit(const Quat& q, const std::string& what) {
+  const float n = q.squaredNorm();
+  if (!std::isfinite(n) || std::fabs(n - 1.0f) > 1e-2f) bad_input(what + " is not a unit quaternion");
+}
+
+// ---- PCA ------------------------------------------------------------------------------------
+
+struct Pca {
+  int dimension = 0;
+  double explained = 0.0;
+  double total_variance = 0.0;
+  std::vector<double> component_variance;  // descending, all D
+  std::vector<float> centre;               // D
+  std::vector<float> basis;                // d rows of D, unit, orthogonal
+};
+
+Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
+  const std::size_t n = c.pose_count();
+  const auto dim = static_cast<Eigen::Index>(c.feature_dimension());
+  const float* x = c.features.data();
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(dim);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (Eigen::Index j = 0; j < dim; ++j) mean[j] += x[i * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)];
+  }
+  mean /= static_cast<double>(n);
+  // Covariance accumulated over blocks of rows with a matrix product per block.
+  constexpr std::size_t kBlock = 4096;
+  Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
+  Eigen::MatrixXd block(static_cast<Eigen::Index>(kBlock), dim);
+  for (std::size_t start = 0; start < n; start += kBlock) {
+    const auto rows = static_cast<Eigen::Index>(std::min(kBlock, n - start));
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      const float* row = x + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(dim);
+      for (Eigen::Index j = 0; j < dim; ++j) block(r, j) = row[j] - mean[j];
+    }
+    cov.noalias() += block.topRows(rows).transpose() * block.topRows(rows);
+  }
+  cov /= static_cast<double>(n);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(cov);
+  if (solver.info() != Eigen::Success) bad_input("PCA eigen decomposition did not converge");
+  const Eigen::VectorXd& values = solver.eigenvalues();  // ascending
+  const Eigen::MatrixXd& vectors = solver.eigenvectors();
+
+  Pca pca;
+  pca.total_variance = std::max(0.0, cov.trace());
+  for (Eigen::Index i = dim - 1; i >= 0; --i) pca.component_variance.push_back(std::max(0.0, values[i]));
+  const int max_d = std::min<int>(static_cast<int>(dim), static_cast<int>(blob::kMaxTreeDimension) - 1);
+  int d = o.pca_dimension;
+  if (d <= 0) {
+    d = 0;
+    double kept = 0.0;
+    while (d < static_cast<int>(dim) && (pca.total_variance <= 0.0 || kept < o.explained_variance * pca.total_variance)) {
+      kept += pca.component_variance[static_cast<std::size_t>(d)];
+      ++d;
+    }
+    d = std::clamp(d, std::max(1, o.min_pca_dimension), std::max(1, o.max_pca_dimension));
+  }
+  if (d < 1 || d > max_d) bad_input("PCA dimension " + std::to_string(d) + " not in 1.." + std::to_string(max_d));
+  pca.dimension = d;
+  double kept = 0.0;
+  for (int i = 0; i < d; ++i) kept += pca.component_variance[static_cast<std::size_t>(i)];
+  pca.explained = pca.total_variance > 0.0 ? std::min(1.0, kept / pca.total_variance) : 1.0;
+
+  pca.centre.resize(static_cast<std::size_t>(dim));
+  for (Eigen::Index j = 0; j < dim; ++j) pca.centre[static_cast<std::size_t>(j)] = static_cast<float>(mean[j]);
+  pca.basis.resize(static_cast<std::size_t>(d) * static_cast<std::size_t>(dim));
+  for (int i = 0; i < d; ++i) {
+    Eigen::VectorXd v = vectors.col(dim - 1 - i);
+    // Deterministic sign: the largest-magnitude component is positive.
+    Eigen::Index largest = 0;
+    for (Eigen::Index j = 1; j < dim; ++j) {
+      if (std::fabs(v[j]) > std::fabs(v[largest])) largest = j;
+    }
+    if (v[largest] < 0.0) v = -v;
+    v.normalize();
+    for (Eigen::Index j = 0; j < dim; ++j) {
+      pca.basis[static_cast<std::size_t>(i) * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)] =
+          static_cast<float>(v[j]);
+    }
+  }
+  return pca;
+}
+
+/// Reduced coordinates of every pose (pose order), rows of `stride` floats: the d components
+/// <axis_i, f - centre> and the norm of the residual f - centre - sum_i c_i axis_i, computed in
+/// double from the float basis and centre the blob stores (the ones the runtime uses).
+std::vector<float> reduce(const BlobContents& c, const Pca& pca, int stride) {
+  const std::size_t n = c.pose_count();
+  const auto dim = static_cast<Eigen::Index>(c.feature_dimension());
+  const auto d = static_cast<Eigen::Index>(pca.dimension);
+  Eigen::MatrixXd basis(dim, d);  // columns are the axes
+  for (Eigen::Index i = 0; i < d; ++i) {
+    for (Eigen::Index j = 0; j < dim; ++j) basis(j, i) = pca.basis[static_cast<std::size_t>(i * dim + j)];
+  }
+  std::vector<float> out(n * static_cast<std::size_t>(stride), 0.0f);
+  constexpr std::size_t kBlock = 4096;
+  Eigen::MatrixXd block(static_cast<Eigen::Index>(kBlock), dim);
+  for (std::size_t start = 0; start < n; start += kBlock) {
+    const auto rows = static_cast<Eigen::Index>(std::min(kBlock, n - start));
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      const float* row = c.features.data() + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(dim);
+      for (Eigen::Index j = 0; j < dim; ++j) {
+        block(r, j) = static_cast<double>(row[j]) - static_cast<double>(pca.centre[static_cast<std::size_t>(j)]);
+      }
+    }
+    const auto centred = block.topRows(rows);
+    const Eigen::MatrixXd components = centred * basis;
+    const Eigen::MatrixXd residual = centred - components * basis.transpose();
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      float* o = out.data() + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(stride);
+      for (Eigen::Index i = 0; i < d; ++i) o[i] = static_cast<float>(components(r, i));
+      o[d] = static_cast<float>(std::sqrt(residual.row(r).squaredNorm()));
+    }
+  }
+  return out;
+}
+
+// ---- kd-tree -----------------------------------------------------------------------------------
+
+struct ReducedPoints {
+  const float* data;
+  std::size_t count;
+  std::size_t stride;
+  std::size_t kdtree_get_point_count() const { return count; }
+  float kdtree_get_pt(std::size_t i, std::size_t dim) const { return data[i * stride + dim]; }
+  template <typename Box>
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, ReducedPoints>, ReducedPoints, -1,
+                                                 std::uint32_t>;
+
+struct FlatTree {
+  std::vector<blob::TreeNodeRecord> nodes;
+  std::vector<std::uint32_t> permutation;  // tree position -> pose
+  std::uint32_t leaves = 0;
+  std::uint32_t depth = 0;
+};
+
+// Appends node and its subtree in depth-first pre-order; returns the range it covers.
+std::pair<std::uint32_t, std::uint32_t> flatten(const Tree::Node* node, std::uint32_t depth, FlatTree& out) {
+  if (depth > blob::kMaxTreeDepth) bad_input("kd-tree deeper than " + std::to_string(blob::kMaxTreeDepth));
+  out.depth = std::max(out.depth, depth);
+  const std::size_t index = out.nodes.size();
+  out.nodes.push_back({});
+  if (node->child1 == nullptr && node->child2 == nullptr) {
+    blob::TreeNodeRecord& r = out.nodes[index];
+    r.kind = blob::kNodeLeaf;
+    r.begin = static_cast<std::uint32_t>(node->node_type.lr.left);
+    r.end = static_cast<std::uint32_t>(node->node_type.lr.right);
+    ++out.leaves;
+    return {r.begin, r.end};
+  }
+  if (node->child1 == nullptr || node->child2 == nullptr) bad_input("kd-tree node with one child");
+  const auto left = flatten(node->child1, depth + 1, out);
+  const auto right_index = static_cast<std::uint32_t>(out.nodes.size());
+  const auto right = flatten(node->child2, depth + 1, out);
+  blob::TreeNodeRecord& r = out.nodes[index];
+  r.kind = blob::kNodeInner;
+  r.split_dim = static_cast<std::uint32_t>(node->node_type.sub.divfeat);
+  r.right_child = right_index;
+  r.begin = left.first;
+  r.end = right.second;
+  r.split_low = node->node_type.sub.divlow;
+  r.split_high = node->node_type.sub.divhigh;
+  return {r.begin, r.end};
+}
+
+FlatTree build_tree(const std::vector<float>& reduced, std::size_t count, int stride, int m, int leaf_size) {
+  const ReducedPoints points{reduced.data(), count, static_cast<std::size_t>(stride)};
+  Tree tree(m, points, nanoflann::KDTreeSingleIndexAdaptorParams(static_cast<std::size_t>(leaf_size)));
+  FlatTree flat;
+  flat.nodes.reserve(2 * (count / static_cast<std::size_t>(leaf_size) + 1) * 2);
+  flatten(tree.root_node, 1, flat);
+  flat.permutation.assign(tree.vAcc.begin(), tree.vAcc.end());
+  return flat;
+}
+
+// ---- writing -----------------------------------------------------------------------------------
+
+struct SectionPlan {
+  SectionId id;
+  std::uint64_t count;
+  std::uint32_t element_size;
+  std::uint64_t offset = 0;
+};
+
+template <typename T>
+void put(std::byte* base, std::uint64_t offset, const T& value) {
+  std::memcpy(base + offset, &value, sizeof value);
+}
+
+}  // namespace
+
+void BlobContents::append_pose(const Pose& pose, std::span<const float> standardised_features) {
+  const int joints = skeleton.joint_count();
+  if (pose.joint_count != joints) bad_input("append_pose: pose joint count differs from the skeleton's");
+  if (standardised_features.size() != static_cast<std::size_t>(feature_dimension())) {
+    bad_input("append_pose: feature vector length differs from the sensor set's feature dimension");
+  }
+  root_translations.push_back(pose.local_translations[0]);
+  for (int j = 0; j < joints; ++j) rotations.push_back(pose.local_rotations[static_cast<std::size_t>(j)]);
+  features.insert(features.end(), standardised_features.begin(), standardised_features.end());
+}
+
+BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuildReport* out_report) {
+  // ---- validate the contents
+  const std::size_t n = c.pose_count();
+  const int joints = c.skeleton.joint_count();
+  const int dim = c.feature_dimension();
+  if (n == 0) bad_input("no poses");
+  if (n > blob::kMaxPoseCount) bad_input("too many poses");
+  if (joints == 0) bad_input("empty skeleton");
+  if (c.sensor_set.count == 0) bad_input("empty sensor set");
+  if (dim <= 0 || dim > kMaxFeatureDimension) bad_input("feature dimension out of range");
+  for (int s = 0; s < c.sensor_set.count; ++s) {
+    const JointIndex j = c.sensor_set.sensors[static_cast<std::size_t>(s)].joint;
+    if (j < 0 || j >= joints) bad_input("sensor joint out of range");
+  }
+  const auto udim = static_cast<std::size_t>(dim);
+  if (c.features.size() != n * udim) bad_input("features must hold pose count x feature dimension numbers");
+  if (c.normalisation_mean.size() != udim || c.normalisation_scale.size() != udim) {
+    bad_input("normalisation mean and scale must hold feature dimension numbers");
+  }
+  check_finite(c.features.data(), c.features.size(), "features");
+  check_finite(c.normalisation_mean.data(), udim, "normalisation mean");
+  check_finite(c.normalisation_scale.data(), udim, "normalisation scale");
+  for (std::size_t i = 0; i < udim; ++i) {
+    if (c.normalisation_scale[i] < 0.0f) bad_input("negative normalisation scale");
+  }
+  if (c.rotations.size() != n * static_cast<std::size_t>(joints)) bad_input("rotations must hold pose count x joint count quaternions");
+  for (std::size_t i = 0; i < n; ++i) check_finite(c.root_translations[i].data(), 3, "root translation of pose " + std::to_string(i));
+  for (std::size_t i = 0; i < c.rotations.size(); ++i) {
+    check_finite(c.rotations[i].coeffs().data(), 4, "rotation");
+    check_unit(c.rotations[i], "rotation of pose " + std::to_string(i / static_cast<std::size_t>(joints)));
+  }
+  if (c.clips.empty()) bad_input("no clips");
+  std::uint64_t cursor = 0;
+  for (const BlobClip& clip : c.clips) {
+    if (clip.first_pose != cursor || clip.pose_count == 0) bad_input("clips must tile the poses in order: " + clip.name);
+    if (!std::isfinite(clip.rate_hz) || clip.rate_hz <= 0.0f) bad_input("clip rate must be positive: " + clip.name);
+    cursor += clip.pose_count;
+  }
+  if (cursor != n) bad_input("clips cover " + std::to_string(cursor) + " poses, not " + std::to_string(n));
+  if (c.calibration_pose && c.calibration_pose->joint_count != joints) bad_input("calibration pose joint count");
+  if (o.leaf_size < 1 || o.leaf_size > static_cast<int>(blob::kMaxLeafSize)) bad_input("leaf size not in 1..256");
+
+  // ---- PCA and reduced points
+  auto start = Clock::now();
+  const Pca pca = compute_pca(c, o);
+  const int d = pca.dimension;
+  const int m = d + 1;
+  const auto stride = static_cast<std::uint32_t>(blob::round_up(udim, blob::kFeatureStrideMultiple));
+  const auto reduced_stride = static_cast<std::uint32_t>(blob::round_up(static_cast<std::uint64_t>(m), blob::kReducedStrideMultiple));
+  const std::vector<float> reduced = reduce(c, pca, static_cast<int>(reduced_stride));
+  const double seconds_pca = seconds_since(start);
+
+  // ---- kd-tree
+  start = Clock::now();
+  const FlatTree tree = build_tree(reduced, n, static_cast<int>(reduced_stride), m, o.leaf_size);
+  const double seconds_tree = seconds_since(start);
+
+  // ---- animated joints
+  start = Clock::now();
+  std::vector<blob::AnimatedJointRecord> animated(static_cast<std::size_t>(joints));
+  std::vector<int> animated_joints;
+  for (int j = 0; j < joints; ++j) {
+    const Quat q0 = c.rotations[static_cast<std::size_t>(j)];
+    bool constant = true;
+    for (std::size_t i = 1; i < n && constant; ++i) {
+      const Quat q = same_hemisphere(c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(j)], q0);
+      constant = (q.coeffs() - q0.coeffs()).cwiseAbs().maxCoeff() <= o.constant_rotation_tolerance;
+    }
+    blob::AnimatedJointRecord& r = animated[static_cast<std::size_t>(j)];
+    r.reserved = 0;
+    if (constant) {
+      const Quat u = q0.normalized();
+      r.slot = -1;
+      r.constant_rotation = {u.w(), u.x(), u.y(), u.z()};
+    } else {
+      r.slot = static_cast<std::int16_t>(animated_joints.size());
+      r.constant_rotation = {1.0f, 0.0f, 0.0f, 0.0f};
+      animated_joints.push_back(j);
+    }
+  }
+  const auto animated_count = static_cast<std::uint32_t>(animated_joints.size());
+
+  // ---- layout
+  const auto row_bytes = static_cast<std::uint32_t>(stride * sizeof(float));
+  std::vector<SectionPlan> plan;
+  for (const SectionId id : blob::kKnownSections) {
+    switch (id) {
+      case SectionId::kInfo: plan.push_back({id, 1, sizeof(blob::DatabaseInfo)}); break;
+      case SectionId::kSkeleton: plan.push_back({id, static_cast<std::uint64_t>(joints), sizeof(blob::JointRecord)}); break;
+      case SectionId::kSensorSet: plan.push_back({id, 1, sizeof(blob::SensorSetRecord)}); break;
+      case SectionId::kNormalisation: plan.push_back({id, 2, row_bytes}); break;
+      case SectionId::kProjection: plan.push_back({id, static_cast<std::uint64_t>(d) + 1, row_bytes}); break;
+      case SectionId::kFeatures: plan.push_back({id, n, row_bytes}); break;
+      case SectionId::kReducedPoints: plan.push_back({id, n, static_cast<std::uint32_t>(reduced_stride * sizeof(float))}); break;
+      case SectionId::kTreeNodes: plan.push_back({id, tree.nodes.size(), sizeof(blob::TreeNodeRecord)}); break;
+      case SectionId::kPermutation:
+      case SectionId::kInversePermutation: plan.push_back({id, n, sizeof(std::uint32_t)}); break;
+      case SectionId::kAnimatedJoints: plan.push_back({id, static_cast<std::uint64_t>(joints), sizeof(blob::AnimatedJointRecord)}); break;
+      case SectionId::kPoses: plan.push_back({id, n, blob::pose_record_size(animated_count)}); break;
+      case SectionId::kClips: plan.push_back({id, c.clips.size(), sizeof(blob::ClipRecord)}); break;
+      case SectionId::kCalibrationPose:
+        if (c.calibration_pose) plan.push_back({id, 1, blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
+        break;
+    }
+  }
+  const std::uint64_t table_offset = blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment);
+  std::uint64_t end = table_offset + plan.size() * sizeof(blob::SectionEntry);
+  for (SectionPlan& p : plan) {
+    p.offset = blob::round_up(end, blob::kSectionAlignment);
+    end = p.offset + p.count * p.element_size;
+  }
+  const std::uint64_t file_size = blob::round_up(end, blob::kSectionAlignment);
+  BlobBytes bytes(static_cast<std::size_t>(file_size), std::byte{0});
+  std::byte* base = bytes.data();
+  const auto offset_of = [&](SectionId id) {
+    for (const SectionPlan& p : plan) {
+      if (p.id == id) return p.offset;
+    }
+    throw std::logic_error("blob builder: section not planned");
+  };
+
+  // ---- sections
+  {
+    blob::DatabaseInfo info{};
+    info.pose_count = static_cast<std::uint32_t>(n);
+    info.joint_count = static_cast<std::uint32_t>(joints);
+    info.animated_joint_count = animated_count;
+    info.clip_count = static_cast<std::uint32_t>(c.clips.size());
+    info.feature_dimension = static_cast<std::uint32_t>(dim);
+    info.feature_stride = stride;
+    info.pca_dimension = static_cast<std::uint32_t>(d);
+    info.tree_dimension = static_cast<std::uint32_t>(m);
+    info.reduced_stride = reduced_stride;
+    info.node_count = static_cast<std::uint32_t>(tree.nodes.size());
+    info.leaf_count = tree.leaves;
+    info.tree_depth = tree.depth;
+    info.max_leaf_size = static_cast<std::uint32_t>(o.leaf_size);
+    info.flags = c.calibration_pose ? blob::kInfoFlagHasCalibrationPose : 0u;
+    info.explained_variance = static_cast<float>(pca.explained);
+    info.total_variance = static_cast<float>(pca.total_variance);
+    for (int i = 0; i < d; ++i) {
+      info.component_variance[static_cast<std::size_t>(i)] = static_cast<float>(pca.component_variance[static_cast<std::size_t>(i)]);
+    }
+    put(base, offset_of(SectionId::kInfo), info);
+  }
+  {
+    std::uint64_t off = offset_of(SectionId::kSkeleton);
+    for (int j = 0; j < joints; ++j) {
+      const auto ji = static_cast<JointIndex>(j);
+      blob::JointRecord r{};
+      copy_name(r.name, c.skeleton.name(ji), "joint name");
+      r.parent = c.skeleton.parent(ji);
+      r.has_end_site = c.skeleton.has_end_site(ji) ? 1 : 0;
+      const Vec3& rest = c.skeleton.rest_offset(ji);
+      r.rest_offset = {rest.x(), rest.y(), rest.z()};
+      if (r.has_end_site) {
+        const Vec3& e = c.skeleton.end_site_offset(ji);
+        r.end_site_offset = {e.x(), e.y(), e.z()};
+      }
+      check_finite(r.rest_offset.data(), 3, "joint offset");
+      check_finite(r.end_site_offset.data(), 3, "end site offset");
+      put(base, off, r);
+      off += sizeof r;
+    }
+  }
+  {
+    blob::SensorSetRecord s{};
+    s.sensor_count = static_cast<std::uint32_t>(c.sensor_set.count);
+    s.feature_dimension = static_cast<std::uint32_t>(dim);
+    for (std::size_t t = 0; t < s.weights.size(); ++t) s.weights[t] = c.sensor_set.weights.c[t];
+    const Vec3& f = c.sensor_set.pelvis_forward_local;
+    s.pelvis_forward_local = {f.x(), f.y(), f.z()};
+    for (int i = 0; i < c.sensor_set.count; ++i) {
+      const SensorSlot& slot = c.sensor_set.sensors[static_cast<std::size_t>(i)];
+      copy_name(s.sensors[static_cast<std::size_t>(i)].name, slot.name_view(), "sensor name");
+      s.sensors[static_cast<std::size_t>(i)].joint = slot.joint;
+    }
+    put(base, offset_of(SectionId::kSensorSet), s);
+  }
+  {
+    const std::uint64_t off = offset_of(SectionId::kNormalisation);
+    std::memcpy(base + off, c.normalisation_mean.data(), udim * sizeof(float));
+    std::memcpy(base + off + row_bytes, c.normalisation_scale.data(), udim * sizeof(float));
+  }
+  {
+    const std::uint64_t off = offset_of(SectionId::kProjection);
+    std::memcpy(base + off, pca.centre.data(), udim * sizeof(float));
+    for (int i = 0; i < d; ++i) {
+      std::memcpy(base + off + (static_cast<std::uint64_t>(i) + 1) * row_bytes, pca.basis.data() + static_cast<std::size_t>(i) * udim,
+                  udim * sizeof(float));
+    }
+  }
+  {
+    std::uint64_t off = offset_of(SectionId::kTreeNodes);
+    std::memcpy(base + off, tree.nodes.data(), tree.nodes.size() * sizeof(blob::TreeNodeRecord));
+    off = offset_of(SectionId::kPermutation);
+    std::memcpy(base + off, tree.permutation.data(), n * sizeof(std::uint32_t));
+    std::vector<std::uint32_t> inverse(n);
+    for (std::size_t t = 0; t < n; ++t) inverse[tree.permutation[t]] = static_cast<std::uint32_t>(t);
+    off = offset_of(SectionId::kInversePermutation);
+    std::memcpy(base + off, inverse.data(), n * sizeof(std::uint32_t));
+  }
+  {
+    const std::uint64_t feat = offset_of(SectionId::kFeatures);
+    const std::uint64_t red = offset_of(SectionId::kReducedPoints);
+    const std::uint64_t reduced_row = reduced_stride * sizeof(float);
+    for (std::size_t t = 0; t < n; ++t) {
+      const std::size_t pose = tree.permutation[t];
+      std::memcpy(base + feat + t * row_bytes, c.features.data() + pose * udim, udim * sizeof(float));
+      std::memcpy(base + red + t * reduced_row, reduced.data() + pose * reduced_stride, reduced_row);
+    }
+  }
+  {
+    std::uint64_t off = offset_of(SectionId::kAnimatedJoints);
+    for (const blob::AnimatedJointRecord& r : animated) {
+      put(base, off, r);
+      off += sizeof r;
+    }
+  }
+  {
+    const std::uint64_t off = offset_of(SectionId::kPoses);
+    const std::uint32_t record = blob::pose_record_size(animated_count);
+    std::vector<float> buffer(record / sizeof(float));
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3& t = c.root_translations[i];
+      buffer[0] = t.x();
+      buffer[1] = t.y();
+      buffer[2] = t.z();
+      for (std::size_t s = 0; s < animated_joints.size(); ++s) {
+        const Quat q = c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(animated_joints[s])].normalized();
+        buffer[3 + 4 * s] = q.w();
+        buffer[4 + 4 * s] = q.x();
+        buffer[5 + 4 * s] = q.y();
+        buffer[6 + 4 * s] = q.z();
+      }
+      std::memcpy(base + off + i * record, buffer.data(), record);
+    }
+  }
+  {
+    std::uint64_t off = offset_of(SectionId::kClips);
+    for (const BlobClip& clip : c.clips) {
+      blob::ClipRecord r{};
+      copy_name(r.name, clip.name, "clip name");
+      r.first_pose = clip.first_pose;
+      r.pose_count = clip.pose_count;
+      r.rate_hz = clip.rate_hz;
+      r.source_frame_offset = clip.source_frame_offset;
+      r.flags = clip.flags;
+      put(base, off, r);
+      off += sizeof r;
+    }
+  }
+  if (c.calibration_pose) {
+    const Pose& p = *c.calibration_pose;
+    std::vector<float> buffer(blob::calibration_record_size(static_cast<std::uint32_t>(joints)) / sizeof(float), 0.0f);
+    const Vec3& t = p.local_translations[0];
+    check_finite(t.data(), 3, "calibration root translation");
+    buffer[0] = t.x();
+    buffer[1] = t.y();
+    buffer[2] = t.z();
+    for (int j = 0; j < joints; ++j) {
+      check_unit(p.local_rotations[static_cast<std::size_t>(j)], "calibration rotation");
+      const Quat q = p.local_rotations[static_cast<std::size_t>(j)].normalized();
+      const auto k = static_cast<std::size_t>(4 + 4 * j);
+      buffer[k] = q.w();
+      buffer[k + 1] = q.x();
+      buffer[k + 2] = q.y();
+      buffer[k + 3] = q.z();
+    }
+    std::memcpy(base + offset_of(SectionId::kCalibrationPose), buffer.data(), buffer.size() * sizeof(float));
+  }
+
+  // ---- section table, checksums and header
+  for (std::size_t i = 0; i < plan.size(); ++i) {
+    const SectionPlan& p = plan[i];
+    blob::SectionEntry e{};
+    e.id = static_cast<std::uint32_t>(p.id);
+    e.version = 1;
+    e.flags = blob::kSectionFlagRequired;
+    e.offset = p.offset;
+    e.size = p.count * p.element_size;
+    e.element_count = p.count;
+    e.element_size = p.element_size;
+    e.checksum = blob::blob_hash64({base + p.offset, static_cast<std::size_t>(e.size)});
+    put(base, table_offset + i * sizeof(blob::SectionEntry), e);
+  }
+  blob::FileHeader h{};
+  h.magic = blob::kMagic;
+  h.format_major = blob::kFormatMajor;
+  h.format_minor = blob::kFormatMinor;
+  h.endian_marker = blob::kEndianMarker;
+  h.size_of_float = sizeof(float);
+  h.size_of_index = sizeof(std::uint32_t);
+  h.size_of_header = sizeof(blob::FileHeader);
+  h.size_of_section_entry = sizeof(blob::SectionEntry);
+  h.section_alignment = blob::kSectionAlignment;
+  h.file_size = file_size;
+  h.section_table_offset = table_offset;
+  h.section_count = static_cast<std::uint32_t>(plan.size());
+  h.source_hash = c.source_hash;
+  h.section_table_checksum = blob::blob_hash64({base + table_offset, plan.size() * sizeof(blob::SectionEntry)});
+  put(base, 0, h);
+  h.header_checksum = blob::blob_hash64({base, offsetof(blob::FileHeader, header_checksum)});
+  put(base, 0, h);
+  const double seconds_write = seconds_since(start);
+
+  if (out_report != nullptr) {
+    BlobBuildReport& r = *out_report;
+    r.pca_dimension = d;
+    r.explained_variance = pca.explained;
+    r.node_count = static_cast<std::uint32_t>(tree.nodes.size());
+    r.leaf_count = tree.leaves;
+    r.tree_depth = tree.depth;
+    r.animated_joint_count = static_cast<int>(animated_count);
+    r.file_size = file_size;
+    r.bytes_per_pose = static_cast<double>(file_size) / static_cast<double>(n);
+    r.pose_record_bytes = blob::pose_record_size(animated_count);
+    r.seconds_pca = seconds_pca;
+    r.seconds_tree = seconds_tree;
+    r.seconds_write = seconds_write;
+  }
+  return bytes;
+}
+
+void write_blob_file(const std::string& path, std::span<const std::byte> bytes) {
+  const std::string temporary = path + ".tmp";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot create " + temporary);
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) throw std::runtime_error("cannot write " + temporary);
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    std::remove(temporary.c_str());
+    throw std::runtime_error("cannot rename " + temporary + " to " + path);
+  }
+}
+
+void SourceHasher::add(std::string_view name, std::span<const std::byte> bytes) {
+  stream_.update(std::as_bytes(std::span<const char>(name.data(), name.size())));
+  const std::byte zero{0};
+  stream_.update({&zero, 1});
+  std::array<std::byte, 8> size{};
+  std::uint64_t s = bytes.size();
+  for (auto& b : size) {
+    b = static_cast<std::byte>(s & 0xffu);
+    s >>= 8;
+  }
+  stream_.update(size);
+  stream_.update(bytes);
+}
+
+}  // namespace sparsecap::tools
