@@ -25,3 +25,25 @@ endfunction()
 
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
 sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
+sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh)
+sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparsecap_bvh NEEDS_SHARED)
+
+# libFuzzer targets (clang only): -DSPARSECAP_FUZZ=ON. They compile the sources they fuzz
+# themselves, instrumented for coverage, ASan and UBSan; ctest replays the committed corpus.
+# To fuzz (new inputs go to the first folder, so the committed seeds stay as they are):
+#   build/tests/fuzz_bvh_reader -max_total_time=30 -dict=tests/fuzz/bvh.dict $(mktemp -d) tests/fuzz/corpus/bvh
+option(SPARSECAP_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+if(SPARSECAP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SPARSECAP_FUZZ needs clang with libFuzzer (CXX=clang++; Debian: clang, libclang-rt-dev); "
+                        "this build uses ${CMAKE_CXX_COMPILER_ID}.")
+  endif()
+  set(sparsecap_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  get_target_property(sparsecap_bvh_sources sparsecap_bvh SOURCES)
+  add_executable(fuzz_bvh_reader fuzz/fuzz_bvh_reader.cpp ${sparsecap_bvh_sources})
+  target_include_directories(fuzz_bvh_reader PRIVATE $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(fuzz_bvh_reader PRIVATE sparsecap::core sparsecap_warnings)
+  target_compile_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_bvh_reader_corpus COMMAND fuzz_bvh_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/bvh)
+endif()

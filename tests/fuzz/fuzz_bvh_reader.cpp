@@ -1,0 +1,47 @@
+// libFuzzer target: any bytes go to the BVH reader, which must return a clip or an error and
+// never crash. A clip it accepts must also convert to a skeleton and poses, and write and read
+// back to the same clip.
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <string>
+#include <string_view>
+
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace {
+
+void require(bool condition) {
+  if (!condition) std::abort();
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  using namespace sparsecap;
+  using namespace sparsecap::tools;
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  BvhReadOptions options;
+  options.trust_frame_lines = size % 2 == 1;  // both modes, picked by the input
+  const BvhReadResult read = read_bvh(text, options);
+  if (!read.ok()) {
+    require(!read.error->message.empty() && read.error->line >= 0);
+    return 0;
+  }
+  const BvhClip& clip = read.clip;
+  require(clip.motion.size() ==
+          static_cast<std::size_t>(clip.frame_count) * static_cast<std::size_t>(clip.channel_count()));
+
+  Skeleton skeleton;
+  require(succeeded(bvh_to_skeleton(clip, 0.01f, skeleton)));
+  Pose pose;
+  for (int f = 0; f < clip.frame_count && f < 4; ++f) require(succeeded(bvh_frame_to_pose(clip, f, 0.01f, pose)));
+
+  std::string written;
+  require(!write_bvh(clip, written).has_value());
+  const BvhReadResult again = read_bvh(written);
+  require(again.ok());
+  require(again.clip.joints.size() == clip.joints.size() && again.clip.motion == clip.motion);
+  return 0;
+}
