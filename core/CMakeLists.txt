@@ -17,3 +17,5 @@ add_library(sparsecap::core ALIAS sparsecap_core)
 target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sparsecap_core PUBLIC Eigen3::Eigen PRIVATE sparsecap_warnings)
 target_compile_options(sparsecap_core PRIVATE -fno-exceptions)
+# The kNN query computes the same numbers on every target (no fused multiply-adds).
+set_source_files_properties(src/knn.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -28,6 +28,12 @@ sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
 sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh)
 sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparsecap_bvh NEEDS_SHARED)
 
+# Motion database blob (docs/blob-format.md).
+sparsecap_add_test(test_blob_knn SOURCES test_blob_knn.cpp LIBS sparsecap_blob_builder nanoflann::nanoflann)
+sparsecap_add_test(test_blob_verify SOURCES test_blob_verify.cpp LIBS sparsecap_blob_builder sparsecap::platform)
+sparsecap_add_test(test_blob_alloc SOURCES test_blob_alloc.cpp LIBS sparsecap_blob_builder sparsecap::platform)
+sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_blob_builder)
+
 # libFuzzer targets (clang only): -DSPARSECAP_FUZZ=ON. They compile the sources they fuzz
 # themselves, instrumented for coverage, ASan and UBSan; ctest replays the committed corpus.
 # To fuzz (new inputs go to the first folder, so the committed seeds stay as they are):

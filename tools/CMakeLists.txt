@@ -3,6 +3,7 @@
 
 add_subdirectory(bvh)
 add_subdirectory(blob)
+add_subdirectory(bench)
 
 add_executable(sparsecap-tool
   cli/main.cpp

@@ -262,13 +262,13 @@ Result Verifier::verify_table() {
       const auto id = static_cast<SectionId>(e.id);
       bulk = id == SectionId::kFeatures || id == SectionId::kReducedPoints || id == SectionId::kPoses;
     } else {
-      if ((e.flags & blob::kSectionFlagRequired) != 0) {
-        return fail(Result::blob_unsupported_section, e.id, entry_offset, 0, e.id,
-                    "unknown section marked required");
-      }
       if (!newer_minor()) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, 0, e.id,
                     "unknown section in a blob of this reader's minor version");
+      }
+      if ((e.flags & blob::kSectionFlagRequired) != 0) {
+        return fail(Result::blob_unsupported_section, e.id, entry_offset, 0, e.id,
+                    "unknown section marked required");
       }
       ++unknown_sections_;
       bulk = true;  // unknown contents: checksum only at the full level

@@ -72,6 +72,13 @@ inline float reduced_distance_sq(const float* a, const float* b, int stride) {
   return (acc[0] + acc[2]) + (acc[1] + acc[3]);
 }
 
+/// Asks for the cache lines of [begin, end) at once, so their misses overlap.
+inline void prefetch_rows(const float* begin, const float* end) {
+  const auto* p = static_cast<const char*>(static_cast<const void*>(begin));
+  const auto* e = static_cast<const char*>(static_cast<const void*>(end));
+  for (; p < e; p += 64) __builtin_prefetch(p);
+}
+
 /// Copies the query into a zero-padded row of the blob's feature stride.
 void pad_query(const BlobView& blob, std::span<const float> query, float* out) {
   const int dim = blob.feature_dimension(), stride = blob.feature_stride();
@@ -121,22 +128,27 @@ bool KnnSearchJob::validate() const {
   return valid_common(blob, query, k, out_neighbours) && epsilon >= 0.0f && std::isfinite(epsilon);
 }
 
-Result KnnSearchJob::run() const {
-  if (!validate()) return Result::invalid_argument;
-  const BlobView& b = *blob;
-  const int stride = b.feature_stride();
+namespace {
+
+/// The query in both spaces, and the pruning rule shared by both traversals.
+struct PreparedQuery {
+  alignas(64) std::array<float, blob::kMaxFeatureStride> full;
+  alignas(64) std::array<float, blob::kMaxTreeDimension> reduced;
+  double tau = 0.0;     // absolute widening of the bound, see update_limit
+  double shrink = 1.0;  // 1 / (1 + epsilon)
+};
+
+void prepare(const BlobView& b, std::span<const float> query, float epsilon, PreparedQuery& p) {
   const int dim = b.feature_dimension();
   const int d = b.pca_dimension();
-  const int reduced_stride = b.reduced_stride();
-
-  alignas(64) std::array<float, blob::kMaxFeatureStride> q;
-  pad_query(b, query, q.data());
-
+  pad_query(b, query, p.full.data());
+  p.reduced.fill(0.0f);
   // Reduced query, in double: components x_i = <axis_i, q - centre>, and the residual norm.
-  alignas(64) std::array<float, blob::kMaxTreeDimension> qr{};
   std::array<double, blob::kMaxFeatureStride> centred;
   const float* centre = b.projection_centre();
-  for (int i = 0; i < dim; ++i) centred[static_cast<std::size_t>(i)] = double{q[static_cast<std::size_t>(i)]} - centre[i];
+  for (int i = 0; i < dim; ++i) {
+    centred[static_cast<std::size_t>(i)] = double{p.full[static_cast<std::size_t>(i)]} - centre[i];
+  }
   std::array<double, blob::kMaxFeatureStride> residual = centred;
   double reduced_norm_sq = 0.0;
   for (int c = 0; c < d; ++c) {
@@ -144,38 +156,72 @@ Result KnnSearchJob::run() const {
     double x = 0.0;
     for (int i = 0; i < dim; ++i) x += axis[i] * centred[static_cast<std::size_t>(i)];
     for (int i = 0; i < dim; ++i) residual[static_cast<std::size_t>(i)] -= x * axis[i];
-    qr[static_cast<std::size_t>(c)] = static_cast<float>(x);
+    p.reduced[static_cast<std::size_t>(c)] = static_cast<float>(x);
     reduced_norm_sq += x * x;
   }
   double residual_sq = 0.0;
   for (int i = 0; i < dim; ++i) residual_sq += residual[static_cast<std::size_t>(i)] * residual[static_cast<std::size_t>(i)];
-  const double residual_norm = std::sqrt(residual_sq);
-  qr[static_cast<std::size_t>(d)] = static_cast<float>(residual_norm);
+  p.reduced[static_cast<std::size_t>(d)] = static_cast<float>(std::sqrt(residual_sq));
+  p.tau = 1e-6 * (1.0 + std::sqrt(reduced_norm_sq + residual_sq));
+  p.shrink = 1.0 / (1.0 + static_cast<double>(epsilon));
+}
 
-  // Pruning threshold: a bound B is pruned when B > limit, with
-  //   limit = ((sqrt(kth) * (1 + 1e-4) + tau) / (1 + epsilon))^2,
-  // tau = 1e-6 * (1 + |reduced query|). The widening covers the rounding of the stored float
-  // coordinates and of the float sums (relative errors ~1e-6), so for epsilon = 0 a pruned
-  // point's full distance is certainly above the k-th.
-  const double tau = 1e-6 * (1.0 + std::sqrt(reduced_norm_sq + residual_sq));
-  const double shrink = 1.0 / (1.0 + static_cast<double>(epsilon));
-  ResultSet results(k);
-  double limit = kInfinity;
-  float limit_f = kInfinity;
-  const auto update_limit = [&] {
-    const float w = results.worst();
+/// Results plus the pruning limit derived from the current k-th distance w: a bound B is
+/// pruned when B > limit, with
+///   limit = ((sqrt(w) * (1 + 1e-4) + tau) / (1 + epsilon))^2,   tau = 1e-6 * (1 + |query|).
+/// The widening covers the rounding of the stored float coordinates and of the float sums
+/// (relative errors ~1e-6), so for epsilon = 0 a pruned point's full distance is certainly
+/// above w and the search returns exactly what the brute force returns.
+class Candidates {
+ public:
+  Candidates(int k, const PreparedQuery& q) : results_(k), q_(q) {}
+
+  float worst() const { return results_.worst(); }
+  double limit() const { return limit_; }
+  float limit_f() const { return limit_f_; }
+  const ResultSet& results() const { return results_; }
+
+  /// Scans the tree positions [begin, end) of a leaf.
+  void scan_leaf(const BlobView& b, const blob::TreeNodeRecord& leaf, std::span<const std::uint32_t> permutation,
+                 KnnStats& stats) {
+    const int reduced_stride = b.reduced_stride();
+    const int stride = b.feature_stride();
+    prefetch_rows(b.reduced_row(leaf.begin), b.reduced_row(leaf.end));
+    for (std::uint32_t t = leaf.begin; t < leaf.end; ++t) {
+      ++stats.points_bounded;
+      const float bound = reduced_distance_sq(q_.reduced.data(), b.reduced_row(t), reduced_stride);
+      if (bound > limit_f_) continue;
+      ++stats.full_distances;
+      const float w = results_.worst();
+      const float dist = feature_distance_sq(q_.full.data(), b.feature_row(t), stride, w);
+      if (dist <= w && results_.offer(dist, permutation[t])) update_limit();
+    }
+  }
+
+ private:
+  void update_limit() {
+    const float w = results_.worst();
     if (w == kInfinity) return;
-    const double r = (std::sqrt(static_cast<double>(w)) * (1.0 + 1e-4) + tau) * shrink;
-    limit = r * r;
-    limit_f = static_cast<float>(limit);
-  };
+    const double r = (std::sqrt(static_cast<double>(w)) * (1.0 + 1e-4) + q_.tau) * q_.shrink;
+    limit_ = r * r;
+    limit_f_ = static_cast<float>(limit_);
+  }
 
-  // Depth-first traversal with an explicit stack. An entry either visits a node (setting
-  // dists[dim] = value first, for a far child) or restores dists[dim] after a far child's
-  // subtree. dists[i] is the squared distance from the query to the current region along i.
+  ResultSet results_;
+  const PreparedQuery& q_;
+  double limit_ = kInfinity;
+  float limit_f_ = kInfinity;
+};
+
+/// Depth-first traversal, nearer child first, with an explicit stack. An entry either visits a
+/// node (setting dists[dim] = value first, for a far child) or restores dists[dim] after a far
+/// child's subtree; dists[i] is the squared distance from the query to the current cell along
+/// coordinate i, and their sum the cell's lower bound (nanoflann's incremental distance). At
+/// most two entries per inner ancestor are on the stack, so 2 * kMaxTreeDepth suffice.
+void depth_first(const BlobView& b, const PreparedQuery& q, Candidates& candidates, KnnStats& stats) {
   struct Entry {
-    std::uint32_t node;     // kRestore for a restore entry
-    std::int32_t dim;       // -1: nothing to set
+    std::uint32_t node;  // kRestore for a restore entry
+    std::int32_t dim;
     double value;
     double mindist;
   };
@@ -184,13 +230,10 @@ Result KnnSearchJob::run() const {
   std::array<Entry, kStackSize> stack;
   std::size_t top = 0;
   std::array<double, blob::kMaxTreeDimension> dists{};
-
   const std::span<const blob::TreeNodeRecord> nodes = b.tree_nodes();
   const std::span<const std::uint32_t> permutation = b.permutation();
-  KnnStats stats;
   std::uint32_t node = 0;
   double mindist = 0.0;
-  bool stop = false;
   for (;;) {
     // Descend from `node` (not pruned) to a leaf, deferring far children.
     for (;;) {
@@ -198,7 +241,7 @@ Result KnnSearchJob::run() const {
       const blob::TreeNodeRecord& n = nodes[node];
       if (n.kind == blob::kNodeLeaf) break;
       const auto s = static_cast<std::size_t>(n.split_dim);
-      const double v = qr[s];
+      const double v = q.reduced[s];
       const double diff_low = v - n.split_low;
       const double diff_high = v - n.split_high;
       std::uint32_t near_child, far_child;
@@ -213,45 +256,109 @@ Result KnnSearchJob::run() const {
         cut = diff_low * diff_low;
       }
       const double far_mindist = mindist - dists[s] + cut;
-      if (far_mindist <= limit && top + 2 <= kStackSize) {
+      if (far_mindist <= candidates.limit() && top + 2 <= kStackSize) {
         stack[top++] = {kRestore, static_cast<std::int32_t>(s), dists[s], 0.0};
         stack[top++] = {far_child, static_cast<std::int32_t>(s), cut, far_mindist};
       }
       node = near_child;
     }
-
-    // Leaf: bound each point in the reduced space, then the full distance for survivors.
-    const blob::TreeNodeRecord& leaf = nodes[node];
     ++stats.leaves_visited;
-    for (std::uint32_t t = leaf.begin; t < leaf.end; ++t) {
-      ++stats.points_bounded;
-      const float bound = reduced_distance_sq(qr.data(), b.reduced_row(t), reduced_stride);
-      if (bound > limit_f) continue;
-      ++stats.full_distances;
-      const float worst = results.worst();
-      const float dist = feature_distance_sq(q.data(), b.feature_row(t), stride, worst);
-      if (dist <= worst && results.offer(dist, permutation[t])) update_limit();
-    }
-    if (max_leaves != 0 && stats.leaves_visited >= max_leaves) stop = true;
-
+    candidates.scan_leaf(b, nodes[node], permutation, stats);
     // Next deferred subtree that survives the current limit.
     bool found = false;
-    while (!stop && top > 0) {
+    while (top > 0) {
       const Entry e = stack[--top];
       if (e.node == kRestore) {
         dists[static_cast<std::size_t>(e.dim)] = e.value;
         continue;
       }
-      if (e.mindist > limit) continue;  // its restore entry below resets dists
+      if (e.mindist > candidates.limit()) continue;  // its restore entry below resets dists
       dists[static_cast<std::size_t>(e.dim)] = e.value;
       node = e.node;
       mindist = e.mindist;
       found = true;
       break;
     }
-    if (!found) break;
+    if (!found) return;
   }
-  results.write(out_neighbours, k, out_count);
+}
+
+/// Best-first (priority) traversal with a leaf budget, FLANN style: a min-heap of deferred
+/// branches keyed by an estimate of their cell distance (the parent's estimate plus the squared
+/// distance to the split); each pop descends greedily to a leaf, deferring the far children.
+/// The heap has a fixed capacity; when it is full the farther half is dropped (those branches
+/// are the last the budget would reach).
+void best_first(const BlobView& b, const PreparedQuery& q, std::uint32_t max_leaves, Candidates& candidates,
+                KnnStats& stats) {
+  struct Branch {
+    float mindist;
+    std::uint32_t node;
+  };
+  constexpr std::size_t kHeapCapacity = 1024;
+  std::array<Branch, kHeapCapacity> heap;
+  std::size_t size = 0;
+  const auto farther = [](const Branch& x, const Branch& y) { return x.mindist > y.mindist; };
+  const auto push = [&](Branch branch) {
+    if (size == kHeapCapacity) {
+      std::nth_element(heap.begin(), heap.begin() + kHeapCapacity / 2, heap.begin() + size,
+                       [](const Branch& x, const Branch& y) { return x.mindist < y.mindist; });
+      size = kHeapCapacity / 2;
+      std::make_heap(heap.begin(), heap.begin() + size, farther);
+    }
+    heap[size++] = branch;
+    std::push_heap(heap.begin(), heap.begin() + size, farther);
+  };
+  const std::span<const blob::TreeNodeRecord> nodes = b.tree_nodes();
+  const std::span<const std::uint32_t> permutation = b.permutation();
+  push({0.0f, 0});
+  while (size > 0) {
+    std::pop_heap(heap.begin(), heap.begin() + size, farther);
+    const Branch branch = heap[--size];
+    if (branch.mindist > candidates.limit_f()) break;  // every other branch is farther still
+    std::uint32_t node = branch.node;
+    const float mindist = branch.mindist;
+    for (;;) {
+      ++stats.nodes_visited;
+      const blob::TreeNodeRecord& n = nodes[node];
+      if (n.kind == blob::kNodeLeaf) break;
+      const float v = q.reduced[n.split_dim];
+      const float diff_low = v - n.split_low;
+      const float diff_high = v - n.split_high;
+      std::uint32_t near_child, far_child;
+      float cut;
+      if (diff_low + diff_high < 0.0f) {
+        near_child = node + 1;
+        far_child = n.right_child;
+        cut = diff_high * diff_high;
+      } else {
+        near_child = n.right_child;
+        far_child = node + 1;
+        cut = diff_low * diff_low;
+      }
+      const float far_mindist = mindist + cut;
+      if (far_mindist <= candidates.limit_f()) push({far_mindist, far_child});
+      node = near_child;
+    }
+    ++stats.leaves_visited;
+    candidates.scan_leaf(b, nodes[node], permutation, stats);
+    if (stats.leaves_visited >= max_leaves) break;
+  }
+}
+
+}  // namespace
+
+Result KnnSearchJob::run() const {
+  if (!validate()) return Result::invalid_argument;
+  PreparedQuery q;
+  prepare(*blob, query, epsilon, q);
+  Candidates candidates(k, q);
+  KnnStats stats;
+  if (max_leaves == 0) {
+    depth_first(*blob, q, candidates, stats);
+  } else {
+    best_first(*blob, q, max_leaves, candidates, stats);
+  }
+  candidates.results().write(out_neighbours, k, out_count);
   if (out_stats != nullptr) *out_stats = stats;
   return Result::ok;
 }

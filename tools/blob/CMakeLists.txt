@@ -7,3 +7,5 @@ add_library(sparsecap_blob_builder STATIC
 )
 target_include_directories(sparsecap_blob_builder PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sparsecap_blob_builder PUBLIC sparsecap::core PRIVATE nanoflann::nanoflann sparsecap_warnings)
+# Bakes are bit-reproducible across IEEE-754 machines only without fused multiply-adds.
+target_compile_options(sparsecap_blob_builder PRIVATE -ffp-contract=off)

@@ -2,7 +2,6 @@
 
 #include "sparsecap/core/sensor_features.h"
 
-#include <Eigen/Eigenvalues>
 #include <nanoflann.hpp>
 
 #include <algorithm>
@@ -46,6 +45,12 @@ void check_unit(const Quat& q, const std::string& what) {
 }
 
 // ---- PCA ------------------------------------------------------------------------------------
+//
+// Everything here is plain double arithmetic in a fixed order (the target is compiled with
+// -ffp-contract=off), so a bake gives the same bytes on every IEEE-754 machine: the golden
+// blob test rebuilds the golden on x86-64 and on aarch64 and compares bytes. Eigen's
+// vectorised kernels (its GEMM and SelfAdjointEigenSolver) fuse multiply-adds on NEON and round
+// differently, so they are not used for anything that reaches the blob.
 
 struct Pca {
   int dimension = 0;
@@ -56,36 +61,87 @@ struct Pca {
   std::vector<float> basis;                // d rows of D, unit, orthogonal
 };
 
+/// Eigen-decomposition of a symmetric n x n matrix (row-major, overwritten) by cyclic Jacobi
+/// rotations: on return its diagonal holds the eigenvalues and the columns of vectors the unit
+/// eigenvectors.
+void jacobi_eigen(std::vector<double>& a, std::size_t n, std::vector<double>& vectors) {
+  vectors.assign(n * n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) vectors[i * n + i] = 1.0;
+  const auto at = [&](std::size_t r, std::size_t c) -> double& { return a[r * n + c]; };
+  for (int sweep = 0; sweep < 100; ++sweep) {
+    double off = 0.0, diagonal = 0.0;
+    for (std::size_t p = 0; p < n; ++p) {
+      diagonal += at(p, p) * at(p, p);
+      for (std::size_t q = p + 1; q < n; ++q) off += at(p, q) * at(p, q);
+    }
+    if (off <= 1e-30 * diagonal || off == 0.0) return;
+    for (std::size_t p = 0; p < n; ++p) {
+      for (std::size_t q = p + 1; q < n; ++q) {
+        const double apq = at(p, q);
+        if (apq == 0.0) continue;
+        // t = tan(phi) of the rotation that zeroes a_pq (the smaller root, for stability).
+        const double theta = (at(q, q) - at(p, p)) / (2.0 * apq);
+        const double t = (theta >= 0.0 ? 1.0 : -1.0) / (std::fabs(theta) + std::sqrt(theta * theta + 1.0));
+        const double c = 1.0 / std::sqrt(t * t + 1.0);
+        const double s = t * c;
+        for (std::size_t k = 0; k < n; ++k) {  // columns p and q
+          const double kp = at(k, p), kq = at(k, q);
+          at(k, p) = c * kp - s * kq;
+          at(k, q) = s * kp + c * kq;
+        }
+        for (std::size_t k = 0; k < n; ++k) {  // rows p and q
+          const double pk = at(p, k), qk = at(q, k);
+          at(p, k) = c * pk - s * qk;
+          at(q, k) = s * pk + c * qk;
+        }
+        at(p, q) = 0.0;
+        at(q, p) = 0.0;
+        for (std::size_t k = 0; k < n; ++k) {
+          const double kp = vectors[k * n + p], kq = vectors[k * n + q];
+          vectors[k * n + p] = c * kp - s * kq;
+          vectors[k * n + q] = s * kp + c * kq;
+        }
+      }
+    }
+  }
+}
+
 Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
   const std::size_t n = c.pose_count();
-  const auto dim = static_cast<Eigen::Index>(c.feature_dimension());
+  const auto dim = static_cast<std::size_t>(c.feature_dimension());
   const float* x = c.features.data();
-  Eigen::VectorXd mean = Eigen::VectorXd::Zero(dim);
+  std::vector<double> mean(dim, 0.0);
   for (std::size_t i = 0; i < n; ++i) {
-    for (Eigen::Index j = 0; j < dim; ++j) mean[j] += x[i * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)];
+    for (std::size_t j = 0; j < dim; ++j) mean[j] += x[i * dim + j];
   }
-  mean /= static_cast<double>(n);
-  // Covariance accumulated over blocks of rows with a matrix product per block.
-  constexpr std::size_t kBlock = 4096;
-  Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
-  Eigen::MatrixXd block(static_cast<Eigen::Index>(kBlock), dim);
-  for (std::size_t start = 0; start < n; start += kBlock) {
-    const auto rows = static_cast<Eigen::Index>(std::min(kBlock, n - start));
-    for (Eigen::Index r = 0; r < rows; ++r) {
-      const float* row = x + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(dim);
-      for (Eigen::Index j = 0; j < dim; ++j) block(r, j) = row[j] - mean[j];
+  for (double& m : mean) m /= static_cast<double>(n);
+  // Covariance, upper triangle accumulated row by row.
+  std::vector<double> cov(dim * dim, 0.0);
+  std::vector<double> centred(dim);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < dim; ++j) centred[j] = static_cast<double>(x[i * dim + j]) - mean[j];
+    for (std::size_t r = 0; r < dim; ++r) {
+      const double v = centred[r];
+      double* row = cov.data() + r * dim;
+      for (std::size_t q = r; q < dim; ++q) row[q] += v * centred[q];
     }
-    cov.noalias() += block.topRows(rows).transpose() * block.topRows(rows);
   }
-  cov /= static_cast<double>(n);
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(cov);
-  if (solver.info() != Eigen::Success) bad_input("PCA eigen decomposition did not converge");
-  const Eigen::VectorXd& values = solver.eigenvalues();  // ascending
-  const Eigen::MatrixXd& vectors = solver.eigenvectors();
-
   Pca pca;
-  pca.total_variance = std::max(0.0, cov.trace());
-  for (Eigen::Index i = dim - 1; i >= 0; --i) pca.component_variance.push_back(std::max(0.0, values[i]));
+  for (std::size_t r = 0; r < dim; ++r) {
+    for (std::size_t q = r; q < dim; ++q) {
+      cov[r * dim + q] /= static_cast<double>(n);
+      cov[q * dim + r] = cov[r * dim + q];
+    }
+    pca.total_variance += cov[r * dim + r];
+  }
+  std::vector<double> vectors;
+  jacobi_eigen(cov, dim, vectors);
+  // Components by decreasing variance (ties: lower index first).
+  std::vector<std::size_t> order(dim);
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return cov[a * dim + a] > cov[b * dim + b]; });
+  for (const std::size_t k : order) pca.component_variance.push_back(std::max(0.0, cov[k * dim + k]));
+
   const int max_d = std::min<int>(static_cast<int>(dim), static_cast<int>(blob::kMaxTreeDimension) - 1);
   int d = o.pca_dimension;
   if (d <= 0) {
@@ -96,6 +152,7 @@ Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
       ++d;
     }
     d = std::clamp(d, std::max(1, o.min_pca_dimension), std::max(1, o.max_pca_dimension));
+    d = std::min(d, max_d);
   }
   if (d < 1 || d > max_d) bad_input("PCA dimension " + std::to_string(d) + " not in 1.." + std::to_string(max_d));
   pca.dimension = d;
@@ -103,56 +160,55 @@ Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
   for (int i = 0; i < d; ++i) kept += pca.component_variance[static_cast<std::size_t>(i)];
   pca.explained = pca.total_variance > 0.0 ? std::min(1.0, kept / pca.total_variance) : 1.0;
 
-  pca.centre.resize(static_cast<std::size_t>(dim));
-  for (Eigen::Index j = 0; j < dim; ++j) pca.centre[static_cast<std::size_t>(j)] = static_cast<float>(mean[j]);
-  pca.basis.resize(static_cast<std::size_t>(d) * static_cast<std::size_t>(dim));
+  pca.centre.resize(dim);
+  for (std::size_t j = 0; j < dim; ++j) pca.centre[j] = static_cast<float>(mean[j]);
+  pca.basis.resize(static_cast<std::size_t>(d) * dim);
   for (int i = 0; i < d; ++i) {
-    Eigen::VectorXd v = vectors.col(dim - 1 - i);
-    // Deterministic sign: the largest-magnitude component is positive.
-    Eigen::Index largest = 0;
-    for (Eigen::Index j = 1; j < dim; ++j) {
+    const std::size_t k = order[static_cast<std::size_t>(i)];
+    std::vector<double> v(dim);
+    double norm = 0.0;
+    for (std::size_t j = 0; j < dim; ++j) {
+      v[j] = vectors[j * dim + k];
+      norm += v[j] * v[j];
+    }
+    // Deterministic sign: the largest-magnitude component (first of equals) is positive.
+    std::size_t largest = 0;
+    for (std::size_t j = 1; j < dim; ++j) {
       if (std::fabs(v[j]) > std::fabs(v[largest])) largest = j;
     }
-    if (v[largest] < 0.0) v = -v;
-    v.normalize();
-    for (Eigen::Index j = 0; j < dim; ++j) {
-      pca.basis[static_cast<std::size_t>(i) * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)] =
-          static_cast<float>(v[j]);
-    }
+    const double scale = (v[largest] < 0.0 ? -1.0 : 1.0) / std::sqrt(norm);
+    for (std::size_t j = 0; j < dim; ++j) pca.basis[static_cast<std::size_t>(i) * dim + j] = static_cast<float>(v[j] * scale);
   }
   return pca;
 }
 
 /// Reduced coordinates of every pose (pose order), rows of `stride` floats: the d components
 /// <axis_i, f - centre> and the norm of the residual f - centre - sum_i c_i axis_i, computed in
-/// double from the float basis and centre the blob stores (the ones the runtime uses).
+/// double from the float basis and centre the blob stores (the ones the runtime uses), in the
+/// same order as KnnSearchJob computes a query's.
 std::vector<float> reduce(const BlobContents& c, const Pca& pca, int stride) {
   const std::size_t n = c.pose_count();
-  const auto dim = static_cast<Eigen::Index>(c.feature_dimension());
-  const auto d = static_cast<Eigen::Index>(pca.dimension);
-  Eigen::MatrixXd basis(dim, d);  // columns are the axes
-  for (Eigen::Index i = 0; i < d; ++i) {
-    for (Eigen::Index j = 0; j < dim; ++j) basis(j, i) = pca.basis[static_cast<std::size_t>(i * dim + j)];
-  }
+  const auto dim = static_cast<std::size_t>(c.feature_dimension());
+  const auto d = static_cast<std::size_t>(pca.dimension);
   std::vector<float> out(n * static_cast<std::size_t>(stride), 0.0f);
-  constexpr std::size_t kBlock = 4096;
-  Eigen::MatrixXd block(static_cast<Eigen::Index>(kBlock), dim);
-  for (std::size_t start = 0; start < n; start += kBlock) {
-    const auto rows = static_cast<Eigen::Index>(std::min(kBlock, n - start));
-    for (Eigen::Index r = 0; r < rows; ++r) {
-      const float* row = c.features.data() + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(dim);
-      for (Eigen::Index j = 0; j < dim; ++j) {
-        block(r, j) = static_cast<double>(row[j]) - static_cast<double>(pca.centre[static_cast<std::size_t>(j)]);
-      }
+  std::vector<double> centred(dim), residual(dim);
+  for (std::size_t p = 0; p < n; ++p) {
+    const float* row = c.features.data() + p * dim;
+    float* o = out.data() + p * static_cast<std::size_t>(stride);
+    for (std::size_t j = 0; j < dim; ++j) {
+      centred[j] = static_cast<double>(row[j]) - static_cast<double>(pca.centre[j]);
+      residual[j] = centred[j];
     }
-    const auto centred = block.topRows(rows);
-    const Eigen::MatrixXd components = centred * basis;
-    const Eigen::MatrixXd residual = centred - components * basis.transpose();
-    for (Eigen::Index r = 0; r < rows; ++r) {
-      float* o = out.data() + (start + static_cast<std::size_t>(r)) * static_cast<std::size_t>(stride);
-      for (Eigen::Index i = 0; i < d; ++i) o[i] = static_cast<float>(components(r, i));
-      o[d] = static_cast<float>(std::sqrt(residual.row(r).squaredNorm()));
+    for (std::size_t i = 0; i < d; ++i) {
+      const float* axis = pca.basis.data() + i * dim;
+      double x = 0.0;
+      for (std::size_t j = 0; j < dim; ++j) x += axis[j] * centred[j];
+      for (std::size_t j = 0; j < dim; ++j) residual[j] -= x * axis[j];
+      o[i] = static_cast<float>(x);
     }
+    double r = 0.0;
+    for (std::size_t j = 0; j < dim; ++j) r += residual[j] * residual[j];
+    o[d] = static_cast<float>(std::sqrt(r));
   }
   return out;
 }

@@ -1,6 +1,7 @@
 // k-nearest-neighbour search on a verified blob (docs/blob-format.md, "Search"), as jobs:
 // caller-owned query and result spans, validate() then run(), no heap allocation, fixed-size
 // stacks bounded by blob::kMaxTreeDepth.
+// Each run() uses about 16 KB of stack (the depth-first stack is sized for kMaxTreeDepth).
 //
 // Distances are squared Euclidean distances between standardised weighted feature vectors
 // (the metric of paper eq. 2). The kd-tree splits on the reduced coordinates of the blob (the
@@ -53,11 +54,12 @@ struct KnnSearchJob {
   /// Neighbours wanted, 1..kMaxNeighbours.
   int k = 8;
   /// Approximation bound, >= 0: a subtree or point is skipped when its lower bound times
-  /// (1 + epsilon)^2 exceeds the current k-th distance, so each returned distance is at most
-  /// (1 + epsilon)^2 times the true i-th distance. 0: exact.
+  /// (1 + epsilon)^2 exceeds the current k-th distance. With max_leaves == 0 each returned
+  /// distance is then at most (1 + epsilon)^2 times the true one of the same rank. 0: exact.
   float epsilon = 0.0f;
-  /// Stop after this many leaves (0: no limit). Bounds the worst-case time; the result is then
-  /// approximate without a distance guarantee.
+  /// 0: depth-first search, exact (for epsilon 0). > 0: best-first (priority) search that stops
+  /// after this many leaves: approximate, without a distance guarantee, but with a bounded
+  /// worst-case time; its recall is measured by the benchmark (sparsecap-blob-bench).
   std::uint32_t max_leaves = 0;
   /// Output, at least k elements: the neighbours, nearest first; slots past the pose count are
   /// {kNoPose, infinity}.

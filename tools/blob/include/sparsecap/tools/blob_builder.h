@@ -76,11 +76,13 @@ struct BlobContents {
 
 struct BlobBuildOptions {
   /// The PCA keeps the fewest components whose variance reaches this fraction of the total...
-  double explained_variance = 0.99;
+  double explained_variance = 0.95;
   /// ...but at least this many...
   int min_pca_dimension = 4;
-  /// ...and at most this many (the tree splits on d + 1 <= 32 coordinates; 15 gives 16).
-  int max_pca_dimension = 15;
+  /// ...and at most this many. Fewer split coordinates make the kd-tree much more effective
+  /// (measured: synthetic 1M poses, d = 9 against 13; real cmu-daz, d = 9..12 against 15) while
+  /// the residual-norm coordinate keeps the lower bound useful; d + 1 <= 31 is the hard limit.
+  int max_pca_dimension = 10;
   /// > 0: keep exactly this many components, ignoring the three rules above.
   int pca_dimension = 0;
   /// Most points per kd-tree leaf (nanoflann's leaf_max_size), 1..256.

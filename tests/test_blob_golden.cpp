@@ -1,0 +1,162 @@
+// Golden blobs guard the format (docs/blob-format.md, "Golden files"): the committed
+// tests/data/golden/blob_v1.bin must verify and answer fixed queries with the recorded
+// neighbours (which also equal brute force), on every architecture the tests run on (the aarch64
+// build runs this under QEMU: baked on x86-64, same answers on aarch64); and baking the same
+// dataset today must reproduce its bytes exactly, so any format change has to bump the version
+// and add a new golden file.
+//
+// Regenerate (only together with a format version bump):
+//   SPARSECAP_WRITE_GOLDEN=tests/data/golden/blob_v1.bin build/tests/test_blob_golden
+//   SPARSECAP_PRINT_GOLDEN_EXPECTED=1 build/tests/test_blob_golden   (prints kExpected)
+#include <doctest/doctest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "blob_test_support.h"
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/knn.h"
+#include "sparsecap/tools/blob_builder.h"
+#include "sparsecap/tools/synthetic_database.h"
+
+namespace {
+
+using namespace sparsecap;
+
+constexpr const char* kGoldenV1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1.bin";
+constexpr int kK = 8;
+constexpr int kHeldOutQueries = 12;
+constexpr int kPoseQueries = 4;
+
+/// The fixed dataset of the version 1 golden blob. Never change it: add a new one instead.
+tools::SyntheticDatabaseOptions golden_v1_dataset() {
+  tools::SyntheticDatabaseOptions o;
+  o.pose_count = 256;
+  o.sensor_count = 3;
+  o.latent_dimension = 5;
+  o.spectrum_decay = 0.8;
+  o.noise = 0.02;
+  o.clip_length = 64;
+  o.joint_count = 8;
+  o.animated_joint_count = 5;
+  o.calibration_pose = true;
+  o.seed = 2026;
+  return o;
+}
+tools::BlobBuildOptions golden_v1_build() {
+  tools::BlobBuildOptions b;
+  b.explained_variance = 0.95;
+  b.min_pca_dimension = 4;
+  b.max_pca_dimension = 10;
+  b.pca_dimension = 0;
+  b.leaf_size = 8;
+  b.constant_rotation_tolerance = 0.0f;
+  return b;
+}
+
+/// Held-out queries, then database poses 0, 85, 170, 255 exactly.
+std::vector<float> golden_queries(const tools::BlobContents& c) {
+  std::vector<float> q = tools::make_synthetic_queries(golden_v1_dataset(), c, kHeldOutQueries, 7);
+  const auto dim = static_cast<std::size_t>(c.feature_dimension());
+  for (int i = 0; i < kPoseQueries; ++i) {
+    const std::size_t pose = static_cast<std::size_t>(i) * 85;
+    q.insert(q.end(), c.features.begin() + static_cast<std::ptrdiff_t>(pose * dim),
+             c.features.begin() + static_cast<std::ptrdiff_t>((pose + 1) * dim));
+  }
+  return q;
+}
+
+// Recorded from the first run (x86-64) and checked against brute force on every run.
+constexpr std::uint32_t kExpected[kHeldOutQueries + kPoseQueries][kK] = {
+#include "data/golden/blob_v1_expected.inc"
+};
+
+std::vector<std::byte> read_file(const char* path) {
+  std::ifstream in(path, std::ios::binary);
+  REQUIRE_MESSAGE(in.good(), "cannot read " << path);
+  const std::vector<char> chars((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<std::byte> bytes(chars.size());
+  std::memcpy(bytes.data(), chars.data(), chars.size());
+  return bytes;
+}
+
+}  // namespace
+
+TEST_CASE("the committed version 1 golden blob verifies and answers the recorded neighbours") {
+  const std::vector<std::byte> file = read_file(kGoldenV1);
+  CHECK(file.size() < 100 * 1024);
+  test::AlignedBlob golden(file);
+  BlobView v;
+  BlobErrorDetail error;
+  const Result r = verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &v, &error);
+  char text[256];
+  format_blob_error(error, text);
+  INFO(text);
+  REQUIRE(r == Result::ok);
+  CHECK(v.header().format_major == 1);
+  CHECK(v.header().format_minor == 0);
+  CHECK(v.pose_count() == 256);
+  CHECK(v.joint_count() == 8);
+  CHECK(v.feature_dimension() == 36);
+  CHECK(v.clips().size() == 4);
+  CHECK(v.has_calibration_pose());
+
+  // The queries come from the same generator on this machine (IEEE arithmetic only).
+  const tools::BlobContents contents = tools::make_synthetic_database(golden_v1_dataset());
+  const std::vector<float> queries = golden_queries(contents);
+  const auto dim = static_cast<std::size_t>(v.feature_dimension());
+  const bool print = std::getenv("SPARSECAP_PRINT_GOLDEN_EXPECTED") != nullptr;
+  for (int i = 0; i < kHeldOutQueries + kPoseQueries; ++i) {
+    const std::span<const float> q(queries.data() + static_cast<std::size_t>(i) * dim, dim);
+    std::array<Neighbour, kK> tree, brute;
+    KnnSearchJob job;
+    job.blob = &v;
+    job.query = q;
+    job.k = kK;
+    job.out_neighbours = tree;
+    REQUIRE(job.run() == Result::ok);
+    BruteForceKnnJob reference;
+    reference.blob = &v;
+    reference.query = q;
+    reference.k = kK;
+    reference.out_neighbours = brute;
+    REQUIRE(reference.run() == Result::ok);
+    std::string row = "    {";
+    for (int j = 0; j < kK; ++j) {
+      const auto s = static_cast<std::size_t>(j);
+      CHECK(tree[s].pose == brute[s].pose);
+      CHECK(tree[s].distance_sq == brute[s].distance_sq);
+      CHECK(tree[s].pose == kExpected[i][j]);
+      row += std::to_string(tree[s].pose) + (j + 1 < kK ? ", " : "},");
+    }
+    if (print) std::fprintf(stderr, "%s\n", row.c_str());
+    if (i >= kHeldOutQueries) {
+      CHECK(tree[0].pose == static_cast<std::uint32_t>(i - kHeldOutQueries) * 85);
+      CHECK(tree[0].distance_sq == 0.0f);
+    }
+  }
+}
+
+TEST_CASE("baking the version 1 dataset today reproduces the golden bytes") {
+  const tools::BlobContents contents = tools::make_synthetic_database(golden_v1_dataset());
+  const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
+  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN")) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  const std::vector<std::byte> file = read_file(kGoldenV1);
+  REQUIRE(built.size() == file.size());
+  std::size_t first_difference = built.size();
+  for (std::size_t i = 0; i < built.size(); ++i) {
+    if (built[i] != file[i]) {
+      first_difference = i;
+      break;
+    }
+  }
+  INFO("first differing byte at offset " << first_difference);
+  CHECK(first_difference == built.size());
+}
