@@ -1,0 +1,134 @@
+// The per-frame reconstruction pipeline (paper sections 5.1-5.3, docs/method.md): calibrated
+// sensor samples in, a full-body pose out, every frame, without heap allocation after init().
+//
+//   1. sensor history: each sensor's own ring of recent samples; a sensor that stops tracking
+//      is bridged by constant-velocity prediction for up to bridge_s seconds, then dropped
+//   2. features: SensorFeatureJob on the live sensors, history sampled at t - dt, t - 2 dt
+//      (dt = 1 / database rate, so derivatives match the database's)
+//   3. kNN: the blob's kd-tree when every sensor of the blob is live, a masked exact scan over
+//      the live sensors' feature dimensions otherwise
+//   4. local model: the k neighbours plus the previous frame's (duplicates removed); inputs are
+//      position + quaternion of each live sensor's joint in the heading frame, outputs the
+//      local rotations of the animated joints (root excluded), sign-aligned to the nearest
+//      neighbour; LocalRegressionJob predicts the live query
+//   5. pose: quaternions renormalised; the root (pelvis joint) takes the pelvis sensor's
+//      position and rotation
+//   6. temporal filter of eq. 6
+//   7. analytic two-bone IK so hands and ankles meet their sensors in position and rotation
+// Baselines (ReconstructionMethod) reuse the same stages. Everything is in the calibrated model
+// frame at database size (Calibration maps tracker samples there and back).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/knn.h"
+#include "sparsecap/core/local_regression.h"
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/sensor_features.h"
+#include "sparsecap/core/temporal_filter.h"
+#include "sparsecap/core/two_bone_ik.h"
+
+namespace sparsecap {
+
+/// The method of one run: the paper's and the baselines of docs/evaluation.
+enum class ReconstructionMethod : std::uint8_t {
+  kIkOnly = 0,       ///< the database T-pose, root from the pelvis sensor, limbs by IK
+  kNearest = 1,      ///< the nearest database pose
+  kBlend = 2,        ///< weighted blend of the neighbours
+  kLocalLinear = 3,  ///< local linear (PCA) regression on the neighbours
+  kKernelCca = 4,    ///< local kernel CCA regression (the paper)
+  kGlobalKernelCca = 5,  ///< one kernel CCA fitted at init on an even subsample of the database
+};
+
+/// Short name: "ik", "nn", "blend", "linear", "kcca", "kcca-global"; never null.
+const char* method_name(ReconstructionMethod method);
+/// The method with this short name; false when there is none.
+bool parse_method(const char* name, ReconstructionMethod* out_method);
+
+/// Every parameter of the pipeline, with its default.
+struct ReconstructorConfig {
+  ReconstructionMethod method = ReconstructionMethod::kKernelCca;
+  /// Neighbours per frame, 1..kMaxNeighbours.
+  int k = 8;
+  /// Add the previous frame's neighbours to the training set (the paper's first smoothing).
+  bool include_previous_neighbours = true;
+  /// Local model parameters; its method field is set from `method`.
+  LocalRegressionConfig regression{};
+  /// kd-tree approximation (KnnSearchJob::epsilon, max_leaves); 0 = exact.
+  float knn_epsilon = 0.0f;
+  std::uint32_t knn_max_leaves = 0;
+  bool temporal_filter = true;
+  TemporalFilterOptions filter{};
+  bool ik = true;
+  TwoBoneIkOptions ik_options{};
+  /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (pelvis) is required.
+  std::uint32_t enabled_sensors = 0xffffffffu;
+  /// A sensor that stops tracking is predicted for at most this long, then left out.
+  float bridge_s = 0.25f;
+  /// Feature history spacing; 0 = 1 / the database rate.
+  float feature_dt_s = 0.0f;
+
+  /// True when every field lies in its documented range.
+  bool validate() const;
+};
+
+/// One time step of calibrated input: per sensor of the blob's set (in its order), the joint's
+/// pose in the model frame at database size, and whether the tracker reported it.
+struct SensorFrame {
+  double time_s = 0.0;
+  std::array<SensorSample, kMaxSensors> samples{};
+  std::uint32_t tracked = 0;  ///< bit i: sensor i is tracked in this step
+};
+
+/// Time spent in each stage of the last step, microseconds.
+struct StageTimes {
+  float features_us = 0, knn_us = 0, model_us = 0, pose_us = 0, filter_us = 0, ik_us = 0, total_us = 0;
+};
+
+/// One output frame.
+struct ReconstructedFrame {
+  Pose pose;
+  std::uint32_t live = 0;       ///< sensors used this frame (tracked or bridged)
+  std::uint32_t predicted = 0;  ///< sensors bridged by prediction this frame
+  std::uint32_t lost = 0;       ///< enabled sensors left out (gap longer than bridge_s)
+  int neighbours = 0;           ///< training samples of the local model
+  /// Squared feature distance of the nearest database pose over the live sensors (a
+  /// confidence signal: small is familiar); infinity for kIkOnly.
+  float nearest_distance_sq = 0.0f;
+  bool regression_fell_back = false;
+  StageTimes times{};
+};
+
+/// The pipeline. init() allocates everything once; step() never allocates.
+class Reconstructor {
+ public:
+  Reconstructor();
+  ~Reconstructor();
+  Reconstructor(const Reconstructor&) = delete;
+  Reconstructor& operator=(const Reconstructor&) = delete;
+
+  /// Binds a verified blob (which must outlive this object) and a config, and allocates the
+  /// scratch; the only call that allocates. invalid_argument for an invalid config or blob,
+  /// capacity_exceeded when the regression output would exceed kMaxRegressionOutput. kIkOnly
+  /// starts from the blob's calibration T-pose, or the rest pose when the blob has none.
+  Result init(const BlobView& blob, const ReconstructorConfig& config);
+  /// Forgets the history (a new take).
+  void reset();
+  /// Reconstructs one frame. invalid_argument before init() or when the pelvis has never been
+  /// tracked; ok otherwise. Never allocates.
+  Result step(const SensorFrame& frame, ReconstructedFrame* out);
+
+  const Skeleton& skeleton() const;
+  const SensorSet& sensor_set() const;
+  const ReconstructorConfig& config() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace sparsecap

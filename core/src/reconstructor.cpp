@@ -1,0 +1,489 @@
+#include "sparsecap/core/reconstructor.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "sparsecap/core/forward_kinematics.h"
+
+namespace sparsecap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+float micros_since(Clock::time_point start) {
+  return std::chrono::duration<float, std::micro>(Clock::now() - start).count();
+}
+
+constexpr const char* kMethodNames[] = {"ik", "nn", "blend", "linear", "kcca", "kcca-global"};
+
+// Recent samples of one sensor, oldest overwritten first.
+struct SensorHistory {
+  static constexpr int kCapacity = 64;
+  std::array<double, kCapacity> time{};
+  std::array<SensorSample, kCapacity> sample{};
+  int count = 0;
+  int newest = -1;
+  double last_tracked_time = -std::numeric_limits<double>::infinity();
+  bool ever_tracked = false;
+  // The two most recent tracked samples, for prediction across a gap.
+  SensorSample tracked_now{}, tracked_before{};
+  double tracked_now_time = 0.0, tracked_before_time = 0.0;
+  int tracked_count = 0;
+
+  void push(double t, const SensorSample& s) {
+    newest = (newest + 1) % kCapacity;
+    time[static_cast<std::size_t>(newest)] = t;
+    sample[static_cast<std::size_t>(newest)] = s;
+    count = std::min(count + 1, kCapacity);
+  }
+  void push_tracked(double t, const SensorSample& s) {
+    tracked_before = tracked_now;
+    tracked_before_time = tracked_now_time;
+    tracked_now = s;
+    tracked_now_time = t;
+    tracked_count = std::min(tracked_count + 1, 2);
+    last_tracked_time = t;
+    ever_tracked = true;
+    push(t, s);
+  }
+  // Constant linear and angular velocity from the last two tracked samples.
+  SensorSample predict(double t) const {
+    if (tracked_count < 2 || tracked_now_time <= tracked_before_time) return tracked_now;
+    const auto span = static_cast<float>(tracked_now_time - tracked_before_time);
+    const auto ahead = static_cast<float>(t - tracked_now_time);
+    const float r = ahead / span;
+    SensorSample out;
+    out.position = tracked_now.position + (tracked_now.position - tracked_before.position) * r;
+    const Vec3 w = rotation_log(tracked_now.orientation * tracked_before.orientation.conjugate());
+    out.orientation = (rotation_exp(w * r) * tracked_now.orientation).normalized();
+    return out;
+  }
+  // The sample at time t, interpolated between the two entries around it; clamped to the oldest
+  // and newest entries.
+  SensorSample at(double t) const {
+    const SensorSample& latest = sample[static_cast<std::size_t>(newest)];
+    if (t >= time[static_cast<std::size_t>(newest)]) return latest;
+    int later = newest;
+    for (int n = 1; n < count; ++n) {
+      const int earlier = (newest - n + kCapacity) % kCapacity;
+      const double te = time[static_cast<std::size_t>(earlier)];
+      if (te <= t) {
+        const double tl = time[static_cast<std::size_t>(later)];
+        const auto alpha = static_cast<float>(tl > te ? (t - te) / (tl - te) : 0.0);
+        const SensorSample& a = sample[static_cast<std::size_t>(earlier)];
+        const SensorSample& b = sample[static_cast<std::size_t>(later)];
+        return {a.position + alpha * (b.position - a.position),
+                a.orientation.slerp(alpha, b.orientation).normalized()};
+      }
+      later = earlier;
+    }
+    return sample[static_cast<std::size_t>(later)];
+  }
+};
+
+}  // namespace
+
+const char* method_name(ReconstructionMethod method) {
+  const auto i = static_cast<std::size_t>(method);
+  return i < std::size(kMethodNames) ? kMethodNames[i] : "unknown";
+}
+
+bool parse_method(const char* name, ReconstructionMethod* out_method) {
+  if (name == nullptr || out_method == nullptr) return false;
+  for (std::size_t i = 0; i < std::size(kMethodNames); ++i) {
+    if (std::strcmp(name, kMethodNames[i]) == 0) {
+      *out_method = static_cast<ReconstructionMethod>(i);
+      return true;
+    }
+  }
+  return false;
+}
+
+bool ReconstructorConfig::validate() const {
+  return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelCca) && k >= 1 &&
+         k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
+         (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f;
+}
+
+struct Reconstructor::State {
+  const BlobView* blob = nullptr;
+  ReconstructorConfig config{};
+  Skeleton skeleton;
+  SensorSet sensor_set;
+  Pose base_pose;  // calibration T-pose (or rest): the IK-only start and the constant joints
+  float dt_s = 1.0f / 60.0f;
+  int feature_dimension = 0;
+  std::array<std::uint8_t, kMaxFeatureDimension> sensor_of_dimension{};
+  std::uint32_t all_sensors = 0;
+  // Output layout of the local model: animated joints except the root, 4 numbers each.
+  std::array<JointIndex, kMaxJoints> output_joints{};
+  int output_joint_count = 0;
+  std::array<LimbChain, kMaxSensors> limbs{};
+  std::array<bool, kMaxSensors> has_limb{};
+  std::array<SensorHistory, kMaxSensors> history{};
+  // Neighbours of this frame and of the previous one.
+  std::array<Neighbour, kMaxNeighbours> neighbours{}, previous{};
+  int neighbour_count = 0, previous_count = 0;
+  // Training set of the local model.
+  std::array<std::uint32_t, kMaxTrainingSamples> training_poses{};
+  std::array<float, kMaxTrainingSamples> training_distances{};
+  std::array<float, kMaxTrainingSamples * kMaxRegressionInput> inputs{};
+  std::array<float, kMaxTrainingSamples * kMaxRegressionOutput> outputs{};
+  std::array<float, kMaxRegressionInput> query{};
+  std::array<float, kMaxRegressionOutput> prediction{};
+  std::array<std::uint32_t, kMaxTrainingSamples> global_poses{};
+  int global_count = 0;
+  std::unique_ptr<LocalRegressionScratch> scratch;
+  TemporalFilter filter;
+  std::array<Transform, kMaxJoints> world{};
+  Pose work;
+  std::array<float, kMaxFeatureDimension> raw{}, standardised{};
+  std::array<std::uint16_t, kMaxFeatureDimension> masked_dims{};
+};
+
+Reconstructor::Reconstructor() = default;
+Reconstructor::~Reconstructor() = default;
+
+const Skeleton& Reconstructor::skeleton() const { return state_->skeleton; }
+const SensorSet& Reconstructor::sensor_set() const { return state_->sensor_set; }
+const ReconstructorConfig& Reconstructor::config() const { return state_->config; }
+
+Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& config) {
+  if (!blob.valid() || !config.validate()) return Result::invalid_argument;
+  auto s = std::make_unique<State>();
+  s->blob = &blob;
+  s->config = config;
+  if (Result r = blob.load_skeleton(&s->skeleton); failed(r)) return r;
+  if (Result r = blob.load_sensor_set(&s->sensor_set); failed(r)) return r;
+  if (blob.has_calibration_pose()) {
+    if (Result r = blob.load_calibration_pose(&s->base_pose); failed(r)) return r;
+  } else {
+    s->base_pose = Pose::rest(s->skeleton);
+  }
+  // Constant joints keep the database's constant rotation.
+  const auto animated = blob.animated_joints();
+  for (int j = 0; j < s->skeleton.joint_count(); ++j) {
+    const auto& rec = animated[static_cast<std::size_t>(j)];
+    if (rec.slot < 0) {
+      const auto& c = rec.constant_rotation;
+      s->base_pose.local_rotations[static_cast<std::size_t>(j)] = Quat(c[0], c[1], c[2], c[3]);
+    } else if (j != 0) {
+      s->output_joints[static_cast<std::size_t>(s->output_joint_count++)] = static_cast<JointIndex>(j);
+    }
+  }
+  if (4 * s->output_joint_count > kMaxRegressionOutput) return Result::capacity_exceeded;
+  const auto clips = blob.clips();
+  s->dt_s = config.feature_dt_s > 0.0f ? config.feature_dt_s : 1.0f / clips[0].rate_hz;
+  s->feature_dimension = s->sensor_set.feature_dimension();
+  int d = 0;
+  for (int t = 0; t < kFeatureTermCount; ++t) {
+    const auto term = static_cast<FeatureTerm>(t);
+    if (!(s->sensor_set.weights[term] > 0.0f)) continue;
+    for (int sensor = 0; sensor < s->sensor_set.count; ++sensor) {
+      for (int c = 0; c < feature_term_width(term); ++c) {
+        s->sensor_of_dimension[static_cast<std::size_t>(d++)] = static_cast<std::uint8_t>(sensor);
+      }
+    }
+  }
+  s->all_sensors = (1u << s->sensor_set.count) - 1u;
+  for (int i = 1; i < s->sensor_set.count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
+  }
+  // The global model's training set: an even subsample of the whole database.
+  const std::uint32_t n = blob.pose_count();
+  s->global_count = static_cast<int>(std::min<std::uint32_t>(n, kMaxTrainingSamples));
+  for (int i = 0; i < s->global_count; ++i) {
+    s->global_poses[static_cast<std::size_t>(i)] =
+        static_cast<std::uint32_t>((static_cast<std::uint64_t>(i) * n) / static_cast<std::uint64_t>(s->global_count));
+  }
+  s->scratch = std::make_unique<LocalRegressionScratch>();
+  if (Result r = s->filter.set_options(config.filter); failed(r)) return r;
+  state_ = std::move(s);
+  return Result::ok;
+}
+
+void Reconstructor::reset() {
+  if (!state_) return;
+  state_->history = {};
+  state_->neighbour_count = state_->previous_count = 0;
+  state_->filter.reset();
+}
+
+namespace {
+
+// Writes the heading-frame position and quaternion of every live sensor's joint: 7 numbers per
+// sensor, quaternions in the hemisphere of reference (when given). Returns the count written.
+int sensor_inputs(const SensorSet& set, std::uint32_t live, std::span<const SensorSample> samples,
+                  const Quat* reference, float* out) {
+  const Transform heading = world_from_heading(samples[0], set.pelvis_forward_local);
+  const Quat heading_from_world = heading.rotation.conjugate();
+  int n = 0, sensor_slot = 0;
+  for (int i = 0; i < set.count; ++i) {
+    if ((live & (1u << i)) == 0) continue;
+    const SensorSample& s = samples[static_cast<std::size_t>(i)];
+    const Vec3 p = heading_from_world * (s.position - heading.translation);
+    Quat q = heading_from_world * s.orientation;
+    if (reference != nullptr) q = same_hemisphere(q, reference[sensor_slot]);
+    out[n++] = p.x();
+    out[n++] = p.y();
+    out[n++] = p.z();
+    out[n++] = q.w();
+    out[n++] = q.x();
+    out[n++] = q.y();
+    out[n++] = q.z();
+    ++sensor_slot;
+  }
+  return n;
+}
+
+}  // namespace
+
+Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
+  if (!state_ || out == nullptr) return Result::invalid_argument;
+  State& s = *state_;
+  const BlobView& blob = *s.blob;
+  const ReconstructorConfig& cfg = s.config;
+  const auto start = Clock::now();
+  const int sensor_count = s.sensor_set.count;
+  const std::uint32_t enabled = cfg.enabled_sensors & s.all_sensors;
+
+  // 1. Histories, bridging, liveness.
+  std::array<SensorSample, kMaxSensors> now{};
+  std::uint32_t live = 0, predicted = 0, lost = 0;
+  for (int i = 0; i < sensor_count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const std::uint32_t bit = 1u << i;
+    if ((enabled & bit) == 0) continue;
+    SensorHistory& h = s.history[k];
+    if ((frame.tracked & bit) != 0) {
+      h.push_tracked(frame.time_s, frame.samples[k]);
+      live |= bit;
+    } else if (h.ever_tracked && (frame.time_s - h.last_tracked_time <= cfg.bridge_s || i == 0)) {
+      // The pelvis is never dropped: past the bridge it holds its last prediction.
+      const double t = i == 0 ? std::min(frame.time_s, h.last_tracked_time + cfg.bridge_s) : frame.time_s;
+      h.push(frame.time_s, h.predict(t));
+      live |= bit;
+      predicted |= bit;
+    } else {
+      lost |= bit;
+    }
+    if (h.count > 0) now[k] = h.sample[static_cast<std::size_t>(h.newest)];
+  }
+  if ((live & 1u) == 0) return Result::invalid_argument;  // the pelvis was never tracked
+
+  // 2. Features of every sensor (lost ones are masked out of the search below).
+  const auto t_features = Clock::now();
+  std::array<SensorSample, kMaxSensors> before{}, before2{};
+  for (int i = 0; i < sensor_count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (s.history[k].count == 0) {
+      before[k] = before2[k] = now[k];
+      continue;
+    }
+    before[k] = s.history[k].at(frame.time_s - s.dt_s);
+    before2[k] = s.history[k].at(frame.time_s - 2.0 * s.dt_s);
+  }
+  const auto n_sensors = static_cast<std::size_t>(sensor_count);
+  SensorFeatureJob features{&s.sensor_set, {now.data(), n_sensors}, {before.data(), n_sensors},
+                            {before2.data(), n_sensors}, s.dt_s,
+                            {s.raw.data(), static_cast<std::size_t>(s.feature_dimension)}};
+  if (Result r = features.run(); failed(r)) return r;
+  const auto dims = static_cast<std::size_t>(s.feature_dimension);
+  if (Result r = blob.standardise({s.raw.data(), dims}, {s.standardised.data(), dims}); failed(r)) return r;
+  out->times.features_us = micros_since(t_features);
+
+  // 3. k nearest neighbours over the live sensors.
+  const auto t_knn = Clock::now();
+  const bool uses_database = cfg.method != ReconstructionMethod::kIkOnly;
+  std::swap(s.neighbours, s.previous);
+  s.previous_count = s.neighbour_count;
+  s.neighbour_count = 0;
+  int masked_count = 0;
+  for (std::size_t d = 0; d < dims; ++d) {
+    if ((live & (1u << s.sensor_of_dimension[d])) != 0) s.masked_dims[static_cast<std::size_t>(masked_count++)] = static_cast<std::uint16_t>(d);
+  }
+  auto masked_distance = [&](const float* row) {
+    float sum = 0.0f;
+    for (int m = 0; m < masked_count; ++m) {
+      const std::uint16_t d = s.masked_dims[static_cast<std::size_t>(m)];
+      const float diff = row[d] - s.standardised[d];
+      sum += diff * diff;
+    }
+    return sum;
+  };
+  const int k = cfg.k;
+  if (uses_database) {
+    if (live == s.all_sensors) {
+      int count = 0;
+      KnnSearchJob search{&blob, {s.standardised.data(), dims}, k, cfg.knn_epsilon, cfg.knn_max_leaves,
+                          {s.neighbours.data(), static_cast<std::size_t>(k)}, &count};
+      if (Result r = search.run(); failed(r)) return r;
+      s.neighbour_count = count;
+    } else {
+      // Exact scan on the live sensors' dimensions (the tree's bound holds for the full metric only).
+      int count = 0;
+      const std::uint32_t n = blob.pose_count();
+      for (std::uint32_t pos = 0; pos < n; ++pos) {
+        const float dist = masked_distance(blob.feature_row(pos));
+        if (count == k && dist >= s.neighbours[static_cast<std::size_t>(k - 1)].distance_sq) continue;
+        int at = count < k ? count++ : k - 1;
+        while (at > 0 && s.neighbours[static_cast<std::size_t>(at - 1)].distance_sq > dist) {
+          s.neighbours[static_cast<std::size_t>(at)] = s.neighbours[static_cast<std::size_t>(at - 1)];
+          --at;
+        }
+        s.neighbours[static_cast<std::size_t>(at)] = {blob.permutation()[pos], dist};
+      }
+      s.neighbour_count = count;
+    }
+  }
+  out->times.knn_us = micros_since(t_knn);
+  out->nearest_distance_sq =
+      s.neighbour_count > 0 ? s.neighbours[0].distance_sq : std::numeric_limits<float>::infinity();
+
+  // 4. The local model's training set and the prediction.
+  const auto t_model = Clock::now();
+  Pose& pose = s.work;
+  pose = s.base_pose;
+  out->regression_fell_back = false;
+  int m = 0;
+  if (uses_database) {
+    if (cfg.method == ReconstructionMethod::kGlobalKernelCca) {
+      for (int i = 0; i < s.global_count; ++i) {
+        const std::uint32_t p = s.global_poses[static_cast<std::size_t>(i)];
+        s.training_poses[static_cast<std::size_t>(m)] = p;
+        s.training_distances[static_cast<std::size_t>(m)] = masked_distance(blob.feature_row(blob.inverse_permutation()[p]));
+        ++m;
+      }
+    } else {
+      for (int i = 0; i < s.neighbour_count; ++i) {
+        s.training_poses[static_cast<std::size_t>(m)] = s.neighbours[static_cast<std::size_t>(i)].pose;
+        s.training_distances[static_cast<std::size_t>(m)] = s.neighbours[static_cast<std::size_t>(i)].distance_sq;
+        ++m;
+      }
+      if (cfg.include_previous_neighbours) {
+        for (int i = 0; i < s.previous_count; ++i) {
+          const std::uint32_t p = s.previous[static_cast<std::size_t>(i)].pose;
+          bool duplicate = false;
+          for (int j = 0; j < m && !duplicate; ++j) duplicate = s.training_poses[static_cast<std::size_t>(j)] == p;
+          if (duplicate) continue;
+          s.training_poses[static_cast<std::size_t>(m)] = p;
+          s.training_distances[static_cast<std::size_t>(m)] = masked_distance(blob.feature_row(blob.inverse_permutation()[p]));
+          ++m;
+        }
+      }
+    }
+  }
+  int din = 0;
+  const int dout = 4 * s.output_joint_count;
+  if (m > 0) {
+    // Query inputs, and the quaternion references of the sensors (the query's own).
+    din = sensor_inputs(s.sensor_set, live, {now.data(), n_sensors}, nullptr, s.query.data());
+    std::array<Quat, kMaxSensors> reference{};
+    for (int i = 0; i < din / 7; ++i) {
+      const float* q = &s.query[static_cast<std::size_t>(7 * i + 3)];
+      reference[static_cast<std::size_t>(i)] = Quat(q[0], q[1], q[2], q[3]);
+    }
+    std::array<SensorSample, kMaxSensors> db_samples{};
+    std::array<Quat, kMaxJoints> output_reference{};
+    for (int i = 0; i < m; ++i) {
+      const std::uint32_t p = s.training_poses[static_cast<std::size_t>(i)];
+      Pose db;
+      db.joint_count = 0;
+      if (Result r = blob.load_pose(p, &db); failed(r)) return r;
+      ForwardKinematicsJob fk{&s.skeleton, &db, {s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count())}};
+      if (Result r = fk.run(); failed(r)) return r;
+      for (int j = 0; j < sensor_count; ++j) {
+        const Transform& t = s.world[static_cast<std::size_t>(s.sensor_set.sensors[static_cast<std::size_t>(j)].joint)];
+        db_samples[static_cast<std::size_t>(j)] = {t.translation, t.rotation};
+      }
+      (void)sensor_inputs(s.sensor_set, live, {db_samples.data(), n_sensors}, reference.data(),
+                          &s.inputs[static_cast<std::size_t>(i * din)]);
+      float* y = &s.outputs[static_cast<std::size_t>(i * dout)];
+      for (int o = 0; o < s.output_joint_count; ++o) {
+        Quat q = db.local_rotations[static_cast<std::size_t>(s.output_joints[static_cast<std::size_t>(o)])];
+        if (i == 0) output_reference[static_cast<std::size_t>(o)] = q;
+        q = same_hemisphere(q, output_reference[static_cast<std::size_t>(o)]);
+        y[4 * o + 0] = q.w();
+        y[4 * o + 1] = q.x();
+        y[4 * o + 2] = q.y();
+        y[4 * o + 3] = q.z();
+      }
+    }
+    LocalRegressionConfig rc = cfg.regression;
+    switch (cfg.method) {
+      case ReconstructionMethod::kNearest: rc.method = RegressionMethod::kNearest; break;
+      case ReconstructionMethod::kBlend: rc.method = RegressionMethod::kBlend; break;
+      case ReconstructionMethod::kLocalLinear: rc.method = RegressionMethod::kLocalLinear; break;
+      default: rc.method = RegressionMethod::kKernelCca; break;
+    }
+    if (rc.method == RegressionMethod::kBlend && rc.blend_count == 0) rc.blend_count = std::min(m, k);
+    LocalRegressionInfo info;
+    const bool global = cfg.method == ReconstructionMethod::kGlobalKernelCca;
+    LocalRegressionJob job{rc,
+                           {s.inputs.data(), static_cast<std::size_t>(m * din)},
+                           {s.outputs.data(), static_cast<std::size_t>(m * dout)},
+                           global ? std::span<const float>{} : std::span<const float>{s.training_distances.data(), static_cast<std::size_t>(m)},
+                           m,
+                           din,
+                           dout,
+                           {s.query.data(), static_cast<std::size_t>(din)},
+                           {s.prediction.data(), static_cast<std::size_t>(dout)},
+                           s.scratch.get(),
+                           &info};
+    if (Result r = job.run(); failed(r)) return r;
+    out->regression_fell_back = info.fallback != RegressionFallback::kNone;
+    for (int o = 0; o < s.output_joint_count; ++o) {
+      const float* q = &s.prediction[static_cast<std::size_t>(4 * o)];
+      Quat rotation(q[0], q[1], q[2], q[3]);
+      const float norm = rotation.norm();
+      rotation = norm > 1e-6f && std::isfinite(norm) ? Quat(rotation.coeffs() / norm)
+                                                     : output_reference[static_cast<std::size_t>(o)];
+      pose.local_rotations[static_cast<std::size_t>(s.output_joints[static_cast<std::size_t>(o)])] = rotation;
+    }
+  }
+  out->neighbours = m;
+  out->times.model_us = micros_since(t_model);
+
+  // 5. Root from the pelvis sensor.
+  const auto t_pose = Clock::now();
+  pose.local_translations[0] = now[0].position;
+  pose.local_rotations[0] = now[0].orientation.normalized();
+  out->times.pose_us = micros_since(t_pose);
+
+  // 6. Temporal filter.
+  const auto t_filter = Clock::now();
+  if (cfg.temporal_filter) {
+    if (Result r = s.filter.run(pose, &pose); failed(r)) return r;
+  }
+  out->times.filter_us = micros_since(t_filter);
+
+  // 7. Limbs onto their sensors.
+  const auto t_ik = Clock::now();
+  if (cfg.ik) {
+    LimbTargetList targets;
+    for (int i = 1; i < sensor_count; ++i) {
+      const auto kk = static_cast<std::size_t>(i);
+      if ((live & (1u << i)) == 0 || !s.has_limb[kk]) continue;
+      (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, cfg.ik_options});
+    }
+    if (targets.count > 0) {
+      MultiLimbIkJob ik{&s.skeleton, &pose, &targets, {s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count())},
+                        false, {}};
+      if (Result r = ik.run(); failed(r)) return r;
+    }
+  }
+  out->times.ik_us = micros_since(t_ik);
+
+  out->pose = pose;
+  out->live = live;
+  out->predicted = predicted;
+  out->lost = lost;
+  out->times.total_us = micros_since(start);
+  return Result::ok;
+}
+
+}  // namespace sparsecap

@@ -1,0 +1,385 @@
+#include "bake.h"
+
+#include <fnmatch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+#include "motion_ops.h"
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/core/sensor_features.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace sparsecap::bake {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+bool matches_any(const std::string& path, const std::vector<std::string>& globs) {
+  return std::any_of(globs.begin(), globs.end(),
+                     [&](const std::string& g) { return fnmatch(g.c_str(), path.c_str(), 0) == 0; });
+}
+
+struct PresetSensor {
+  const char* name;
+  std::vector<const char*> joints;  // alternatives, first found wins
+};
+
+struct Preset {
+  const char* name;
+  std::vector<PresetSensor> sensors;  // the first five are the default set
+};
+
+const std::vector<Preset>& presets() {
+  static const std::vector<Preset> kPresets = {
+      {"cmu-daz",
+       {{"pelvis", {"hip"}}, {"lhand", {"lHand"}}, {"rhand", {"rHand"}}, {"lankle", {"lFoot"}},
+        {"rankle", {"rFoot"}}, {"head", {"head"}}}},
+      {"cmu-iclone",
+       {{"pelvis", {"CC_Base_Hip"}}, {"lhand", {"CC_Base_L_Hand"}}, {"rhand", {"CC_Base_R_Hand"}},
+        {"lankle", {"CC_Base_L_Foot"}}, {"rankle", {"CC_Base_R_Foot"}}, {"head", {"CC_Base_Head"}}}},
+      {"cmu-hahne",
+       {{"pelvis", {"Hips"}}, {"lhand", {"LeftHand", "LeftWrist"}}, {"rhand", {"RightHand", "RightWrist"}},
+        {"lankle", {"LeftFoot", "LeftAnkle"}}, {"rankle", {"RightFoot", "RightAnkle"}}, {"head", {"Head"}}}},
+  };
+  return kPresets;
+}
+
+JointIndex find_preset_joint(const Skeleton& skeleton, const PresetSensor& sensor) {
+  for (const char* joint : sensor.joints) {
+    const JointIndex j = skeleton.find(joint);
+    if (j != kNoJoint) return j;
+  }
+  return kNoJoint;
+}
+
+const Preset* pick_preset(const Skeleton& skeleton, const std::string& name) {
+  for (const Preset& p : presets()) {
+    if (!name.empty()) {
+      if (name == p.name) return &p;
+      continue;
+    }
+    const bool all_found = std::all_of(p.sensors.begin(), p.sensors.begin() + 5, [&](const PresetSensor& s) {
+      return find_preset_joint(skeleton, s) != kNoJoint;
+    });
+    if (all_found) return &p;
+  }
+  return nullptr;
+}
+
+// The pelvis joint's facing direction in its own frame, from a reference pose: the character's
+// left (left hand minus right hand, horizontal) crossed with up. +Z when there are no hands.
+Vec3 pelvis_forward_local(const Skeleton& skeleton, const SensorSet& set, const Pose& reference) {
+  const int lhand = set.find("lhand"), rhand = set.find("rhand");
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  ForwardKinematicsJob fk{&skeleton, &reference, world};
+  if (fk.run() != Result::ok) return Vec3::UnitZ();
+  const Quat pelvis = world[static_cast<std::size_t>(set.sensors[0].joint)].rotation;
+  if (lhand < 0 || rhand < 0) return pelvis.conjugate() * Vec3::UnitZ();
+  Vec3 left = world[static_cast<std::size_t>(set.sensors[static_cast<std::size_t>(lhand)].joint)].translation -
+              world[static_cast<std::size_t>(set.sensors[static_cast<std::size_t>(rhand)].joint)].translation;
+  left.y() = 0.0f;
+  if (left.norm() < 1e-3f) return pelvis.conjugate() * Vec3::UnitZ();
+  const Vec3 forward = left.normalized().cross(Vec3::UnitY());
+  return (pelvis.conjugate() * forward).normalized();
+}
+
+std::string clip_label(const std::string& name, bool mirrored, double speed, int segment) {
+  std::string label = name;
+  if (segment > 0) label += " #" + std::to_string(segment + 1);
+  if (mirrored) label += " mirrored";
+  if (speed != 1.0) {
+    std::ostringstream s;
+    s << " x" << speed;
+    label += s.str();
+  }
+  if (label.size() > 63) label = label.substr(label.size() - 63);
+  return label;
+}
+
+void append_features(const Skeleton& skeleton, const SensorSet& set, double rate_hz, const std::vector<Pose>& poses,
+                     std::vector<float>& raw_features) {
+  const auto d = static_cast<std::size_t>(set.feature_dimension());
+  const auto n_sensors = static_cast<std::size_t>(set.count);
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  std::vector<std::array<SensorSample, kMaxSensors>> samples(poses.size());
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    ForwardKinematicsJob fk{&skeleton, &poses[i], world};
+    if (fk.run() != Result::ok) throw BakeError("forward kinematics failed");
+    for (std::size_t s = 0; s < n_sensors; ++s) {
+      const Transform& t = world[static_cast<std::size_t>(set.sensors[s].joint)];
+      samples[i][s] = {t.translation, t.rotation};
+    }
+  }
+  const std::size_t base = raw_features.size();
+  raw_features.resize(base + poses.size() * d);
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    // Backward differences; the history is clamped at the segment start (zero derivatives).
+    const std::size_t i1 = i >= 1 ? i - 1 : 0, i2 = i >= 2 ? i - 2 : 0;
+    SensorFeatureJob job{&set,
+                         std::span<const SensorSample>(samples[i].data(), n_sensors),
+                         std::span<const SensorSample>(samples[i1].data(), n_sensors),
+                         std::span<const SensorSample>(samples[i2].data(), n_sensors),
+                         static_cast<float>(1.0 / rate_hz),
+                         std::span<float>(raw_features.data() + base + i * d, d)};
+    if (job.run() != Result::ok) throw BakeError("feature computation failed");
+  }
+}
+
+}  // namespace
+
+std::vector<BakeSource> select_sources(const tools::ClipManifest& manifest, const std::vector<std::string>& includes,
+                                       const std::vector<std::string>& excludes) {
+  std::vector<BakeSource> out;
+  for (const tools::ClipManifestEntry& e : manifest.clips) {
+    if (!includes.empty() && !matches_any(e.path, includes)) continue;
+    if (matches_any(e.path, excludes)) continue;
+    out.push_back({e.path, e.file, e.true_fps, e.frame0_is_tpose, e.metres_per_unit()});
+  }
+  if (out.empty()) throw BakeError("no clip of the manifest matches the --include/--exclude globs");
+  return out;
+}
+
+std::vector<std::string> sensor_preset_names() {
+  std::vector<std::string> names;
+  for (const Preset& p : presets()) names.emplace_back(p.name);
+  return names;
+}
+
+SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset_name,
+                          const std::vector<std::string>& sensors, const MetricWeights& weights) {
+  const Preset* preset = pick_preset(skeleton, preset_name);
+  if (!preset_name.empty() && preset == nullptr) {
+    throw BakeError("unknown sensor preset '" + preset_name + "' (known: cmu-daz, cmu-iclone, cmu-hahne)");
+  }
+  std::vector<std::string> entries = sensors;
+  if (entries.empty()) {
+    if (preset == nullptr) {
+      throw BakeError("no sensor preset fits this skeleton (root '" + std::string(skeleton.name(0)) +
+                      "'): name the sensors with --sensors name=joint,...");
+    }
+    for (std::size_t i = 0; i < 5; ++i) entries.emplace_back(preset->sensors[i].name);
+  }
+  SensorSet set;
+  set.weights = weights;
+  for (const std::string& entry : entries) {
+    const auto eq = entry.find('=');
+    const std::string name = entry.substr(0, eq);
+    JointIndex joint = kNoJoint;
+    if (eq != std::string::npos) {
+      const std::string joint_name = entry.substr(eq + 1);
+      joint = skeleton.find(joint_name);
+      if (joint == kNoJoint) throw BakeError("sensor '" + name + "': the skeleton has no joint '" + joint_name + "'");
+    } else {
+      if (preset == nullptr) throw BakeError("sensor '" + name + "' needs a joint (name=joint): no preset fits");
+      const auto it = std::find_if(preset->sensors.begin(), preset->sensors.end(),
+                                   [&](const PresetSensor& s) { return name == s.name; });
+      if (it == preset->sensors.end()) {
+        throw BakeError("preset " + std::string(preset->name) + " has no sensor '" + name +
+                        "' (pelvis, lhand, rhand, lankle, rankle, head)");
+      }
+      joint = find_preset_joint(skeleton, *it);
+      if (joint == kNoJoint) throw BakeError("the skeleton lacks the joint of preset sensor '" + name + "'");
+    }
+    if (set.add(name, joint) != Result::ok) {
+      throw BakeError("sensor '" + name + "' cannot be added (duplicate, name too long, or more than " +
+                      std::to_string(kMaxSensors) + " sensors)");
+    }
+  }
+  if (set.count == 0 || set.sensors[0].name_view() != "pelvis") {
+    throw BakeError("the first sensor must be 'pelvis' (it defines the heading frame)");
+  }
+  if (set.feature_dimension() == 0) throw BakeError("every metric weight is zero");
+  return set;
+}
+
+tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const BakeOptions& options,
+                               BakeReport* out_report) {
+  if (sources.empty()) throw BakeError("nothing to bake: no source clips");
+  if (!(options.rate_hz > 0.0) || options.speeds.empty()) throw BakeError("the database rate and speeds must be positive");
+  for (double s : options.speeds) {
+    if (!(s > 0.0)) throw BakeError("playback speeds must be positive");
+  }
+  BakeReport report;
+  tools::BlobContents contents;
+  tools::SourceHasher hasher;
+  std::vector<float> raw_features;
+  std::vector<JointIndex> twins;
+  std::optional<Pose> calibration;
+  const float max_head_rad = degrees_to_radians(options.max_head_rotation_deg);
+  double t_read = 0.0, t_features = 0.0;
+
+  for (std::size_t source_index = 0; source_index < sources.size(); ++source_index) {
+    const BakeSource& source = sources[source_index];
+    const auto t0 = Clock::now();
+    std::ifstream in(source.file, std::ios::binary);
+    if (!in) throw BakeError(source.name + ": cannot open " + source.file.string());
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    hasher.add(source.name, std::as_bytes(std::span<const char>(text.data(), text.size())));
+    tools::BvhReadOptions read_options;
+    read_options.fps_override = source.fps;
+    const tools::BvhReadResult read = tools::read_bvh(text, read_options);
+    if (!read.ok()) throw BakeError(read.error->format(source.name));
+    const tools::BvhClip& clip = read.clip;
+
+    Skeleton skeleton;
+    if (tools::bvh_to_skeleton(clip, source.metres_per_unit, skeleton) != Result::ok) {
+      throw BakeError(source.name + ": its hierarchy cannot be a skeleton");
+    }
+    if (source_index == 0) {
+      contents.skeleton = skeleton;
+      contents.sensor_set = make_sensor_set(skeleton, options.preset, options.sensors, options.weights);
+      if (options.mirror) {
+        std::string why;
+        twins = mirror_map(skeleton, &why);
+        if (twins.empty()) throw BakeError(source.name + ": cannot mirror: " + why);
+      }
+    } else if (!skeleton.same_structure(contents.skeleton, 1e-4f)) {
+      throw BakeError(source.name + ": its skeleton differs from the first clip's (" + sources[0].name +
+                      "); one database holds one skeleton");
+    }
+
+    BakeClipReport clip_report{source.name, clip.frame_count, 0, 0};
+    const int first_frame = source.frame0_is_tpose ? 1 + options.blend_in_frames : 0;
+    std::vector<Pose> all(static_cast<std::size_t>(std::max(0, clip.frame_count)));
+    for (int f = 0; f < clip.frame_count; ++f) {
+      if (tools::bvh_frame_to_pose(clip, f, source.metres_per_unit, all[static_cast<std::size_t>(f)]) != Result::ok) {
+        throw BakeError(source.name + ": frame " + std::to_string(f) + " cannot be converted to a pose");
+      }
+    }
+    if (source.frame0_is_tpose && !calibration && !all.empty()) calibration = all[0];
+
+    // Split the searchable frames into runs free of corrupt (head-flipped) frames.
+    const JointIndex head = find_head_joint(skeleton);
+    std::vector<std::pair<int, int>> runs;  // [begin, end) file frames
+    for (int f = first_frame; f < clip.frame_count;) {
+      if (head_is_flipped(all[static_cast<std::size_t>(f)], head, max_head_rad)) {
+        ++clip_report.dropped_head_frames;
+        ++f;
+        continue;
+      }
+      int end = f;
+      while (end < clip.frame_count && !head_is_flipped(all[static_cast<std::size_t>(end)], head, max_head_rad)) ++end;
+      runs.emplace_back(f, end);
+      f = end;
+    }
+    const double source_rate = 1.0 / clip.frame_time_s;
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      const std::vector<Pose> run(all.begin() + runs[r].first, all.begin() + runs[r].second);
+      if (run.size() < 3) continue;  // too short for derivatives
+      for (int mirrored = 0; mirrored <= (options.mirror ? 1 : 0); ++mirrored) {
+        for (double speed : options.speeds) {
+          std::vector<Pose> poses = resample(run, source_rate, options.rate_hz, speed);
+          if (mirrored) {
+            for (Pose& p : poses) p = mirror(p, twins);
+          }
+          tools::BlobClip entry;
+          entry.name = clip_label(source.name, mirrored != 0, speed, static_cast<int>(r));
+          entry.first_pose = static_cast<std::uint32_t>(contents.root_translations.size());
+          entry.pose_count = static_cast<std::uint32_t>(poses.size());
+          entry.rate_hz = static_cast<float>(options.rate_hz);
+          entry.source_frame_offset = static_cast<std::uint32_t>(runs[r].first);
+          entry.flags = mirrored ? 1u : 0u;
+          contents.clips.push_back(entry);
+          for (const Pose& p : poses) {
+            contents.root_translations.push_back(p.local_translations[0]);
+            for (int j = 0; j < p.joint_count; ++j) {
+              contents.rotations.push_back(p.local_rotations[static_cast<std::size_t>(j)].normalized());
+            }
+          }
+          clip_report.poses += poses.size();
+        }
+      }
+    }
+    t_read += seconds_since(t0);
+    report.dropped_head_frames += clip_report.dropped_head_frames;
+    report.clips.push_back(clip_report);
+    if (options.progress) options.progress(source_index + 1, sources.size(), contents.root_translations.size());
+  }
+
+  const std::size_t n = contents.root_translations.size();
+  if (n == 0) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
+  const auto d = static_cast<std::size_t>(contents.sensor_set.feature_dimension());
+
+  // Direction the pelvis faces in its own frame, from the calibration T-pose (or the first pose).
+  Pose reference = calibration ? *calibration : Pose::rest(contents.skeleton);
+  contents.sensor_set.pelvis_forward_local = pelvis_forward_local(contents.skeleton, contents.sensor_set, reference);
+  {
+    // Features need the heading, hence the forward axis: computed once every pose is in.
+    const auto t2 = Clock::now();
+    std::vector<Pose> clip_poses;
+    for (const tools::BlobClip& c : contents.clips) {
+      clip_poses.resize(c.pose_count);
+      for (std::uint32_t i = 0; i < c.pose_count; ++i) {
+        Pose& p = clip_poses[i];
+        p = Pose::rest(contents.skeleton);
+        const std::size_t pose = c.first_pose + i;
+        p.local_translations[0] = contents.root_translations[pose];
+        for (int j = 0; j < p.joint_count; ++j) {
+          p.local_rotations[static_cast<std::size_t>(j)] =
+              contents.rotations[pose * static_cast<std::size_t>(p.joint_count) + static_cast<std::size_t>(j)];
+        }
+      }
+      append_features(contents.skeleton, contents.sensor_set, options.rate_hz, clip_poses, raw_features);
+    }
+    t_features += seconds_since(t2);
+  }
+
+  // Standardise: per-dimension mean; per-term scale sqrt(c_term / total variance of the term),
+  // so each term's expected squared distance is its weight.
+  std::vector<double> mean(d, 0.0), var(d, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) mean[k] += raw_features[i * d + k];
+  }
+  for (double& m : mean) m /= static_cast<double>(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) {
+      const double dev = raw_features[i * d + k] - mean[k];
+      var[k] += dev * dev;
+    }
+  }
+  for (double& v : var) v /= static_cast<double>(n);
+  contents.normalisation_mean.assign(mean.begin(), mean.end());
+  contents.normalisation_scale.assign(d, 1.0f);
+  std::size_t k0 = 0;
+  for (int t = 0; t < kFeatureTermCount; ++t) {
+    const auto term = static_cast<FeatureTerm>(t);
+    const float c = contents.sensor_set.weights[term];
+    if (!(c > 0.0f)) continue;
+    const std::size_t width = static_cast<std::size_t>(feature_term_width(term) * contents.sensor_set.count);
+    double total = 0.0;
+    for (std::size_t k = k0; k < k0 + width; ++k) total += var[k];
+    const double scale = total > 1e-18 ? std::sqrt(c / total) : std::sqrt(static_cast<double>(c));
+    for (std::size_t k = k0; k < k0 + width; ++k) contents.normalisation_scale[k] = static_cast<float>(scale);
+    k0 += width;
+  }
+  contents.features.resize(n * d);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) {
+      contents.features[i * d + k] =
+          (raw_features[i * d + k] - contents.normalisation_mean[k]) * contents.normalisation_scale[k];
+    }
+  }
+  contents.calibration_pose = calibration;
+  contents.source_hash = hasher.digest();
+
+  report.poses = n;
+  report.feature_dimension = static_cast<int>(d);
+  report.have_calibration_pose = calibration.has_value();
+  report.seconds_read = t_read;
+  report.seconds_features = t_features;
+  tools::BlobBytes bytes = tools::build_blob(contents, options.build, &report.build);
+  if (out_report != nullptr) *out_report = std::move(report);
+  return bytes;
+}
+
+}  // namespace sparsecap::bake

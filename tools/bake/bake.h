@@ -1,0 +1,99 @@
+// The database bake: BVH clips in, a verified-format blob out (docs/blob-format.md).
+// Reads every source, converts it to the database skeleton's poses, drops the converter's
+// T-pose and blend-in frames and corrupt (head-flipped) frames, resamples to the database rate,
+// optionally mirrors, computes the heading-frame sensor features of every pose, standardises
+// them with database statistics and hands everything to the blob builder.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "sparsecap/core/sensor_set.h"
+#include "sparsecap/tools/blob_builder.h"
+#include "sparsecap/tools/clip_manifest.h"
+
+namespace sparsecap::bake {
+
+/// A bake failure; the message names the clip and the reason.
+class BakeError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// One input clip.
+struct BakeSource {
+  /// Name stored in the blob's clip table (the manifest path, or the file name).
+  std::string name;
+  std::filesystem::path file;
+  /// Real frame rate; 0 means trust the file header.
+  double fps = 0.0;
+  /// File frame 0 is a T-pose: it becomes the calibration reference (the first one seen) and
+  /// file frames [0, blend_in_frames] are not searchable poses.
+  bool frame0_is_tpose = false;
+  float metres_per_unit = 0.01f;
+};
+
+/// Sources from a manifest: rows whose path matches any include glob (all rows when there is
+/// none) and no exclude glob (fnmatch, '*' also matches '/'). Fails (BakeError) when nothing
+/// matches.
+std::vector<BakeSource> select_sources(const tools::ClipManifest& manifest, const std::vector<std::string>& includes,
+                                       const std::vector<std::string>& excludes);
+
+/// The names of the presets: "cmu-daz", "cmu-iclone", "cmu-hahne".
+std::vector<std::string> sensor_preset_names();
+
+/// Builds the sensor set for a skeleton. preset: one of sensor_preset_names(), or empty to pick
+/// the preset whose joints the skeleton has. sensors: empty for the preset's five (pelvis,
+/// lhand, rhand, lankle, rankle); otherwise entries "name" (a sensor of the preset, which also
+/// knows "head") or "name=joint". The pelvis sensor must come first. Fails (BakeError) on an
+/// unknown preset, sensor or joint.
+SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset, const std::vector<std::string>& sensors,
+                          const MetricWeights& weights);
+
+struct BakeOptions {
+  std::string preset;
+  std::vector<std::string> sensors;
+  MetricWeights weights{};
+  double rate_hz = 60.0;
+  /// Playback speeds each clip is resampled at (1 = as captured); more speeds, more poses.
+  std::vector<double> speeds{1.0};
+  /// Also add every clip mirrored left/right.
+  bool mirror = false;
+  /// Frames after a frame-0 T-pose that blend into the capture (mocap/README.md: 1 to 9).
+  int blend_in_frames = 9;
+  /// Frames whose local head rotation exceeds this are corrupt and dropped (degrees).
+  float max_head_rotation_deg = 120.0f;
+  tools::BlobBuildOptions build{};
+  /// Called after each source with (sources done, sources total, poses so far); may be empty.
+  std::function<void(std::size_t, std::size_t, std::size_t)> progress;
+};
+
+struct BakeClipReport {
+  std::string name;
+  int source_frames = 0;
+  int dropped_head_frames = 0;
+  std::size_t poses = 0;
+};
+
+struct BakeReport {
+  std::vector<BakeClipReport> clips;
+  std::size_t poses = 0;
+  int feature_dimension = 0;
+  int dropped_head_frames = 0;
+  bool have_calibration_pose = false;
+  double seconds_read = 0.0;
+  double seconds_features = 0.0;
+  tools::BlobBuildReport build{};
+};
+
+/// Bakes the sources into blob bytes; BakeError naming the clip on an unreadable or malformed
+/// file, a clip whose skeleton differs from the first clip's, or nothing left to bake.
+tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const BakeOptions& options,
+                               BakeReport* out_report = nullptr);
+
+}  // namespace sparsecap::bake

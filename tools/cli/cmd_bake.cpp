@@ -1,0 +1,152 @@
+// sparsecap-tool bake: BVH clips (files or a clips.tsv manifest) into a motion database blob.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "../bake/bake.h"
+#include "commands.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace sparsecap::cli {
+namespace {
+
+struct BakeArgs {
+  std::string output;
+  std::string preset;
+  std::vector<std::string> sensors;
+  std::vector<float> weights;
+  double rate_hz = 60.0;
+  std::vector<double> speeds{1.0};
+  bool mirror = false;
+  std::string manifest;
+  std::vector<std::string> includes, excludes;
+  std::vector<std::string> files;
+  bool files_tpose = false;
+  std::string units;
+  double fps = 0.0;
+  int pca_dimension = 0;
+  int leaf_size = 16;
+  bool quiet = false;
+};
+
+int run_bake(const BakeArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  std::vector<bake::BakeSource> sources;
+  if (!a.manifest.empty()) {
+    const tools::ClipManifestResult m = tools::read_clip_manifest(a.manifest);
+    if (!m.ok()) {
+      std::fprintf(stderr, "sparsecap-tool bake: %s\n", m.error->format(a.manifest).c_str());
+      return 1;
+    }
+    sources = bake::select_sources(m.manifest, a.includes, a.excludes);
+  } else {
+    std::optional<float> units;
+    if (!a.units.empty()) {
+      units = tools::parse_metres_per_unit(a.units);
+      if (!units) {
+        std::fprintf(stderr, "sparsecap-tool bake: --units '%s' is not m, cm, mm, in, cmu or a number\n", a.units.c_str());
+        return 1;
+      }
+    }
+    for (const std::string& f : a.files) {
+      sources.push_back({f, f, a.fps, a.files_tpose, units ? *units : tools::guess_metres_per_unit(f)});
+    }
+  }
+  bake::BakeOptions options;
+  options.preset = a.preset;
+  options.sensors = a.sensors;
+  if (!a.weights.empty()) {
+    if (a.weights.size() != kFeatureTermCount) {
+      std::fprintf(stderr, "sparsecap-tool bake: --weights takes 6 numbers (c_p c_q c_v c_w c_d c_e)\n");
+      return 1;
+    }
+    for (std::size_t i = 0; i < a.weights.size(); ++i) options.weights.c[i] = a.weights[i];
+  }
+  options.rate_hz = a.rate_hz;
+  options.speeds = a.speeds;
+  options.mirror = a.mirror;
+  options.build.pca_dimension = a.pca_dimension;
+  options.build.leaf_size = a.leaf_size;
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  if (!a.quiet) {
+    options.progress = [tty, start](std::size_t done, std::size_t total, std::size_t poses) {
+      const double s = std::chrono::duration<double>(Clock::now() - start).count();
+      if (tty) {
+        std::fprintf(stderr, "\rbake: read %zu/%zu clips, %zu poses, %.1f s", done, total, poses, s);
+        if (done == total) std::fprintf(stderr, "\n");
+      } else if (done == total || done % 10 == 0) {
+        std::fprintf(stderr, "bake: read %zu/%zu clips, %zu poses, %.1f s\n", done, total, poses, s);
+      }
+    };
+  }
+  bake::BakeReport report;
+  const tools::BlobBytes bytes = bake::bake_database(sources, options, &report);
+  tools::write_blob_file(a.output, bytes);
+  const double total_s = std::chrono::duration<double>(Clock::now() - start).count();
+  if (!a.quiet) {
+    for (const bake::BakeClipReport& c : report.clips) {
+      if (c.dropped_head_frames > 0) {
+        std::fprintf(stderr, "bake: %s: dropped %d frames with the head turned beyond 120 degrees\n", c.name.c_str(),
+                     c.dropped_head_frames);
+      }
+    }
+  }
+  std::printf("baked %s: %zu clips, %zu poses, %d corrupt frames dropped, calibration pose %s\n", a.output.c_str(),
+              report.clips.size(), report.poses, report.dropped_head_frames,
+              report.have_calibration_pose ? "kept" : "absent");
+  std::printf("  features D=%d, tree on d=%d PCA dims (%.1f%% variance), %u nodes, depth %u, %d animated joints\n",
+              report.feature_dimension, report.build.pca_dimension,
+              100.0 * report.build.explained_variance, report.build.node_count, report.build.tree_depth,
+              report.build.animated_joint_count);
+  std::printf("  %llu bytes (%.0f bytes/pose); read %.2f s, features %.2f s, PCA %.2f s, tree %.2f s, write %.2f s, total %.2f s\n",
+              static_cast<unsigned long long>(report.build.file_size), report.build.bytes_per_pose, report.seconds_read,
+              report.seconds_features, report.build.seconds_pca, report.build.seconds_tree, report.build.seconds_write,
+              total_s);
+  return 0;
+}
+
+}  // namespace
+
+void add_bake_command(CLI::App& app, int& exit_status) {
+  auto args = std::make_shared<BakeArgs>();
+  CLI::App* cmd = app.add_subcommand("bake", "Bake BVH clips into a motion database blob");
+  cmd->add_option("-o,--output", args->output, "Blob file to write")->required();
+  cmd->add_option("--preset", args->preset, "Sensor preset: cmu-daz, cmu-iclone, cmu-hahne (default: the one that fits)");
+  cmd->add_option("--sensors", args->sensors,
+                  "Sensors, comma-separated: preset names (pelvis,lhand,rhand,lankle,rankle,head) or name=joint; pelvis first")
+      ->delimiter(',');
+  cmd->add_option("--weights", args->weights, "Metric weights c_p,c_q,c_v,c_w,c_d,c_e (default 0.6,0.2,0.2,0,0,0)")
+      ->delimiter(',');
+  cmd->add_option("--rate", args->rate_hz, "Database rate in Hz (clips are resampled)")->check(CLI::PositiveNumber);
+  cmd->add_option("--speeds", args->speeds, "Playback speeds to resample each clip at, comma-separated (augmentation)")
+      ->delimiter(',');
+  cmd->add_flag("--mirror", args->mirror, "Also add every clip mirrored left/right");
+  auto* manifest = cmd->add_option("--manifest", args->manifest, "A manifest in the clips.tsv format");
+  cmd->add_option("--include", args->includes, "Glob on the manifest's path column; repeatable")->needs(manifest);
+  cmd->add_option("--exclude", args->excludes, "Glob on the manifest's path column; repeatable")->needs(manifest);
+  auto* files = cmd->add_option("files", args->files, "BVH files (instead of --manifest)");
+  files->excludes(manifest);
+  cmd->add_flag("--tpose", args->files_tpose, "BVH files: frame 0 is a T-pose (calibration reference)")->needs(files);
+  cmd->add_option("--fps", args->fps, "BVH files: true frame rate, overriding the headers")->needs(files);
+  cmd->add_option("--units", args->units, "BVH files: m, cm, mm, in, cmu or metres per unit (default: guessed)")->needs(files);
+  cmd->add_option("--pca-dim", args->pca_dimension, "Dimensions the kd-tree splits on (0: by explained variance)");
+  cmd->add_option("--leaf-size", args->leaf_size, "Most points per kd-tree leaf")->check(CLI::Range(1, 256));
+  cmd->add_flag("-q,--quiet", args->quiet, "No progress output");
+  cmd->callback([args, &exit_status] {
+    if (args->manifest.empty() && args->files.empty()) {
+      throw CLI::ValidationError("bake", "give --manifest clips.tsv or BVH files");
+    }
+    try {
+      exit_status = run_bake(*args);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "sparsecap-tool bake: %s\n", e.what());
+      exit_status = 1;
+    }
+  });
+}
+
+}  // namespace sparsecap::cli

@@ -1,0 +1,143 @@
+#include "metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string_view>
+
+#include "sparsecap/core/sensor_features.h"
+
+namespace sparsecap::eval {
+namespace {
+
+bool contains_any(std::string_view name, std::initializer_list<std::string_view> parts) {
+  return std::any_of(parts.begin(), parts.end(), [&](std::string_view p) { return name.find(p) != std::string_view::npos; });
+}
+
+constexpr double kDegreesPerRadian = 57.29577951308232;
+
+}  // namespace
+
+MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints) {
+  MetricJoints out;
+  static constexpr std::string_view kDazBody[] = {"hip",     "abdomen", "chest",    "neck",     "head",
+                                                  "lCollar", "rCollar", "lShldr",   "rShldr",   "lForeArm",
+                                                  "rForeArm", "lHand",  "rHand",    "lThigh",   "rThigh",
+                                                  "lShin",   "rShin",   "lFoot",    "rFoot"};
+  bool daz = true;
+  for (std::string_view name : kDazBody) daz = daz && skeleton.find(name) != kNoJoint;
+  if (daz) {
+    for (std::string_view name : kDazBody) out.body.push_back(skeleton.find(name));
+  } else {
+    for (int j = 0; j < skeleton.joint_count(); ++j) {
+      const std::string_view name = skeleton.name(static_cast<JointIndex>(j));
+      if (!contains_any(name, {"Thumb", "Index", "Mid", "Ring", "Pinky", "Finger", "Toe", "Eye", "eye", "Jaw",
+                               "Tongue", "Teeth", "Facial", "Breast", "thumb", "index", "finger"})) {
+        out.body.push_back(static_cast<JointIndex>(j));
+      }
+    }
+  }
+  out.root = 0;
+  for (JointIndex j : sensor_joints) {
+    if (j == 0) continue;
+    out.end_effectors.push_back(j);
+    if (contains_any(skeleton.name(j), {"Foot", "foot", "Ankle", "ankle"})) out.feet.push_back(j);
+  }
+  return out;
+}
+
+void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
+                                 const MetricJoints& joints, double fps, const SkateThresholds& thresholds) {
+  const std::size_t n = std::min(predicted.size(), truth.size());
+  frames += n;
+  for (std::size_t f = 0; f < n; ++f) {
+    const FrameJoints& p = predicted[f];
+    const FrameJoints& t = truth[f];
+    const auto r = static_cast<std::size_t>(joints.root);
+    const Vec3 root_p = p.world_positions[r], root_t = t.world_positions[r];
+    for (JointIndex j : joints.body) {
+      const auto k = static_cast<std::size_t>(j);
+      position_error += (p.world_positions[k] - t.world_positions[k]).norm();
+      position_error_rr += ((p.world_positions[k] - root_p) - (t.world_positions[k] - root_t)).norm();
+      ++position_count;
+      rotation_error += rotation_angle_between(p.local_rotations[k], t.local_rotations[k]);
+      ++rotation_count;
+      const Vec3 d = rotation_log(p.local_rotations[k]) - rotation_log(t.local_rotations[k]);
+      mpjre += d.cwiseAbs().sum();
+      mpjre_count += 3;
+    }
+    for (JointIndex j : joints.end_effectors) {
+      const auto k = static_cast<std::size_t>(j);
+      ee_error += (p.world_positions[k] - t.world_positions[k]).norm();
+      ++ee_count;
+    }
+  }
+  // Jitter: third finite difference of positions times fps^3.
+  const double fps3 = fps * fps * fps;
+  for (std::size_t f = 3; f < n; ++f) {
+    for (JointIndex j : joints.body) {
+      const auto k = static_cast<std::size_t>(j);
+      auto third = [&](const std::vector<FrameJoints>& s) {
+        return (s[f].world_positions[k] - 3.0f * s[f - 1].world_positions[k] + 3.0f * s[f - 2].world_positions[k] -
+                s[f - 3].world_positions[k])
+            .norm();
+      };
+      jitter += third(predicted) * fps3;
+      jitter_gt += third(truth) * fps3;
+      ++jitter_count;
+    }
+  }
+  // Skate: predicted horizontal foot speed while the ground-truth foot is planted.
+  for (JointIndex j : joints.feet) {
+    const auto k = static_cast<std::size_t>(j);
+    float lowest = std::numeric_limits<float>::infinity();
+    for (std::size_t f = 0; f < n; ++f) lowest = std::min(lowest, truth[f].world_positions[k].y());
+    for (std::size_t f = 1; f < n; ++f) {
+      auto horizontal_speed = [&](const std::vector<FrameJoints>& s) {
+        Vec3 d = s[f].world_positions[k] - s[f - 1].world_positions[k];
+        d.y() = 0.0f;
+        return static_cast<double>(d.norm()) * fps;
+      };
+      const bool planted = truth[f].world_positions[k].y() < lowest + thresholds.height_margin_m &&
+                           horizontal_speed(truth) < thresholds.speed_mps;
+      if (!planted) continue;
+      skate += horizontal_speed(predicted);
+      ++skate_count;
+    }
+  }
+}
+
+void MetricAccumulator::merge(const MetricAccumulator& o) {
+  position_error += o.position_error;
+  position_error_rr += o.position_error_rr;
+  rotation_error += o.rotation_error;
+  mpjre += o.mpjre;
+  ee_error += o.ee_error;
+  position_count += o.position_count;
+  rotation_count += o.rotation_count;
+  mpjre_count += o.mpjre_count;
+  ee_count += o.ee_count;
+  jitter += o.jitter;
+  jitter_gt += o.jitter_gt;
+  jitter_count += o.jitter_count;
+  skate += o.skate;
+  skate_count += o.skate_count;
+  frames += o.frames;
+}
+
+Metrics MetricAccumulator::result() const {
+  auto mean = [](double sum, std::size_t count) { return count > 0 ? sum / static_cast<double>(count) : 0.0; };
+  Metrics m;
+  m.mpjpe_cm = 100.0 * mean(position_error, position_count);
+  m.mpjpe_rr_cm = 100.0 * mean(position_error_rr, position_count);
+  m.rot_deg = kDegreesPerRadian * mean(rotation_error, rotation_count);
+  m.mpjre_deg = kDegreesPerRadian * mean(mpjre, mpjre_count);
+  m.ee_cm = 100.0 * mean(ee_error, ee_count);
+  m.jitter = mean(jitter, jitter_count);
+  m.jitter_gt = mean(jitter_gt, jitter_count);
+  m.skate_cms = 100.0 * mean(skate, skate_count);
+  m.frames = frames;
+  return m;
+}
+
+}  // namespace sparsecap::eval

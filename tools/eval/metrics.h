@@ -1,0 +1,70 @@
+// Accuracy metrics of docs/evaluation (shared/docs/evaluation.md): joint position, rotation,
+// end-effector, smoothness and foot-skate errors of a reconstructed take against ground truth.
+// Host-side; allocates freely.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/skeleton.h"
+
+namespace sparsecap::eval {
+
+/// One frame of a take: world position and local rotation of every joint.
+struct FrameJoints {
+  std::vector<Vec3> world_positions;
+  std::vector<Quat> local_rotations;
+};
+
+/// The joints a metric averages over.
+struct MetricJoints {
+  /// Joints of MPJPE, MPJPE-rr, rot, MPJRE and jitter (the 19 body joints on cmu-daz).
+  std::vector<JointIndex> body;
+  /// Joints carrying sensors whose position error is EE (hands and ankles).
+  std::vector<JointIndex> end_effectors;
+  /// Foot joints of the skate metric (the ankles).
+  std::vector<JointIndex> feet;
+  JointIndex root = 0;
+};
+
+/// The 19 body joints of evaluation.md when the skeleton has the cmu-daz names; otherwise every
+/// joint that is neither a finger, toe, eye nor face bone. end_effectors and feet come from the
+/// given sensor joints (every sensor joint except the root; feet are those whose name holds
+/// "Foot", "Ankle" or "foot").
+MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints);
+
+/// Foot-plant thresholds of the skate metric: a foot is planted in a ground-truth frame when its
+/// height is below the take's lowest foot height plus height_margin_m and its horizontal speed
+/// is below speed_mps.
+struct SkateThresholds {
+  float height_margin_m = 0.03f;
+  float speed_mps = 0.3f;
+};
+
+struct Metrics {
+  double mpjpe_cm = 0, mpjpe_rr_cm = 0, rot_deg = 0, mpjre_deg = 0, ee_cm = 0;
+  double jitter = 0, jitter_gt = 0;  ///< m/s^3
+  double skate_cms = 0;              ///< cm/s
+  std::size_t frames = 0;
+};
+
+/// Running sums, so per-clip metrics can be pooled into an overall row frame-weighted.
+struct MetricAccumulator {
+  double position_error = 0, position_error_rr = 0, rotation_error = 0, mpjre = 0, ee_error = 0;
+  std::size_t position_count = 0, rotation_count = 0, mpjre_count = 0, ee_count = 0;
+  double jitter = 0, jitter_gt = 0;
+  std::size_t jitter_count = 0;
+  double skate = 0;
+  std::size_t skate_count = 0;
+  std::size_t frames = 0;
+
+  /// Adds a take: predicted and ground-truth frames (equal counts) at fps.
+  void add_take(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
+                const MetricJoints& joints, double fps, const SkateThresholds& skate = {});
+  /// Adds another accumulator's sums.
+  void merge(const MetricAccumulator& other);
+  Metrics result() const;
+};
+
+}  // namespace sparsecap::eval
