@@ -1,0 +1,4 @@
+# The accuracy benchmark: simulated trackers, calibration, every method, metrics.
+add_library(sparsecap_eval STATIC evaluate.cpp metrics.cpp)
+target_include_directories(sparsecap_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(sparsecap_eval PUBLIC sparsecap_bvh sparsecap::core PRIVATE sparsecap_warnings)

@@ -1,0 +1,159 @@
+#include "evaluate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace sparsecap::eval {
+
+SensorSetup sensor_setup(const SensorSet& set, int count) {
+  SensorSetup setup;
+  setup.count = count;
+  setup.mask = 0;
+  auto bit = [&](const char* name) {
+    const int i = set.find(name);
+    return i < 0 ? 0u : 1u << i;
+  };
+  if (count >= set.count || count >= 5) {
+    setup.mask = (1u << std::min(count, set.count)) - 1u;
+  } else if (count == 3) {
+    setup.mask = bit("pelvis") | bit("lhand") | bit("rhand");
+    if (setup.mask != (bit("pelvis") | bit("lhand") | bit("rhand")) || std::popcount(setup.mask) != 3) setup.mask = 0;
+  } else {
+    setup.mask = 0;  // other setups need root regression (not yet)
+  }
+  return setup;
+}
+
+FrameJoints frame_joints(const Skeleton& skeleton, const Pose& pose) {
+  FrameJoints out;
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  ForwardKinematicsJob fk{&skeleton, &pose, world};
+  if (fk.run() != Result::ok) return out;
+  out.world_positions.resize(world.size());
+  out.local_rotations.resize(world.size());
+  for (std::size_t j = 0; j < world.size(); ++j) {
+    out.world_positions[j] = world[j].translation;
+    out.local_rotations[j] = pose.local_rotations[j];
+  }
+  return out;
+}
+
+namespace {
+
+double percentile(std::vector<float> values, double q) {
+  if (values.empty()) return 0.0;
+  const auto i = static_cast<std::size_t>(std::min<double>(static_cast<double>(values.size() - 1),
+                                                           std::floor(q * static_cast<double>(values.size()))));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(i), values.end());
+  return values[i];
+}
+
+std::string safe_file_name(std::string name) {
+  for (char& c : name) {
+    if (c == '/' || c == ' ' || c == '#') c = '_';
+  }
+  return name;
+}
+
+}  // namespace
+
+std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<EvalTake>& takes,
+                                    const EvalRunOptions& options) {
+  Skeleton skeleton;
+  SensorSet set;
+  if (blob.load_skeleton(&skeleton) != Result::ok || blob.load_sensor_set(&set) != Result::ok) return {};
+  std::vector<JointIndex> sensor_joints;
+  for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
+  std::vector<EvalRow> rows;
+  for (int count : options.sensor_counts) {
+    const SensorSetup setup = sensor_setup(set, count);
+    if (setup.mask == 0) continue;
+    std::vector<JointIndex> live_joints;
+    for (int i = 0; i < set.count; ++i) {
+      if ((setup.mask & (1u << i)) != 0) live_joints.push_back(sensor_joints[static_cast<std::size_t>(i)]);
+    }
+    const MetricJoints joints = default_metric_joints(skeleton, live_joints);
+    for (ReconstructionMethod method : options.methods) {
+      ReconstructorConfig config = options.base;
+      config.method = method;
+      config.enabled_sensors = setup.mask;
+      Reconstructor reconstructor;
+      if (reconstructor.init(blob, config) != Result::ok) continue;
+      std::map<std::string, std::pair<MetricAccumulator, std::vector<float>>> per_set;
+      for (const EvalTake& take : takes) {
+        reconstructor.reset();
+        std::vector<FrameJoints> predicted, truth;
+        std::vector<Pose> poses;
+        std::vector<float> times;
+        ReconstructedFrame out;
+        for (std::size_t f = 0; f < take.frames.size(); ++f) {
+          if (reconstructor.step(take.frames[f], &out) != Result::ok) continue;
+          poses.push_back(out.pose);
+          if (f < take.first_scored) continue;
+          predicted.push_back(frame_joints(skeleton, out.pose));
+          truth.push_back(take.truth[f]);
+          times.push_back(out.times.total_us);
+        }
+        MetricAccumulator acc;
+        acc.add_take(predicted, truth, joints, take.rate_hz);
+        EvalRow row{method_name(method), count, take.set_name, take.name, acc.result(),
+                    percentile(times, 0.5), percentile(times, 0.99)};
+        rows.push_back(row);
+        auto& pooled = per_set[take.set_name];
+        pooled.first.merge(acc);
+        pooled.second.insert(pooled.second.end(), times.begin(), times.end());
+        if (!options.out_dir.empty()) {
+          tools::BvhClip clip;
+          const auto layout = tools::default_bvh_channel_layout(skeleton);
+          if (tools::bvh_from_poses(skeleton, layout, 0.01f, 1.0 / take.rate_hz, poses, clip) == Result::ok) {
+            std::filesystem::create_directories(options.out_dir);
+            (void)tools::write_bvh_file(std::filesystem::path(options.out_dir) /
+                                            (safe_file_name(take.name) + "." + method_name(method) + "." +
+                                             std::to_string(count) + ".bvh"),
+                                        clip);
+          }
+        }
+      }
+      for (auto& [set_name, pooled] : per_set) {
+        rows.push_back({method_name(method), count, set_name, "all", pooled.first.result(),
+                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99)});
+      }
+    }
+  }
+  return rows;
+}
+
+}  // namespace sparsecap::eval
+
+namespace sparsecap::eval {
+
+EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, const std::vector<Pose>& poses,
+                             double rate_hz, std::string name, std::string set_name) {
+  EvalTake take;
+  take.name = std::move(name);
+  take.set_name = std::move(set_name);
+  take.rate_hz = rate_hz;
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  for (std::size_t f = 0; f < poses.size(); ++f) {
+    ForwardKinematicsJob fk{&skeleton, &poses[f], world};
+    if (fk.run() != Result::ok) continue;
+    SensorFrame frame;
+    frame.time_s = static_cast<double>(f) / rate_hz;
+    for (int i = 0; i < set.count; ++i) {
+      const Transform& t = world[static_cast<std::size_t>(set.sensors[static_cast<std::size_t>(i)].joint)];
+      frame.samples[static_cast<std::size_t>(i)] = {t.translation, t.rotation};
+      frame.tracked |= 1u << i;
+    }
+    take.frames.push_back(frame);
+    take.truth.push_back(frame_joints(skeleton, poses[f]));
+  }
+  return take;
+}
+
+}  // namespace sparsecap::eval

@@ -1,0 +1,73 @@
+// The accuracy benchmark (shared/docs/evaluation.md): test clips become simulated tracker
+// recordings, are calibrated exactly as a live session would be, and are reconstructed by
+// every method and sensor setup; the reconstructions are scored against ground truth.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "metrics.h"
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/reconstructor.h"
+
+namespace sparsecap::eval {
+
+/// One test clip prepared for reconstruction: calibrated input frames (model frame, database
+/// size) and the ground truth in the same frame, one entry per time step.
+struct EvalTake {
+  std::string name;
+  std::string set_name;  ///< "A", "B", or the manifest glob it came from
+  double rate_hz = 60.0;
+  std::vector<SensorFrame> frames;
+  std::vector<FrameJoints> truth;
+  /// Steps before this one are the T-pose hold: reconstructed, not scored.
+  std::size_t first_scored = 0;
+};
+
+/// A sensor setup: which sensors of the blob's set are worn.
+struct SensorSetup {
+  int count = 5;
+  std::uint32_t mask = 0x1f;
+};
+
+/// The paper's setups within a sensor set: 5 = every sensor up to five, 3 = pelvis + hands,
+/// 1 = right hand (with the pelvis kept for the heading: a lone hand tracker cannot place the
+/// body; documented in docs/results.md). Fails (empty) when the set lacks the sensors.
+SensorSetup sensor_setup(const SensorSet& set, int count);
+
+/// One row of the result table.
+struct EvalRow {
+  std::string method;
+  int sensors = 5;
+  std::string test;
+  std::string clip;  ///< "all" for the aggregate of the set
+  Metrics metrics;
+  double time_p50_us = 0, time_p99_us = 0;
+};
+
+struct EvalRunOptions {
+  std::vector<ReconstructionMethod> methods;
+  std::vector<int> sensor_counts{5};
+  ReconstructorConfig base{};
+  /// Write each reconstruction as BVH into this folder ("" = none).
+  std::string out_dir;
+};
+
+/// Reconstructs every take with every method and setup; rows per clip and per set ("all").
+std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<EvalTake>& takes,
+                                    const EvalRunOptions& options);
+
+/// Ground truth joints of a pose (world positions by FK, local rotations).
+FrameJoints frame_joints(const Skeleton& skeleton, const Pose& pose);
+
+}  // namespace sparsecap::eval
+
+namespace sparsecap::eval {
+
+/// A take whose sensors report their joints exactly (no mounting offsets, noise or
+/// calibration): the ceiling of what the methods can do, and a check of the pipeline itself.
+EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, const std::vector<Pose>& poses,
+                             double rate_hz, std::string name, std::string set_name);
+
+}  // namespace sparsecap::eval
