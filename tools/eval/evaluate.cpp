@@ -103,7 +103,12 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
         MetricAccumulator acc;
         acc.add_take(predicted, truth, joints, take.rate_hz);
         EvalRow row{method_name(method), count, take.set_name, take.name, acc.result(),
-                    percentile(times, 0.5), percentile(times, 0.99)};
+                    percentile(times, 0.5), percentile(times, 0.99), {}};
+        for (std::size_t f = 0; f < predicted.size(); ++f) {
+          MetricAccumulator one;
+          one.add_take({predicted[f]}, {truth[f]}, joints, take.rate_hz);
+          row.frame_error_cm.push_back(static_cast<float>(one.result().mpjpe_cm));
+        }
         rows.push_back(row);
         auto& pooled = per_set[take.set_name];
         pooled.first.merge(acc);
@@ -122,7 +127,7 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
       }
       for (auto& [set_name, pooled] : per_set) {
         rows.push_back({method_name(method), count, set_name, "all", pooled.first.result(),
-                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99)});
+                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99), {}});
       }
     }
   }
@@ -153,6 +158,47 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
     take.frames.push_back(frame);
     take.truth.push_back(frame_joints(skeleton, poses[f]));
   }
+  return take;
+}
+
+}  // namespace sparsecap::eval
+
+#include <stdexcept>
+
+#include "../bake/motion_ops.h"
+#include "session.h"
+
+namespace sparsecap::eval {
+
+EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
+                        const sim::SimulationOptions& options, std::string name, std::string set_name,
+                        sim::Recording* out_recording) {
+  SensorSet set;
+  if (blob.load_sensor_set(&set) != Result::ok) throw std::runtime_error(name + ": the blob has no sensor set");
+  const std::vector<Pose> motion = bake::resample(source.motion, source.rate_hz, rate_hz);
+  const sim::Simulation simulation = sim::simulate(source.skeleton, source.tpose ? &*source.tpose : nullptr, motion,
+                                                   rate_hz, set, options);
+  std::string why;
+  const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why);
+  if (!session) throw std::runtime_error(name + ": " + why);
+  const Calibration& cal = session->calibration;
+  const Transform cal_from_model = cal.model_from_tracker * simulation.truth.tracker_from_model;
+  const float inv_scale = 1.0f / cal.scale;
+
+  EvalTake take;
+  take.name = std::move(name);
+  take.set_name = std::move(set_name);
+  take.rate_hz = rate_hz;
+  take.frames = session->frames;
+  take.first_scored = static_cast<std::size_t>(simulation.truth.hold_steps + simulation.truth.transition_steps);
+  take.truth.reserve(simulation.truth.poses.size());
+  for (const Pose& p : simulation.truth.poses) {
+    FrameJoints joints = frame_joints(simulation.truth.performer_skeleton, p);
+    for (Vec3& position : joints.world_positions) position = (cal_from_model * position) * inv_scale;
+    joints.local_rotations[0] = (cal_from_model.rotation * joints.local_rotations[0]).normalized();
+    take.truth.push_back(std::move(joints));
+  }
+  if (out_recording != nullptr) *out_recording = simulation.recording;
   return take;
 }
 

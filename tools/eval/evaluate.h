@@ -44,6 +44,8 @@ struct EvalRow {
   std::string clip;  ///< "all" for the aggregate of the set
   Metrics metrics;
   double time_p50_us = 0, time_p99_us = 0;
+  /// Per-clip rows: MPJPE of every scored frame, cm (for the plot).
+  std::vector<float> frame_error_cm;
 };
 
 struct EvalRunOptions {
@@ -69,5 +71,20 @@ namespace sparsecap::eval {
 /// calibration): the ceiling of what the methods can do, and a check of the pipeline itself.
 EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, const std::vector<Pose>& poses,
                              double rate_hz, std::string name, std::string set_name);
+
+}  // namespace sparsecap::eval
+
+#include "sparsecap/sim/sensor_simulator.h"
+
+namespace sparsecap::eval {
+
+/// A simulated take: the clip (resampled to rate_hz) played by a simulated performer wearing the
+/// blob's sensor set, the recording calibrated through calibrate_session exactly as a live
+/// session would, and the ground truth mapped into the calibrated frame at database size.
+/// Throws std::runtime_error naming the clip when the simulation or the calibration fails.
+/// out_recording, when given, receives the simulated recording (for --sensors-out).
+EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
+                        const sim::SimulationOptions& options, std::string name, std::string set_name,
+                        sim::Recording* out_recording = nullptr);
 
 }  // namespace sparsecap::eval

@@ -1,0 +1,198 @@
+// sparsecap-tool eval: the accuracy benchmark of shared/docs/evaluation.md on any baked blob.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <fnmatch.h>
+
+#include "commands.h"
+#include "evaluate.h"
+#include "report.h"
+#include "sparsecap/platform/database.h"
+#include "sparsecap/sim/recording.h"
+#include "sparsecap/tools/bvh_pose.h"
+#include "sparsecap/tools/clip_manifest.h"
+
+namespace sparsecap::cli {
+namespace {
+
+struct EvalArgs {
+  std::string db;
+  std::string manifest;
+  std::vector<std::string> files, includes, excludes, sets;
+  std::vector<std::string> methods{"ik", "nn", "blend", "linear", "kcca", "kcca-global"};
+  std::vector<int> sensors{5, 3};
+  std::uint64_t seed = 1;
+  std::string json, out_dir, sensors_out;
+  double rate_hz = 60.0;
+  float body_scale = 1.0f;
+  double dropouts_per_minute = 0.0;
+  bool no_offsets = false, no_noise = false, no_filter = false, no_ik = false;
+  int k = 8;
+};
+
+struct TestClip {
+  std::string name, set;
+  std::filesystem::path file;
+  double fps = 0.0;
+  bool tpose = false;
+  float metres_per_unit = 0.01f;
+};
+
+bool matches(const std::string& path, const std::string& globs) {
+  std::size_t start = 0;
+  while (start <= globs.size()) {
+    const std::size_t end = std::min(globs.find(',', start), globs.size());
+    const std::string glob = globs.substr(start, end - start);
+    if (!glob.empty() && fnmatch(glob.c_str(), path.c_str(), 0) == 0) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
+std::vector<TestClip> select_tests(const EvalArgs& a) {
+  std::vector<TestClip> out;
+  if (a.manifest.empty()) {
+    for (const std::string& f : a.files) out.push_back({f, "test", f, 0.0, false, tools::guess_metres_per_unit(f)});
+    return out;
+  }
+  const tools::ClipManifestResult m = tools::read_clip_manifest(a.manifest);
+  if (!m.ok()) throw std::runtime_error(m.error->format(a.manifest));
+  for (const tools::ClipManifestEntry& e : m.manifest.clips) {
+    std::string set;
+    for (const std::string& spec : a.sets) {
+      const auto eq = spec.find('=');
+      if (eq != std::string::npos && matches(e.path, spec.substr(eq + 1))) {
+        set = spec.substr(0, eq);
+        break;
+      }
+    }
+    if (set.empty() && !a.includes.empty()) {
+      bool included = false;
+      for (const std::string& g : a.includes) included = included || matches(e.path, g);
+      if (included) set = "test";
+    }
+    if (set.empty()) continue;
+    bool excluded = false;
+    for (const std::string& g : a.excludes) excluded = excluded || matches(e.path, g);
+    if (excluded) continue;
+    out.push_back({e.path, set, e.file, e.true_fps, e.frame0_is_tpose, e.metres_per_unit()});
+  }
+  if (out.empty()) throw std::runtime_error("no test clip matches --set/--include");
+  return out;
+}
+
+int run_eval(const EvalArgs& a) {
+  platform::Database db;
+  BlobErrorDetail error;
+  if (Result r = db.open(a.db.c_str(), {}, &error); failed(r)) {
+    std::array<char, 256> text{};
+    (void)format_blob_error(error, text);
+    std::fprintf(stderr, "sparsecap-tool eval: %s: %s\n", a.db.c_str(),
+                 r == Result::io_error ? db.io_error_message() : text.data());
+    return 1;
+  }
+  eval::EvalRunOptions options;
+  for (const std::string& m : a.methods) {
+    ReconstructionMethod method{};
+    if (!parse_method(m.c_str(), &method)) {
+      std::fprintf(stderr, "sparsecap-tool eval: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global)\n", m.c_str());
+      return 1;
+    }
+    options.methods.push_back(method);
+  }
+  options.sensor_counts = a.sensors;
+  options.base.k = a.k;
+  options.base.temporal_filter = !a.no_filter;
+  options.base.ik = !a.no_ik;
+  options.out_dir = a.out_dir;
+  sim::SimulationOptions sim_options;
+  sim_options.seed = a.seed;
+  sim_options.body_scale = a.body_scale;
+  sim_options.mounting_offsets = !a.no_offsets;
+  if (a.no_noise) sim_options.position_noise_m = sim_options.rotation_noise_rad = 0.0f;
+  sim_options.dropouts_per_minute = a.dropouts_per_minute;
+  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d\n",
+              static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
+              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k);
+
+  std::vector<eval::EvalTake> takes;
+  const std::vector<TestClip> tests = select_tests(a);
+  for (std::size_t i = 0; i < tests.size(); ++i) {
+    const TestClip& t = tests[i];
+    const sim::SimulationSource source = sim::load_simulation_source(t.file, t.metres_per_unit, t.fps, t.tpose);
+    sim::SimulationOptions clip_options = sim_options;
+    clip_options.seed = sim_options.seed + i;  // one stream per clip, printed below
+    sim::Recording recording;
+    takes.push_back(eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording));
+    std::printf("eval: %-40s set %s, %zu steps, seed %llu\n", t.name.c_str(), t.set.c_str(), takes.back().frames.size(),
+                static_cast<unsigned long long>(clip_options.seed));
+    if (!a.sensors_out.empty()) {
+      std::filesystem::path path = a.sensors_out;
+      if (tests.size() > 1) {
+        std::string stem = t.name;
+        for (char& c : stem) c = (c == '/' ? '_' : c);
+        path = path.parent_path() / (path.stem().string() + "-" + stem + path.extension().string());
+      }
+      if (const auto e = sim::write_recording_file(path, recording)) {
+        std::fprintf(stderr, "sparsecap-tool eval: %s\n", e->format(path.string()).c_str());
+        return 1;
+      }
+    }
+  }
+  const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view(), takes, options);
+  eval::print_table(rows, stdout);
+  if (!a.json.empty()) {
+    std::ofstream(a.json) << eval::rows_to_json(rows);
+  }
+  if (!a.out_dir.empty()) {
+    for (int count : a.sensors) {
+      std::ofstream(std::filesystem::path(a.out_dir) / ("per_frame_error_" + std::to_string(count) + ".svg"))
+          << eval::per_frame_error_svg(rows, count);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_eval_command(CLI::App& app, int& exit_status) {
+  auto a = std::make_shared<EvalArgs>();
+  CLI::App* cmd = app.add_subcommand("eval", "Accuracy benchmark: simulated trackers on test clips, every method");
+  cmd->add_option("--db", a->db, "Database blob")->required();
+  auto* manifest = cmd->add_option("--test", a->manifest, "Test clips: a manifest in the clips.tsv format");
+  cmd->add_option("files", a->files, "Test clips: BVH files (instead of --test)")->excludes(manifest);
+  cmd->add_option("--set", a->sets, "Named test set NAME=GLOB[,GLOB...] on the manifest's path column; repeatable")
+      ->needs(manifest);
+  cmd->add_option("--include", a->includes, "Glob of test clips (set 'test'); repeatable")->needs(manifest);
+  cmd->add_option("--exclude", a->excludes, "Glob of clips to leave out; repeatable")->needs(manifest);
+  cmd->add_option("--methods", a->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global")->delimiter(',');
+  cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands)")->delimiter(',');
+  cmd->add_option("--seed", a->seed, "Seed of the sensor simulation (clip i uses seed + i)");
+  cmd->add_option("--json", a->json, "Write the rows as JSON");
+  cmd->add_option("--out-dir", a->out_dir, "Write reconstructed BVH per method and per-frame error plots (SVG)");
+  cmd->add_option("--sensors-out", a->sensors_out, "Write the simulated recording(s) as CSV");
+  cmd->add_option("--rate", a->rate_hz, "Rate the test clips are played at, Hz")->check(CLI::PositiveNumber);
+  cmd->add_option("--body-scale", a->body_scale, "Performer size relative to the clip (0.9, 1.1)")->check(CLI::PositiveNumber);
+  cmd->add_option("--dropouts", a->dropouts_per_minute, "Sensor dropout bursts per minute");
+  cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
+  cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
+  cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
+  cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");
+  cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
+  cmd->callback([a, &exit_status] {
+    if (a->manifest.empty() && a->files.empty()) throw CLI::ValidationError("eval", "give --test MANIFEST or BVH files");
+    try {
+      exit_status = run_eval(*a);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "sparsecap-tool eval: %s\n", e.what());
+      exit_status = 1;
+    }
+  });
+}
+
+}  // namespace sparsecap::cli

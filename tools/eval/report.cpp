@@ -1,0 +1,114 @@
+#include "report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace sparsecap::eval {
+
+void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
+  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %7s %8s %8s\n", "method", "sen", "test",
+               "clip", "MPJPE", "MPJPErr", "rot", "MPJRE", "EE", "jitter", "jit_gt", "skate", "p50_us", "p99_us");
+  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %7s %8s %8s\n", "", "", "", "", "cm", "cm",
+               "deg", "deg", "cm", "m/s3", "m/s3", "cm/s", "", "");
+  auto print_row = [&](const EvalRow& r) {
+    const Metrics& m = r.metrics;
+    std::fprintf(out, "%-12s %3d %-5s %-34.34s %7.2f %7.2f %6.1f %6.1f %6.2f %8.0f %8.0f %7.1f %8.1f %8.1f\n",
+                 r.method.c_str(), r.sensors, r.test.c_str(), r.clip.c_str(), m.mpjpe_cm, m.mpjpe_rr_cm, m.rot_deg,
+                 m.mpjre_deg, m.ee_cm, m.jitter, m.jitter_gt, m.skate_cms, r.time_p50_us, r.time_p99_us);
+  };
+  // Aggregates first, then per clip.
+  for (const EvalRow& r : rows) {
+    if (r.clip == "all") print_row(r);
+  }
+  std::fprintf(out, "\nper clip:\n");
+  for (const EvalRow& r : rows) {
+    if (r.clip != "all") print_row(r);
+  }
+}
+
+namespace {
+
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) continue;
+    out += c;
+  }
+  return out + "\"";
+}
+
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+std::string rows_to_json(const std::vector<EvalRow>& rows) {
+  std::ostringstream s;
+  s << "[\n";
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const EvalRow& r = rows[i];
+    const Metrics& m = r.metrics;
+    s << "  {\"method\": " << json_string(r.method) << ", \"sensors\": " << r.sensors
+      << ", \"test\": " << json_string(r.test) << ", \"clip\": " << json_string(r.clip)
+      << ", \"mpjpe_cm\": " << json_number(m.mpjpe_cm) << ", \"mpjpe_rr_cm\": " << json_number(m.mpjpe_rr_cm)
+      << ", \"rot_deg\": " << json_number(m.rot_deg) << ", \"mpjre_deg\": " << json_number(m.mpjre_deg)
+      << ", \"ee_cm\": " << json_number(m.ee_cm) << ", \"jitter\": " << json_number(m.jitter)
+      << ", \"jitter_gt\": " << json_number(m.jitter_gt) << ", \"skate_cms\": " << json_number(m.skate_cms)
+      << ", \"time_p50_us\": " << json_number(r.time_p50_us) << ", \"time_p99_us\": " << json_number(r.time_p99_us)
+      << "}" << (i + 1 < rows.size() ? "," : "") << "\n";
+  }
+  s << "]\n";
+  return s.str();
+}
+
+std::string per_frame_error_svg(const std::vector<EvalRow>& rows, int sensors) {
+  static constexpr const char* kColours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+                                             "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+  const double width = 1200, height = 400, margin = 50;
+  std::size_t frames = 1;
+  float top = 1.0f;
+  std::vector<const EvalRow*> plotted;
+  for (const EvalRow& r : rows) {
+    if (r.clip == "all" || r.sensors != sensors || r.frame_error_cm.empty()) continue;
+    plotted.push_back(&r);
+    frames = std::max(frames, r.frame_error_cm.size());
+    for (float e : r.frame_error_cm) top = std::max(top, std::isfinite(e) ? e : 0.0f);
+  }
+  top = std::min(top, 40.0f);
+  std::ostringstream s;
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height << "\">\n"
+    << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    << "<text x=\"" << margin << "\" y=\"20\" font-family=\"sans-serif\" font-size=\"14\">per-frame MPJPE (cm), "
+    << sensors << " sensors; frames of each clip after the T-pose hold</text>\n"
+    << "<line x1=\"" << margin << "\" y1=\"" << height - margin << "\" x2=\"" << width - 10 << "\" y2=\""
+    << height - margin << "\" stroke=\"black\"/>\n"
+    << "<line x1=\"" << margin << "\" y1=\"" << margin << "\" x2=\"" << margin << "\" y2=\"" << height - margin
+    << "\" stroke=\"black\"/>\n"
+    << "<text x=\"5\" y=\"" << margin + 5 << "\" font-family=\"sans-serif\" font-size=\"11\">" << top << "</text>\n"
+    << "<text x=\"5\" y=\"" << height - margin << "\" font-family=\"sans-serif\" font-size=\"11\">0</text>\n";
+  int legend = 0;
+  for (std::size_t i = 0; i < plotted.size(); ++i) {
+    const EvalRow& r = *plotted[i];
+    const char* colour = kColours[i % std::size(kColours)];
+    s << "<polyline fill=\"none\" stroke-width=\"1\" stroke=\"" << colour << "\" points=\"";
+    for (std::size_t f = 0; f < r.frame_error_cm.size(); ++f) {
+      const double x = margin + (width - margin - 10) * static_cast<double>(f) / static_cast<double>(frames);
+      const double e = std::min(static_cast<double>(r.frame_error_cm[f]), static_cast<double>(top));
+      const double y = height - margin - (height - 2 * margin) * e / top;
+      s << x << "," << y << " ";
+    }
+    s << "\"/>\n<text x=\"" << width - 300 << "\" y=\"" << 40 + 14 * legend++ << "\" font-family=\"sans-serif\" "
+      << "font-size=\"11\" fill=\"" << colour << "\">" << r.method << " " << r.clip << "</text>\n";
+  }
+  s << "</svg>\n";
+  return s.str();
+}
+
+}  // namespace sparsecap::eval

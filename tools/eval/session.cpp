@@ -1,0 +1,53 @@
+#include "session.h"
+
+#include "sparsecap/core/tpose_detector.h"
+
+namespace sparsecap::eval {
+
+std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
+                                                   std::string* out_error) {
+  auto fail = [&](const std::string& why) -> std::optional<CalibratedSession> {
+    if (out_error != nullptr) *out_error = why;
+    return std::nullopt;
+  };
+  Skeleton skeleton;
+  SensorSet set;
+  Pose tpose;
+  if (blob.load_skeleton(&skeleton) != Result::ok || blob.load_sensor_set(&set) != Result::ok) {
+    return fail("the database blob has no usable skeleton or sensor set");
+  }
+  if (blob.load_calibration_pose(&tpose) != Result::ok) {
+    return fail("the database blob has no calibration T-pose (bake it from clips whose frame 0 is a T-pose)");
+  }
+  TPoseDetector detector;
+  if (detector.init(&skeleton, &tpose, &set) != Result::ok) return fail("the T-pose detector rejected the database");
+  CalibratedSession session;
+  for (const TrackerFrame& frame : frames) {
+    if (frame.sensor_count != set.count) return fail("a recording step does not hold one sample per sensor");
+    (void)detector.feed(frame.time_s, {frame.samples.data(), static_cast<std::size_t>(frame.sensor_count)});
+    if (detector.state() == TPoseState::kCalibrated) {
+      session.calibrated_at_s = frame.time_s;
+      break;
+    }
+  }
+  if (detector.state() != TPoseState::kCalibrated) {
+    return fail(std::string("no T-pose hold found in the recording (last rejection: ") +
+                describe(detector.last_rejection()) + ")");
+  }
+  session.calibration = detector.calibration();
+  session.quality = detector.quality();
+  session.frames.reserve(frames.size());
+  for (const TrackerFrame& frame : frames) {
+    SensorFrame out;
+    out.time_s = frame.time_s;
+    for (int i = 0; i < set.count; ++i) {
+      const TrackerSample& s = frame.samples[static_cast<std::size_t>(i)];
+      out.samples[static_cast<std::size_t>(i)] = session.calibration.apply(i, s);
+      if (s.tracked) out.tracked |= 1u << i;
+    }
+    session.frames.push_back(out);
+  }
+  return session;
+}
+
+}  // namespace sparsecap::eval

@@ -1,0 +1,32 @@
+// An offline capture session: a tracker recording is calibrated from its T-pose hold (found by
+// the same TPoseDetector a live session uses) and turned into the reconstructor's input frames.
+// Shared by `sparsecap replay` and `sparsecap-tool eval`, so both see identical input.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/calibration.h"
+#include "sparsecap/core/reconstructor.h"
+#include "sparsecap/core/tracker_sample.h"
+
+namespace sparsecap::eval {
+
+struct CalibratedSession {
+  Calibration calibration{};
+  CalibrationQuality quality{};
+  /// Time at which the detector completed the T-pose hold.
+  double calibrated_at_s = 0.0;
+  /// One reconstructor input per recording step (the T-pose hold included).
+  std::vector<SensorFrame> frames;
+};
+
+/// Detects the T-pose hold in frames (tracker frame, set order), calibrates, and maps every step
+/// through the calibration. Fails (nullopt, *out_error says why) when no T-pose hold is found
+/// or the calibration fails its quality checks.
+std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
+                                                   std::string* out_error);
+
+}  // namespace sparsecap::eval
