@@ -44,3 +44,10 @@ if(SPARSECAP_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# The board program. It links the BVH writer and the recording reader, which live in tools/ for
+# now (they move to a board-side library with the live-capture issue).
+if(SPARSECAP_BUILD_TOOLS)
+  add_executable(sparsecap platform/app/main.cpp)
+  target_link_libraries(sparsecap PRIVATE sparsecap_eval sparsecap::platform CLI11::CLI11 sparsecap_warnings)
+endif()

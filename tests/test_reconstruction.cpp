@@ -8,7 +8,9 @@
 #include "../tools/bake/bake.h"
 #include "../tools/bake/motion_ops.h"
 #include "evaluate.h"
+#include "session.h"
 #include "sparsecap/core/blob.h"
+#include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -76,4 +78,40 @@ TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
   // The data-driven methods beat IK only on joint rotations.
   CHECK(all["kcca5"].rot_deg < all["ik5"].rot_deg - 2.0);
   CHECK(all["kcca5"].mpjpe_cm < 6.0);
+}
+
+TEST_CASE("replaying the recording eval writes gives eval's own input and poses") {
+  SmallDatabase& db = database();
+  const sim::SimulationSource source = sim::load_simulation_source(test::mocap_dir() / "cmu-daz/088/88_10.bvh", 0.01f,
+                                                                   60.0, true);
+  sim::SimulationOptions options;
+  options.seed = 5;
+  sim::Recording recording;
+  const eval::EvalTake take = eval::simulated_take(db.view, source, 60.0, options, "88_10", "t", &recording);
+  // Through the CSV text, as `sparsecap-tool eval --sensors-out` and `sparsecap replay` do.
+  std::string csv;
+  REQUIRE_FALSE(sim::write_recording(recording, csv).has_value());
+  const sim::RecordingReadResult read = sim::read_recording(csv);
+  REQUIRE(read.ok());
+  SensorSet set;
+  REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
+  std::string why;
+  const auto session = eval::calibrate_session(db.view, sim::to_tracker_frames(read.recording, set), &why);
+  REQUIRE_MESSAGE(session.has_value(), why);
+  REQUIRE(session->frames.size() == take.frames.size());
+  Reconstructor a, b;
+  REQUIRE(a.init(db.view, {}) == Result::ok);
+  REQUIRE(b.init(db.view, {}) == Result::ok);
+  ReconstructedFrame fa, fb;
+  float worst = 0.0f;
+  for (std::size_t f = 0; f < take.frames.size(); ++f) {
+    REQUIRE(a.step(take.frames[f], &fa) == Result::ok);
+    REQUIRE(b.step(session->frames[f], &fb) == Result::ok);
+    for (int j = 0; j < fa.pose.joint_count; ++j) {
+      worst = std::max(worst, rotation_angle_between(fa.pose.local_rotations[static_cast<std::size_t>(j)],
+                                                     fb.pose.local_rotations[static_cast<std::size_t>(j)]));
+    }
+    worst = std::max(worst, (fa.pose.local_translations[0] - fb.pose.local_translations[0]).norm());
+  }
+  CHECK(worst == 0.0f);
 }

@@ -1,0 +1,125 @@
+// sparsecap: the capture program of the board. Subcommands:
+//   replay  offline reconstruction of a tracker recording (CSV) into a BVH take
+// (the live `run` daemon arrives with the hardware-layer issue).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "session.h"
+#include "sparsecap/core/reconstructor.h"
+#include "sparsecap/platform/database.h"
+#include "sparsecap/sim/recording.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace {
+
+struct ReplayArgs {
+  std::string db, sensors, out, method = "kcca";
+  int k = 8;
+  bool no_filter = false, no_ik = false;
+};
+
+int replay(const ReplayArgs& a) {
+  using namespace sparsecap;
+  platform::Database db;
+  BlobErrorDetail error;
+  if (Result r = db.open(a.db.c_str(), {}, &error); failed(r)) {
+    std::array<char, 256> text{};
+    (void)format_blob_error(error, text);
+    std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.db.c_str(), r == Result::io_error ? db.io_error_message() : text.data());
+    return 1;
+  }
+  const sim::RecordingReadResult read = sim::read_recording_file(a.sensors);
+  if (!read.ok()) {
+    std::fprintf(stderr, "sparsecap replay: %s\n", read.error->format(a.sensors).c_str());
+    return 1;
+  }
+  SensorSet set;
+  Skeleton skeleton;
+  if (db.view().load_sensor_set(&set) != Result::ok || db.view().load_skeleton(&skeleton) != Result::ok) {
+    std::fprintf(stderr, "sparsecap replay: %s: no skeleton or sensor set\n", a.db.c_str());
+    return 1;
+  }
+  const std::vector<int> mapping = sim::map_sensors(read.recording, set);
+  std::uint32_t present = 0;
+  for (std::size_t i = 0; i < mapping.size(); ++i) present |= mapping[i] >= 0 ? 1u << i : 0u;
+  if ((present & 1u) == 0) {
+    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the pelvis tracker is required\n", a.sensors.c_str(),
+                 set.sensors[0].name_view().data());
+    return 1;
+  }
+  std::string why;
+  const auto session = eval::calibrate_session(db.view(), sim::to_tracker_frames(read.recording, set), &why);
+  if (!session) {
+    std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
+    return 1;
+  }
+  ReconstructorConfig config;
+  if (!parse_method(a.method.c_str(), &config.method)) {
+    std::fprintf(stderr, "sparsecap replay: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global)\n", a.method.c_str());
+    return 1;
+  }
+  config.k = a.k;
+  config.temporal_filter = !a.no_filter;
+  config.ik = !a.no_ik;
+  config.enabled_sensors = present;
+  Reconstructor reconstructor;
+  if (reconstructor.init(db.view(), config) != Result::ok) {
+    std::fprintf(stderr, "sparsecap replay: the reconstruction could not start with this database and configuration\n");
+    return 1;
+  }
+  std::vector<Pose> poses;
+  poses.reserve(session->frames.size());
+  ReconstructedFrame out;
+  for (const SensorFrame& frame : session->frames) {
+    if (reconstructor.step(frame, &out) != Result::ok) {
+      std::fprintf(stderr, "sparsecap replay: reconstruction failed at t = %.4f s\n", frame.time_s);
+      return 1;
+    }
+    poses.push_back(out.pose);
+  }
+  const auto& steps = read.recording.steps;
+  const double duration = steps.back().time_s - steps.front().time_s;
+  const double frame_time = steps.size() > 1 ? duration / static_cast<double>(steps.size() - 1) : 1.0 / 60.0;
+  tools::BvhClip clip;
+  if (tools::bvh_from_poses(skeleton, tools::default_bvh_channel_layout(skeleton), 0.01f, frame_time, poses, clip) !=
+      Result::ok) {
+    std::fprintf(stderr, "sparsecap replay: the poses cannot be written as BVH\n");
+    return 1;
+  }
+  if (const auto e = tools::write_bvh_file(a.out, clip)) {
+    std::fprintf(stderr, "sparsecap replay: %s\n", e->format(a.out).c_str());
+    return 1;
+  }
+  std::printf("replayed %s: %zu steps at %.2f Hz, calibrated at %.2f s (scale %.3f), method %s -> %s\n",
+              a.sensors.c_str(), steps.size(), 1.0 / frame_time, session->calibrated_at_s, session->calibration.scale,
+              a.method.c_str(), a.out.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"sparsecap: full-body capture from sparse trackers"};
+  app.require_subcommand(1);
+  int exit_status = 0;
+  auto a = std::make_shared<ReplayArgs>();
+  CLI::App* cmd = app.add_subcommand("replay", "Reconstruct a tracker recording (CSV) into a BVH take");
+  cmd->add_option("--db", a->db, "Database blob")->required();
+  cmd->add_option("--sensors", a->sensors, "Recording: t,sensor,px,py,pz,qw,qx,qy,qz,tracked (docs/recording-format.md)")->required();
+  cmd->add_option("--out", a->out, "BVH file to write")->required();
+  cmd->add_option("--method", a->method, "ik, nn, blend, linear, kcca (default), kcca-global");
+  cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
+  cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter");
+  cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
+  cmd->callback([a, &exit_status] { exit_status = replay(*a); });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return exit_status;
+}
