@@ -52,4 +52,16 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_bvh_reader_corpus COMMAND fuzz_bvh_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/bvh)
+  # The blob verifier (and the queries on whatever it accepts), with all of core instrumented:
+  #   build/tests/fuzz_blob_verifier -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/blob
+  get_target_property(sparsecap_core_sources sparsecap_core SOURCES)
+  get_target_property(sparsecap_core_dir sparsecap_core SOURCE_DIR)
+  list(TRANSFORM sparsecap_core_sources PREPEND "${sparsecap_core_dir}/")
+  add_executable(fuzz_blob_verifier fuzz/fuzz_blob_verifier.cpp ${sparsecap_core_sources})
+  target_include_directories(fuzz_blob_verifier PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                             $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(fuzz_blob_verifier PRIVATE Eigen3::Eigen sparsecap_warnings)
+  target_compile_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_blob_verifier_corpus COMMAND fuzz_blob_verifier -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob)
 endif()

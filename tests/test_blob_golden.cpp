@@ -160,3 +160,82 @@ TEST_CASE("baking the version 1 dataset today reproduces the golden bytes") {
   INFO("first differing byte at offset " << first_difference);
   CHECK(first_difference == built.size());
 }
+
+// The seed corpus of the blob fuzz target (tests/fuzz/corpus/blob/): the golden, small valid
+// variants and a few broken ones. Regenerate with
+//   SPARSECAP_WRITE_FUZZ_CORPUS=tests/fuzz/corpus/blob build/tests/test_blob_golden
+// Without the variable the test checks that the valid seeds still verify.
+namespace {
+
+tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int animated, bool calibration, int leaf) {
+  tools::SyntheticDatabaseOptions o;
+  o.pose_count = poses;
+  o.sensor_count = sensors;
+  o.latent_dimension = 3;
+  o.joint_count = joints;
+  o.animated_joint_count = animated;
+  o.clip_length = poses / 2 + 1;
+  o.calibration_pose = calibration;
+  o.seed = 99;
+  tools::BlobBuildOptions b = golden_v1_build();
+  b.leaf_size = leaf;
+  return tools::build_blob(tools::make_synthetic_database(o), b);
+}
+
+}  // namespace
+
+TEST_CASE("fuzz seed corpus") {
+  struct Seed {
+    std::string name;
+    std::vector<std::byte> bytes;
+    bool valid;
+  };
+  std::vector<Seed> seeds;
+  const auto add = [&](const std::string& name, std::span<const std::byte> b, bool valid) {
+    seeds.push_back({name, std::vector<std::byte>(b.begin(), b.end()), valid});
+  };
+  const std::vector<std::byte> golden = read_file(kGoldenV1);
+  add("golden_v1", golden, true);
+  const tools::BlobBytes tiny = small_blob(12, 1, 2, 1, true, 2);
+  add("tiny_v1", tiny, true);
+  const tools::BlobBytes plain = small_blob(40, 2, 3, 3, false, 4);
+  add("no_calibration_v1", plain, true);
+  {
+    // A newer minor version with an optional section this reader does not know.
+    test::AlignedBlob b(tiny);
+    blob::FileHeader h = test::header_of(b.bytes());
+    h.format_minor = blob::kFormatMinor + 1;
+    test::write_at(b.bytes(), 0, h);
+    blob::SectionEntry e = test::entry_of(b.bytes(), blob::SectionId::kCalibrationPose);
+    e.id = blob::fourcc('X', 'T', 'R', 'A');
+    e.flags = 0;
+    test::write_at(b.bytes(), test::entry_offset(b.bytes(), blob::SectionId::kCalibrationPose), e);
+    const std::uint64_t info_at = test::entry_of(b.bytes(), blob::SectionId::kInfo).offset;
+    blob::DatabaseInfo info = test::read_at<blob::DatabaseInfo>(b.bytes(), info_at);
+    info.flags = 0;
+    test::write_at(b.bytes(), info_at, info);
+    test::refresh_checksums(b.bytes());
+    add("newer_minor_unknown_section", b.cbytes(), true);
+  }
+  add("truncated_golden", std::span<const std::byte>(golden).first(3000), false);
+  {
+    test::AlignedBlob b(tiny);
+    const std::uint64_t tree = test::entry_of(b.bytes(), blob::SectionId::kTreeNodes).offset;
+    blob::TreeNodeRecord root = test::read_at<blob::TreeNodeRecord>(b.bytes(), tree);
+    root.right_child = 0;
+    test::write_at(b.bytes(), tree, root);
+    test::refresh_checksums(b.bytes());
+    add("cyclic_tree", b.cbytes(), false);
+  }
+  if (const char* dir = std::getenv("SPARSECAP_WRITE_FUZZ_CORPUS")) {
+    for (const Seed& s : seeds) tools::write_blob_file(std::string(dir) + "/" + s.name, s.bytes);
+    MESSAGE("wrote " << seeds.size() << " seeds to " << dir);
+  }
+  for (const Seed& s : seeds) {
+    test::AlignedBlob b(s.bytes);
+    BlobView v;
+    INFO(s.name);
+    CHECK(succeeded(verify_blob(b.cbytes(), BlobVerifyLevel::kFull, &v)) == s.valid);
+    if (s.name == "newer_minor_unknown_section") CHECK(v.unknown_section_count() == 1);
+  }
+}

@@ -10,3 +10,6 @@ add_executable(sparsecap-tool
   cli/cmd_bvh_info.cpp
 )
 target_link_libraries(sparsecap-tool PRIVATE sparsecap_bvh CLI11::CLI11 sparsecap_warnings)
+# sparsecap-tool inspect (motion database blobs).
+target_sources(sparsecap-tool PRIVATE cli/cmd_inspect.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap::platform)

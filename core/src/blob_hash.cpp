@@ -108,6 +108,7 @@ std::uint64_t blob_hash64(std::span<const std::byte> bytes, std::uint64_t seed) 
 Hash64Stream::Hash64Stream(std::uint64_t seed) : seed_(seed) { initial_lanes(seed, lanes_); }
 
 void Hash64Stream::update(std::span<const std::byte> bytes) {
+  if (bytes.empty()) return;
   const std::byte* p = bytes.data();
   std::size_t size = bytes.size();
   total_ += size;

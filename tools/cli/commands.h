@@ -8,5 +8,6 @@
 namespace sparsecap::cli {
 
 void add_bvh_info_command(CLI::App& app, int& exit_status);
+void add_inspect_command(CLI::App& app, int& exit_status);
 
 }  // namespace sparsecap::cli
