@@ -12,6 +12,8 @@ add_library(sparsecap_core STATIC
   src/blob_verify.cpp
   src/blob_view.cpp
   src/knn.cpp
+  src/calibration.cpp
+  src/tpose_detector.cpp
 )
 add_library(sparsecap::core ALIAS sparsecap_core)
 target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -4,6 +4,7 @@
 add_subdirectory(bvh)
 add_subdirectory(blob)
 add_subdirectory(bench)
+add_subdirectory(sim)
 
 add_executable(sparsecap-tool
   cli/main.cpp

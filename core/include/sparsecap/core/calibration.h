@@ -1,0 +1,206 @@
+// Calibration (paper eq. 1 made physical): from tracker readings of a performer holding the
+// database's T-pose, the map from each tracker to its joint in the model frame, at database
+// size. docs/conventions.md ("Calibration and the tracker frame") gives the frames and the
+// equations; in short:
+//
+//   T_model_tracker = (R_y(psi) * A^T, b)     one shared rigid map, performer size, Y up
+//   s                                          one shared scale, performer size / database size
+//   T_sensor_joint[i]                          per sensor, the mounting offset (performer metres)
+//
+// and a live reading T_tracker_sensor of sensor i becomes the joint pose
+//   T = T_model_tracker * T_tracker_sensor * T_sensor_joint[i],  position / s,  rotation as is.
+//
+// A single T-pose cannot tell a mounting offset from the shared map: moving, turning or
+// scaling the shared map and changing every offset to match explains the same readings
+// exactly (5 unobservable degrees of freedom: yaw, 3-D translation, scale). The job fixes them
+// by the most probable choice: the shared map for which the offsets are smallest, weighted by
+// how large mounting offsets typically are (CalibrationOptions). What remains of a sensor's
+// true offset after that choice is a calibration error no single T-pose can remove; it is of
+// the order of (typical offset) / sqrt(sensor count).
+//
+// Everything here is allocation-free, never throws, and returns Result.
+#pragma once
+
+#include <array>
+#include <span>
+
+#include "sparsecap/core/limits.h"
+#include "sparsecap/core/math.h"
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/result.h"
+#include "sparsecap/core/sensor_features.h"
+#include "sparsecap/core/sensor_set.h"
+#include "sparsecap/core/skeleton.h"
+#include "sparsecap/core/tracker_sample.h"
+
+namespace sparsecap {
+
+/// The calibration's input: per sensor of the set, the mean tracker-frame pose over a window in
+/// which the performer held the T-pose still, and how still each sensor was.
+struct TPoseSamples {
+  int sensor_count = 0;
+  /// Mean position and sign-consistent mean orientation of each sensor; tracked is true when the
+  /// sensor was tracked in every step of the window.
+  std::array<TrackerSample, kMaxSensors> mean{};
+  /// Largest distance of one sample from the mean position, metres.
+  std::array<float, kMaxSensors> position_spread_m{};
+  /// Largest angle of one sample from the mean orientation, radians.
+  std::array<float, kMaxSensors> rotation_spread_rad{};
+  int step_count = 0;
+  double start_time_s = 0.0;
+  double end_time_s = 0.0;
+};
+
+/// Averages the frames first then second (two spans so that a ring buffer's two halves can be
+/// passed without copying; either may be empty) into *out: mean positions, orientations
+/// averaged after flipping each into the hemisphere of the sensor's first sample, then
+/// normalised, and the spreads. Every frame must hold sensor_count samples.
+/// invalid_argument for sensor_count outside [1, kMaxSensors], no frames, a frame with a
+/// different sensor_count, or a null out; ok otherwise (untracked samples make that sensor's
+/// mean untracked; they are left out of its mean).
+Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second,
+                            int sensor_count, TPoseSamples* out);
+
+/// The result of a calibration: the shared map, the shared scale and the mounting offsets.
+struct Calibration {
+  int sensor_count = 0;
+  /// T_model_tracker at performer size: rotation R_y(facing_yaw_rad) * A^T with A =
+  /// is900_from_model_axes(), translation b. Model frame: Y up, metres.
+  Transform model_from_tracker{};
+  /// psi: the yaw (about model +Y) applied after the axis change.
+  float facing_yaw_rad = 0.0f;
+  /// s: performer size / database size. Model positions at database size are positions at
+  /// performer size divided by s (about the model origin, which lies on the floor).
+  float scale = 1.0f;
+  /// Per sensor, T_sensor_joint: the joint's pose in the sensor's own frame (the mounting
+  /// offset, inverted); translation in metres at performer size.
+  std::array<Transform, kMaxSensors> sensor_from_joint{};
+
+  /// The joint pose of a reading of sensor i, in the model frame at database size: what the
+  /// feature job takes. i must lie in [0, sensor_count).
+  SensorSample apply(int sensor, const TrackerSample& sample) const;
+  /// Inverse of apply: the tracker reading a sensor would give with its joint at this
+  /// database-size model pose (tracked = true).
+  TrackerSample tracker_sample_from_joint(int sensor, const SensorSample& joint) const;
+  /// A database-size model pose as the performer would hold it: the same frame (Y up, origin
+  /// on the floor), positions times s, rotations unchanged. For output in performer size.
+  Transform performer_from_database(const Transform& database_pose) const;
+  /// A database-size model pose in the tracker's reference frame at performer size:
+  /// T_tracker_model * performer_from_database(database_pose).
+  Transform tracker_from_database(const Transform& database_pose) const;
+};
+
+/// Maps a whole time step through a calibration (ozz-style job).
+struct CalibrationApplyJob {
+  const Calibration* calibration = nullptr;
+  /// One reading per sensor, set order.
+  std::span<const TrackerSample> samples;
+  /// Output, at least calibration->sensor_count samples, database size, model frame. An
+  /// untracked reading is mapped like any other; the caller keeps the tracked flags.
+  std::span<SensorSample> out_samples;
+
+  /// True when the calibration is set with 1..kMaxSensors sensors and both spans hold that many.
+  bool validate() const;
+  /// Fills out_samples; invalid_argument when validate() is false.
+  Result run() const;
+};
+
+/// Priors and conventions of the fit.
+struct CalibrationOptions {
+  /// Typical size of a mounting offset: RMS translation (metres) and RMS rotation angle
+  /// (radians). Only their ratio matters; it weighs the sensors' orientations against their
+  /// positions when the facing yaw is chosen. Defaults: offsets of 3-6 cm and 5-15 degrees.
+  float offset_translation_rms_m = 0.045f;
+  float offset_rotation_rms_rad = degrees_to_radians(10.4f);
+  /// > 0: the performer's scale is known (e.g. measured height / database height) and not fitted.
+  float known_scale = 0.0f;
+  /// Scale used when the sensors do not span enough of the body to measure it (one sensor, or
+  /// sensors all within 0.1 m of their centroid in the database T-pose) and none is known.
+  float fallback_scale = 1.0f;
+  /// Shift the database T-pose vertically so that its lowest joint or End Site lies at
+  /// floor_height_m (the cmu-daz frame-0 T-poses are not all on the floor: in
+  /// 135/martial_05.bvh it lies 0.29 m below). false: use the T-pose as stored.
+  bool place_tpose_on_floor = true;
+  float floor_height_m = 0.0f;
+};
+
+/// Pass/fail limits of CalibrationQuality.
+struct CalibrationThresholds {
+  /// Stillness over the averaged window (worst sensor).
+  float max_position_spread_m = 0.01f;
+  float max_rotation_spread_rad = degrees_to_radians(2.0f);
+  /// Plausible body scales.
+  float min_scale = 0.6f;
+  float max_scale = 1.6f;
+  /// Largest (max - min) / s of the scales implied by single sensor pairs.
+  float max_scale_spread = 0.25f;
+  /// Largest fitted mounting offset: beyond these the performer was not in the database's
+  /// T-pose (or a tracker sits on the wrong joint).
+  float max_offset_translation_m = 0.15f;
+  float max_offset_rotation_rad = degrees_to_radians(35.0f);
+};
+
+/// How good a calibration is. The fitted offsets double as the residual of the T-pose
+/// geometry: offsets far beyond a few centimetres and degrees mean the held pose was not the
+/// database's T-pose.
+struct CalibrationQuality {
+  /// Stillness of the window: the worst sensor's spreads (TPoseSamples).
+  float position_spread_m = 0.0f;
+  float rotation_spread_rad = 0.0f;
+  /// Scales implied by single sensor pairs, |p_i - p_j| / |P_i - P_j| over pairs at least
+  /// 0.3 m apart in the database T-pose: their number and (max - min) / s (0 with < 2 pairs).
+  int scale_pairs = 0;
+  float scale_spread = 0.0f;
+  /// Fitted mounting offsets: RMS and largest translation (metres, performer size) and angle.
+  float rms_offset_translation_m = 0.0f;
+  float max_offset_translation_m = 0.0f;
+  float rms_offset_rotation_rad = 0.0f;
+  float max_offset_rotation_rad = 0.0f;
+  /// True when every value is within CalibrationThresholds.
+  bool passed = false;
+  /// The first failed check as a static string ("" when passed); never null.
+  const char* failure = "";
+};
+
+/// The shared part of a calibration, when it is known rather than fitted (tests; a studio that
+/// surveyed its room and measured its performer).
+struct CalibrationFrame {
+  float facing_yaw_rad = 0.0f;
+  Vec3 translation = Vec3::Zero();
+  float scale = 1.0f;
+};
+
+/// Calibrates from T-pose samples.
+///
+/// With P_i, Q_i the position and orientation of sensor i's joint in the database T-pose
+/// (forward kinematics of calibration_pose, optionally placed on the floor), p_i, q_i the
+/// mean tracker readings, A = is900_from_model_axes() and y_i(psi) = R_y(psi) A^T p_i, the
+/// job minimises over psi, b and s
+///   J = sum_i |y_i + b - s P_i|^2 / sigma_t^2 + angle(R_y(psi) A^T q_i, Q_i)^2 / sigma_r^2
+/// (b and s in closed form for each psi, psi by a 1-degree scan refined by golden section),
+/// then sets sensor_from_joint[i] = (T_model_tracker * T_tracker_sensor_i)^-1 * (Q_i, s P_i).
+struct CalibrationJob {
+  const Skeleton* skeleton = nullptr;
+  /// The database's calibration T-pose (BlobView::load_calibration_pose), not the rest pose.
+  const Pose* calibration_pose = nullptr;
+  const SensorSet* sensor_set = nullptr;
+  const TPoseSamples* tpose = nullptr;
+  CalibrationOptions options{};
+  CalibrationThresholds thresholds{};
+  /// When set, psi, b and s are taken from here instead of being fitted.
+  const CalibrationFrame* fixed_frame = nullptr;
+  Calibration* out_calibration = nullptr;
+  /// Optional.
+  CalibrationQuality* out_quality = nullptr;
+
+  /// True when every input is set, the skeleton and pose agree, the set has 1..kMaxSensors
+  /// sensors on existing joints, tpose has one tracked, finite mean per sensor, the options are
+  /// positive and finite, and out_calibration is set.
+  bool validate() const;
+  /// Fills *out_calibration (and *out_quality). ok when the fit succeeded, whether or not the
+  /// quality passed (read out_quality->passed); invalid_argument when validate() is false or
+  /// the fit gave a non-finite or non-positive scale.
+  Result run() const;
+};
+
+}  // namespace sparsecap

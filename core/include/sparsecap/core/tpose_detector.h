@@ -1,0 +1,145 @@
+// Hands-free calibration: watches the tracker readings, step by step, for a performer holding
+// the database's T-pose still, then calibrates from the averaged readings of that window
+// (calibration.h). No keyboard needed: the UI shows state() and hold_progress().
+//
+// A step counts towards a hold when every sensor is tracked and, over the steps since the
+// hold began, every sensor stayed within max_position_spread_m of its mean position and
+// max_rotation_spread_rad of its mean orientation, and the mean readings look like the
+// database T-pose (tracker frame, Z down, so height = -z):
+//   - hands level:        |h(lhand) - h(rhand)| <= max_hand_level_difference * span
+//   - arms spread:        span / (h(hands) - h(feet)) within span_ratio_tolerance (relative)
+//                         of the database T-pose's value (with no ankle sensors: span /
+//                         (h(hands) - h(pelvis)))
+//   - hands at shoulders: (h(hands) - h(feet)) / (h(pelvis) - h(feet)) within
+//                         hand_height_tolerance of the database T-pose's value
+//   - pelvis between the hands: horizontal distance from the hands' midpoint
+//                         <= max_pelvis_off_centre * span
+//   - standing: each ankle sensor below the pelvis by at least half the database's pelvis height
+// where span is the horizontal distance between the hand sensors. Hands and ankles are found
+// by sensor name ("lhand", "rhand", "lankle", "rankle", the preset names); checks whose sensors
+// the set lacks are skipped (a set without both hands is judged on stillness alone).
+// Once the hold lasts hold_s the window is averaged and calibrated; a calibration whose quality
+// fails starts a new hold.
+//
+// The detector keeps the last kTPoseMaxFrames steps in a fixed ring buffer (2 s at 240 Hz); a
+// hold that fills the whole buffer before hold_s counts as complete. It is about 100 KB: create
+// it once at start-up (static storage or one allocation), never per frame. feed() neither
+// allocates nor throws.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+
+#include "sparsecap/core/calibration.h"
+#include "sparsecap/core/limits.h"
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/result.h"
+#include "sparsecap/core/sensor_set.h"
+#include "sparsecap/core/skeleton.h"
+#include "sparsecap/core/tracker_sample.h"
+
+namespace sparsecap {
+
+/// Steps the detector remembers: 2 s at 240 Hz.
+inline constexpr int kTPoseMaxFrames = 480;
+
+/// What a UI shows.
+enum class TPoseState : std::uint8_t {
+  kWaiting,     ///< no T-pose being held (see last_rejection())
+  kHolding,     ///< a still T-pose is being held; hold_progress() tells how far
+  kCalibrated,  ///< calibrated; calibration() and quality() are valid until reset()
+};
+
+/// Why the last step did not count towards a hold.
+enum class TPoseRejection : std::uint8_t {
+  kNone,
+  kNotTracked,           ///< a sensor was not tracked
+  kMoving,               ///< a sensor moved or turned beyond the stillness limits
+  kHandsNotLevel,
+  kArmsNotSpread,
+  kHandsNotAtShoulders,
+  kPelvisOffCentre,
+  kNotStanding,
+  kCalibrationFailed,    ///< the hold completed but quality().passed was false
+};
+
+/// A short static English description; never null.
+const char* describe(TPoseRejection rejection);
+
+struct TPoseDetectorOptions {
+  /// How long the performer must hold still, seconds.
+  double hold_s = 0.75;
+  float max_position_spread_m = 0.01f;
+  float max_rotation_spread_rad = degrees_to_radians(2.0f);
+  float max_hand_level_difference = 0.15f;
+  float span_ratio_tolerance = 0.3f;
+  float hand_height_tolerance = 0.2f;
+  float max_pelvis_off_centre = 0.25f;
+  /// Passed to the CalibrationJob run when a hold completes.
+  CalibrationOptions calibration{};
+  CalibrationThresholds thresholds{};
+};
+
+class TPoseDetector {
+ public:
+  /// Prepares the detector for a database: its skeleton, calibration T-pose and sensor set,
+  /// which must outlive the detector (it keeps pointers). Clears all state. invalid_argument
+  /// when the skeleton and pose disagree, the set is empty or names a missing joint, or an
+  /// option is not positive and finite.
+  Result init(const Skeleton* skeleton, const Pose* calibration_pose, const SensorSet* sensor_set,
+              const TPoseDetectorOptions& options = {});
+
+  /// Feeds one time step: a reading of every sensor of the set, set order. Returns ok, or
+  /// invalid_argument (the step is ignored) before init(), for a wrong sample count, or a time
+  /// earlier than the previous step's or not finite. Once calibrated, steps are ignored until
+  /// reset().
+  Result feed(double time_s, std::span<const TrackerSample> samples);
+
+  /// Forgets every step and the calibration; state() becomes kWaiting.
+  void reset();
+
+  TPoseState state() const { return state_; }
+  TPoseRejection last_rejection() const { return rejection_; }
+  /// Held time / hold_s, in [0, 1]; 1 once calibrated.
+  float hold_progress() const { return progress_; }
+  /// The averaged window of the last completed hold (valid once a hold completed).
+  const TPoseSamples& tpose_samples() const { return samples_; }
+  /// The calibration and its quality from the last completed hold (valid once a hold completed;
+  /// the calibration is in use only in kCalibrated).
+  const Calibration& calibration() const { return calibration_; }
+  const CalibrationQuality& quality() const { return quality_; }
+
+ private:
+  /// Mean-based checks of the hold window; kNone when it looks like the database T-pose.
+  TPoseRejection check_geometry(const TPoseSamples& window) const;
+  /// The frames of the current hold as one or two contiguous spans of the ring buffer.
+  void hold_spans(std::span<const TrackerFrame>* first, std::span<const TrackerFrame>* second) const;
+
+  const Skeleton* skeleton_ = nullptr;
+  const Pose* calibration_pose_ = nullptr;
+  const SensorSet* sensor_set_ = nullptr;
+  TPoseDetectorOptions options_{};
+  // Sensor roles by name; -1 when absent.
+  int lhand_ = -1, rhand_ = -1, lankle_ = -1, rankle_ = -1;
+  // Database T-pose reference ratios (see the checks above).
+  float span_ratio_ = 0.0f;
+  float hand_height_ratio_ = 0.0f;
+  float pelvis_height_ = 0.0f;
+
+  std::array<TrackerFrame, kTPoseMaxFrames> ring_{};
+  int head_ = 0;   // index of the next slot to write
+  int count_ = 0;  // frames held, <= kTPoseMaxFrames
+  int hold_ = 0;   // frames of the current hold (the newest hold_ frames), 0 when none
+  bool have_time_ = false;
+  double last_time_s_ = 0.0;
+
+  TPoseState state_ = TPoseState::kWaiting;
+  TPoseRejection rejection_ = TPoseRejection::kNone;
+  float progress_ = 0.0f;
+  TPoseSamples samples_{};
+  Calibration calibration_{};
+  CalibrationQuality quality_{};
+};
+
+}  // namespace sparsecap

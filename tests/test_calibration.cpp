@@ -1,0 +1,428 @@
+// Calibration and T-pose detection on real clips through the sensor simulator: a performer
+// (cmu-daz/135/martial_04.bvh, T-pose at frame 0) wears five trackers with mounting offsets,
+// noise, a body scale of 0.9, 1.0 or 1.1 and a random room placement; the detector finds the
+// T-pose in the readings and calibrates against the database's T-pose (a blob baked from
+// cmu-daz/014/14_04.bvh, whose frame-0 T-pose is the same as subject 135's to 1 mm).
+//
+// What is compared, and why (docs/conventions.md, "Calibration and the tracker frame"):
+//   - joint errors: a calibrated reading (database size, calibrated model frame) against the
+//     simulator's true joint mapped through the known T_tracker_model, then the calibration's
+//     own T_model_tracker and 1 / s. This error is exactly the error of the recovered mounting
+//     offset, rotated with the sensor, plus noise.
+//   - offsets and scale against the injected ones.
+// One T-pose leaves yaw, 3-D translation and scale unobservable against the offsets (see
+// calibration.h). So offsets and scale are checked twice: given the true shared frame (the
+// part the T-pose determines: within 1 cm and 1 degree), and fully fitted (the part it cannot:
+// bounded by the prior-weighted fit, measured over many seeds and printed).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "../tools/bake/bake.h"
+#include "calibration_test_support.h"
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/calibration.h"
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/sim/recording.h"
+#include "sparsecap/sim/sensor_simulator.h"
+#include "sparsecap/tools/clip_manifest.h"
+#include "test_support.h"
+
+using namespace sparsecap;
+
+namespace {
+
+/// A small database baked from shared clips, kept alive for the suite.
+struct Database {
+  tools::BlobBytes bytes;
+  BlobView view;
+  Skeleton skeleton;
+  SensorSet set;
+  Pose tpose;
+};
+
+Database bake_from(const char* glob) {
+  const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+  REQUIRE(m.ok());
+  Database db;
+  db.bytes = bake::bake_database(bake::select_sources(m.manifest, {glob}, {}), {});
+  REQUIRE(verify_blob(db.bytes, BlobVerifyLevel::kFull, &db.view) == Result::ok);
+  REQUIRE(db.view.load_skeleton(&db.skeleton) == Result::ok);
+  REQUIRE(db.view.load_sensor_set(&db.set) == Result::ok);
+  REQUIRE(db.view.load_calibration_pose(&db.tpose) == Result::ok);
+  return db;
+}
+
+const Database& database() {
+  static const Database db = bake_from("cmu-daz/014/14_04.bvh");
+  return db;
+}
+
+const sim::SimulationSource& performer() {
+  static const sim::SimulationSource source =
+      sim::load_simulation_source(test::mocap_dir() / "cmu-daz/135/martial_04.bvh", 0.01f, 120.0, true);
+  return source;
+}
+
+sim::Simulation simulate(const sim::SimulationOptions& options, const sim::SimulationSource& source = performer(),
+                         const Database& db = database()) {
+  REQUIRE(source.skeleton.same_structure(db.skeleton, 1e-4f));
+  return sim::simulate(source.skeleton, source.tpose ? &*source.tpose : nullptr, source.motion, source.rate_hz, db.set,
+                       options);
+}
+
+/// The recording through the CSV writer and reader, as the system would replay it.
+std::vector<TrackerFrame> replay(const sim::Simulation& s, const SensorSet& set) {
+  std::string text;
+  REQUIRE_FALSE(sim::write_recording(s.recording, text).has_value());
+  const sim::RecordingReadResult read = sim::read_recording(text);
+  REQUIRE(read.ok());
+  return sim::to_tracker_frames(read.recording, set);
+}
+
+/// The shared frame that maps the performer's true T-pose onto the database T-pose (as the
+/// calibration places it, on the floor): psi undoes the room yaw, s is the body scale, and b
+/// puts the true pelvis joint on the database's. Also returns how well the other joints then
+/// agree (the two T-poses are not bit-identical).
+CalibrationFrame true_frame(const sim::Simulation& s, const Database& db, float* out_worst_mismatch_m) {
+  std::vector<Transform> world(static_cast<std::size_t>(db.skeleton.joint_count()));
+  REQUIRE(ForwardKinematicsJob{&db.skeleton, &db.tpose, world}.run() == Result::ok);
+  float lowest = 1e9f;
+  for (JointIndex j = 0; j < db.skeleton.joint_count(); ++j) {
+    lowest = std::min(lowest, world[static_cast<std::size_t>(j)].translation.y());
+    if (db.skeleton.has_end_site(j)) {
+      lowest = std::min(lowest, end_site_position(db.skeleton, j, world[static_cast<std::size_t>(j)]).y());
+    }
+  }
+  CalibrationFrame f;
+  f.facing_yaw_rad = -s.truth.room.yaw_rad;
+  f.scale = s.truth.body_scale;
+  const Quat model_from_tracker = Quat(Eigen::AngleAxisf(f.facing_yaw_rad, Vec3::UnitY())) * is900_from_model_axes().conjugate();
+  const auto database_joint = [&](int i) -> Vec3 {
+    return world[static_cast<std::size_t>(db.set.sensors[static_cast<std::size_t>(i)].joint)].translation +
+           Vec3(0.0f, -lowest, 0.0f);
+  };
+  const auto true_joint = [&](int i) -> Vec3 {
+    return model_from_tracker * (s.truth.tracker_from_model * s.truth.sensor_joints[0][static_cast<std::size_t>(i)].translation);
+  };
+  f.translation = f.scale * database_joint(0) - true_joint(0);
+  float worst = 0.0f;
+  for (int i = 1; i < db.set.count; ++i) {
+    worst = std::max(worst, (true_joint(i) + f.translation - f.scale * database_joint(i)).norm());
+  }
+  *out_worst_mismatch_m = worst;
+  return f;
+}
+
+struct Trial {
+  bool calibrated = false;
+  int calibrated_at = -1;
+  Calibration calibration{};
+  CalibrationQuality quality{};
+  test::OffsetError offsets{};
+  float scale_error_percent = 0.0f;
+  test::JointError joints{};        // later frames, fully fitted calibration
+  test::OffsetError gauge_offsets{};  // offsets given the true shared frame
+  test::JointError gauge_joints{};
+};
+
+/// One run: simulate, replay through the CSV, detect, calibrate, compare. max_mismatch_m bounds
+/// how far the performer's T-pose may lie from the database's (see true_frame).
+Trial run_trial(const sim::SimulationOptions& options, const Database& db = database(), float max_mismatch_m = 0.003f) {
+  const sim::Simulation s = simulate(options, performer(), db);
+  const std::vector<TrackerFrame> frames = replay(s, db.set);
+  static TPoseDetector detector;  // ~100 KB: not on the stack
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+  Trial t;
+  t.calibrated_at = test::feed_until_calibrated(detector, frames);
+  t.calibrated = detector.state() == TPoseState::kCalibrated;
+  if (!t.calibrated) return t;
+  t.calibration = detector.calibration();
+  t.quality = detector.quality();
+  t.offsets = test::offset_error(t.calibration, s.truth);
+  t.scale_error_percent = 100.0f * std::abs(t.calibration.scale / s.truth.body_scale - 1.0f);
+  const auto motion_start = static_cast<std::size_t>(s.truth.hold_steps + s.truth.transition_steps);
+  t.joints = test::joint_error(t.calibration, s, frames, motion_start);
+
+  float mismatch = 0.0f;
+  const CalibrationFrame frame = true_frame(s, db, &mismatch);
+  CHECK(mismatch < max_mismatch_m);  // 14_04's and martial_04's T-poses agree to a few millimetres
+  Calibration given;
+  const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, &frame, &given, nullptr};
+  REQUIRE(job.run() == Result::ok);
+  t.gauge_offsets = test::offset_error(given, s.truth);
+  t.gauge_joints = test::joint_error(given, s, frames, motion_start);
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("the simulator: hold, truth, seeds, dropouts") {
+  const Database& db = database();
+  sim::SimulationOptions o;
+  o.seed = 11;
+  o.dropouts_per_minute = 60.0;
+  const sim::Simulation a = simulate(o);
+  const sim::Simulation b = simulate(o);
+  MESSAGE("seed " << o.seed);
+  std::string ta, tb;
+  REQUIRE_FALSE(sim::write_recording(a.recording, ta).has_value());
+  REQUIRE_FALSE(sim::write_recording(b.recording, tb).has_value());
+  CHECK(ta == tb);  // a seed repeats a run exactly
+  o.seed = 12;
+  std::string tc;
+  REQUIRE_FALSE(sim::write_recording(simulate(o).recording, tc).has_value());
+  CHECK(tc != ta);
+
+  const sim::SimulationTruth& t = a.truth;
+  CHECK(t.hold_steps == 180);  // 1.5 s at 120 Hz
+  CHECK(t.transition_steps == 60);
+  CHECK(a.recording.steps.size() == static_cast<std::size_t>(180 + 60) + performer().motion.size());
+  CHECK(a.recording.sensors.size() == 5);
+  for (std::size_t i = 0; i < t.joint_from_sensor.size(); ++i) {
+    const float cm = 100.0f * t.joint_from_sensor[i].translation.norm();
+    const float deg = test::degrees_between(t.joint_from_sensor[i].rotation, Quat::Identity());
+    CHECK(cm >= 3.0f - 1e-4f);
+    CHECK(cm <= 6.0f + 1e-4f);
+    CHECK(deg >= 5.0f - 1e-3f);
+    CHECK(deg <= 15.0f + 1e-3f);
+  }
+  // A reading is the truth through the offset and the room, within the noise.
+  const std::vector<TrackerFrame> frames = sim::to_tracker_frames(a.recording, db.set);
+  double position_sq = 0.0, angle_sq = 0.0;
+  long samples = 0;
+  for (std::size_t k = 0; k < frames.size(); k += 7) {
+    for (int i = 0; i < 5; ++i) {
+      const auto s = static_cast<std::size_t>(i);
+      if (!frames[k].samples[s].tracked) continue;
+      const Transform expected = t.tracker_from_model * t.sensor_joints[k][s] * t.joint_from_sensor[s];
+      position_sq += (frames[k].samples[s].position - expected.translation).squaredNorm();
+      const float a_rad = rotation_angle_between(frames[k].samples[s].orientation, expected.rotation);
+      angle_sq += double{a_rad} * a_rad;
+      ++samples;
+    }
+  }
+  CHECK(std::sqrt(position_sq / samples) == doctest::Approx(0.003).epsilon(0.1));
+  CHECK(radians_to_degrees(static_cast<float>(std::sqrt(angle_sq / samples))) == doctest::Approx(0.5).epsilon(0.1));
+  // The tracker frame is IS-900: Z down, so the head of a standing performer has negative z.
+  CHECK(frames[0].samples[0].position.z() < -0.5f);
+
+  // Dropouts: bursts of one sensor at a time, 0.1 to 2 s, never in the hold, holding the last value.
+  int bursts = 0;
+  std::vector<int> run(5, 0);
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    int hidden = 0;
+    for (int i = 0; i < 5; ++i) {
+      const auto s = static_cast<std::size_t>(i);
+      if (!frames[k].samples[s].tracked) {
+        ++hidden;
+        CHECK(k >= static_cast<std::size_t>(t.hold_steps + t.transition_steps));
+        if (run[s] == 0) {
+          ++bursts;
+          CHECK(frames[k].samples[s].position == frames[k - 1].samples[s].position);
+        }
+        ++run[s];
+      } else if (run[s] > 0) {
+        CHECK(run[s] >= 12);   // 0.1 s at 120 Hz
+        CHECK(run[s] <= 241);  // 2 s
+        run[s] = 0;
+      }
+    }
+    CHECK(hidden <= 1);
+  }
+  CHECK(bursts >= 2);
+  MESSAGE(bursts << " dropout bursts");
+}
+
+TEST_CASE("calibration recovers offsets and scale: body scale 0.9, 1.0 and 1.1, random rooms") {
+  for (const float scale : {0.9f, 1.0f, 1.1f}) {
+    for (const std::uint64_t seed : {101ull, 202ull, 303ull}) {
+      sim::SimulationOptions o;
+      o.seed = seed;
+      o.body_scale = scale;
+      const Trial t = run_trial(o);
+      CAPTURE(seed);
+      CAPTURE(scale);
+      REQUIRE(t.calibrated);
+      CHECK(t.calibrated_at < 180);  // found within the 1.5 s hold
+      CHECK(t.quality.passed);
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "seed %llu scale %.1f: fitted offsets %.2f cm %.2f deg, scale %.2f %%, joints max %.2f mean %.2f cm | "
+                    "given the true frame: offsets %.2f cm %.2f deg, joints max %.2f mean %.2f cm",
+                    static_cast<unsigned long long>(seed), static_cast<double>(scale), static_cast<double>(t.offsets.cm),
+                    static_cast<double>(t.offsets.deg), static_cast<double>(t.scale_error_percent),
+                    static_cast<double>(t.joints.max_cm), static_cast<double>(t.joints.mean_cm),
+                    static_cast<double>(t.gauge_offsets.cm), static_cast<double>(t.gauge_offsets.deg),
+                    static_cast<double>(t.gauge_joints.max_cm), static_cast<double>(t.gauge_joints.mean_cm));
+      MESSAGE(line);
+      // What the T-pose determines: exact to the noise.
+      CHECK(t.gauge_offsets.cm < 1.0f);
+      CHECK(t.gauge_offsets.deg < 1.0f);
+      CHECK(t.gauge_joints.max_cm < 1.5f);
+      // The fully fitted calibration: bounded by what a single T-pose can tell (the next test
+      // case measures the distribution; these are beyond its worst case).
+      CHECK(t.offsets.cm < 7.0f);
+      CHECK(t.offsets.deg < 4.0f);
+      CHECK(t.scale_error_percent < 6.0f);
+      CHECK(t.joints.max_cm < 8.0f);
+    }
+  }
+}
+
+TEST_CASE("without mounting offsets the fitted calibration is exact") {
+  for (const float scale : {0.9f, 1.0f, 1.1f}) {
+    sim::SimulationOptions o;
+    o.seed = 7;
+    o.body_scale = scale;
+    o.mounting_offsets = false;
+    MESSAGE("seed " << o.seed << ", scale " << scale);
+    const Trial t = run_trial(o);
+    CAPTURE(scale);
+    REQUIRE(t.calibrated);
+    CHECK(t.offsets.cm < 1.0f);
+    CHECK(t.offsets.deg < 1.0f);
+    CHECK(t.scale_error_percent < 1.0f);
+    CHECK(t.joints.max_cm < 1.5f);
+  }
+}
+
+TEST_CASE("accuracy over many seeds (printed for the record)") {
+  struct Stats {
+    std::vector<float> values;
+    void add(float v) { values.push_back(v); }
+    std::string summary() {
+      std::sort(values.begin(), values.end());
+      double sum = 0.0;
+      for (const float v : values) sum += v;
+      char s[128];
+      std::snprintf(s, sizeof s, "mean %.2f, 95th percentile %.2f, max %.2f", sum / static_cast<double>(values.size()),
+                    static_cast<double>(values[values.size() * 95 / 100]), static_cast<double>(values.back()));
+      return s;
+    }
+  };
+  Stats offset_cm, offset_deg, scale_percent, joint_cm, gauge_cm, gauge_deg, gauge_joint_cm;
+  int failed = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    for (const float scale : {0.9f, 1.0f, 1.1f}) {
+      sim::SimulationOptions o;
+      o.seed = seed;
+      o.body_scale = scale;
+      const Trial t = run_trial(o);
+      if (!t.calibrated || !t.quality.passed) {
+        ++failed;
+        continue;
+      }
+      offset_cm.add(t.offsets.cm);
+      offset_deg.add(t.offsets.deg);
+      scale_percent.add(t.scale_error_percent);
+      joint_cm.add(t.joints.max_cm);
+      gauge_cm.add(t.gauge_offsets.cm);
+      gauge_deg.add(t.gauge_offsets.deg);
+      gauge_joint_cm.add(t.gauge_joints.max_cm);
+    }
+  }
+  MESSAGE("seeds 1-40 x scales 0.9, 1.0, 1.1 (worst sensor per trial):\n"
+          << "  fitted: offset translation error (cm) " << offset_cm.summary() << "\n"
+          << "  fitted: offset rotation error (deg)    " << offset_deg.summary() << "\n"
+          << "  fitted: scale error (%)                " << scale_percent.summary() << "\n"
+          << "  fitted: later-frame joint error (cm)   " << joint_cm.summary() << "\n"
+          << "  true frame: offset translation (cm)    " << gauge_cm.summary() << "\n"
+          << "  true frame: offset rotation (deg)      " << gauge_deg.summary() << "\n"
+          << "  true frame: later-frame joint (cm)     " << gauge_joint_cm.summary());
+  CHECK(failed == 0);
+  // What the T-pose determines, in every trial: within 1 cm and 1 degree, joints within 1.5 cm.
+  CHECK(gauge_cm.values.back() < 1.0f);
+  CHECK(gauge_deg.values.back() < 1.0f);
+  CHECK(gauge_joint_cm.values.back() < 1.5f);
+  // The fully fitted calibration, on average (the unobservable part: about offset / sqrt(5)).
+  const auto mean = [](const Stats& st) {
+    double sum = 0.0;
+    for (const float v : st.values) sum += v;
+    return sum / static_cast<double>(st.values.size());
+  };
+  CHECK(mean(offset_cm) < 4.0);
+  CHECK(mean(offset_deg) < 1.5);
+  CHECK(mean(scale_percent) < 2.0);
+  CHECK(mean(joint_cm) < 4.5);
+}
+
+TEST_CASE("a database T-pose that differs from the performer's shows in the offsets, not in the fit") {
+  // cmu-daz/088's frame-0 T-pose leans the other way from subject 135's: hands and feet differ
+  // by 3.7-5.1 cm (upper body rolled by about 4 degrees in all). The calibration absorbs the
+  // difference into the offsets: the quality still passes, the errors grow by about that much.
+  static const Database other = bake_from("cmu-daz/088/88_01.bvh");
+  sim::SimulationOptions o;
+  o.seed = 101;
+  const Trial t = run_trial(o, other, 0.06f);
+  REQUIRE(t.calibrated);
+  CHECK(t.quality.passed);
+  MESSAGE("seed " << o.seed << ", database 88_01: offsets " << t.offsets.cm << " cm " << t.offsets.deg << " deg, scale " << t.scale_error_percent
+                                     << " %, joints max " << t.joints.max_cm << " cm");
+  CHECK(t.offsets.cm < 10.0f);
+  CHECK(t.scale_error_percent < 5.0f);
+}
+
+TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are not detected") {
+  const Database& db = database();
+  static TPoseDetector detector;
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+
+  SUBCASE("the clip without the hold") {
+    sim::SimulationOptions o;
+    o.seed = 5;
+    o.tpose_hold_s = 0.0;
+    MESSAGE("seed " << o.seed);
+    const std::vector<TrackerFrame> frames = replay(simulate(o), db.set);
+    CHECK(test::feed_until_calibrated(detector, frames) == -1);
+    CHECK(detector.state() != TPoseState::kCalibrated);
+  }
+  SUBCASE("holding a fighting stance still for 3 s") {
+    const sim::SimulationSource& source = performer();
+    sim::SimulationOptions o;
+    o.seed = 6;
+    o.tpose_hold_s = 3.0;
+    MESSAGE("seed " << o.seed);
+    const Pose& stance = source.motion[200];
+    const sim::Simulation s = sim::simulate(source.skeleton, &stance, source.motion, source.rate_hz, db.set, o);
+    const std::vector<TrackerFrame> frames = replay(s, db.set);
+    CHECK(test::feed_until_calibrated(detector, frames) == -1);
+    // During the hold the detector saw stillness but rejected the geometry.
+    detector.reset();
+    int still_but_rejected = 0;
+    for (int k = 0; k < s.truth.hold_steps; ++k) {
+      const auto& f = frames[static_cast<std::size_t>(k)];
+      REQUIRE(detector.feed(f.time_s, std::span<const TrackerSample>(f.samples.data(), 5)) == Result::ok);
+      const TPoseRejection r = detector.last_rejection();
+      if (r != TPoseRejection::kMoving && r != TPoseRejection::kNone) ++still_but_rejected;
+    }
+    MESSAGE("stance rejected as: " << std::string(describe(detector.last_rejection())));
+    CHECK(still_but_rejected > s.truth.hold_steps / 2);
+  }
+  SUBCASE("a walking start (cmu-hahne 131_01, start walk stop), with that family's skeleton") {
+    const sim::SimulationSource walk =
+        sim::load_simulation_source(test::mocap_dir() / "cmu-hahne/131/131_01.bvh", 0.0564f, 120.0, false);
+    const SensorSet set = bake::make_sensor_set(walk.skeleton, "cmu-hahne", {}, {});
+    const Pose rest = Pose::rest(walk.skeleton);  // the family's rest pose is its T-pose
+    static TPoseDetector walk_detector;
+    REQUIRE(walk_detector.init(&walk.skeleton, &rest, &set) == Result::ok);
+    sim::SimulationOptions o;
+    o.seed = 8;
+    o.tpose_hold_s = 0.0;
+    MESSAGE("seed " << o.seed);
+    const sim::Simulation s = sim::simulate(walk.skeleton, nullptr, walk.motion, walk.rate_hz, set, o);
+    CHECK(test::feed_until_calibrated(walk_detector, replay(s, set)) == -1);
+    // With a hold of the rest pose placed at the first frame's root, the same start calibrates.
+    o.tpose_hold_s = 1.2;
+    const sim::Simulation held = sim::simulate(walk.skeleton, nullptr, walk.motion, walk.rate_hz, set, o);
+    walk_detector.reset();
+    const int at = test::feed_until_calibrated(walk_detector, replay(held, set));
+    CHECK(at >= 0);
+    CHECK(at < held.truth.hold_steps);
+  }
+}

@@ -1,0 +1,362 @@
+// Calibration and T-pose detection on a synthetic humanoid (no shared data needed): frames and
+// the axis change, averaging, exactness without offsets, the quality checks, the detector's
+// states, and zero heap allocations in CalibrationApplyJob::run, CalibrationJob::run and
+// TPoseDetector::feed (every global operator new of this program is counted, and Eigen's
+// allocations assert under EIGEN_RUNTIME_NO_MALLOC).
+#define EIGEN_RUNTIME_NO_MALLOC
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "calibration_test_support.h"
+#include "sparsecap/core/calibration.h"
+#include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/sim/sensor_simulator.h"
+
+// ---- Every heap allocation of this executable is counted.
+namespace {
+std::atomic<long> g_allocations{0};
+
+void* counted_alloc(std::size_t size, std::size_t alignment) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (size == 0) size = 1;
+  if (alignment <= alignof(std::max_align_t)) return std::malloc(size);
+  void* p = nullptr;
+  return posix_memalign(&p, alignment, size) == 0 ? p : nullptr;
+}
+void* counted_alloc_or_throw(std::size_t size, std::size_t alignment) {
+  void* p = counted_alloc(size, alignment);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return counted_alloc_or_throw(n, 0); }
+void* operator new[](std::size_t n) { return counted_alloc_or_throw(n, 0); }
+void* operator new(std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
+void* operator new[](std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
+void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  return counted_alloc(n, static_cast<std::size_t>(a));
+}
+void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  return counted_alloc(n, static_cast<std::size_t>(a));
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
+
+using namespace sparsecap;
+
+namespace {
+
+struct Humanoid {
+  Skeleton skeleton;
+  SensorSet set;
+  Pose tpose;
+  std::vector<Pose> motion;  // 2 s at 60 Hz: arms and legs swinging, the body walking forward
+};
+
+const Humanoid& humanoid() {
+  static const Humanoid h = [] {
+    Humanoid out;
+    test::make_humanoid(out.skeleton, out.set);
+    out.tpose = Pose::rest(out.skeleton);
+    for (int f = 0; f < 120; ++f) {
+      Pose p = out.tpose;
+      const float t = static_cast<float>(f) / 60.0f;
+      const float swing = 0.6f * std::sin(2.0f * kPi * t);
+      const auto set_rotation = [&](const char* joint, const Quat& q) {
+        p.local_rotations[static_cast<std::size_t>(out.skeleton.find(joint))] = q;
+      };
+      set_rotation("lShldr", Quat(Eigen::AngleAxisf(-1.2f + 0.3f * swing, Vec3::UnitZ())));
+      set_rotation("rShldr", Quat(Eigen::AngleAxisf(1.2f + 0.3f * swing, Vec3::UnitZ())));
+      set_rotation("lThigh", Quat(Eigen::AngleAxisf(swing, Vec3::UnitX())));
+      set_rotation("rThigh", Quat(Eigen::AngleAxisf(-swing, Vec3::UnitX())));
+      p.local_translations[0] += Vec3(0.0f, 0.0f, 1.2f * t);
+      out.motion.push_back(p);
+    }
+    return out;
+  }();
+  return h;
+}
+
+sim::Simulation simulate_humanoid(const sim::SimulationOptions& o) {
+  const Humanoid& h = humanoid();
+  return sim::simulate(h.skeleton, &h.tpose, h.motion, 60.0, h.set, o);
+}
+
+/// The mean readings of the first `steps` frames (the hold).
+TPoseSamples hold_samples(const std::vector<TrackerFrame>& frames, int steps) {
+  TPoseSamples s;
+  REQUIRE(average_tpose_frames({frames.data(), static_cast<std::size_t>(steps)}, {}, frames[0].sensor_count, &s) == Result::ok);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("the IS-900 axis change and the room placement") {
+  const Mat3 m = is900_from_model_axes().toRotationMatrix();
+  const Mat3 expected = (Mat3() << 0, 0, 1, -1, 0, 0, 0, -1, 0).finished();
+  CHECK((m - expected).norm() < 1e-6f);
+  CHECK(m.determinant() == doctest::Approx(1.0f));
+  // Model forward (+Z) is tracker X, model left (+X) is tracker -Y (right is +Y), up is -Z.
+  const Transform t = sim::tracker_from_model({});
+  CHECK((t.rotation * Vec3::UnitZ() - Vec3::UnitX()).norm() < 1e-6f);
+  CHECK((t.rotation * Vec3::UnitX() + Vec3::UnitY()).norm() < 1e-6f);
+  CHECK((t.rotation * Vec3::UnitY() + Vec3::UnitZ()).norm() < 1e-6f);
+  // A placement yaws about the vertical, then moves, in model axes.
+  const sim::RoomPlacement room{0.5f * kPi, Vec3(1.0f, 0.0f, 2.0f)};
+  const Vec3 p = sim::tracker_from_model(room) * Vec3(0.0f, 1.0f, 0.0f);
+  CHECK(p.z() == doctest::Approx(-1.0f));  // 1 m up is z = -1
+}
+
+TEST_CASE("averaging T-pose frames: sign-consistent quaternions, spreads, untracked sensors") {
+  std::vector<TrackerFrame> frames(10);
+  for (int k = 0; k < 10; ++k) {
+    TrackerFrame& f = frames[static_cast<std::size_t>(k)];
+    f.time_s = 0.1 * k;
+    f.sensor_count = 2;
+    const float a = degrees_to_radians(k % 2 == 0 ? 1.0f : -1.0f);
+    Quat q(Eigen::AngleAxisf(a, Vec3::UnitY()));
+    if (k % 3 == 0) q = Quat(-q.w(), -q.x(), -q.y(), -q.z());  // the other sign: the same rotation
+    f.samples[0] = {Vec3(0.001f * static_cast<float>(k), 0.0f, -1.0f), q, true};
+    f.samples[1] = {Vec3::Zero(), Quat::Identity(), k != 4};
+  }
+  TPoseSamples s;
+  // Passed as two parts, like a ring buffer's.
+  REQUIRE(average_tpose_frames({frames.data(), 6}, {frames.data() + 6, 4}, 2, &s) == Result::ok);
+  CHECK(s.step_count == 10);
+  CHECK(s.start_time_s == 0.0);
+  CHECK(s.end_time_s == doctest::Approx(0.9));
+  CHECK(s.mean[0].tracked);
+  CHECK(s.mean[0].position.x() == doctest::Approx(0.0045f));
+  CHECK(test::degrees_between(s.mean[0].orientation, Quat::Identity()) < 0.01f);
+  CHECK(s.position_spread_m[0] == doctest::Approx(0.0045f).epsilon(1e-3));
+  CHECK(radians_to_degrees(s.rotation_spread_rad[0]) == doctest::Approx(1.0f).epsilon(1e-2));
+  CHECK_FALSE(s.mean[1].tracked);  // untracked once in the window
+  CHECK(average_tpose_frames({}, {}, 2, &s) == Result::invalid_argument);
+  CHECK(average_tpose_frames({frames.data(), 6}, {}, 3, &s) == Result::invalid_argument);
+}
+
+TEST_CASE("apply and its inverses") {
+  Calibration c;
+  c.sensor_count = 2;
+  c.facing_yaw_rad = 0.3f;
+  c.model_from_tracker = {Quat(Eigen::AngleAxisf(0.3f, Vec3::UnitY())) * is900_from_model_axes().conjugate(),
+                          Vec3(0.4f, 2.0f, -1.0f)};
+  c.scale = 1.1f;
+  c.sensor_from_joint[1] = {Quat(Eigen::AngleAxisf(0.2f, Vec3(1, 2, 3).normalized())), Vec3(0.02f, -0.03f, 0.04f)};
+  const TrackerSample reading{Vec3(0.5f, -0.2f, -1.3f), Quat(Eigen::AngleAxisf(1.0f, Vec3(0, 1, 1).normalized())), true};
+  const SensorSample joint = c.apply(1, reading);
+  const TrackerSample back = c.tracker_sample_from_joint(1, joint);
+  CHECK((back.position - reading.position).norm() < 1e-5f);
+  CHECK(test::degrees_between(back.orientation, reading.orientation) < 1e-2f);
+  // Performer size: positions times s; the tracker frame: through T_tracker_model.
+  const Transform db{joint.orientation, joint.position};
+  CHECK((c.performer_from_database(db).translation - 1.1f * joint.position).norm() < 1e-6f);
+  const Transform tracker_joint = c.tracker_from_database(db);
+  const Transform expected = Transform{reading.orientation, reading.position} * c.sensor_from_joint[1];
+  CHECK((tracker_joint.translation - expected.translation).norm() < 1e-5f);
+  // The job maps a whole step.
+  std::array<TrackerSample, 2> in{reading, reading};
+  std::array<SensorSample, 2> out{};
+  CalibrationApplyJob job{&c, in, out};
+  REQUIRE(job.run() == Result::ok);
+  CHECK((out[1].position - joint.position).norm() < 1e-6f);
+  CalibrationApplyJob short_output{&c, in, std::span<SensorSample>(out.data(), 1)};
+  CHECK(short_output.run() == Result::invalid_argument);
+}
+
+TEST_CASE("without offsets the calibration recovers the room, the facing and the scale exactly") {
+  const Humanoid& h = humanoid();
+  for (const float scale : {0.9f, 1.0f, 1.1f}) {
+    sim::SimulationOptions o;
+    o.seed = 3;
+    o.body_scale = scale;
+    o.mounting_offsets = false;
+    o.position_noise_m = 0.0f;
+    o.rotation_noise_rad = 0.0f;
+    o.random_room = false;
+    o.room = {1.1f, Vec3(0.7f, -2.4f, -1.5f)};  // the tracker origin 2.4 m above the floor
+    const sim::Simulation s = simulate_humanoid(o);
+    const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, h.set);
+    const TPoseSamples samples = hold_samples(frames, s.truth.hold_steps);
+    Calibration c;
+    CalibrationQuality q;
+    const CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &c, &q};
+    REQUIRE(job.run() == Result::ok);
+    CHECK(q.passed);
+    CHECK(c.scale == doctest::Approx(scale).epsilon(1e-4));
+    CHECK(c.facing_yaw_rad == doctest::Approx(-1.1f).epsilon(1e-4));
+    CHECK(q.max_offset_translation_m < 1e-4f);
+    CHECK(radians_to_degrees(q.max_offset_rotation_rad) < 0.01f);
+    CHECK(q.scale_spread < 1e-4f);
+    // Later frames land on the truth (database size: the truth at performer size / s).
+    const test::JointError e = test::joint_error(c, s, frames, static_cast<std::size_t>(s.truth.hold_steps));
+    CHECK(e.max_cm < 0.01f);
+    CHECK(e.max_deg < 0.01f);
+    // The calibrated frame is the model frame: the floor at y = 0 (the humanoid's soles), the
+    // pelvis where the database T-pose has it.
+    const SensorSample pelvis = c.apply(0, frames[0].samples[0]);
+    CHECK((pelvis.position - Vec3(0.0f, 0.93f, 0.0f)).norm() < 1e-4f);
+  }
+}
+
+TEST_CASE("known scale, one sensor, bad input, a pose that is not the T-pose") {
+  const Humanoid& h = humanoid();
+  sim::SimulationOptions o;
+  o.seed = 4;
+  o.body_scale = 1.05f;
+  const sim::Simulation s = simulate_humanoid(o);
+  const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, h.set);
+  const TPoseSamples samples = hold_samples(frames, s.truth.hold_steps);
+  MESSAGE("seed " << o.seed);
+  Calibration c;
+  CalibrationQuality q;
+  CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &c, &q};
+  job.options.known_scale = 1.05f;
+  REQUIRE(job.run() == Result::ok);
+  CHECK(c.scale == 1.05f);
+  CHECK(q.passed);
+
+  // One sensor (the right hand): no distances, so the fallback scale.
+  SensorSet one;
+  REQUIRE(one.add("rhand", h.skeleton.find("rHand")) == Result::ok);
+  TPoseSamples one_sample;
+  one_sample.sensor_count = 1;
+  one_sample.mean[0] = samples.mean[2];
+  CalibrationJob single{&h.skeleton, &h.tpose, &one, &one_sample, {}, {}, nullptr, &c, &q};
+  REQUIRE(single.run() == Result::ok);
+  CHECK(c.scale == 1.0f);
+  CHECK(q.scale_pairs == 0);
+  CHECK(q.max_offset_translation_m < 1e-4f);  // one sensor is always explained exactly
+
+  // Invalid input.
+  TPoseSamples untracked = samples;
+  untracked.mean[3].tracked = false;
+  job.tpose = &untracked;
+  CHECK_FALSE(job.validate());
+  CHECK(job.run() == Result::invalid_argument);
+  job.tpose = &samples;
+  job.options.offset_rotation_rms_rad = 0.0f;
+  CHECK(job.run() == Result::invalid_argument);
+
+  // Standing with the arms down: the fit explains it only with huge offsets, and says so.
+  Pose arms_down = h.tpose;
+  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("lShldr"))] = Quat(Eigen::AngleAxisf(-1.4f, Vec3::UnitZ()));
+  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("rShldr"))] = Quat(Eigen::AngleAxisf(1.4f, Vec3::UnitZ()));
+  const sim::Simulation down = sim::simulate(h.skeleton, &arms_down, h.motion, 60.0, h.set, o);
+  const std::vector<TrackerFrame> down_frames = sim::to_tracker_frames(down.recording, h.set);
+  const TPoseSamples down_samples = hold_samples(down_frames, down.truth.hold_steps);
+  CalibrationJob wrong{&h.skeleton, &h.tpose, &h.set, &down_samples, {}, {}, nullptr, &c, &q};
+  REQUIRE(wrong.run() == Result::ok);
+  CHECK_FALSE(q.passed);
+  MESSAGE("arms down: " << std::string(q.failure) << "; largest offset " << q.max_offset_translation_m << " m");
+
+  // Moving samples fail the stillness check.
+  const TPoseSamples moving = hold_samples(std::vector<TrackerFrame>(frames.begin() + s.truth.hold_steps, frames.end()),
+                                           60);
+  CalibrationJob moved{&h.skeleton, &h.tpose, &h.set, &moving, {}, {}, nullptr, &c, &q};
+  REQUIRE(moved.run() == Result::ok);
+  CHECK_FALSE(q.passed);
+}
+
+TEST_CASE("the detector: waiting, holding, calibrated; reset; bad steps") {
+  const Humanoid& h = humanoid();
+  static TPoseDetector detector;
+  CHECK(detector.feed(0.0, {}) == Result::invalid_argument);  // before init
+  REQUIRE(detector.init(&h.skeleton, &h.tpose, &h.set) == Result::ok);
+  sim::SimulationOptions o;
+  o.seed = 9;
+  o.tpose_hold_s = 1.5;
+  const sim::Simulation s = simulate_humanoid(o);
+  const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, h.set);
+  CHECK(detector.state() == TPoseState::kWaiting);
+  std::array<TrackerSample, kMaxSensors> samples = frames[0].samples;
+  const std::span<const TrackerSample> five(samples.data(), 5);
+  REQUIRE(detector.feed(0.0, five) == Result::ok);
+  CHECK(detector.state() == TPoseState::kHolding);
+  CHECK(detector.hold_progress() == 0.0f);
+  CHECK(detector.feed(-1.0, five) == Result::invalid_argument);  // time going backwards
+  CHECK(detector.feed(0.1, std::span<const TrackerSample>(samples.data(), 4)) == Result::invalid_argument);
+  samples[2].tracked = false;
+  REQUIRE(detector.feed(0.01, five) == Result::ok);
+  CHECK(detector.state() == TPoseState::kWaiting);
+  CHECK(detector.last_rejection() == TPoseRejection::kNotTracked);
+
+  detector.reset();
+  float progress = 0.0f;
+  int calibrated_at = -1;
+  for (std::size_t k = 0; k < frames.size() && calibrated_at < 0; ++k) {
+    REQUIRE(detector.feed(frames[k].time_s, std::span<const TrackerSample>(frames[k].samples.data(), 5)) == Result::ok);
+    if (detector.state() == TPoseState::kHolding) {
+      CHECK(detector.hold_progress() >= progress);
+      progress = detector.hold_progress();
+    }
+    if (detector.state() == TPoseState::kCalibrated) calibrated_at = static_cast<int>(k);
+  }
+  // 0.75 s at 60 Hz: the 46th step of the hold.
+  CHECK(calibrated_at == 45);
+  CHECK(detector.hold_progress() == 1.0f);
+  CHECK(detector.quality().passed);
+  CHECK(detector.tpose_samples().step_count == 46);
+  // Once calibrated, steps are ignored.
+  REQUIRE(detector.feed(100.0, std::span<const TrackerSample>(frames.back().samples.data(), 5)) == Result::ok);
+  CHECK(detector.state() == TPoseState::kCalibrated);
+  detector.reset();
+  CHECK(detector.state() == TPoseState::kWaiting);
+  CHECK(detector.hold_progress() == 0.0f);
+}
+
+TEST_CASE("calibration apply, the calibration job and the detector's feed allocate nothing") {
+  const Humanoid& h = humanoid();
+  sim::SimulationOptions o;
+  o.seed = 10;
+  o.dropouts_per_minute = 30.0;
+  const sim::Simulation s = simulate_humanoid(o);
+  const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, h.set);
+  const auto detector = std::make_unique<TPoseDetector>();
+  REQUIRE(detector->init(&h.skeleton, &h.tpose, &h.set) == Result::ok);
+  std::array<SensorSample, kMaxSensors> out{};
+  TPoseSamples samples;
+
+  const long before = g_allocations.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  bool ok = true;
+  for (int round = 0; round < 3; ++round) {
+    detector->reset();
+    for (const TrackerFrame& f : frames) ok = ok && detector->feed(f.time_s, {f.samples.data(), 5}) == Result::ok;
+  }
+  ok = ok && detector->state() == TPoseState::kCalibrated;
+  const Calibration& c = detector->calibration();
+  for (const TrackerFrame& f : frames) {
+    const CalibrationApplyJob job{&c, {f.samples.data(), 5}, out};
+    ok = ok && job.run() == Result::ok;
+  }
+  ok = ok && average_tpose_frames({frames.data(), 60}, {}, 5, &samples) == Result::ok;
+  Calibration again;
+  CalibrationQuality q;
+  const CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &again, &q};
+  ok = ok && job.run() == Result::ok;
+  Eigen::internal::set_is_malloc_allowed(true);
+  const long after = g_allocations.load();
+
+  CHECK(ok);
+  CHECK(after - before == 0);
+}

@@ -1,0 +1,132 @@
+// The sensor simulator of docs/evaluation.md ("Simulated sensors"): what trackers strapped on a
+// performer would report while the performer plays a ground-truth clip, as a recording in the
+// tracker's reference frame, plus the ground truth the system never sees (for tests only).
+//
+// Per sensor: the joint's pose by forward kinematics of the (scaled) clip, composed with a
+// mounting offset fixed for the clip, mapped into the tracker frame, with white noise per
+// sample and optional dropouts. The performer first holds a T-pose, then blends into the motion.
+// Every random number comes from SimulationOptions::seed (random.h: reproducible across
+// standard libraries and targets); callers print the seed so a run can be repeated.
+//
+// Host-side: allocates, throws std::invalid_argument on bad input.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "sparsecap/core/limits.h"
+#include "sparsecap/core/math.h"
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/sensor_set.h"
+#include "sparsecap/core/skeleton.h"
+#include "sparsecap/sim/recording.h"
+
+namespace sparsecap::sim {
+
+/// Where the tracker's reference frame lies in the room (the model frame of the clip): a yaw
+/// about the model's +Y and an offset, both in model axes, applied before the fixed axis change:
+///   T_tracker_model = (is900_from_model_axes(), 0) * (R_y(yaw_rad), offset_m).
+struct RoomPlacement {
+  float yaw_rad = 0.0f;
+  Vec3 offset_m = Vec3::Zero();
+};
+
+/// T_tracker_model of a placement.
+Transform tracker_from_model(const RoomPlacement& room);
+
+struct SimulationOptions {
+  std::uint64_t seed = 1;
+  /// Mounting offsets: translation of uniform length in [offset_min_m, offset_max_m] along a
+  /// uniform random direction, in the joint's frame; rotation of uniform angle in
+  /// [offset_min_rad, offset_max_rad] about a uniform random axis. false: none.
+  bool mounting_offsets = true;
+  float offset_min_m = 0.03f;
+  float offset_max_m = 0.06f;
+  float offset_min_rad = degrees_to_radians(5.0f);
+  float offset_max_rad = degrees_to_radians(15.0f);
+  /// White noise per sample: RMS length of the 3-D position error (each axis Gaussian with
+  /// sigma = position_noise_m / sqrt(3)) and RMS angle of the orientation error (a rotation
+  /// vector with per-axis sigma rotation_noise_rad / sqrt(3), applied in the tracker frame).
+  float position_noise_m = 0.003f;
+  float rotation_noise_rad = degrees_to_radians(0.5f);
+  /// The performer is a scaled copy of the clip: every skeleton offset and every local
+  /// translation of the poses (the root's included) times body_scale (evaluation: 0.9 or 1.1).
+  float body_scale = 1.0f;
+  /// true: yaw uniform in [-pi, pi) and a horizontal offset uniform in
+  /// [-room_half_extent_m, room_half_extent_m] per axis; false: `room` as given.
+  bool random_room = true;
+  float room_half_extent_m = 2.0f;
+  RoomPlacement room{};
+  /// T-pose hold at the start, seconds (evaluation: at least 1 s); 0: no hold, the recording
+  /// starts with the motion.
+  double tpose_hold_s = 1.5;
+  /// After the hold, a smoothstep blend of every local rotation and translation from the T-pose
+  /// into the first motion frame, seconds.
+  double transition_s = 0.5;
+  /// Dropout bursts per minute after the hold (0: none). Bursts do not overlap; each hides one
+  /// uniformly chosen sensor for a uniform duration in [dropout_min_s, dropout_max_s]; gaps
+  /// between bursts are exponential. A hidden sensor's rows carry tracked = 0 and its last
+  /// tracked reading.
+  double dropouts_per_minute = 0.0;
+  double dropout_min_s = 0.1;
+  double dropout_max_s = 2.0;
+};
+
+/// What the system never sees.
+struct SimulationTruth {
+  std::uint64_t seed = 0;
+  float body_scale = 1.0f;
+  /// The database skeleton scaled by body_scale.
+  Skeleton performer_skeleton;
+  RoomPlacement room{};
+  /// T_tracker_model, the known model -> tracker transform.
+  Transform tracker_from_model{};
+  /// Per sensor of the set, the mounting offset T_joint_sensor (metres at performer size).
+  std::vector<Transform> joint_from_sensor;
+  /// Steps of the T-pose hold and of the blend; the motion's first frame is at step
+  /// hold_steps + transition_steps.
+  int hold_steps = 0;
+  int transition_steps = 0;
+  /// Per step: the performer's pose (performer skeleton, model frame) and, per sensor, its
+  /// joint's pose T_model_joint (performer size).
+  std::vector<Pose> poses;
+  std::vector<std::array<Transform, kMaxSensors>> sensor_joints;
+};
+
+struct Simulation {
+  /// One step per pose, at t = step / rate_hz; sensors named and ordered as in the set.
+  Recording recording;
+  SimulationTruth truth;
+};
+
+/// Simulates the trackers of sensor_set on a performer playing motion (local poses of
+/// skeleton, model frame, at rate_hz). tpose: the pose held first; nullptr: the skeleton's rest
+/// pose with the first motion frame's root translation. Throws std::invalid_argument for no
+/// motion, a non-positive rate, a pose whose joint count differs from the skeleton's, a set
+/// that is empty or names a missing joint, or options out of range (scale not positive, noise
+/// or durations negative, min above max).
+Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const Pose> motion, double rate_hz,
+                    const SensorSet& sensor_set, const SimulationOptions& options);
+
+/// A clip ready for simulate().
+struct SimulationSource {
+  Skeleton skeleton;
+  /// File frame 0 when it is a T-pose.
+  std::optional<Pose> tpose;
+  /// The frames after the T-pose and its blend-in (from file frame skip_frames when frame 0 is
+  /// a T-pose, else every frame).
+  std::vector<Pose> motion;
+  double rate_hz = 0.0;
+};
+
+/// Reads a BVH clip for simulation at its true rate fps (0: the header's). Throws
+/// std::invalid_argument naming the file when it cannot be read or converted or has no motion
+/// left.
+SimulationSource load_simulation_source(const std::filesystem::path& file, float metres_per_unit, double fps,
+                                        bool frame0_is_tpose, int skip_frames = 10);
+
+}  // namespace sparsecap::sim

@@ -1,0 +1,217 @@
+#include "sparsecap/sim/sensor_simulator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/core/sensor_features.h"
+#include "sparsecap/core/tracker_sample.h"
+#include "sparsecap/sim/random.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+
+namespace sparsecap::sim {
+namespace {
+
+// Independent random streams (derive_seed), so that one feature does not shift another's numbers.
+enum Stream : std::uint64_t { kRoomStream = 1, kOffsetStream = 2, kNoiseStream = 3, kDropoutStream = 4 };
+
+constexpr double kPi = 3.14159265358979323846;
+
+void check(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("simulate: ") + what);
+}
+
+Pose scaled(const Pose& pose, float factor) {
+  Pose p = pose;
+  for (int j = 0; j < p.joint_count; ++j) p.local_translations[static_cast<std::size_t>(j)] *= factor;
+  return p;
+}
+
+Pose blend(const Pose& a, const Pose& b, float alpha) {
+  Pose p = a;
+  for (int j = 0; j < p.joint_count; ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    p.local_rotations[k] = a.local_rotations[k].slerp(alpha, b.local_rotations[k]).normalized();
+    p.local_translations[k] = (1.0f - alpha) * a.local_translations[k] + alpha * b.local_translations[k];
+  }
+  return p;
+}
+
+Vec3 gaussian_vector(Random& rng, double sigma) {
+  const double x = rng.normal(), y = rng.normal(), z = rng.normal();
+  return Vec3(static_cast<float>(sigma * x), static_cast<float>(sigma * y), static_cast<float>(sigma * z));
+}
+
+}  // namespace
+
+Transform tracker_from_model(const RoomPlacement& room) {
+  const Transform placement{Quat(Eigen::AngleAxisf(room.yaw_rad, Vec3::UnitY())), room.offset_m};
+  return Transform{is900_from_model_axes(), Vec3::Zero()} * placement;
+}
+
+Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const Pose> motion, double rate_hz,
+                    const SensorSet& sensor_set, const SimulationOptions& o) {
+  check(!motion.empty(), "no motion frames");
+  check(std::isfinite(rate_hz) && rate_hz > 0.0, "the rate must be positive");
+  check(sensor_set.count >= 1 && sensor_set.count <= kMaxSensors, "the sensor set is empty");
+  for (int i = 0; i < sensor_set.count; ++i) {
+    const JointIndex j = sensor_set.sensors[static_cast<std::size_t>(i)].joint;
+    check(j >= 0 && j < skeleton.joint_count(), "a sensor names a joint the skeleton does not have");
+  }
+  for (const Pose& p : motion) check(p.joint_count == skeleton.joint_count(), "a motion pose has the wrong joint count");
+  check(tpose == nullptr || tpose->joint_count == skeleton.joint_count(), "the T-pose has the wrong joint count");
+  check(std::isfinite(o.body_scale) && o.body_scale > 0.0f, "body_scale must be positive");
+  check(o.offset_min_m >= 0.0f && o.offset_min_m <= o.offset_max_m, "offset_min_m must lie in [0, offset_max_m]");
+  check(o.offset_min_rad >= 0.0f && o.offset_min_rad <= o.offset_max_rad, "offset_min_rad must lie in [0, offset_max_rad]");
+  check(o.position_noise_m >= 0.0f && o.rotation_noise_rad >= 0.0f, "noise must not be negative");
+  check(o.room_half_extent_m >= 0.0f, "room_half_extent_m must not be negative");
+  check(o.tpose_hold_s >= 0.0 && o.transition_s >= 0.0, "durations must not be negative");
+  check(o.dropouts_per_minute >= 0.0 && o.dropout_min_s > 0.0 && o.dropout_min_s <= o.dropout_max_s,
+        "dropout rate must not be negative and 0 < dropout_min_s <= dropout_max_s");
+
+  Simulation sim;
+  SimulationTruth& truth = sim.truth;
+  const int n = sensor_set.count;
+  truth.seed = o.seed;
+  truth.body_scale = o.body_scale;
+  truth.performer_skeleton = skeleton;
+  truth.performer_skeleton.scale(o.body_scale);
+
+  // Room placement.
+  if (o.random_room) {
+    Random rng(derive_seed(o.seed, kRoomStream));
+    truth.room.yaw_rad = static_cast<float>(rng.uniform(-kPi, kPi));
+    const double e = o.room_half_extent_m;
+    const double x = rng.uniform(-e, e), z = rng.uniform(-e, e);
+    truth.room.offset_m = Vec3(static_cast<float>(x), 0.0f, static_cast<float>(z));
+  } else {
+    truth.room = o.room;
+  }
+  truth.tracker_from_model = tracker_from_model(truth.room);
+
+  // Mounting offsets, fixed for the clip.
+  {
+    Random rng(derive_seed(o.seed, kOffsetStream));
+    truth.joint_from_sensor.assign(static_cast<std::size_t>(n), Transform::identity());
+    for (Transform& offset : truth.joint_from_sensor) {
+      if (!o.mounting_offsets) continue;
+      const Vec3 direction = rng.unit_vector();
+      const double length = rng.uniform(o.offset_min_m, o.offset_max_m);
+      const Vec3 axis = rng.unit_vector();
+      const double angle = rng.uniform(o.offset_min_rad, o.offset_max_rad);
+      offset.translation = direction * static_cast<float>(length);
+      offset.rotation = Quat(Eigen::AngleAxisf(static_cast<float>(angle), axis));
+    }
+  }
+
+  // The performer's poses: hold, blend, motion; all scaled.
+  const Pose hold_pose = [&] {
+    if (tpose != nullptr) return *tpose;
+    Pose rest = Pose::rest(skeleton);
+    rest.local_translations[0] = motion.front().local_translations[0];
+    return rest;
+  }();
+  const bool hold = o.tpose_hold_s > 0.0;
+  truth.hold_steps = hold ? std::max(1, static_cast<int>(std::ceil(o.tpose_hold_s * rate_hz - 1e-9))) : 0;
+  truth.transition_steps = hold ? static_cast<int>(std::lround(o.transition_s * rate_hz)) : 0;
+  const std::size_t steps = static_cast<std::size_t>(truth.hold_steps + truth.transition_steps) + motion.size();
+  truth.poses.reserve(steps);
+  for (int k = 0; k < truth.hold_steps; ++k) truth.poses.push_back(scaled(hold_pose, o.body_scale));
+  for (int k = 0; k < truth.transition_steps; ++k) {
+    const float a = static_cast<float>(k + 1) / static_cast<float>(truth.transition_steps + 1);
+    truth.poses.push_back(scaled(blend(hold_pose, motion.front(), a * a * (3.0f - 2.0f * a)), o.body_scale));
+  }
+  for (const Pose& p : motion) truth.poses.push_back(scaled(p, o.body_scale));
+
+  // Dropout schedule: per step, the hidden sensor or -1.
+  std::vector<int> hidden(steps, -1);
+  if (o.dropouts_per_minute > 0.0) {
+    Random rng(derive_seed(o.seed, kDropoutStream));
+    const double mean_gap = 60.0 / o.dropouts_per_minute;
+    const double start = static_cast<double>(truth.hold_steps + truth.transition_steps) / rate_hz;
+    const double end = static_cast<double>(steps) / rate_hz;
+    double t = start + rng.exponential(mean_gap);
+    while (t < end) {
+      const int sensor = std::min(n - 1, static_cast<int>(rng.uniform() * n));
+      const double duration = rng.uniform(o.dropout_min_s, o.dropout_max_s);
+      const auto first = static_cast<std::size_t>(std::ceil(t * rate_hz - 1e-9));
+      for (std::size_t k = first; k < steps && static_cast<double>(k) / rate_hz < t + duration; ++k) hidden[k] = sensor;
+      t += duration + rng.exponential(mean_gap);
+    }
+  }
+
+  // Readings.
+  Random noise(derive_seed(o.seed, kNoiseStream));
+  const double position_sigma = o.position_noise_m / std::sqrt(3.0);
+  const double rotation_sigma = o.rotation_noise_rad / std::sqrt(3.0);
+  Recording& rec = sim.recording;
+  for (int i = 0; i < n; ++i) rec.sensors.emplace_back(sensor_set.sensors[static_cast<std::size_t>(i)].name_view());
+  rec.steps.reserve(steps);
+  truth.sensor_joints.resize(steps);
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  std::array<RecordingSample, kMaxSensors> last{};
+  for (std::size_t k = 0; k < steps; ++k) {
+    const ForwardKinematicsJob fk{&truth.performer_skeleton, &truth.poses[k], world};
+    if (fk.run() != Result::ok) throw std::invalid_argument("simulate: forward kinematics failed");
+    RecordingStep step;
+    step.time_s = static_cast<double>(k) / rate_hz;
+    for (int i = 0; i < n; ++i) {
+      const auto s = static_cast<std::size_t>(i);
+      const Transform& joint = world[static_cast<std::size_t>(sensor_set.sensors[s].joint)];
+      truth.sensor_joints[k][s] = joint;
+      const Transform reading = truth.tracker_from_model * joint * truth.joint_from_sensor[s];
+      // Noise is drawn for every sample, hidden or not, so dropouts leave the others' noise unchanged.
+      const Vec3 dp = gaussian_vector(noise, position_sigma);
+      const Vec3 dq = gaussian_vector(noise, rotation_sigma);
+      RecordingSample sample;
+      sample.sensor = i;
+      sample.position = reading.translation + dp;
+      Quat q = (rotation_exp(dq) * reading.rotation).normalized();
+      if (q.w() < 0.0f) q = Quat(-q.w(), -q.x(), -q.y(), -q.z());
+      sample.orientation = q;
+      sample.tracked = true;
+      if (hidden[k] == i) {
+        sample = last[s];
+        sample.tracked = false;
+      } else {
+        last[s] = sample;
+      }
+      step.samples.push_back(sample);
+    }
+    rec.steps.push_back(std::move(step));
+  }
+  return sim;
+}
+
+SimulationSource load_simulation_source(const std::filesystem::path& file, float metres_per_unit, double fps,
+                                        bool frame0_is_tpose, int skip_frames) {
+  const auto fail = [&](const std::string& why) {
+    throw std::invalid_argument("load_simulation_source: " + file.string() + ": " + why);
+  };
+  tools::BvhReadOptions read;
+  read.fps_override = fps;
+  const tools::BvhReadResult r = tools::read_bvh_file(file, read);
+  if (!r.ok()) fail(r.error->format(file.string()));
+  SimulationSource source;
+  if (tools::bvh_to_skeleton(r.clip, metres_per_unit, source.skeleton) != Result::ok) fail("bad skeleton");
+  source.rate_hz = 1.0 / r.clip.frame_time_s;
+  const int first = frame0_is_tpose ? std::max(1, skip_frames) : 0;
+  if (frame0_is_tpose) {
+    Pose p;
+    if (tools::bvh_frame_to_pose(r.clip, 0, metres_per_unit, p) != Result::ok) fail("bad frame 0");
+    source.tpose = p;
+  }
+  if (first >= r.clip.frame_count) fail("no motion after the T-pose and its blend-in");
+  source.motion.resize(static_cast<std::size_t>(r.clip.frame_count - first));
+  for (int f = first; f < r.clip.frame_count; ++f) {
+    if (tools::bvh_frame_to_pose(r.clip, f, metres_per_unit, source.motion[static_cast<std::size_t>(f - first)]) != Result::ok) {
+      fail("bad frame " + std::to_string(f));
+    }
+  }
+  return source;
+}
+
+}  // namespace sparsecap::sim
