@@ -12,6 +12,8 @@ add_library(sparsecap_core STATIC
   src/blob_verify.cpp
   src/blob_view.cpp
   src/knn.cpp
+  src/two_bone_ik.cpp
+  src/temporal_filter.cpp
   src/calibration.cpp
   src/tpose_detector.cpp
 )

@@ -310,17 +310,22 @@ void best_first(const BlobView& b, const PreparedQuery& q, std::uint32_t max_lea
   };
   const std::span<const blob::TreeNodeRecord> nodes = b.tree_nodes();
   const std::span<const std::uint32_t> permutation = b.permutation();
-  push({0.0f, 0});
-  while (size > 0) {
+  // Descends from the nearest deferred branch to a leaf; kNone when no branch is left.
+  constexpr std::uint32_t kNone = 0xffffffffu;
+  const auto next_leaf = [&]() -> std::uint32_t {
+    if (size == 0) return kNone;
     std::pop_heap(heap.begin(), heap.begin() + size, farther);
     const Branch branch = heap[--size];
-    if (branch.mindist > candidates.limit_f()) break;  // every other branch is farther still
+    if (branch.mindist > candidates.limit_f()) {  // every other branch is farther still
+      size = 0;
+      return kNone;
+    }
     std::uint32_t node = branch.node;
     const float mindist = branch.mindist;
     for (;;) {
       ++stats.nodes_visited;
       const blob::TreeNodeRecord& n = nodes[node];
-      if (n.kind == blob::kNodeLeaf) break;
+      if (n.kind == blob::kNodeLeaf) return node;
       const float v = q.reduced[n.split_dim];
       const float diff_low = v - n.split_low;
       const float diff_high = v - n.split_high;
@@ -339,9 +344,20 @@ void best_first(const BlobView& b, const PreparedQuery& q, std::uint32_t max_lea
       if (far_mindist <= candidates.limit_f()) push({far_mindist, far_child});
       node = near_child;
     }
+  };
+  // One leaf of lookahead: the next leaf's rows are requested from memory while the current
+  // one is scanned, so their cache misses overlap.
+  push({0.0f, 0});
+  std::uint32_t current = next_leaf();
+  while (current != kNone) {
+    const std::uint32_t following = next_leaf();
+    if (following != kNone) {
+      prefetch_rows(b.reduced_row(nodes[following].begin), b.reduced_row(nodes[following].end));
+    }
     ++stats.leaves_visited;
-    candidates.scan_leaf(b, nodes[node], permutation, stats);
+    candidates.scan_leaf(b, nodes[current], permutation, stats);
     if (stats.leaves_visited >= max_leaves) break;
+    current = following;
   }
 }
 
