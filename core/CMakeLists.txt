@@ -8,10 +8,12 @@ add_library(sparsecap_core STATIC
   src/forward_kinematics.cpp
   src/sensor_set.cpp
   src/sensor_features.cpp
+  src/reconstructor.cpp
   src/blob_hash.cpp
   src/blob_verify.cpp
   src/blob_view.cpp
   src/knn.cpp
+  src/local_regression.cpp
   src/two_bone_ik.cpp
   src/temporal_filter.cpp
   src/calibration.cpp

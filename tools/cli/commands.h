@@ -9,5 +9,7 @@ namespace sparsecap::cli {
 
 void add_bvh_info_command(CLI::App& app, int& exit_status);
 void add_inspect_command(CLI::App& app, int& exit_status);
+void add_bake_command(CLI::App& app, int& exit_status);
+void add_eval_command(CLI::App& app, int& exit_status);
 
 }  // namespace sparsecap::cli

@@ -10,6 +10,8 @@ int main(int argc, char** argv) {
   int exit_status = 0;
   sparsecap::cli::add_bvh_info_command(app, exit_status);
   sparsecap::cli::add_inspect_command(app, exit_status);
+  sparsecap::cli::add_bake_command(app, exit_status);
+  sparsecap::cli::add_eval_command(app, exit_status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
