@@ -12,7 +12,7 @@ export DEBIAN_FRONTEND=noninteractive
 # Target architectures of the board builds, through Debian multiarch.
 dpkg --add-architecture arm64
 dpkg --add-architecture armhf
-apt-get update -qq
+apt-get -o DPkg::Lock::Timeout=600 update -qq
 
 host_packages=(
   cmake ninja-build g++ clang libclang-rt-14-dev pkg-config
@@ -22,5 +22,5 @@ host_packages=(
 )
 target_packages=(libserialport-dev:arm64 libserialport-dev:armhf)
 
-apt-get install -y -qq --no-install-recommends "${host_packages[@]}" "${target_packages[@]}" >/dev/null
+apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends "${host_packages[@]}" "${target_packages[@]}" >/dev/null
 echo "install-deps.sh: packages installed"
