@@ -4,7 +4,7 @@
 #   release  g++ Release build, all tests
 #   asan     g++ with -fsanitize=address,undefined, all tests
 #   aarch64  cross build for 64-bit ARM boards, all tests under qemu-aarch64
-#   armhf    cross build for 32-bit ARM boards (built; its tests are not run)
+#   armhf    cross build for 32-bit ARM boards: the runtime libraries and the `sparsecap` program
 #   fuzz     clang libFuzzer targets, each run for a bounded time from the committed corpus
 # Usage: scripts/test.sh [CONFIG...]   (default: all of them, in that order)
 # Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 60) is
@@ -16,7 +16,8 @@ configs=("$@")
 [ ${#configs[@]} -gt 0 ] || configs=(release asan aarch64 armhf fuzz)
 build_root=${BUILD_ROOT:-build}
 fuzz_seconds=${FUZZ_SECONDS:-60}
-jobs=$(nproc)
+# One more job than cores: the compiles are memory-light and some time goes to I/O.
+jobs=$(( $(nproc) + 1 ))
 
 if [ "${SPARSECAP_SKIP_INSTALL:-0}" != 1 ]; then
   bash scripts/install-deps.sh
@@ -27,12 +28,14 @@ fi
 
 step() { echo; echo "==== $* ($(date +%H:%M:%S))"; }
 
-configure_build() {  # name, cmake args...
+configure_build() {  # name, [--target T...], cmake args...
   local name=$1; shift
+  local targets=()
+  while [ "${1:-}" = --target ]; do targets+=(--target "$2"); shift 2; done
   step "configure and build: $name"
   cmake -S . -B "$build_root/$name" -G Ninja "$@" >"$build_root/$name.configure.log" 2>&1 ||
     { cat "$build_root/$name.configure.log"; return 1; }
-  cmake --build "$build_root/$name" -j "$jobs"
+  cmake --build "$build_root/$name" -j "$jobs" "${targets[@]}"
 }
 
 run_ctest() {  # name
@@ -47,18 +50,19 @@ for config in "${configs[@]}"; do
       configure_build release -DCMAKE_BUILD_TYPE=Release
       run_ctest release ;;
     asan)
-      configure_build asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPARSECAP_SANITIZE=address,undefined
+      # Release flags keep the sanitized build and its run short; -g only costs time here.
+      configure_build asan -DCMAKE_BUILD_TYPE=Release -DSPARSECAP_SANITIZE=address,undefined
       ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 run_ctest asan ;;
     aarch64)
       configure_build aarch64 -DCMAKE_BUILD_TYPE=Release \
         -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/aarch64-linux-gnu.cmake"
       run_ctest aarch64 ;;
     armhf)
-      configure_build armhf -DCMAKE_BUILD_TYPE=Release \
-        -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/arm-linux-gnueabihf.cmake" ;;
+      configure_build armhf --target sparsecap_core --target sparsecap_platform --target sparsecap \
+        -DCMAKE_BUILD_TYPE=Release -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/arm-linux-gnueabihf.cmake" ;;
     fuzz)
-      CXX=clang++ configure_build fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSPARSECAP_FUZZ=ON \
-        -DSPARSECAP_BUILD_TESTS=ON
+      CXX=clang++ configure_build fuzz --target sparsecap_fuzz_targets -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DSPARSECAP_FUZZ=ON -DSPARSECAP_BUILD_TESTS=ON
       step "fuzz: ${fuzz_seconds}s per target"
       shopt -s nullglob
       for target in "$build_root"/fuzz/tests/fuzz_*; do

@@ -64,6 +64,8 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_blob_verifier_corpus COMMAND fuzz_blob_verifier -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob)
+  # Everything the fuzz step of scripts/test.sh builds.
+  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier)
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp)
