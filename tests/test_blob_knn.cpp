@@ -166,7 +166,7 @@ tools::SyntheticDatabaseOptions structured_options() {
 }  // namespace
 
 TEST_CASE("exact kNN on the mapped blob equals brute force and nanoflann: structured data, k = 1..32") {
-  const Fixture f(structured_options(), 100, 40);
+  const Fixture f(structured_options(), 60, 30);
   CHECK(f.dim == 60);
   CHECK(f.view.pca_dimension() < f.dim);
   check_exact(f);

@@ -315,10 +315,10 @@ TEST_CASE("section table: bad offsets, sizes, counts, ids and versions") {
                 }),
                 Result::blob_bad_count, SectionId::kPermutation);
   // An unknown section: an error in a blob of this minor version...
-  const std::uint32_t extra = blob::fourcc('X', 'T', 'R', 'A');
-  CHECK_REJECTS(edit(SectionId::kCalibrationPose, [extra](E& e) { e.id = extra; }), Result::blob_bad_section_table, extra);
+  static constexpr std::uint32_t extra = blob::fourcc('X', 'T', 'R', 'A');
+  CHECK_REJECTS(edit(SectionId::kCalibrationPose, [](E& e) { e.id = extra; }), Result::blob_bad_section_table, extra);
   // ...reported and skipped in a newer minor unless marked required.
-  const auto newer = [extra](SectionId id, bool required, bool clear_calibration) {
+  const auto newer = [](SectionId id, bool required, bool clear_calibration) {
     return verify_edited([=](std::span<std::byte> b) {
       blob::FileHeader h = test::header_of(b);
       h.format_minor = blob::kFormatMinor + 1;

@@ -200,7 +200,7 @@ Result Verifier::verify_header() {
                 blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment), h.section_table_offset,
                 "section table must follow the header");
   }
-  const std::uint64_t table_checksum = blob::blob_hash64({base_ + h.section_table_offset, table_size});
+  const std::uint64_t table_checksum = blob::blob_hash64({base_ + h.section_table_offset, static_cast<std::size_t>(table_size)});
   if (table_checksum != h.section_table_checksum) {
     return fail(Result::blob_checksum_mismatch, 0, h.section_table_offset, h.section_table_checksum,
                 table_checksum, "section table checksum");
