@@ -12,10 +12,10 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <limits>
 #include <memory>
 #include <new>
@@ -515,6 +515,39 @@ TEST_CASE("local linear regression recovers an exactly linear map") {
     MESSAGE("  with the default ridge: " << with_ridge);
     CHECK(with_ridge < 1e-3);
   }
+  SUBCASE("a factorial design: five exactly equal principal variances") {
+    // t in {-1, 1}^5, all 32 corners, on an orthonormal 5-frame of R^35: the centred Gram
+    // matrix has the eigenvalue 32 five times, so its eigenvectors are any basis of that space.
+    std::mt19937 rng(24);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    MatD frame(35, 5);
+    for (Eigen::Index i = 0; i < frame.size(); ++i) frame.data()[i] = normal(rng);
+    frame = Eigen::HouseholderQR<MatD>(frame).householderQ() * MatD::Identity(35, 5);
+    MatD map(20, 35);
+    for (Eigen::Index i = 0; i < map.size(); ++i) map.data()[i] = normal(rng);
+    Problem p;
+    p.m = 32;
+    p.din = 35;
+    p.dout = 20;
+    p.queries = 10;
+    auto add = [&](std::vector<float>& xs, std::vector<float>& ys, const VecD& t) {
+      const VecD x = frame * t + VecD::Constant(35, 0.5);
+      const VecD y = map * x;
+      for (double v : x) xs.push_back(static_cast<float>(v));
+      for (double v : y) ys.push_back(static_cast<float>(v));
+    };
+    for (int corner = 0; corner < 32; ++corner) {
+      VecD t(5);
+      for (int k = 0; k < 5; ++k) t(k) = (corner >> k) & 1 ? 1.0 : -1.0;
+      add(p.x, p.y, t);
+    }
+    for (int q = 0; q < p.queries; ++q) add(p.qx, p.qy, VecD::Random(5));
+    JobRunner r(p, scratch.get());
+    const double relative = r.rms_error(with_method(RegressionMethod::kLocalLinear)) / output_rms(p);
+    MESSAGE("factorial design: relative rms error " << relative);
+    CHECK(relative < 1e-5);
+    CHECK(r.info.bases == 5);
+  }
   SUBCASE("fewer components than the map needs: no longer exact, still finite") {
     const Problem p = linear_problem(16, 20, 35, 20, 5, 23);
     LocalRegressionConfig c = with_method(RegressionMethod::kLocalLinear);
@@ -602,7 +635,7 @@ TEST_CASE("kernel CCA reports widths, regularisation and correlations") {
   CHECK(r.info.input_width > 0.0f);
   CHECK(r.info.output_width > 0.0f);
   CHECK(r.info.input_regularisation > 0.0f);
-  for (int j = 0; j < 8; ++j) {
+  for (std::size_t j = 0; j < 8; ++j) {
     CHECK(r.info.correlations[j] > 0.0f);
     CHECK(r.info.correlations[j] < 1.0f);
     if (j > 0) CHECK(r.info.correlations[j] <= r.info.correlations[j - 1]);
@@ -685,6 +718,37 @@ TEST_CASE("degenerate training sets fall back to blend") {
     REQUIRE(r.job(c, p.query(0)).run() == Result::ok);
     CHECK(r.info.fallback == RegressionFallback::kDegenerateInputs);
     for (float v : r.prediction) CHECK(std::isfinite(v));
+  }
+}
+
+TEST_CASE("extreme magnitudes: finite predictions, never a crash") {
+  auto scratch = make_scratch();
+  for (const float magnitude : {1e-30f, 1e18f, 1e30f}) {
+    Problem p = random_problem(12, 6, 8, 37);
+    for (float& v : p.x) v *= magnitude;
+    for (float& v : p.qx) v *= magnitude;
+    JobRunner r(p, scratch.get());
+    for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend,
+                                    RegressionMethod::kLocalLinear, RegressionMethod::kKernelCca}) {
+      CAPTURE(magnitude);
+      CAPTURE(static_cast<int>(method));
+      REQUIRE(r.job(with_method(method), p.query(0), false).run() == Result::ok);
+      for (float v : r.prediction) CHECK(std::isfinite(v));
+    }
+  }
+  // Extreme settings of kernel CCA: nearly unregularised (all correlations near 1) and heavily.
+  const Problem p = nonlinear_problem(40, 3, 35, 152, 1.0f, 38);
+  JobRunner r(p, scratch.get());
+  for (const float kappa : {1e-7f, 1e-4f, 100.0f}) {
+    LocalRegressionConfig c = with_method(RegressionMethod::kKernelCca);
+    c.kcca_regularisation = kappa;
+    c.kcca_bases = kMaxTrainingSamples;
+    c.kcca_least_squares_ridge = 0.0f;
+    c.kcca_min_correlation = 0.0f;
+    CAPTURE(kappa);
+    const double rms = r.rms_error(c);
+    CHECK(std::isfinite(rms));
+    CHECK(r.info.bases <= p.m - 1);
   }
 }
 
@@ -860,6 +924,9 @@ TEST_CASE("run() allocates nothing: 1,000 solves of every method, every size and
   }
   g_counting.store(false);
   CHECK(g_allocations.load() >= (kCountsMalloc ? 2 : 1));
+#if defined(SPARSECAP_TEST_ASAN)
+  CHECK(g_hook_installed);
+#endif
 }
 
 TEST_CASE("micro-benchmark (printed, not asserted)") {
@@ -872,19 +939,20 @@ TEST_CASE("micro-benchmark (printed, not asserted)") {
     JobRunner r(p, scratch.get());
     for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend,
                                     RegressionMethod::kLocalLinear, RegressionMethod::kKernelCca}) {
-      const int reps = s.m >= 64 && method == RegressionMethod::kKernelCca ? 20 : 100;
+      const int reps = method == RegressionMethod::kNearest || method == RegressionMethod::kBlend ? 2000 : 200;
       std::vector<std::vector<float>> distances;
       for (int q = 0; q < p.queries; ++q) distances.push_back(squared_distances(p, p.query(q)));
+      // Best of five batches, in processor time (std::clock): the machine may be shared.
       double us = std::numeric_limits<double>::infinity();
-      for (int batch = 0; batch < 5; ++batch) {  // best of five batches: the machine is shared
-        const auto start = std::chrono::steady_clock::now();
+      for (int batch = 0; batch < 5; ++batch) {
+        const std::clock_t start = std::clock();
         for (int n = 0; n < reps; ++n) {
           const int q = n % p.queries;
           LocalRegressionJob j = r.job(with_method(method), p.query(q), false);
           j.distances_sq = distances[static_cast<std::size_t>(q)];
           REQUIRE(j.run() == Result::ok);
         }
-        us = std::min(us, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count() / reps);
+        us = std::min(us, 1e6 * static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC / reps);
       }
       std::printf("local regression m=%2d din=%2d dout=%3d  %-12s %9.1f us/solve\n", s.m, s.din, s.dout,
                   method == RegressionMethod::kNearest       ? "nearest"

@@ -19,10 +19,9 @@ using Eigen::Index;
 constexpr double kRankTolerance = 1e-12;
 
 bool all_finite(const float* p, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(p[i])) return false;
-  }
-  return true;
+  bool finite = true;  // no early exit: the comparison loop vectorises
+  for (std::size_t i = 0; i < n; ++i) finite &= std::abs(p[i]) <= std::numeric_limits<float>::max();
+  return finite;
 }
 
 /// The samples of a run, as plain pointers (row-major, packed).
@@ -35,25 +34,24 @@ struct Samples {
   const float* yrow(int i) const { return y + static_cast<std::size_t>(i) * static_cast<std::size_t>(dout); }
 };
 
+/// |a - b|^2 over n floats: eight float partial sums (independent, so the loop vectorises; each
+/// adds at most kMaxRegressionOutput / 8 terms), added in double.
 double squared_distance(const float* a, const float* b, int n) {
-  // Four independent sums: the loop is bound by the add latency otherwise.
-  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  float lanes[8] = {};
   int k = 0;
-  for (; k + 4 <= n; k += 4) {
-    const double d0 = static_cast<double>(a[k]) - static_cast<double>(b[k]);
-    const double d1 = static_cast<double>(a[k + 1]) - static_cast<double>(b[k + 1]);
-    const double d2 = static_cast<double>(a[k + 2]) - static_cast<double>(b[k + 2]);
-    const double d3 = static_cast<double>(a[k + 3]) - static_cast<double>(b[k + 3]);
-    s0 += d0 * d0;
-    s1 += d1 * d1;
-    s2 += d2 * d2;
-    s3 += d3 * d3;
+  for (; k + 8 <= n; k += 8) {
+    for (int t = 0; t < 8; ++t) {
+      const float d = a[k + t] - b[k + t];
+      lanes[t] += d * d;
+    }
   }
+  double sum = 0.0;
   for (; k < n; ++k) {
     const double d = static_cast<double>(a[k]) - static_cast<double>(b[k]);
-    s0 += d * d;
+    sum += d * d;
   }
-  return (s0 + s1) + (s2 + s3);
+  for (const float lane : lanes) sum += static_cast<double>(lane);
+  return sum;
 }
 
 /// For each of the `count` shifts x[k], the number of eigenvalues below it of the symmetric
@@ -551,14 +549,16 @@ RegressionFallback run_kernel_cca(Scratch& s, const Samples& d, const LocalRegre
   if (!leading_eigen(s, s.m_mat, c.kcca_bases, s.values, s.e)) return RegressionFallback::kSolverFailure;
 
   // l bases with rho_j > min correlation (values are rho^2, descending).
-  const double min_rho = c.kcca_min_correlation;
+  // At most m - 1: the centring vector 1 lies in the null space of P_x.
+  const double min_rho_sq = std::max(static_cast<double>(c.kcca_min_correlation) * c.kcca_min_correlation,
+                                     kRankTolerance * s.values(0));
   int l = 0;
-  while (l < s.values.size() && s.values(l) > min_rho * min_rho) ++l;
+  while (l < std::min(static_cast<int>(s.values.size()), m - 1) && s.values(l) > min_rho_sq) ++l;
   if (l == 0) return RegressionFallback::kNoCorrelation;
   s.rho.resize(l);
   for (int j = 0; j < l; ++j) {
     s.rho(j) = std::sqrt(s.values(j));
-    if (j < 8) info.correlations[j] = static_cast<float>(s.rho(j));
+    if (j < static_cast<int>(info.correlations.size())) info.correlations[static_cast<std::size_t>(j)] = static_cast<float>(s.rho(j));
   }
 
   // Reduced training data: Xbar = G E_l (= Kx A_hat), Ybar = P_y Xbar diag(1 / rho) (= Ky B_hat).

@@ -54,8 +54,8 @@
 //   gives g_j = G e_j, and the constraint holds for unit e_j:
 //     a^T (Kx^2 + kappa_x Kx) a = a^T (Kx + kappa_x I) g = g^T P_y g / rho^2 = e^T e = 1.
 //   (A part of a along 1, the null space of Kx, changes nothing below: k(q) sums to zero.)
-//   Keep the l = min(kcca_bases, m) leading pairs with rho_j > kcca_min_correlation (at most
-//   m - 1: centring leaves P_x the null vector 1). Reduced data (paper: x_bar = X_hat^T x_tilde):
+//   Keep the l <= min(kcca_bases, m - 1) leading pairs with rho_j > kcca_min_correlation and
+//   rho_j^2 > 1e-12 rho_1^2 (m - 1: centring leaves P_x the null vector 1). Reduced data (paper: x_bar = X_hat^T x_tilde):
 //     x_bar_i = A_hat^T Kx e_i  = (G E_l)^T e_i                      (training input i)
 //     y_bar_i = B_hat^T Ky e_i  = (P_y X_bar diag(1/rho))^T e_i      (training output i),
 //                               B_hat = (Ky + kappa_y I)^-1 Kx A_hat diag(1/rho)
@@ -76,6 +76,7 @@
 // not finite. run() still returns ok then.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 
@@ -90,10 +91,10 @@ namespace sparsecap {
 
 /// The local model of one run.
 enum class RegressionMethod : std::uint8_t {
-  kNearest = 0,    ///< output of the nearest sample
-  kBlend = 1,      ///< weighted average of the nearest samples
+  kNearest = 0,      ///< output of the nearest sample
+  kBlend = 1,        ///< weighted average of the nearest samples
   kLocalLinear = 2,  ///< PCA of the inputs, then ridge least squares
-  kKernelCca = 3,  ///< the paper's kernel CCA regression
+  kKernelCca = 3,    ///< the paper's kernel CCA regression
 };
 
 /// Weights of the blend (see the header comment).
@@ -174,10 +175,10 @@ struct LocalRegressionInfo {
   float output_width = 0.0f;
   float input_regularisation = 0.0f;
   float output_regularisation = 0.0f;
-  float correlations[8] = {};
+  std::array<float, 8> correlations{};
 };
 
-/// Work memory of LocalRegressionJob, sized at compile time (about 0.5 MB: keep it off the
+/// Work memory of LocalRegressionJob, sized at compile time (about 600 KB: keep it off the
 /// stack, e.g. std::make_unique at start-up or a member of a long-lived object). One scratch
 /// serves one run at a time; its contents between runs are meaningless.
 struct LocalRegressionScratch {
@@ -188,7 +189,10 @@ struct LocalRegressionScratch {
   using VecX = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxRegressionInput, 1>;
   using VecY = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxRegressionOutput, 1>;
 
-  // decompositions (Eigen's, on the compile-time maxima above: none of them allocates)
+  // Decompositions (Eigen's, on the compile-time maxima above, so none of them allocates). The
+  // symmetric eigenproblems use Householder tridiagonalisation, bisection and inverse iteration
+  // for the few leading pairs (residuals ~1e-15 |A|, ~1e-9 |A| inside clusters of eigenvalues
+  // closer than that), several times faster than a full decomposition at m = 64.
   Eigen::Tridiagonalization<MatM> tridiagonal;
   Eigen::LLT<MatM> llt;
   Eigen::LDLT<MatM> ldlt;
@@ -196,7 +200,7 @@ struct LocalRegressionScratch {
   Eigen::Tridiagonalization<MatM>::SubDiagonalType sub_diagonal;
   VecM eigen_workspace;
 
-  // matrices and vectors of the solvers
+  // Matrices and vectors of the solvers.
   MatM kx, ky;            ///< centred kernels (PCA: the Gram matrix)
   MatM inv_x, p;          ///< (Kx + kappa_x I)^-1, P_y
   MatM t, g, rhs, m_mat;  ///< P_x, G, products, M
@@ -205,7 +209,7 @@ struct LocalRegressionScratch {
   MatM gram, a_map;       ///< l x l normal equations; A^T
   VecM lambda, values;    ///< eigenvalues, descending
   VecM rho, col_mean, kq, v0, v1, v2, coef, distance;
-  MatMX xc;             ///< centred inputs (PCA)
+  MatMX xc;               ///< centred inputs (PCA)
   VecX mu_x, qc;
   VecY mu_y, acc;
   int order[kM] = {};
