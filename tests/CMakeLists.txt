@@ -33,6 +33,12 @@ sparsecap_add_test(test_blob_knn SOURCES test_blob_knn.cpp LIBS sparsecap_blob_b
 sparsecap_add_test(test_blob_verify SOURCES test_blob_verify.cpp LIBS sparsecap_blob_builder sparsecap::platform)
 sparsecap_add_test(test_blob_alloc SOURCES test_blob_alloc.cpp LIBS sparsecap_blob_builder sparsecap::platform)
 sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_blob_builder)
+sparsecap_add_test(test_blob_real SOURCES test_blob_real.cpp LIBS sparsecap_bake nanoflann::nanoflann NEEDS_SHARED)
+if(TARGET sparsecap-tool)
+  add_test(NAME tool_inspect_golden COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/data/golden/blob_v1.bin)
+  add_test(NAME tool_inspect_rejects_bad_blob COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob/cyclic_tree)
+  set_tests_properties(tool_inspect_rejects_bad_blob PROPERTIES WILL_FAIL TRUE)
+endif()
 
 # libFuzzer targets (clang only): -DSPARSECAP_FUZZ=ON. They compile the sources they fuzz
 # themselves, instrumented for coverage, ASan and UBSan; ctest replays the committed corpus.
