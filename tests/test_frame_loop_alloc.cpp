@@ -1,7 +1,7 @@
 // The whole frame loop (features, kNN, local model, pose, filter, IK) allocates nothing after
 // Reconstructor::init(): every heap allocation in the process is counted, including Eigen's,
 // which bypass operator new (glibc malloc is interposed; under AddressSanitizer, which owns
-// malloc, only operator new is counted).
+// malloc, through its allocator hook).
 #include <doctest/doctest.h>
 
 #include <atomic>
@@ -64,13 +64,14 @@ void* aligned_alloc(std::size_t alignment, std::size_t n) {
 }
 }
 #else
-void* operator new(std::size_t n) {
-  note_allocation();
-  if (void* p = std::malloc(n)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+// AddressSanitizer owns malloc and operator new; its allocator reports every allocation to a hook.
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                        void (*free_hook)(const volatile void*));
+namespace {
+void on_sanitizer_malloc(const volatile void*, std::size_t) { note_allocation(); }
+void on_sanitizer_free(const volatile void*) {}
+const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(on_sanitizer_malloc, on_sanitizer_free);
+}  // namespace
 #endif
 
 using namespace sparsecap;
@@ -129,6 +130,6 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
     CHECK(dynamic.sum() == 0.0f);
   }
   g_counting = false;
-  if (SPARSECAP_COUNTS_MALLOC) CHECK(g_allocations.load() > 0);
-  MESSAGE("heap allocations counted through " << std::string(SPARSECAP_COUNTS_MALLOC ? "malloc" : "operator new"));
+  CHECK(g_allocations.load() > 0);
+  MESSAGE("heap allocations counted through " << std::string(SPARSECAP_COUNTS_MALLOC ? "malloc" : "the sanitizer hook"));
 }
