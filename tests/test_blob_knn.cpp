@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -261,6 +262,28 @@ TEST_CASE("kNN jobs validate their inputs") {
   CHECK(job.run() == Result::invalid_argument);
   BruteForceKnnJob bf;
   CHECK(bf.run() == Result::invalid_argument);
+  // A NaN in the query matches nothing, in every mode.
+  std::vector<float> nan_query(f.query(0).begin(), f.query(0).end());
+  nan_query[3] = std::numeric_limits<float>::quiet_NaN();
+  for (const std::uint32_t budget : {0u, 16u}) {
+    int count = -1;
+    KnnSearchJob q;
+    q.blob = &f.view;
+    q.query = nan_query;
+    q.max_leaves = budget;
+    q.out_neighbours = out;
+    q.out_count = &count;
+    CHECK(q.run() == Result::ok);
+    CHECK(count == 0);
+    CHECK(out[0].pose == kNoPose);
+  }
+  int count = -1;
+  bf.blob = &f.view;
+  bf.query = nan_query;
+  bf.out_neighbours = out;
+  bf.out_count = &count;
+  CHECK(bf.run() == Result::ok);
+  CHECK(count == 0);
 }
 
 TEST_CASE("BlobView gives back what the builder was given") {

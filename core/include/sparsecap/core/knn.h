@@ -50,6 +50,7 @@ float feature_distance_sq(const float* a, const float* b, int stride,
 struct KnnSearchJob {
   const BlobView* blob = nullptr;
   /// Standardised weighted feature vector (BlobView::standardise), feature_dimension() numbers.
+  /// A query holding NaN matches nothing (out_count 0); the search stays well defined.
   std::span<const float> query;
   /// Neighbours wanted, 1..kMaxNeighbours.
   int k = 8;
@@ -69,7 +70,7 @@ struct KnnSearchJob {
   /// Optional: receives the work counters.
   KnnStats* out_stats = nullptr;
 
-  /// True when the blob is valid, the query holds feature_dimension() finite-or-not numbers,
+  /// True when the blob is valid, the query holds at least feature_dimension() numbers,
   /// 1 <= k <= kMaxNeighbours, out_neighbours holds k elements and epsilon >= 0.
   bool validate() const;
   /// Runs the search; invalid_argument when validate() is false. Never allocates.
@@ -84,6 +85,7 @@ struct BruteForceKnnJob {
   std::span<Neighbour> out_neighbours;
   int* out_count = nullptr;
 
+  /// As KnnSearchJob::validate (without epsilon).
   bool validate() const;
   /// Fills out_neighbours; invalid_argument when validate() is false. Never allocates.
   Result run() const;
