@@ -46,9 +46,9 @@ struct BlobErrorDetail {
 };
 
 /// Writes a one-line English description of detail into out, zero-terminated and truncated to
-/// fit, e.g. "checksum mismatch in section FEAT at offset 4096: expected 0x..., found 0x...
-/// (section checksum)". Returns the number of characters written without the zero (0 when out
-/// is empty). Does not allocate.
+/// fit, e.g. "blob checksum mismatch in section FEAT at offset 19008: section checksum
+/// (expected 1827... / 0xfda9..., found 1314... / 0xb66b...)". Returns the number of characters
+/// written without the zero (0 when out is empty). Does not allocate.
 std::size_t format_blob_error(const BlobErrorDetail& detail, std::span<char> out);
 
 class BlobView;

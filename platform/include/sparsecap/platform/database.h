@@ -18,8 +18,9 @@ struct DatabaseOpenOptions {
 class Database {
  public:
   /// Maps and verifies the blob at path, replacing what was open. On failure nothing stays
-  /// open and the result is io_error / capacity_exceeded (see MappedFile::open, with the errno
-  /// text in io_error_message()) or the verifier's blob_* error, detailed in *out_error.
+  /// open and the result is io_error / capacity_exceeded / invalid_argument (see
+  /// MappedFile::open; then out_error->found is errno and out_error->what its text, valid while
+  /// this Database lives) or the verifier's blob_* error, detailed in *out_error.
   Result open(const char* path, const DatabaseOpenOptions& options = {}, BlobErrorDetail* out_error = nullptr);
   void close();
 
