@@ -786,6 +786,17 @@ float max_rotation_difference(const Pose& a, const Pose& b) {
   return worst;
 }
 
+// True when every joint's rotation has bit-identical coefficients: the claim a pass-through
+// makes. (rotation_angle_between of equal quaternions can be 1e-16 rad rather than 0 where the
+// compiler contracts products into FMAs, as GCC does on aarch64.)
+bool identical_rotations(const Pose& a, const Pose& b) {
+  for (int j = 0; j < a.joint_count; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    if (a.local_rotations[i].coeffs() != b.local_rotations[i].coeffs()) return false;
+  }
+  return true;
+}
+
 float max_translation_difference(const Pose& a, const Pose& b) {
   float worst = 0.0f;
   for (int j = 0; j < a.joint_count; ++j) {
@@ -847,10 +858,10 @@ TEST_CASE("filter: first two frames pass through, then it filters; reset starts 
   CHECK(filter.history_size() == 0);
   REQUIRE(filter.run(p0, &out) == Result::ok);
   CHECK_FALSE(filter.last_filtered());
-  CHECK(max_rotation_difference(out, p0) == 0.0f);
+  CHECK(identical_rotations(out, p0));
   REQUIRE(filter.run(p1, &out) == Result::ok);
   CHECK_FALSE(filter.last_filtered());
-  CHECK(max_rotation_difference(out, p1) == 0.0f);
+  CHECK(identical_rotations(out, p1));
   CHECK(filter.history_size() == 2);
   REQUIRE(filter.run(p2, &out) == Result::ok);
   CHECK(filter.last_filtered());
@@ -859,7 +870,7 @@ TEST_CASE("filter: first two frames pass through, then it filters; reset starts 
   CHECK(filter.history_size() == 0);
   REQUIRE(filter.run(p2, &out) == Result::ok);
   CHECK_FALSE(filter.last_filtered());
-  CHECK(max_rotation_difference(out, p2) == 0.0f);
+  CHECK(identical_rotations(out, p2));
 }
 
 TEST_CASE("filter: a constant pose stays constant") {
@@ -1004,7 +1015,7 @@ TEST_CASE("filter: alpha 0 passes through; sign-flipped quaternions change nothi
     }
     Pose same = base;
     REQUIRE(in_place.run(same, &same) == Result::ok);
-    CHECK(max_rotation_difference(same, out_plain) == 0.0f);
+    CHECK(identical_rotations(same, out_plain));
     CHECK(max_translation_difference(same, out_plain) == 0.0f);
   }
 }
@@ -1023,7 +1034,7 @@ TEST_CASE("filter: replace_last_output feeds the shown pose back into the predic
   REQUIRE(reference.run(p0, &expected) == Result::ok);
   REQUIRE(reference.run(shown, &expected) == Result::ok);
   REQUIRE(reference.run(p2, &expected) == Result::ok);
-  CHECK(max_rotation_difference(out, expected) == 0.0f);
+  CHECK(identical_rotations(out, expected));
   CHECK(max_translation_difference(out, expected) == 0.0f);
   CHECK(with_feedback.replace_last_output(random_pose(10, rng)) == Result::invalid_argument);
   TemporalFilterOptions raw;

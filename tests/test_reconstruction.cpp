@@ -1,8 +1,10 @@
 // The reconstruction pipeline end to end on real clips with perfect sensors: every method runs,
 // the data-driven methods beat IK only on joint rotations, IK pins the end effectors, and the
 // frame loop allocates nothing after init().
+#include <limits>
 #include <doctest/doctest.h>
 
+#include <limits>
 #include <map>
 
 #include "../tools/bake/bake.h"
@@ -108,8 +110,13 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
     REQUIRE(a.step(take.frames[f], &fa) == Result::ok);
     REQUIRE(b.step(session->frames[f], &fb) == Result::ok);
     for (int j = 0; j < fa.pose.joint_count; ++j) {
-      worst = std::max(worst, rotation_angle_between(fa.pose.local_rotations[static_cast<std::size_t>(j)],
-                                                     fb.pose.local_rotations[static_cast<std::size_t>(j)]));
+      // Bit-identical coefficients, not an angle: the angle of equal quaternions can come out
+      // at 1e-16 rad where the compiler fuses multiply-adds (GCC on aarch64).
+      const auto i = static_cast<std::size_t>(j);
+      if (fa.pose.local_rotations[i].coeffs() != fb.pose.local_rotations[i].coeffs()) {
+        worst = std::max(worst, std::max(rotation_angle_between(fa.pose.local_rotations[i], fb.pose.local_rotations[i]),
+                                         std::numeric_limits<float>::min()));
+      }
     }
     worst = std::max(worst, (fa.pose.local_translations[0] - fb.pose.local_translations[0]).norm());
   }
