@@ -8,6 +8,7 @@ add_library(sparsecap_core STATIC
   src/forward_kinematics.cpp
   src/sensor_set.cpp
   src/sensor_features.cpp
+  src/sensor_filter.cpp
   src/reconstructor.cpp
   src/blob_hash.cpp
   src/blob_verify.cpp

@@ -25,6 +25,7 @@ endfunction()
 
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
 sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
+sparsecap_add_test(test_sensor_filter SOURCES test_sensor_filter.cpp)
 sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh)
 sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparsecap_bvh NEEDS_SHARED)
 

@@ -426,3 +426,49 @@ TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are
     CHECK(at < held.truth.hold_steps);
   }
 }
+
+TEST_CASE("the mark protocol: a T-pose on a surveyed floor mark calibrates without the gauge freedom") {
+  // The studio knows where the mark is in the tracker frame and which way it faces
+  // (sim::mark_frame); the performer holds the T-pose standing on it. Then only the body scale
+  // (when not measured) and the offsets are fitted.
+  const Database& db = database();
+  for (const float scale : {0.9f, 1.0f, 1.1f}) {
+    for (const std::uint64_t seed : {11ull, 22ull, 33ull}) {
+      sim::SimulationOptions o;
+      o.seed = seed;
+      o.body_scale = scale;
+      o.tpose_on_mark = true;
+      const sim::Simulation s = simulate(o);
+      const std::vector<TrackerFrame> frames = replay(s, db.set);
+      for (const bool known : {true, false}) {
+        static TPoseDetector detector;
+        TPoseDetectorOptions options;
+        options.use_mark = true;
+        options.mark = sim::mark_frame(s.truth.room, known ? scale : 0.0f);
+        options.calibration.center_tpose_horizontally = true;
+        REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set, options) == Result::ok);
+        (void)test::feed_until_calibrated(detector, frames);
+        CAPTURE(seed);
+        CAPTURE(scale);
+        CAPTURE(known);
+        REQUIRE(detector.state() == TPoseState::kCalibrated);
+        const Calibration& c = detector.calibration();
+        const test::OffsetError offsets = test::offset_error(c, s.truth);
+        const float scale_error_percent = 100.0f * std::abs(c.scale / scale - 1.0f);
+        CHECK(std::abs(c.facing_yaw_rad - options.mark.facing_yaw_rad) < 1e-6f);
+        if (known) {
+          // The issue's bar: offsets within 1 cm and 1 degree.
+          CHECK(c.scale == scale);
+          CHECK(offsets.cm < 1.0f);
+          CHECK(offsets.deg < 1.0f);
+        } else {
+          MESSAGE("mark, fitted scale: seed " << seed << " scale " << scale << ": scale error " << scale_error_percent
+                                              << " %, offsets " << offsets.cm << " cm " << offsets.deg << " deg");
+          CHECK(scale_error_percent < 4.0f);
+          CHECK(offsets.cm < 6.0f);
+          CHECK(offsets.deg < 1.0f);
+        }
+      }
+    }
+  }
+}

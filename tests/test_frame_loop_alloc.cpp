@@ -103,6 +103,7 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
     CAPTURE(method_name(method));
     ReconstructorConfig config;
     config.method = method;
+    config.input_filter = method == ReconstructionMethod::kKernelCca;  // the product's pipeline too
     Reconstructor reconstructor;
     REQUIRE(reconstructor.init(view, config) == Result::ok);
     const int frames = method == ReconstructionMethod::kKernelCca ? 10000 : 1000;

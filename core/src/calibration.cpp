@@ -87,6 +87,20 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
   return f;
 }
 
+// With psi and b known (a calibration mark): the least-squares scale about the model origin,
+// s = sum (y_i + b).P_i / sum |P_i|^2, or the known or fallback scale.
+double fit_scale_at_mark(const FitData& d, double psi, const Vec3d& translation) {
+  if (d.known_scale > 0.0) return d.known_scale;
+  const Quatd r = yaw(psi);
+  double num = 0.0, den = 0.0;
+  for (int i = 0; i < d.n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    num += (r * d.sensor_position[k] + translation).dot(d.joint_position[k]);
+    den += d.joint_position[k].squaredNorm();
+  }
+  return den > 1e-6 ? num / den : d.fallback_scale;
+}
+
 FrameFit fit_frame(const FitData& d) {
   constexpr int kSteps = 360;
   constexpr double kTwoPi = 6.283185307179586;
@@ -244,8 +258,8 @@ bool CalibrationJob::validate() const {
       !std::isfinite(o.floor_height_m)) {
     return false;
   }
-  if (fixed_frame != nullptr &&
-      (!std::isfinite(fixed_frame->facing_yaw_rad) || !finite(fixed_frame->translation) || !positive_finite(fixed_frame->scale))) {
+  if (fixed_frame != nullptr && (!std::isfinite(fixed_frame->facing_yaw_rad) || !finite(fixed_frame->translation) ||
+                                 !std::isfinite(fixed_frame->scale) || fixed_frame->scale < 0.0f)) {
     return false;
   }
   return true;
@@ -269,6 +283,10 @@ Result CalibrationJob::run() const {
     }
     shift = options.floor_height_m - lowest;
   }
+  const JointIndex root = 0;
+  const Vec3 root_position = world[static_cast<std::size_t>(root)].translation;
+  const Vec3d placement(options.center_tpose_horizontally ? -root_position.x() : 0.0f, shift,
+                        options.center_tpose_horizontally ? -root_position.z() : 0.0f);
 
   FitData d;
   d.n = n;
@@ -276,7 +294,7 @@ Result CalibrationJob::run() const {
   for (int i = 0; i < n; ++i) {
     const auto k = static_cast<std::size_t>(i);
     const Transform& joint = world[static_cast<std::size_t>(sensor_set->sensors[k].joint)];
-    d.joint_position[k] = joint.translation.cast<double>() + Vec3d(0.0, shift, 0.0);
+    d.joint_position[k] = joint.translation.cast<double>() + placement;
     d.joint_rotation[k] = normalised(joint.rotation).cast<double>();
     d.sensor_position[k] = model_axes_from_is900 * tpose->mean[k].position.cast<double>();
     d.sensor_rotation[k] = model_axes_from_is900 * normalised(tpose->mean[k].orientation).cast<double>();
@@ -294,6 +312,10 @@ Result CalibrationJob::run() const {
     frame.psi = fixed_frame->facing_yaw_rad;
     frame.scale = fixed_frame->scale;
     frame.translation = fixed_frame->translation.cast<double>();
+    if (!(frame.scale > 0.0)) {
+      frame.scale = fit_scale_at_mark(d, frame.psi, frame.translation);
+      if (!(frame.scale > 0.0) || !std::isfinite(frame.scale)) return Result::invalid_argument;
+    }
   } else {
     frame = fit_frame(d);
     if (!std::isfinite(frame.cost) || !(frame.scale > 0.0) || !std::isfinite(frame.scale)) return Result::invalid_argument;

@@ -105,7 +105,7 @@ bool parse_method(const char* name, ReconstructionMethod* out_method) {
 bool ReconstructorConfig::validate() const {
   return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelCca) && k >= 1 &&
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
-         (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f;
+         (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate();
 }
 
 struct Reconstructor::State {
@@ -124,6 +124,7 @@ struct Reconstructor::State {
   std::array<LimbChain, kMaxSensors> limbs{};
   std::array<bool, kMaxSensors> has_limb{};
   std::array<SensorHistory, kMaxSensors> history{};
+  std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
   std::array<Neighbour, kMaxNeighbours> neighbours{}, previous{};
   int neighbour_count = 0, previous_count = 0;
@@ -202,6 +203,7 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
   }
   s->scratch = std::make_unique<LocalRegressionScratch>();
   if (Result r = s->filter.set_options(config.filter); failed(r)) return r;
+  s->input_filters.fill(SensorFilter(config.input_filter_options));
   state_ = std::move(s);
   return Result::ok;
 }
@@ -211,6 +213,7 @@ void Reconstructor::reset() {
   state_->history = {};
   state_->neighbour_count = state_->previous_count = 0;
   state_->filter.reset();
+  for (SensorFilter& f : state_->input_filters) f.reset();
 }
 
 namespace {
@@ -260,7 +263,11 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     if ((enabled & bit) == 0) continue;
     SensorHistory& h = s.history[k];
     if ((frame.tracked & bit) != 0) {
-      h.push_tracked(frame.time_s, frame.samples[k]);
+      SensorSample sample = frame.samples[k];
+      if (cfg.input_filter) {
+        if (Result r = s.input_filters[k].update(frame.time_s, frame.samples[k], &sample); failed(r)) return r;
+      }
+      h.push_tracked(frame.time_s, sample);
       live |= bit;
     } else if (h.ever_tracked && (frame.time_s - h.last_tracked_time <= cfg.bridge_s || i == 0)) {
       // The pelvis is never dropped: past the bridge it holds its last prediction.

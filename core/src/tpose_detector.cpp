@@ -216,7 +216,8 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   // The hold is complete: calibrate from it.
   samples_ = window;
   const CalibrationJob job{skeleton_, calibration_pose_, sensor_set_, &samples_, options_.calibration,
-                           options_.thresholds, nullptr, &calibration_, &quality_};
+                           options_.thresholds, options_.use_mark ? &options_.mark : nullptr, &calibration_,
+                           &quality_};
   if (job.run() != Result::ok || !quality_.passed) return wait(TPoseRejection::kCalibrationFailed, 0);
   state_ = TPoseState::kCalibrated;
   progress_ = 1.0f;

@@ -33,6 +33,10 @@ struct EvalArgs {
   double dropouts_per_minute = 0.0;
   bool no_offsets = false, no_noise = false, no_filter = false, no_ik = false;
   int k = 8;
+  std::string calibration = "mark";
+  bool input_filter = false;
+  std::vector<float> input_filter_process;
+  std::uint32_t knn_leaves = 0;
 };
 
 struct TestClip {
@@ -109,6 +113,15 @@ int run_eval(const EvalArgs& a) {
   options.base.k = a.k;
   options.base.temporal_filter = !a.no_filter;
   options.base.ik = !a.no_ik;
+  options.base.input_filter = a.input_filter;
+  options.base.knn_max_leaves = a.knn_leaves;
+  if (a.input_filter_process.size() == 2) {
+    options.base.input_filter_options.position_process = a.input_filter_process[0];
+    options.base.input_filter_options.rotation_process = a.input_filter_process[1];
+  } else if (!a.input_filter_process.empty()) {
+    std::fprintf(stderr, "sparsecap-tool eval: --input-filter-process takes two numbers, POSITION,ROTATION\n");
+    return 1;
+  }
   options.out_dir = a.out_dir;
   sim::SimulationOptions sim_options;
   sim_options.seed = a.seed;
@@ -116,9 +129,19 @@ int run_eval(const EvalArgs& a) {
   sim_options.mounting_offsets = !a.no_offsets;
   if (a.no_noise) sim_options.position_noise_m = sim_options.rotation_noise_rad = 0.0f;
   sim_options.dropouts_per_minute = a.dropouts_per_minute;
-  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d\n",
+  eval::CalibrationProtocol protocol{};
+  if (!eval::parse_calibration_protocol(a.calibration, &protocol)) {
+    std::fprintf(stderr, "sparsecap-tool eval: unknown calibration '%s' (free, mark, mark-known-scale)\n", a.calibration.c_str());
+    return 1;
+  }
+  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d, calibration %s\n",
               static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
-              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k);
+              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol));
+  if (a.input_filter) {
+    std::printf("eval: input filter on, process noise %g m^2/s^3, %g rad^2/s^3\n",
+                double{options.base.input_filter_options.position_process},
+                double{options.base.input_filter_options.rotation_process});
+  }
 
   std::vector<eval::EvalTake> takes;
   const std::vector<TestClip> tests = select_tests(a);
@@ -128,7 +151,7 @@ int run_eval(const EvalArgs& a) {
     sim::SimulationOptions clip_options = sim_options;
     clip_options.seed = sim_options.seed + i;  // one stream per clip, printed below
     sim::Recording recording;
-    takes.push_back(eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording));
+    takes.push_back(eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording, protocol));
     std::printf("eval: %-40s set %s, %zu steps, seed %llu\n", t.name.c_str(), t.set.c_str(), takes.back().frames.size(),
                 static_cast<unsigned long long>(clip_options.seed));
     if (!a.sensors_out.empty()) {
@@ -180,6 +203,14 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--body-scale", a->body_scale, "Performer size relative to the clip (0.9, 1.1)")->check(CLI::PositiveNumber);
   cmd->add_option("--dropouts", a->dropouts_per_minute, "Sensor dropout bursts per minute");
   cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
+  cmd->add_option("--calibration", a->calibration,
+                  "How the simulated performer calibrates: free (nothing known), mark (T-pose on a surveyed floor "
+                  "mark; body scale fitted; default), mark-known-scale (also a measured body scale)");
+  cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)");
+  cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
+  cmd->add_option("--input-filter-process", a->input_filter_process,
+                  "Input filter process noise POSITION,ROTATION (m^2/s^3, rad^2/s^3)")
+      ->delimiter(',');
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");

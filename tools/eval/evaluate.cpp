@@ -163,6 +163,7 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 
 }  // namespace sparsecap::eval
 
+#include <optional>
 #include <stdexcept>
 
 #include "../bake/motion_ops.h"
@@ -170,16 +171,53 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 
 namespace sparsecap::eval {
 
+bool parse_calibration_protocol(const std::string& text, CalibrationProtocol* out) {
+  for (const CalibrationProtocol p : {CalibrationProtocol::kFree, CalibrationProtocol::kMark, CalibrationProtocol::kMarkKnownScale}) {
+    if (text == to_string(p)) {
+      *out = p;
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* to_string(CalibrationProtocol protocol) {
+  switch (protocol) {
+    case CalibrationProtocol::kFree: return "free";
+    case CalibrationProtocol::kMark: return "mark";
+    case CalibrationProtocol::kMarkKnownScale: return "mark-known-scale";
+  }
+  return "?";
+}
+
 EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
                         const sim::SimulationOptions& options, std::string name, std::string set_name,
-                        sim::Recording* out_recording) {
+                        sim::Recording* out_recording, CalibrationProtocol protocol) {
   SensorSet set;
   if (blob.load_sensor_set(&set) != Result::ok) throw std::runtime_error(name + ": the blob has no sensor set");
   const std::vector<Pose> motion = bake::resample(source.motion, source.rate_hz, rate_hz);
-  const sim::Simulation simulation = sim::simulate(source.skeleton, source.tpose ? &*source.tpose : nullptr, motion,
-                                                   rate_hz, set, options);
+  const bool on_mark = protocol != CalibrationProtocol::kFree;
+  sim::SimulationOptions sim_options = options;
+  sim_options.tpose_on_mark = sim_options.tpose_on_mark || on_mark;
+  // A clip without a T-pose frame (cmu-daz/014/14_37) is played by a performer who holds the
+  // family's T-pose, which the blob carries (shared/mocap/README.md), where the motion starts.
+  std::optional<Pose> hold = source.tpose;
+  Pose database_tpose;
+  if (!hold && blob.load_calibration_pose(&database_tpose) == Result::ok &&
+      database_tpose.joint_count == source.skeleton.joint_count() && !motion.empty()) {
+    database_tpose.local_translations[0] = motion.front().local_translations[0];
+    hold = database_tpose;
+  }
+  const sim::Simulation simulation = sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, rate_hz, set, sim_options);
+  TPoseDetectorOptions detector;
+  if (on_mark) {
+    detector.use_mark = true;
+    detector.mark = sim::mark_frame(simulation.truth.room,
+                                    protocol == CalibrationProtocol::kMarkKnownScale ? simulation.truth.body_scale : 0.0f);
+    detector.calibration.center_tpose_horizontally = true;
+  }
   std::string why;
-  const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why);
+  const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
   if (!session) throw std::runtime_error(name + ": " + why);
   const Calibration& cal = session->calibration;
   const Transform cal_from_model = cal.model_from_tracker * simulation.truth.tracker_from_model;

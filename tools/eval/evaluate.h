@@ -82,9 +82,27 @@ namespace sparsecap::eval {
 /// blob's sensor set, the recording calibrated through calibrate_session exactly as a live
 /// session would, and the ground truth mapped into the calibrated frame at database size.
 /// Throws std::runtime_error naming the clip when the simulation or the calibration fails.
+/// With a mark protocol the simulation's options.tpose_on_mark is forced on and the
+/// calibration is given the room's mark (sim::mark_frame).
 /// out_recording, when given, receives the simulated recording (for --sensors-out).
+/// How a simulated session calibrates (docs/results.md, "Calibration protocols").
+enum class CalibrationProtocol {
+  /// Nothing known: facing, position and body scale fitted from the T-pose alone.
+  kFree,
+  /// The performer holds the T-pose on a surveyed floor mark, facing the marked way
+  /// (SimulationOptions::tpose_on_mark); the body scale is fitted.
+  kMark,
+  /// On the mark, and the performer's body scale is measured (given, not fitted).
+  kMarkKnownScale,
+};
+
+/// Parses "free", "mark" or "mark-known-scale"; false for anything else.
+bool parse_calibration_protocol(const std::string& text, CalibrationProtocol* out);
+const char* to_string(CalibrationProtocol protocol);
+
 EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
                         const sim::SimulationOptions& options, std::string name, std::string set_name,
-                        sim::Recording* out_recording = nullptr);
+                        sim::Recording* out_recording = nullptr,
+                        CalibrationProtocol protocol = CalibrationProtocol::kFree);
 
 }  // namespace sparsecap::eval

@@ -87,6 +87,33 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
       ++jitter_count;
     }
   }
+  // Lag: the delay tau (frames) for which the prediction best matches the ground truth played
+  // tau frames earlier, by least squares over the body joints' positions (truth interpolated
+  // linearly), scanned in steps of 0.02 frames over [-2, 4]. Weighted by the take's frames.
+  if (n > 16) {
+    double best_tau = 0.0, best_cost = std::numeric_limits<double>::infinity();
+    for (int step = -100; step <= 200; ++step) {
+      const double tau = 0.02 * step;
+      const auto whole = static_cast<std::ptrdiff_t>(std::floor(tau));
+      const auto frac = static_cast<float>(tau - static_cast<double>(whole));
+      double cost = 0.0;
+      for (std::size_t f = 8; f + 8 < n; ++f) {
+        const auto a = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(f) - whole);  // truth at f - whole
+        const std::size_t b = a - 1;                                                      // and one earlier
+        for (JointIndex j : joints.body) {
+          const auto k = static_cast<std::size_t>(j);
+          const Vec3 shifted = (1.0f - frac) * truth[a].world_positions[k] + frac * truth[b].world_positions[k];
+          cost += (predicted[f].world_positions[k] - shifted).squaredNorm();
+        }
+      }
+      if (cost < best_cost) {
+        best_cost = cost;
+        best_tau = tau;
+      }
+    }
+    lag_frames += best_tau * static_cast<double>(n);
+    lag_weight += n;
+  }
   // Skate: predicted horizontal foot speed while the ground-truth foot is planted.
   for (JointIndex j : joints.feet) {
     const auto k = static_cast<std::size_t>(j);
@@ -120,6 +147,8 @@ void MetricAccumulator::merge(const MetricAccumulator& o) {
   jitter += o.jitter;
   jitter_gt += o.jitter_gt;
   jitter_count += o.jitter_count;
+  lag_frames += o.lag_frames;
+  lag_weight += o.lag_weight;
   skate += o.skate;
   skate_count += o.skate_count;
   frames += o.frames;
@@ -135,6 +164,7 @@ Metrics MetricAccumulator::result() const {
   m.ee_cm = 100.0 * mean(ee_error, ee_count);
   m.jitter = mean(jitter, jitter_count);
   m.jitter_gt = mean(jitter_gt, jitter_count);
+  m.lag_frames = mean(lag_frames, lag_weight);
   m.skate_cms = 100.0 * mean(skate, skate_count);
   m.frames = frames;
   return m;

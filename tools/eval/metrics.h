@@ -46,6 +46,9 @@ struct Metrics {
   double mpjpe_cm = 0, mpjpe_rr_cm = 0, rot_deg = 0, mpjre_deg = 0, ee_cm = 0;
   double jitter = 0, jitter_gt = 0;  ///< m/s^3
   double skate_cms = 0;              ///< cm/s
+  /// Delay of the reconstruction behind the ground truth, frames (best least-squares shift of
+  /// the body joints' positions; see metrics.cpp).
+  double lag_frames = 0;
   std::size_t frames = 0;
 };
 
@@ -55,6 +58,8 @@ struct MetricAccumulator {
   std::size_t position_count = 0, rotation_count = 0, mpjre_count = 0, ee_count = 0;
   double jitter = 0, jitter_gt = 0;
   std::size_t jitter_count = 0;
+  double lag_frames = 0;  ///< sum of per-take lag times the take's frames
+  std::size_t lag_weight = 0;
   double skate = 0;
   std::size_t skate_count = 0;
   std::size_t frames = 0;

@@ -1,11 +1,9 @@
 #include "session.h"
 
-#include "sparsecap/core/tpose_detector.h"
-
 namespace sparsecap::eval {
 
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
-                                                   std::string* out_error) {
+                                                   std::string* out_error, const TPoseDetectorOptions& options) {
   auto fail = [&](const std::string& why) -> std::optional<CalibratedSession> {
     if (out_error != nullptr) *out_error = why;
     return std::nullopt;
@@ -20,7 +18,7 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
     return fail("the database blob has no calibration T-pose (bake it from clips whose frame 0 is a T-pose)");
   }
   TPoseDetector detector;
-  if (detector.init(&skeleton, &tpose, &set) != Result::ok) return fail("the T-pose detector rejected the database");
+  if (detector.init(&skeleton, &tpose, &set, options) != Result::ok) return fail("the T-pose detector rejected the database");
   CalibratedSession session;
   for (const TrackerFrame& frame : frames) {
     if (frame.sensor_count != set.count) return fail("a recording step does not hold one sample per sensor");

@@ -10,6 +10,7 @@
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/reconstructor.h"
+#include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/core/tracker_sample.h"
 
 namespace sparsecap::eval {
@@ -26,7 +27,8 @@ struct CalibratedSession {
 /// Detects the T-pose hold in frames (tracker frame, set order), calibrates, and maps every step
 /// through the calibration. Fails (nullopt, *out_error says why) when no T-pose hold is found
 /// or the calibration fails its quality checks.
+/// options: the detector's (and its calibration's) options, e.g. a surveyed mark.
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
-                                                   std::string* out_error);
+                                                   std::string* out_error, const TPoseDetectorOptions& options = {});
 
 }  // namespace sparsecap::eval

@@ -52,6 +52,14 @@ Transform tracker_from_model(const RoomPlacement& room) {
   return Transform{is900_from_model_axes(), Vec3::Zero()} * placement;
 }
 
+CalibrationFrame mark_frame(const RoomPlacement& room, float known_scale) {
+  CalibrationFrame frame;
+  frame.facing_yaw_rad = -room.yaw_rad;
+  frame.translation = -(Quat(Eigen::AngleAxisf(-room.yaw_rad, Vec3::UnitY())) * room.offset_m);
+  frame.scale = known_scale;
+  return frame;
+}
+
 Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const Pose> motion, double rate_hz,
                     const SensorSet& sensor_set, const SimulationOptions& o) {
   check(!motion.empty(), "no motion frames");
@@ -114,17 +122,35 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     rest.local_translations[0] = motion.front().local_translations[0];
     return rest;
   }();
+  // On the mark: the whole clip moved so that the held pose's root stands above the model
+  // origin with its lowest joint or End Site on the floor (y = 0).
+  Vec3 mark_shift = Vec3::Zero();
+  if (o.tpose_on_mark) {
+    std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+    check(ForwardKinematicsJob{&skeleton, &hold_pose, world}.run() == Result::ok, "the held pose is not valid");
+    float lowest = world[0].translation.y();
+    for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
+      const Transform& t = world[static_cast<std::size_t>(j)];
+      lowest = std::min(lowest, t.translation.y());
+      if (skeleton.has_end_site(j)) lowest = std::min(lowest, end_site_position(skeleton, j, t).y());
+    }
+    mark_shift = Vec3(-world[0].translation.x(), -lowest, -world[0].translation.z());
+  }
+  const auto placed = [&](Pose p) {
+    p.local_translations[0] += mark_shift;
+    return scaled(p, o.body_scale);
+  };
   const bool hold = o.tpose_hold_s > 0.0;
   truth.hold_steps = hold ? std::max(1, static_cast<int>(std::ceil(o.tpose_hold_s * rate_hz - 1e-9))) : 0;
   truth.transition_steps = hold ? static_cast<int>(std::lround(o.transition_s * rate_hz)) : 0;
   const std::size_t steps = static_cast<std::size_t>(truth.hold_steps + truth.transition_steps) + motion.size();
   truth.poses.reserve(steps);
-  for (int k = 0; k < truth.hold_steps; ++k) truth.poses.push_back(scaled(hold_pose, o.body_scale));
+  for (int k = 0; k < truth.hold_steps; ++k) truth.poses.push_back(placed(hold_pose));
   for (int k = 0; k < truth.transition_steps; ++k) {
     const float a = static_cast<float>(k + 1) / static_cast<float>(truth.transition_steps + 1);
-    truth.poses.push_back(scaled(blend(hold_pose, motion.front(), a * a * (3.0f - 2.0f * a)), o.body_scale));
+    truth.poses.push_back(placed(blend(hold_pose, motion.front(), a * a * (3.0f - 2.0f * a))));
   }
-  for (const Pose& p : motion) truth.poses.push_back(scaled(p, o.body_scale));
+  for (const Pose& p : motion) truth.poses.push_back(placed(p));
 
   // Dropout schedule: per step, the hidden sensor or -1.
   std::vector<int> hidden(steps, -1);

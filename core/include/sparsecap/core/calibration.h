@@ -122,6 +122,9 @@ struct CalibrationOptions {
   /// 135/martial_05.bvh it lies 0.29 m below). false: use the T-pose as stored.
   bool place_tpose_on_floor = true;
   float floor_height_m = 0.0f;
+  /// Shift the database T-pose horizontally so that its root lies above the model origin (the
+  /// mark of a CalibrationFrame). Changes nothing when the frame is fitted.
+  bool center_tpose_horizontally = false;
 };
 
 /// Pass/fail limits of CalibrationQuality.
@@ -162,11 +165,17 @@ struct CalibrationQuality {
   const char* failure = "";
 };
 
-/// The shared part of a calibration, when it is known rather than fitted (tests; a studio that
-/// surveyed its room and measured its performer).
+/// The shared part of a calibration, when it is known rather than fitted: a studio that
+/// surveyed a calibration mark on its floor (where, in the tracker frame, the performer stands
+/// for the T-pose and which way they face) and possibly measured its performer. psi and b as in
+/// Calibration::model_from_tracker = (R_y(psi) A^T, b): b maps the mark to the model origin.
+/// With CalibrationOptions::center_tpose_horizontally the database T-pose's root stands above
+/// that origin, which is what "the performer holds the T-pose on the mark" means.
 struct CalibrationFrame {
   float facing_yaw_rad = 0.0f;
   Vec3 translation = Vec3::Zero();
+  /// > 0: known. 0: fitted with psi and b fixed, s = sum (y_i + b).P_i / sum |P_i|^2 (or
+  /// CalibrationOptions::known_scale when that is set).
   float scale = 1.0f;
 };
 
@@ -187,7 +196,8 @@ struct CalibrationJob {
   const TPoseSamples* tpose = nullptr;
   CalibrationOptions options{};
   CalibrationThresholds thresholds{};
-  /// When set, psi, b and s are taken from here instead of being fitted.
+  /// When set, psi and b are taken from here instead of being fitted, and s too unless its
+  /// scale is 0 (CalibrationFrame).
   const CalibrationFrame* fixed_frame = nullptr;
   Calibration* out_calibration = nullptr;
   /// Optional.

@@ -1,6 +1,7 @@
 // The per-frame reconstruction pipeline (paper sections 5.1-5.3, docs/method.md): calibrated
 // sensor samples in, a full-body pose out, every frame, without heap allocation after init().
 //
+//   0. optional input filter: a constant-velocity Kalman filter per tracked sensor
 //   1. sensor history: each sensor's own ring of recent samples; a sensor that stops tracking
 //      is bridged by constant-velocity prediction for up to bridge_s seconds, then dropped
 //   2. features: SensorFeatureJob on the live sensors, history sampled at t - dt, t - 2 dt
@@ -29,6 +30,7 @@
 #include "sparsecap/core/local_regression.h"
 #include "sparsecap/core/pose.h"
 #include "sparsecap/core/sensor_features.h"
+#include "sparsecap/core/sensor_filter.h"
 #include "sparsecap/core/temporal_filter.h"
 #include "sparsecap/core/two_bone_ik.h"
 
@@ -71,6 +73,10 @@ struct ReconstructorConfig {
   float bridge_s = 0.25f;
   /// Feature history spacing; 0 = 1 / the database rate.
   float feature_dt_s = 0.0f;
+  /// Filter each tracked sensor (SensorFilter) before features and IK: less jitter for a
+  /// little lag (docs/results.md). false: the paper's pipeline, raw samples.
+  bool input_filter = false;
+  SensorFilterOptions input_filter_options{};
 
   /// True when every field lies in its documented range.
   bool validate() const;

@@ -79,6 +79,9 @@ struct TPoseDetectorOptions {
   /// Passed to the CalibrationJob run when a hold completes.
   CalibrationOptions calibration{};
   CalibrationThresholds thresholds{};
+  /// true: the performer holds the T-pose on a surveyed mark (CalibrationJob::fixed_frame).
+  bool use_mark = false;
+  CalibrationFrame mark{};
 };
 
 class TPoseDetector {

@@ -18,6 +18,7 @@
 #include <span>
 #include <vector>
 
+#include "sparsecap/core/calibration.h"
 #include "sparsecap/core/limits.h"
 #include "sparsecap/core/math.h"
 #include "sparsecap/core/pose.h"
@@ -37,6 +38,10 @@ struct RoomPlacement {
 
 /// T_tracker_model of a placement.
 Transform tracker_from_model(const RoomPlacement& room);
+
+/// The calibration frame of a placement's mark, T_model_tracker: psi = -yaw_rad and
+/// b = -R_y(-yaw_rad) offset_m; scale 0 (fitted) unless a known scale is given.
+CalibrationFrame mark_frame(const RoomPlacement& room, float known_scale = 0.0f);
 
 struct SimulationOptions {
   std::uint64_t seed = 1;
@@ -61,6 +66,11 @@ struct SimulationOptions {
   bool random_room = true;
   float room_half_extent_m = 2.0f;
   RoomPlacement room{};
+  /// true: the performer holds the T-pose on the room's calibration mark: the whole clip is
+  /// moved so that the held pose's root stands above the model origin, its lowest point on the
+  /// floor (y = 0), before body_scale. The mark's placement in the tracker frame is `room`
+  /// (or the random room), which a studio surveys: mark_frame() gives it to the calibration.
+  bool tpose_on_mark = false;
   /// T-pose hold at the start, seconds (evaluation: at least 1 s); 0: no hold, the recording
   /// starts with the motion.
   double tpose_hold_s = 1.5;
