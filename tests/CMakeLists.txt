@@ -70,8 +70,21 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_blob_verifier_corpus COMMAND fuzz_blob_verifier -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob)
+  # The IS-900 serial parser, with hal and core instrumented:
+  #   build/tests/fuzz_is900_parser -max_total_time=60 -dict=tests/fuzz/is900.dict $(mktemp -d) tests/fuzz/corpus/is900
+  get_target_property(sparsecap_hal_sources sparsecap_hal SOURCES)
+  get_target_property(sparsecap_hal_dir sparsecap_hal SOURCE_DIR)
+  list(TRANSFORM sparsecap_hal_sources PREPEND "${sparsecap_hal_dir}/")
+  add_executable(fuzz_is900_parser fuzz/fuzz_is900_parser.cpp ${sparsecap_hal_sources} ${sparsecap_core_sources})
+  target_include_directories(fuzz_is900_parser PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                             $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
+                             $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(fuzz_is900_parser PRIVATE Eigen3::Eigen sparsecap_warnings)
+  target_compile_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_is900_parser_corpus COMMAND fuzz_is900_parser -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/is900)
   # Everything the fuzz step of scripts/test.sh builds.
-  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier)
+  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser)
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp)
@@ -81,3 +94,4 @@ sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparse
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
+sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
