@@ -169,7 +169,7 @@ class Is900Config {
   Is900Format format{};
   /// A decoded quaternion is accepted when | |q| - 1 | <= this, then normalised.
   float quaternion_norm_tolerance = 0.05f;
-  /// When true, a decoded system status record sets `units` to the units it reports (the
+  /// When true, a decoded system status record sets format.units to the units it reports (the
   /// "confirmed" units); when false (default) the configured units stay and the driver compares.
   bool follow_status_units = false;
 
