@@ -123,6 +123,9 @@ struct Reconstructor::State {
   int output_joint_count = 0;
   std::array<LimbChain, kMaxSensors> limbs{};
   std::array<bool, kMaxSensors> has_limb{};
+  // Per limb: LimbSwivel of its kind, and the learnt mid-joint side in the end joint's frame.
+  std::array<LimbSwivel, kMaxSensors> limb_swivel{};
+  std::array<Vec3, kMaxSensors> swivel_in_end{};
   std::array<SensorHistory, kMaxSensors> history{};
   std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
@@ -140,6 +143,10 @@ struct Reconstructor::State {
   std::unique_ptr<LocalRegressionScratch> scratch;
   TemporalFilter filter;
   std::array<Transform, kMaxJoints> world{};
+
+  // Sets limb_swivel from the config (legs: end joint below the pelvis sensor's joint in the
+  // base pose) and learns swivel_in_end for the limbs that take it from their end sensor.
+  Result learn_limb_swivels(const BlobView& database, const ReconstructorConfig& settings);
   Pose work;
   std::array<float, kMaxFeatureDimension> raw{}, standardised{};
   std::array<std::uint16_t, kMaxFeatureDimension> masked_dims{};
@@ -151,6 +158,57 @@ Reconstructor::~Reconstructor() = default;
 const Skeleton& Reconstructor::skeleton() const { return state_->skeleton; }
 const SensorSet& Reconstructor::sensor_set() const { return state_->sensor_set; }
 const ReconstructorConfig& Reconstructor::config() const { return state_->config; }
+
+Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const ReconstructorConfig& settings) {
+  const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
+  if (Result r = ForwardKinematicsJob{&skeleton, &base_pose, joints}.run(); failed(r)) return r;
+  const float pelvis_height = joints[static_cast<std::size_t>(sensor_set.sensors[0].joint)].translation.y();
+  bool any = false;
+  for (int i = 1; i < sensor_set.count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (!has_limb[k]) continue;
+    const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
+    limb_swivel[k] = leg ? settings.leg_swivel : settings.arm_swivel;
+    any = any || limb_swivel[k] == LimbSwivel::kFromEndSensor;
+  }
+  if (!any) return Result::ok;
+  // The mean side of the mid joint off the root-end axis, in the end joint's frame, over an
+  // even subsample of the database; bent poses only (a straight limb has no side).
+  constexpr std::uint32_t kSamples = 4000;
+  std::array<Vec3, kMaxSensors> sum{};
+  sum.fill(Vec3::Zero());
+  const std::uint32_t n = database.pose_count();
+  const std::uint32_t samples = std::min(n, kSamples);
+  Pose pose;
+  for (std::uint32_t q = 0; q < samples; ++q) {
+    const auto index = static_cast<std::uint32_t>((std::uint64_t{q} * n) / samples);
+    if (failed(database.load_pose(index, &pose)) || failed(ForwardKinematicsJob{&skeleton, &pose, joints}.run())) continue;
+    for (int i = 1; i < sensor_set.count; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      if (!has_limb[k] || limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
+      const Vec3 a = joints[static_cast<std::size_t>(limbs[k].root)].translation;
+      const Vec3 b = joints[static_cast<std::size_t>(limbs[k].mid)].translation;
+      const Transform& end = joints[static_cast<std::size_t>(limbs[k].end)];
+      const Vec3 axis = end.translation - a;
+      const float length = axis.norm();
+      if (!(length > 1e-4f)) continue;
+      const Vec3 u = axis / length;
+      const Vec3 side = (b - a) - u * u.dot(b - a);
+      if (side.norm() < 0.02f * length) continue;
+      sum[k] += end.rotation.conjugate() * side.normalized();
+    }
+  }
+  for (int i = 1; i < sensor_set.count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
+    if (sum[k].norm() > 1e-3f) {
+      swivel_in_end[k] = sum[k].normalized();
+    } else {
+      limb_swivel[k] = LimbSwivel::kKeepPose;  // no bent pose to learn from
+    }
+  }
+  return Result::ok;
+}
 
 Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& config) {
   if (!blob.valid() || !config.validate()) return Result::invalid_argument;
@@ -194,6 +252,7 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
     const auto k = static_cast<std::size_t>(i);
     s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
   }
+  if (Result r = s->learn_limb_swivels(blob, config); failed(r)) return r;
   // The global model's training set: an even subsample of the whole database.
   const std::uint32_t n = blob.pose_count();
   s->global_count = static_cast<int>(std::min<std::uint32_t>(n, kMaxTrainingSamples));
@@ -475,7 +534,12 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     for (int i = 1; i < sensor_count; ++i) {
       const auto kk = static_cast<std::size_t>(i);
       if ((live & (1u << i)) == 0 || !s.has_limb[kk]) continue;
-      (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, cfg.ik_options});
+      TwoBoneIkOptions options = cfg.ik_options;
+      if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
+        options.swivel = SwivelSource::kPoleDirection;
+        options.pole = now[kk].orientation * s.swivel_in_end[kk];
+      }
+      (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, options});
     }
     if (targets.count > 0) {
       MultiLimbIkJob ik{&s.skeleton, &pose, &targets, {s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count())},

@@ -37,6 +37,8 @@ struct EvalArgs {
   bool input_filter = false;
   std::vector<float> input_filter_process;
   std::uint32_t knn_leaves = 0;
+  bool per_joint = false;
+  std::string leg_swivel = "sensor", arm_swivel = "sensor";
 };
 
 struct TestClip {
@@ -115,6 +117,16 @@ int run_eval(const EvalArgs& a) {
   options.base.ik = !a.no_ik;
   options.base.input_filter = a.input_filter;
   options.base.knn_max_leaves = a.knn_leaves;
+  for (const auto& [text, out] : {std::pair{&a.leg_swivel, &options.base.leg_swivel}, std::pair{&a.arm_swivel, &options.base.arm_swivel}}) {
+    if (*text == "pose") {
+      *out = LimbSwivel::kKeepPose;
+    } else if (*text == "sensor") {
+      *out = LimbSwivel::kFromEndSensor;
+    } else {
+      std::fprintf(stderr, "sparsecap-tool eval: unknown swivel '%s' (pose, sensor)\n", text->c_str());
+      return 1;
+    }
+  }
   if (a.input_filter_process.size() == 2) {
     options.base.input_filter_options.position_process = a.input_filter_process[0];
     options.base.input_filter_options.rotation_process = a.input_filter_process[1];
@@ -169,6 +181,15 @@ int run_eval(const EvalArgs& a) {
   }
   const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view(), takes, options);
   eval::print_table(rows, stdout);
+  if (a.per_joint) {
+    Skeleton skeleton;
+    SensorSet set;
+    if (db.view().load_skeleton(&skeleton) == Result::ok && db.view().load_sensor_set(&set) == Result::ok) {
+      std::vector<JointIndex> sensor_joints;
+      for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
+      eval::print_per_joint_table(rows, skeleton, eval::default_metric_joints(skeleton, sensor_joints).body, stdout);
+    }
+  }
   if (!a.json.empty()) {
     std::ofstream(a.json) << eval::rows_to_json(rows);
   }
@@ -207,6 +228,9 @@ void add_eval_command(CLI::App& app, int& exit_status) {
                   "How the simulated performer calibrates: free (nothing known), mark (T-pose on a surveyed floor "
                   "mark; body scale fitted; default), mark-known-scale (also a measured body scale)");
   cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)");
+  cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
+  cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
+  cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
   cmd->add_option("--input-filter-process", a->input_filter_process,
                   "Input filter process noise POSITION,ROTATION (m^2/s^3, rad^2/s^3)")

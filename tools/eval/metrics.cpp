@@ -55,6 +55,14 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
     const FrameJoints& t = truth[f];
     const auto r = static_cast<std::size_t>(joints.root);
     const Vec3 root_p = p.world_positions[r], root_t = t.world_positions[r];
+    joint_rotation_error.resize(joints.body.size(), 0.0);
+    joint_position_error.resize(joints.body.size(), 0.0);
+    ++joint_frames;
+    for (std::size_t b = 0; b < joints.body.size(); ++b) {
+      const auto k = static_cast<std::size_t>(joints.body[b]);
+      joint_rotation_error[b] += rotation_angle_between(p.local_rotations[k], t.local_rotations[k]);
+      joint_position_error[b] += (p.world_positions[k] - t.world_positions[k]).norm();
+    }
     for (JointIndex j : joints.body) {
       const auto k = static_cast<std::size_t>(j);
       position_error += (p.world_positions[k] - t.world_positions[k]).norm();
@@ -147,6 +155,15 @@ void MetricAccumulator::merge(const MetricAccumulator& o) {
   jitter += o.jitter;
   jitter_gt += o.jitter_gt;
   jitter_count += o.jitter_count;
+  if (joint_rotation_error.size() < o.joint_rotation_error.size()) {
+    joint_rotation_error.resize(o.joint_rotation_error.size(), 0.0);
+    joint_position_error.resize(o.joint_position_error.size(), 0.0);
+  }
+  for (std::size_t b = 0; b < o.joint_rotation_error.size(); ++b) {
+    joint_rotation_error[b] += o.joint_rotation_error[b];
+    joint_position_error[b] += o.joint_position_error[b];
+  }
+  joint_frames += o.joint_frames;
   lag_frames += o.lag_frames;
   lag_weight += o.lag_weight;
   skate += o.skate;
@@ -165,6 +182,10 @@ Metrics MetricAccumulator::result() const {
   m.jitter = mean(jitter, jitter_count);
   m.jitter_gt = mean(jitter_gt, jitter_count);
   m.lag_frames = mean(lag_frames, lag_weight);
+  for (std::size_t b = 0; b < joint_rotation_error.size(); ++b) {
+    m.joint_rot_deg.push_back(kDegreesPerRadian * mean(joint_rotation_error[b], joint_frames));
+    m.joint_position_cm.push_back(100.0 * mean(joint_position_error[b], joint_frames));
+  }
   m.skate_cms = 100.0 * mean(skate, skate_count);
   m.frames = frames;
   return m;

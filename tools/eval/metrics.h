@@ -50,6 +50,9 @@ struct Metrics {
   /// the body joints' positions; see metrics.cpp).
   double lag_frames = 0;
   std::size_t frames = 0;
+  /// Per joint of MetricJoints::body, in its order: mean rotation error (deg) and mean
+  /// position error (cm). Where the error lives.
+  std::vector<double> joint_rot_deg, joint_position_cm;
 };
 
 /// Running sums, so per-clip metrics can be pooled into an overall row frame-weighted.
@@ -63,6 +66,8 @@ struct MetricAccumulator {
   double skate = 0;
   std::size_t skate_count = 0;
   std::size_t frames = 0;
+  std::vector<double> joint_rotation_error, joint_position_error;  ///< per body joint, summed over frames
+  std::size_t joint_frames = 0;
 
   /// Adds a take: predicted and ground-truth frames (equal counts) at fps.
   void add_take(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,

@@ -49,6 +49,21 @@ std::string json_number(double v) {
 
 }  // namespace
 
+void print_per_joint_table(const std::vector<EvalRow>& rows, const Skeleton& skeleton,
+                           const std::vector<JointIndex>& body_joints, std::FILE* out) {
+  std::fprintf(out, "\nper joint (rotation deg / position cm), aggregate rows:\n%-12s %3s %-5s", "method", "sen", "test");
+  for (JointIndex j : body_joints) std::fprintf(out, " %11.11s", skeleton.name(j).data());
+  std::fprintf(out, "\n");
+  for (const EvalRow& r : rows) {
+    if (r.clip != "all") continue;
+    std::fprintf(out, "%-12s %3d %-5s", r.method.c_str(), r.sensors, r.test.c_str());
+    for (std::size_t b = 0; b < body_joints.size() && b < r.metrics.joint_rot_deg.size(); ++b) {
+      std::fprintf(out, " %5.1f/%5.1f", r.metrics.joint_rot_deg[b], r.metrics.joint_position_cm[b]);
+    }
+    std::fprintf(out, "\n");
+  }
+}
+
 std::string rows_to_json(const std::vector<EvalRow>& rows) {
   std::ostringstream s;
   s << "[\n";

@@ -51,6 +51,16 @@ const char* method_name(ReconstructionMethod method);
 /// The method with this short name; false when there is none.
 bool parse_method(const char* name, ReconstructionMethod* out_method);
 
+/// Where the IK puts a limb's elbow or knee around the shoulder-hand (hip-ankle) axis.
+enum class LimbSwivel : std::uint8_t {
+  /// Where the pose before IK has it (the model's prediction; the T-pose for kIkOnly).
+  kKeepPose = 0,
+  /// On the side the database typically has it relative to the end joint's orientation, taken
+  /// from the tracker: the knee goes where the foot points. Learnt at init() from the blob's
+  /// poses (the mean mid-joint side expressed in the end joint's frame).
+  kFromEndSensor = 1,
+};
+
 /// Every parameter of the pipeline, with its default.
 struct ReconstructorConfig {
   ReconstructionMethod method = ReconstructionMethod::kKernelCca;
@@ -67,6 +77,11 @@ struct ReconstructorConfig {
   TemporalFilterOptions filter{};
   bool ik = true;
   TwoBoneIkOptions ik_options{};
+  /// Swivel of the limbs whose end sensor lies below the pelvis in the T-pose (legs) and of the
+  /// others (arms). From the end sensor by default: on martial_04 (5 sensors, unseen subject)
+  /// it took IK only from 39.1 to 15.1 degrees and KCCA from 14.9 to 12.2 (docs/results.md).
+  LimbSwivel leg_swivel = LimbSwivel::kFromEndSensor;
+  LimbSwivel arm_swivel = LimbSwivel::kFromEndSensor;
   /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (pelvis) is required.
   std::uint32_t enabled_sensors = 0xffffffffu;
   /// A sensor that stops tracking is predicted for at most this long, then left out.
