@@ -28,6 +28,7 @@ namespace {
 using namespace sparsecap;
 
 constexpr const char* kGoldenV1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1.bin";
+constexpr const char* kGoldenV1_1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_1.bin";
 constexpr int kK = 8;
 constexpr int kHeldOutQueries = 12;
 constexpr int kPoseQueries = 4;
@@ -159,6 +160,36 @@ TEST_CASE("baking the version 1 dataset today reproduces the golden bytes") {
   }
   INFO("first differing byte at offset " << first_difference);
   CHECK(first_difference == built.size());
+}
+
+// Format 1.1: the version 1 dataset plus a second calibration T-pose (CALX). Regenerate with
+//   SPARSECAP_WRITE_GOLDEN_1_1=tests/data/golden/blob_v1_1.bin build/tests/test_blob_golden
+TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder") {
+  tools::BlobContents contents = tools::make_synthetic_database(golden_v1_dataset());
+  REQUIRE(contents.calibration_pose.has_value());
+  Pose other = *contents.calibration_pose;
+  other.local_rotations[2] = (Quat(Eigen::AngleAxisf(0.2f, Vec3::UnitZ())) * other.local_rotations[2]).normalized();
+  contents.more_calibration_poses.push_back(other);
+  const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
+  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_1")) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  const std::vector<std::byte> file = read_file(kGoldenV1_1);
+  REQUIRE(built.size() == file.size());
+  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  test::AlignedBlob golden(file);
+  BlobView view;
+  REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
+  CHECK(view.calibration_pose_count() == 2);
+  Pose loaded;
+  REQUIRE(view.load_calibration_pose(1, &loaded) == Result::ok);
+  CHECK(rotation_angle_between(loaded.local_rotations[2], other.local_rotations[2]) < 1e-6f);
+  // The 1.0 golden is still read, with its one calibration pose.
+  test::AlignedBlob golden_1_0(read_file(kGoldenV1));
+  BlobView old;
+  REQUIRE(verify_blob(golden_1_0.cbytes(), BlobVerifyLevel::kFull, &old) == Result::ok);
+  CHECK(old.calibration_pose_count() == 1);
 }
 
 // The seed corpus of the blob fuzz target (tests/fuzz/corpus/blob/): the golden, small valid

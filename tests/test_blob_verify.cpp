@@ -46,7 +46,13 @@ const tools::BlobBytes& good_blob() {
     o.clip_length = 200;
     tools::BlobBuildOptions build;
     build.leaf_size = 8;
-    return tools::build_blob(tools::make_synthetic_database(o), build);
+    tools::BlobContents contents = tools::make_synthetic_database(o);
+    // A second calibration T-pose (CALX, format 1.1), so every corruption below covers it too.
+    REQUIRE(contents.calibration_pose.has_value());
+    Pose other = *contents.calibration_pose;
+    other.local_rotations[1] = (Quat(Eigen::AngleAxisf(0.1f, Vec3::UnitX())) * other.local_rotations[1]).normalized();
+    contents.more_calibration_poses.push_back(other);
+    return tools::build_blob(contents, build);
   }();
   return bytes;
 }
@@ -335,26 +341,26 @@ TEST_CASE("section table: bad offsets, sizes, counts, ids and versions") {
       }
     });
   };
-  CHECK_REJECTS(newer(SectionId::kCalibrationPose, true, true), Result::blob_unsupported_section, extra);
-  CHECK(newer(SectionId::kCalibrationPose, false, true).result == Result::ok);
+  CHECK_REJECTS(newer(SectionId::kCalibrationPoses, true, false), Result::blob_unsupported_section, extra);
+  CHECK(newer(SectionId::kCalibrationPoses, false, false).result == Result::ok);
+  // CALI unknown leaves CALX without its first pose: rejected.
+  CHECK_REJECTS(newer(SectionId::kCalibrationPose, false, true), Result::blob_missing_section, SectionId::kCalibrationPose);
   CHECK_REJECTS(newer(SectionId::kFeatures, false, false), Result::blob_missing_section, SectionId::kFeatures);
   {
     AlignedBlob copy(good());
     blob::FileHeader h = test::header_of(copy.bytes());
     h.format_minor = blob::kFormatMinor + 1;
     write_at(copy.bytes(), 0, h);
-    E e = entry_of(copy.bytes(), SectionId::kCalibrationPose);
+    E e = entry_of(copy.bytes(), SectionId::kCalibrationPoses);
     e.id = extra;
     e.flags = 0;
-    write_at(copy.bytes(), entry_offset(copy.bytes(), SectionId::kCalibrationPose), e);
-    blob::DatabaseInfo info = info_of(copy.bytes());
-    info.flags = 0;
-    set_info(copy.bytes(), info);
+    write_at(copy.bytes(), entry_offset(copy.bytes(), SectionId::kCalibrationPoses), e);
     test::refresh_checksums(copy.bytes());
     BlobView view;
     REQUIRE(verify_blob(copy.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
     CHECK(view.unknown_section_count() == 1);
-    CHECK_FALSE(view.has_calibration_pose());
+    CHECK(view.has_calibration_pose());
+    CHECK(view.calibration_pose_count() == 1);
   }
 }
 
@@ -655,4 +661,28 @@ TEST_CASE("platform: mapping and opening blob files") {
   moved.close();
   CHECK(moved.bytes().empty());
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("further calibration poses (CALX): read back, and only in a blob of minor 1 or later") {
+  BlobView view;
+  REQUIRE(verify_blob(good(), BlobVerifyLevel::kFull, &view) == Result::ok);
+  CHECK(read_at<std::uint16_t>(good(), offsetof(blob::FileHeader, format_minor)) == 1);
+  REQUIRE(view.calibration_pose_count() == 2);
+  Pose first, second, none;
+  REQUIRE(view.load_calibration_pose(0, &first) == Result::ok);
+  REQUIRE(view.load_calibration_pose(1, &second) == Result::ok);
+  CHECK(view.load_calibration_pose(2, &none) == Result::not_found);
+  CHECK(view.load_calibration_pose(-1, &none) == Result::not_found);
+  CHECK(rotation_angle_between(first.local_rotations[1], second.local_rotations[1]) == doctest::Approx(0.1f).epsilon(1e-3));
+  CHECK(rotation_angle_between(first.local_rotations[2], second.local_rotations[2]) < 1e-6f);
+  CHECK((second.local_translations[0] - first.local_translations[0]).norm() == 0.0f);
+
+  // The same bytes stamped 1.0: CALX is not a section of that minor.
+  using H = blob::FileHeader;
+  const Outcome old = verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 0); });
+  CHECK_REJECTS(old, Result::blob_bad_section_table, blob::SectionId::kCalibrationPoses);
+  // A count beyond the cap.
+  const std::uint64_t count_at = test::entry_offset(good(), SectionId::kCalibrationPoses) + offsetof(blob::SectionEntry, element_count);
+  const Outcome many = verify_edited([&](std::span<std::byte> b) { write_at<std::uint64_t>(b, count_at, 17); });
+  CHECK(many.result != Result::ok);
 }

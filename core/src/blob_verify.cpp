@@ -254,6 +254,11 @@ Result Verifier::verify_table() {
       if (known_[k] != nullptr) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, 1, 2, "section listed twice");
       }
+      if (static_cast<SectionId>(e.id) == SectionId::kCalibrationPoses &&
+          header_->format_minor < blob::kMinorWithCalibrationPoses) {
+        return fail(Result::blob_bad_section_table, e.id, entry_offset, blob::kMinorWithCalibrationPoses,
+                    header_->format_minor, "section newer than the blob's minor version");
+      }
       if (e.version != 1) {
         return fail(Result::blob_bad_version, e.id, entry_offset + offsetof(SectionEntry, version), 1,
                     e.version, "section layout version");
@@ -289,7 +294,8 @@ Result Verifier::verify_table() {
     return fail(Result::blob_bad_value, 0, cursor, 0, 0, "padding after the last section not zero");
   }
   for (std::size_t k = 0; k < known_.size(); ++k) {
-    if (known_[k] == nullptr && blob::kKnownSections[k] != SectionId::kCalibrationPose) {
+    if (known_[k] == nullptr && blob::kKnownSections[k] != SectionId::kCalibrationPose &&
+        blob::kKnownSections[k] != SectionId::kCalibrationPoses) {
       return fail(Result::blob_missing_section, id_of(blob::kKnownSections[k]), 0,
                   id_of(blob::kKnownSections[k]), 0, "required section missing");
     }
@@ -403,6 +409,20 @@ Result Verifier::verify_shapes() {
       {SectionId::kClips, in.clip_count, sizeof(blob::ClipRecord)},
       {SectionId::kCalibrationPose, 1, blob::calibration_record_size(in.joint_count)},
   };
+  if (const SectionEntry* e = section(SectionId::kCalibrationPoses)) {
+    if (section(SectionId::kCalibrationPose) == nullptr) {
+      return fail(Result::blob_missing_section, id_of(SectionId::kCalibrationPose), offset_of(e), 0, 0,
+                  "further calibration poses without the first (CALX without CALI)");
+    }
+    if (e->element_size != blob::calibration_record_size(in.joint_count)) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), blob::calibration_record_size(in.joint_count),
+                  e->element_size, "element size disagrees with INFO");
+    }
+    if (e->element_count < 1 || e->element_count > blob::kMaxExtraCalibrationPoses) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), blob::kMaxExtraCalibrationPoses,
+                  e->element_count, "further calibration poses not in 1..16");
+    }
+  }
   for (const Shape& s : shapes) {
     const SectionEntry* e = section(s.id);
     if (e == nullptr) continue;  // only CALI may be absent here
@@ -776,17 +796,20 @@ Result Verifier::verify_clips() {
 }
 
 Result Verifier::verify_calibration() {
-  const SectionEntry* e = section(SectionId::kCalibrationPose);
-  if (e == nullptr) return Result::ok;
-  const float* f = at<float>(e->offset);
-  if (!all_finite(f, 3) || f[3] != 0.0f) {
-    return fail_at(Result::blob_bad_value, SectionId::kCalibrationPose, f, 0, 0,
-                   "calibration root translation not finite or padding not zero");
-  }
-  for (std::uint32_t j = 0; j < info_.joint_count; ++j) {
-    if (!unit_quaternion(f + 4 + 4 * j)) {
-      return fail_at(Result::blob_bad_value, SectionId::kCalibrationPose, f + 4 + 4 * j, 0, j,
-                     "calibration rotation not a unit quaternion");
+  for (const SectionId id : {SectionId::kCalibrationPose, SectionId::kCalibrationPoses}) {
+    const SectionEntry* e = section(id);
+    if (e == nullptr) continue;
+    const std::uint32_t stride = blob::calibration_record_size(info_.joint_count) / sizeof(float);
+    for (std::uint64_t r = 0; r < e->element_count; ++r) {
+      const float* f = at<float>(e->offset) + r * stride;
+      if (!all_finite(f, 3) || f[3] != 0.0f) {
+        return fail_at(Result::blob_bad_value, id, f, 0, r, "calibration root translation not finite or padding not zero");
+      }
+      for (std::uint32_t j = 0; j < info_.joint_count; ++j) {
+        if (!unit_quaternion(f + 4 + 4 * j)) {
+          return fail_at(Result::blob_bad_value, id, f + 4 + 4 * j, 0, j, "calibration rotation not a unit quaternion");
+        }
+      }
     }
   }
   return Result::ok;
@@ -848,6 +871,10 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   v.clips = {section_data<blob::ClipRecord>(SectionId::kClips), info_.clip_count};
   const SectionEntry* cali = section(SectionId::kCalibrationPose);
   v.calibration = cali == nullptr ? nullptr : base_ + cali->offset;
+  if (const SectionEntry* calx = section(SectionId::kCalibrationPoses)) {
+    v.more_calibration = base_ + calx->offset;
+    v.more_calibration_count = static_cast<std::uint32_t>(calx->element_count);
+  }
   return Result::ok;
 }
 

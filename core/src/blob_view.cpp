@@ -101,10 +101,20 @@ Result BlobView::load_pose(std::uint32_t pose, Pose* out_pose) const {
   return Result::ok;
 }
 
-Result BlobView::load_calibration_pose(Pose* out_pose) const {
+Result BlobView::load_calibration_pose(Pose* out_pose) const { return load_calibration_pose(0, out_pose); }
+
+int BlobView::calibration_pose_count() const {
+  if (!valid() || layout_.calibration == nullptr) return 0;
+  return 1 + static_cast<int>(layout_.more_calibration_count);
+}
+
+Result BlobView::load_calibration_pose(int index, Pose* out_pose) const {
   if (out_pose == nullptr || !valid()) return Result::invalid_argument;
-  if (layout_.calibration == nullptr) return Result::not_found;
-  const float* f = as_floats(layout_.calibration);
+  if (index < 0 || index >= calibration_pose_count()) return Result::not_found;
+  const float* f = index == 0 ? as_floats(layout_.calibration)
+                              : as_floats(layout_.more_calibration +
+                                          std::size_t{blob::calibration_record_size(static_cast<std::uint32_t>(joint_count()))} *
+                                              static_cast<std::size_t>(index - 1));
   const int joints = joint_count();
   out_pose->joint_count = joints;
   for (int j = 0; j < joints; ++j) {

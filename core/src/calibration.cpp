@@ -346,6 +346,7 @@ Result CalibrationJob::run() const {
     q.position_spread_m = std::max(q.position_spread_m, tpose->position_spread_m[k]);
     q.rotation_spread_rad = std::max(q.rotation_spread_rad, tpose->rotation_spread_rad[k]);
   }
+  q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq);
   q.rms_offset_translation_m = static_cast<float>(std::sqrt(translation_sq / n));
   q.rms_offset_rotation_rad = static_cast<float>(std::sqrt(rotation_sq / n));
 

@@ -34,6 +34,7 @@ const char* describe(TPoseRejection rejection) {
 Result TPoseDetector::init(const Skeleton* skeleton, const Pose* calibration_pose, const SensorSet* sensor_set,
                            const TPoseDetectorOptions& options) {
   sensor_set_ = nullptr;
+  alternatives_ = {};
   if (skeleton == nullptr || calibration_pose == nullptr || sensor_set == nullptr) return Result::invalid_argument;
   if (calibration_pose->joint_count != skeleton->joint_count() || skeleton->joint_count() < 1) return Result::invalid_argument;
   if (sensor_set->count < 1 || sensor_set->count > kMaxSensors) return Result::invalid_argument;
@@ -94,7 +95,17 @@ Result TPoseDetector::init(const Skeleton* skeleton, const Pose* calibration_pos
   return Result::ok;
 }
 
+Result TPoseDetector::set_alternative_poses(std::span<const Pose> poses) {
+  if (sensor_set_ == nullptr) return Result::invalid_argument;
+  for (const Pose& p : poses) {
+    if (p.joint_count != skeleton_->joint_count()) return Result::invalid_argument;
+  }
+  alternatives_ = poses;
+  return Result::ok;
+}
+
 void TPoseDetector::reset() {
+  pose_index_ = 0;
   head_ = 0;
   count_ = 0;
   hold_ = 0;
@@ -215,10 +226,26 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
 
   // The hold is complete: calibrate from it.
   samples_ = window;
-  const CalibrationJob job{skeleton_, calibration_pose_, sensor_set_, &samples_, options_.calibration,
-                           options_.thresholds, options_.use_mark ? &options_.mark : nullptr, &calibration_,
-                           &quality_};
-  if (job.run() != Result::ok || !quality_.passed) return wait(TPoseRejection::kCalibrationFailed, 0);
+  const CalibrationFrame* mark = options_.use_mark ? &options_.mark : nullptr;
+  bool found = false;
+  for (int i = 0; i <= static_cast<int>(alternatives_.size()); ++i) {
+    const Pose* candidate = i == 0 ? calibration_pose_ : &alternatives_[static_cast<std::size_t>(i - 1)];
+    Calibration c;
+    CalibrationQuality q;
+    const CalibrationJob job{skeleton_, candidate, sensor_set_, &samples_, options_.calibration, options_.thresholds,
+                             mark, &c, &q};
+    if (job.run() != Result::ok) continue;
+    // A passing calibration beats a failing one; among equals the smaller offsets win.
+    const bool better = !found || (q.passed && !quality_.passed) ||
+                        (q.passed == quality_.passed && q.offset_cost < quality_.offset_cost);
+    if (better) {
+      calibration_ = c;
+      quality_ = q;
+      pose_index_ = i;
+      found = true;
+    }
+  }
+  if (!found || !quality_.passed) return wait(TPoseRejection::kCalibrationFailed, 0);
   state_ = TPoseState::kCalibrated;
   progress_ = 1.0f;
   return Result::ok;

@@ -256,7 +256,24 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
         throw BakeError(source.name + ": frame " + std::to_string(f) + " cannot be converted to a pose");
       }
     }
-    if (source.frame0_is_tpose && !calibration && !all.empty()) calibration = all[0];
+    if (source.frame0_is_tpose && !all.empty()) {
+      // The first T-pose is the reference; others that differ by more than a degree at some
+      // joint (subjects hold slightly different ones) are kept too, for the calibration to
+      // pick the one that fits the performer best.
+      const auto differs = [&](const Pose& kept) {
+        for (int j = 1; j < all[0].joint_count; ++j) {
+          const auto k = static_cast<std::size_t>(j);
+          if (rotation_angle_between(kept.local_rotations[k], all[0].local_rotations[k]) > degrees_to_radians(1.0f)) return true;
+        }
+        return false;
+      };
+      if (!calibration) {
+        calibration = all[0];
+      } else if (differs(*calibration) && std::all_of(contents.more_calibration_poses.begin(), contents.more_calibration_poses.end(), differs) &&
+                 contents.more_calibration_poses.size() < blob::kMaxExtraCalibrationPoses) {
+        contents.more_calibration_poses.push_back(all[0]);
+      }
+    }
 
     // Split the searchable frames into runs free of corrupt (head-flipped) frames.
     const JointIndex head = find_head_joint(skeleton);
@@ -375,6 +392,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   report.poses = n;
   report.feature_dimension = static_cast<int>(d);
   report.have_calibration_pose = calibration.has_value();
+  report.calibration_poses = calibration ? 1 + static_cast<int>(contents.more_calibration_poses.size()) : 0;
   report.seconds_read = t_read;
   report.seconds_features = t_features;
   tools::BlobBytes bytes = tools::build_blob(contents, options.build, &report.build);

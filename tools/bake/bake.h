@@ -86,6 +86,8 @@ struct BakeReport {
   int feature_dimension = 0;
   int dropped_head_frames = 0;
   bool have_calibration_pose = false;
+  /// Distinct T-poses kept (the first as CALI, the others in CALX).
+  int calibration_poses = 0;
   double seconds_read = 0.0;
   double seconds_features = 0.0;
   tools::BlobBuildReport build{};

@@ -95,9 +95,8 @@ int run_bake(const BakeArgs& a) {
       }
     }
   }
-  std::printf("baked %s: %zu clips, %zu poses, %d corrupt frames dropped, calibration pose %s\n", a.output.c_str(),
-              report.clips.size(), report.poses, report.dropped_head_frames,
-              report.have_calibration_pose ? "kept" : "absent");
+  std::printf("baked %s: %zu clips, %zu poses, %d corrupt frames dropped, %d distinct calibration T-poses kept\n",
+              a.output.c_str(), report.clips.size(), report.poses, report.dropped_head_frames, report.calibration_poses);
   std::printf("  features D=%d, tree on d=%d PCA dims (%.1f%% variance), %u nodes, depth %u, %d animated joints\n",
               report.feature_dimension, report.build.pca_dimension,
               100.0 * report.build.explained_variance, report.build.node_count, report.build.tree_depth,

@@ -1,5 +1,8 @@
 #include "session.h"
 
+#include <algorithm>
+#include <vector>
+
 namespace sparsecap::eval {
 
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
@@ -19,6 +22,13 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
   }
   TPoseDetector detector;
   if (detector.init(&skeleton, &tpose, &set, options) != Result::ok) return fail("the T-pose detector rejected the database");
+  std::vector<Pose> alternatives(static_cast<std::size_t>(std::max(0, blob.calibration_pose_count() - 1)));
+  for (std::size_t i = 0; i < alternatives.size(); ++i) {
+    if (blob.load_calibration_pose(static_cast<int>(i) + 1, &alternatives[i]) != Result::ok) {
+      return fail("the database blob has an unreadable calibration pose");
+    }
+  }
+  if (detector.set_alternative_poses(alternatives) != Result::ok) return fail("the T-pose detector rejected a calibration pose");
   CalibratedSession session;
   for (const TrackerFrame& frame : frames) {
     if (frame.sensor_count != set.count) return fail("a recording step does not hold one sample per sensor");
@@ -33,6 +43,7 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
                 describe(detector.last_rejection()) + ")");
   }
   session.calibration = detector.calibration();
+  session.calibration_pose_index = detector.calibration_pose_index();
   session.quality = detector.quality();
   session.frames.reserve(frames.size());
   for (const TrackerFrame& frame : frames) {

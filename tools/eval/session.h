@@ -18,6 +18,8 @@ namespace sparsecap::eval {
 struct CalibratedSession {
   Calibration calibration{};
   CalibrationQuality quality{};
+  /// Which of the blob's calibration poses the hold matched best (0 = the first).
+  int calibration_pose_index = 0;
   /// Time at which the detector completed the T-pose hold.
   double calibrated_at_s = 0.0;
   /// One reconstructor input per recording step (the T-pose hold included).

@@ -342,6 +342,11 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   }
   if (cursor != n) bad_input("clips cover " + std::to_string(cursor) + " poses, not " + std::to_string(n));
   if (c.calibration_pose && c.calibration_pose->joint_count != joints) bad_input("calibration pose joint count");
+  if (!c.more_calibration_poses.empty() && !c.calibration_pose) bad_input("further calibration poses without the first");
+  if (c.more_calibration_poses.size() > blob::kMaxExtraCalibrationPoses) bad_input("more than 16 further calibration poses");
+  for (const Pose& p : c.more_calibration_poses) {
+    if (p.joint_count != joints) bad_input("calibration pose joint count");
+  }
   if (o.leaf_size < 1 || o.leaf_size > static_cast<int>(blob::kMaxLeafSize)) bad_input("leaf size not in 1..256");
 
   // ---- PCA and reduced points
@@ -404,6 +409,11 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       case SectionId::kClips: plan.push_back({id, c.clips.size(), sizeof(blob::ClipRecord)}); break;
       case SectionId::kCalibrationPose:
         if (c.calibration_pose) plan.push_back({id, 1, blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
+        break;
+      case SectionId::kCalibrationPoses:
+        if (!c.more_calibration_poses.empty()) {
+          plan.push_back({id, c.more_calibration_poses.size(), blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
+        }
         break;
     }
   }
@@ -554,8 +564,7 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       off += sizeof r;
     }
   }
-  if (c.calibration_pose) {
-    const Pose& p = *c.calibration_pose;
+  const auto write_calibration_record = [&](const Pose& p, std::byte* destination) {
     std::vector<float> buffer(blob::calibration_record_size(static_cast<std::uint32_t>(joints)) / sizeof(float), 0.0f);
     const Vec3& t = p.local_translations[0];
     check_finite(t.data(), 3, "calibration root translation");
@@ -571,7 +580,12 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       buffer[k + 2] = q.y();
       buffer[k + 3] = q.z();
     }
-    std::memcpy(base + offset_of(SectionId::kCalibrationPose), buffer.data(), buffer.size() * sizeof(float));
+    std::memcpy(destination, buffer.data(), buffer.size() * sizeof(float));
+  };
+  if (c.calibration_pose) write_calibration_record(*c.calibration_pose, base + offset_of(SectionId::kCalibrationPose));
+  for (std::size_t i = 0; i < c.more_calibration_poses.size(); ++i) {
+    write_calibration_record(c.more_calibration_poses[i], base + offset_of(SectionId::kCalibrationPoses) +
+                                                              i * blob::calibration_record_size(static_cast<std::uint32_t>(joints)));
   }
 
   // ---- section table, checksums and header
@@ -591,7 +605,8 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   blob::FileHeader h{};
   h.magic = blob::kMagic;
   h.format_major = blob::kFormatMajor;
-  h.format_minor = blob::kFormatMinor;
+  // The lowest minor that describes this blob, so that older readers keep reading what they can.
+  h.format_minor = c.more_calibration_poses.empty() ? 0 : blob::kMinorWithCalibrationPoses;
   h.endian_marker = blob::kEndianMarker;
   h.size_of_float = sizeof(float);
   h.size_of_index = sizeof(std::uint32_t);

@@ -76,6 +76,8 @@ struct BlobLayout {
   const std::byte* poses = nullptr;
   std::span<const blob::ClipRecord> clips;
   const std::byte* calibration = nullptr;
+  const std::byte* more_calibration = nullptr;
+  std::uint32_t more_calibration_count = 0;
 };
 }  // namespace detail
 
@@ -161,6 +163,12 @@ class BlobView {
   Result load_pose(std::uint32_t pose, Pose* out_pose) const;
   /// The CALI pose; not_found when the blob has none.
   Result load_calibration_pose(Pose* out_pose) const;
+  /// Calibration poses in the blob: 0 without CALI, else 1 + the CALX records. Pose 0 is CALI's;
+  /// the others are further T-poses of the sources (performers hold slightly different ones).
+  int calibration_pose_count() const;
+  /// Loads calibration pose index (0 = CALI) into *out_pose. invalid_argument for a null out
+  /// or an invalid view, not_found for an index outside [0, calibration_pose_count()).
+  Result load_calibration_pose(int index, Pose* out_pose) const;
 
   /// Index of the clip holding a pose (binary search), or -1 for pose out of range.
   int clip_of_pose(std::uint32_t pose) const;

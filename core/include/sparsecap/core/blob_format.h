@@ -26,7 +26,10 @@ inline constexpr std::array<char, 8> kMagic = {'S', 'P', 'C', 'A', 'P', 'D', 'B'
 inline constexpr std::uint16_t kFormatMajor = 1;
 /// Format minor version: a newer minor only adds optional sections or uses reserved fields; a
 /// reader accepts it, reports the sections it does not know and ignores them.
-inline constexpr std::uint16_t kFormatMinor = 0;
+inline constexpr std::uint16_t kFormatMinor = 1;
+/// The minor that introduced CALX. A writer stamps the lowest minor that describes its blob, so a
+/// blob without CALX stays 1.0 and 1.0 readers read it.
+inline constexpr std::uint16_t kMinorWithCalibrationPoses = 1;
 /// Written as a native u32 by a little-endian writer: bytes 04 03 02 01 on disk.
 inline constexpr std::uint32_t kEndianMarker = 0x01020304u;
 /// Every section (and the section table) starts at a multiple of this many bytes, and the
@@ -91,6 +94,7 @@ enum class SectionId : std::uint32_t {
   kPoses = fourcc('P', 'O', 'S', 'E'),             ///< N pose records, pose order
   kClips = fourcc('C', 'L', 'I', 'P'),             ///< ClipRecord per clip
   kCalibrationPose = fourcc('C', 'A', 'L', 'I'),   ///< one full pose (optional)
+  kCalibrationPoses = fourcc('C', 'A', 'L', 'X'),  ///< further calibration poses (1.1, optional)
 };
 
 /// Four-character name of a section id ("INFO"), or "????" for a non-printable id. Writes
@@ -98,14 +102,16 @@ enum class SectionId : std::uint32_t {
 const char* section_name(std::uint32_t id, std::span<char, 5> out);
 
 /// Number of section kinds this reader knows.
-inline constexpr int kKnownSectionCount = 14;
+inline constexpr int kKnownSectionCount = 15;
+/// Most records of the CALX section.
+inline constexpr std::uint32_t kMaxExtraCalibrationPoses = 16;
 /// Every section kind of this format version, in the order the builder writes them.
 inline constexpr std::array<SectionId, kKnownSectionCount> kKnownSections = {
     SectionId::kInfo,          SectionId::kSkeleton,       SectionId::kSensorSet,
     SectionId::kNormalisation, SectionId::kProjection,     SectionId::kTreeNodes,
     SectionId::kPermutation,   SectionId::kInversePermutation, SectionId::kAnimatedJoints,
-    SectionId::kClips,         SectionId::kCalibrationPose, SectionId::kReducedPoints,
-    SectionId::kFeatures,      SectionId::kPoses,
+    SectionId::kClips,         SectionId::kCalibrationPose, SectionId::kCalibrationPoses,
+    SectionId::kReducedPoints, SectionId::kFeatures,      SectionId::kPoses,
 };
 
 /// Index of a section kind in kKnownSections, or -1.
@@ -278,6 +284,7 @@ constexpr std::uint32_t pose_record_size(std::uint32_t animated_joint_count) {
   return 12u + 16u * animated_joint_count;
 }
 /// The CALI record: root translation (3 floats), one zero float, then J quaternions (w, x, y, z).
+/// CALX holds 1..kMaxExtraCalibrationPoses more records of the same layout.
 constexpr std::uint32_t calibration_record_size(std::uint32_t joint_count) {
   return 16u + 16u * joint_count;
 }

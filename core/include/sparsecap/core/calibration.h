@@ -159,6 +159,10 @@ struct CalibrationQuality {
   float max_offset_translation_m = 0.0f;
   float rms_offset_rotation_rad = 0.0f;
   float max_offset_rotation_rad = 0.0f;
+  /// sum_i |t_i|^2 / sigma_t^2 + angle_i^2 / sigma_r^2 over the fitted offsets, with the
+  /// CalibrationOptions priors: how well the database T-pose explains the hold (smaller is
+  /// better; compares calibrations against different candidate T-poses).
+  float offset_cost = 0.0f;
   /// True when every value is within CalibrationThresholds.
   bool passed = false;
   /// The first failed check as a static string ("" when passed); never null.

@@ -92,6 +92,14 @@ class TPoseDetector {
   /// option is not positive and finite.
   Result init(const Skeleton* skeleton, const Pose* calibration_pose, const SensorSet* sensor_set,
               const TPoseDetectorOptions& options = {});
+  /// Further candidate T-poses (BlobView::load_calibration_pose with index >= 1), which must
+  /// outlive the detector: a completed hold is calibrated against calibration_pose and each of
+  /// these, and the calibration with the smallest fitted mounting offsets (CalibrationQuality::
+  /// offset_cost) that passes its checks wins. Call after init(); an empty span clears them.
+  /// invalid_argument before init() or for a pose of another joint count.
+  Result set_alternative_poses(std::span<const Pose> poses);
+  /// Which pose the calibration used: 0 = calibration_pose, i >= 1 = alternative i - 1.
+  int calibration_pose_index() const { return pose_index_; }
 
   /// Feeds one time step: a reading of every sensor of the set, set order. Returns ok, or
   /// invalid_argument (the step is ignored) before init(), for a wrong sample count, or a time
@@ -121,6 +129,8 @@ class TPoseDetector {
 
   const Skeleton* skeleton_ = nullptr;
   const Pose* calibration_pose_ = nullptr;
+  std::span<const Pose> alternatives_{};
+  int pose_index_ = 0;
   const SensorSet* sensor_set_ = nullptr;
   TPoseDetectorOptions options_{};
   // Sensor roles by name; -1 when absent.

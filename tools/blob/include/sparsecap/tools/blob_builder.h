@@ -65,6 +65,9 @@ struct BlobContents {
   std::vector<BlobClip> clips;
   /// The database's T-pose reference, if any (only its rotations and root translation are kept).
   std::optional<Pose> calibration_pose;
+  /// Further calibration T-poses (CALX, format 1.1; at most blob::kMaxExtraCalibrationPoses;
+  /// needs calibration_pose). Empty: the blob is written as format 1.0.
+  std::vector<Pose> more_calibration_poses;
   /// Hash of the sources the contents were made from (SourceHasher).
   std::uint64_t source_hash = 0;
 
