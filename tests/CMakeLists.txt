@@ -96,3 +96,6 @@ sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
+# IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link.
+sparsecap_add_test(test_is900_emulator SOURCES test_is900_emulator.cpp LIBS sparsecap_is900_emulator sparsecap_bake NEEDS_SHARED)
+sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator NEEDS_SHARED)

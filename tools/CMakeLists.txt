@@ -7,6 +7,7 @@ add_subdirectory(bench)
 add_subdirectory(bake)
 add_subdirectory(eval)
 add_subdirectory(sim)
+add_subdirectory(is900_emulator)
 
 add_executable(sparsecap-tool
   cli/main.cpp
@@ -18,3 +19,6 @@ target_link_libraries(sparsecap-tool PRIVATE sparsecap_bvh sparsecap_bake sparse
 # sparsecap-tool inspect (motion database blobs).
 target_sources(sparsecap-tool PRIVATE cli/cmd_inspect.cpp)
 target_link_libraries(sparsecap-tool PRIVATE sparsecap::platform)
+# sparsecap-tool sim-is900 (IS-900 tracker emulator on a pty).
+target_sources(sparsecap-tool PRIVATE cli/cmd_sim_is900.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_is900_emulator)

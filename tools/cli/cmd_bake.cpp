@@ -140,12 +140,7 @@ void add_bake_command(CLI::App& app, int& exit_status) {
     if (args->manifest.empty() && args->files.empty()) {
       throw CLI::ValidationError("bake", "give --manifest clips.tsv or BVH files");
     }
-    try {
-      exit_status = run_bake(*args);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "sparsecap-tool bake: %s\n", e.what());
-      exit_status = 1;
-    }
+    exit_status = run_reporting_errors("bake", [&] { return run_bake(*args); });
   });
 }
 

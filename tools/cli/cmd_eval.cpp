@@ -217,12 +217,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
   cmd->callback([a, &exit_status] {
     if (a->manifest.empty() && a->files.empty()) throw CLI::ValidationError("eval", "give --test MANIFEST or BVH files");
-    try {
-      exit_status = run_eval(*a);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "sparsecap-tool eval: %s\n", e.what());
-      exit_status = 1;
-    }
+    exit_status = run_reporting_errors("eval", [&] { return run_eval(*a); });
   });
 }
 

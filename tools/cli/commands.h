@@ -4,6 +4,8 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
 
 namespace sparsecap::cli {
 
@@ -11,5 +13,18 @@ void add_bvh_info_command(CLI::App& app, int& exit_status);
 void add_inspect_command(CLI::App& app, int& exit_status);
 void add_bake_command(CLI::App& app, int& exit_status);
 void add_eval_command(CLI::App& app, int& exit_status);
+void add_sim_is900_command(CLI::App& app, int& exit_status);
+
+/// Runs a subcommand's body: its exit status, or 1 after printing "sparsecap-tool NAME: what"
+/// when it throws.
+template <class Run>
+int run_reporting_errors(const char* name, Run&& run) {
+  try {
+    return run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "sparsecap-tool %s: %s\n", name, e.what());
+    return 1;
+  }
+}
 
 }  // namespace sparsecap::cli

@@ -1,4 +1,4 @@
-// sparsecap-tool: host-side commands (BVH inspection, database bake, evaluation).
+// sparsecap-tool: host-side commands (BVH inspection, database bake, evaluation, IS-900 emulator).
 #include <cstdio>
 #include <exception>
 
@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   sparsecap::cli::add_inspect_command(app, exit_status);
   sparsecap::cli::add_bake_command(app, exit_status);
   sparsecap::cli::add_eval_command(app, exit_status);
+  sparsecap::cli::add_sim_is900_command(app, exit_status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

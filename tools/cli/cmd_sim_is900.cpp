@@ -1,0 +1,110 @@
+// sparsecap-tool sim-is900: an IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip
+// through the sensor simulator (docs/is900-emulator.md).
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "sparsecap/is900_emulator/clip_playback.h"
+#include "sparsecap/is900_emulator/is900_emulator.h"
+#include "sparsecap/is900_emulator/pty_link.h"
+
+namespace sparsecap::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void on_stop_signal(int) { g_stop.store(true); }
+
+struct SimIs900Args {
+  std::string clip, link, faults;
+  int baud = 115200;
+  double rate_hz = 0.0;
+  std::uint64_t seed = 1;
+  double reboot_s = 2.0;
+  double tpose_hold_s = 1.5;
+  bool once = false;
+  bool no_offsets = false, no_noise = false;
+};
+
+int run_sim_is900(const SimIs900Args& a) {
+  emu::ClipPlaybackOptions playback_options;
+  playback_options.rate_hz = a.rate_hz;
+  playback_options.simulation.seed = a.seed;
+  playback_options.simulation.tpose_hold_s = a.tpose_hold_s;
+  playback_options.simulation.mounting_offsets = !a.no_offsets;
+  if (a.no_noise) playback_options.simulation.position_noise_m = playback_options.simulation.rotation_noise_rad = 0.0f;
+  const emu::ClipPlayback playback = emu::simulate_clip_playback(a.clip, playback_options);
+
+  emu::Is900EmulatorOptions options;
+  options.baud = a.baud;
+  options.update_rate_hz = playback.rate_hz;
+  options.loop = !a.once;
+  options.reboot_s = a.reboot_s;
+  options.seed = a.seed;
+  options.faults = emu::parse_faults(a.faults);
+  emu::Is900Emulator emulator(playback.frames, options);
+
+  // Handlers before the link exists, so that a signal always ends in the link's removal.
+  struct sigaction action {};
+  action.sa_handler = on_stop_signal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  emu::PtyLink link(a.link);
+  std::printf("sim-is900: %s, %zu frames at %.1f Hz (clip %.1f fps%s, T-pose %s), %s, seed %llu\n", a.clip.c_str(),
+              playback.frames.size(), playback.rate_hz, playback.clip_fps,
+              playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0" : "rest pose",
+              a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
+  std::printf("sim-is900: stations");
+  for (std::size_t i = 0; i < playback.sensor_names.size(); ++i) {
+    std::printf(" %zu=%s", i + 1, playback.sensor_names[i].c_str());
+  }
+  std::printf("; %d baud (%d bytes/s); reboot %.1f s; power-up: continuous ASCII, inches, list 2,4,1\n", a.baud,
+              a.baud / 10, a.reboot_s);
+  for (const emu::FaultSpec& f : options.faults) std::printf("sim-is900: fault %s\n", emu::format_fault(f).c_str());
+  std::printf("sim-is900: %s -> %s (Ctrl-C to stop)\n", link.link_path().c_str(), link.slave_name().c_str());
+  std::fflush(stdout);
+
+  const emu::LoopStats loop = emu::run_emulator_loop(emulator, link, g_stop);
+  const emu::Is900EmulatorStats& s = emulator.stats();
+  std::printf("sim-is900: sent %llu bytes (%llu dropped unread), %llu data records in %llu cycles (%llu skipped: link "
+              "busy), %llu replies; received %llu bytes, %llu commands (%llu ignored); %llu reboots\n",
+              static_cast<unsigned long long>(loop.bytes_written), static_cast<unsigned long long>(loop.bytes_dropped),
+              static_cast<unsigned long long>(s.data_records), static_cast<unsigned long long>(s.cycles),
+              static_cast<unsigned long long>(s.cycles_skipped), static_cast<unsigned long long>(s.system_records),
+              static_cast<unsigned long long>(loop.bytes_read), static_cast<unsigned long long>(s.commands),
+              static_cast<unsigned long long>(s.ignored_commands), static_cast<unsigned long long>(s.reboots));
+  return 0;
+}
+
+}  // namespace
+
+void add_sim_is900_command(CLI::App& app, int& exit_status) {
+  auto a = std::make_shared<SimIs900Args>();
+  CLI::App* cmd = app.add_subcommand("sim-is900", "IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip");
+  cmd->add_option("--clip", a->clip, "BVH clip played as the trackers (cmu-daz sensors)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--link", a->link, "Path of the symlink to the pty's slave side (the 'serial port')")->required();
+  cmd->add_option("--baud", a->baud, "Simulated link speed; bytes/s = baud / 10")->check(CLI::Range(300, 4000000));
+  cmd->add_option("--rate", a->rate_hz, "Tracker update rate, Hz (default: the clip's true rate)")->check(CLI::PositiveNumber);
+  cmd->add_option("--seed", a->seed, "Seed of the sensor simulation and of the faults");
+  cmd->add_option("--fault", a->faults,
+                  "Faults, comma-separated, each kind[:key=value...]: split[:max=7:gap=5] garbage[:p=0.05:max=8] "
+                  "bitflip[:p=0.01] unknown[:p=0.05:station=7] silence[:at=5:for=3:every=0] reboot[:at=10:every=0] "
+                  "lost[:station=2:at=4:for=2:every=0] status54");
+  cmd->add_option("--reboot-time", a->reboot_s, "Seconds the box is silent after ^Y (a real one: 15-20)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--once", a->once, "Play the clip once and exit (default: loop)");
+  cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
+  cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
+  cmd->callback([a, &exit_status] {
+    exit_status = run_reporting_errors("sim-is900", [&] { return run_sim_is900(*a); });
+  });
+}
+
+}  // namespace sparsecap::cli
