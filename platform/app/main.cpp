@@ -19,7 +19,9 @@ namespace {
 struct ReplayArgs {
   std::string db, sensors, out, method = "kcca";
   int k = 8;
-  bool no_filter = false, no_ik = false;
+  bool no_filter = false, no_ik = false, input_filter = false;
+  /// The calibration mark: facing yaw (degrees), b (x, y, z metres) and optionally the scale.
+  std::vector<float> mark;
 };
 
 int replay(const ReplayArgs& a) {
@@ -51,8 +53,20 @@ int replay(const ReplayArgs& a) {
                  set.sensors[0].name_view().data());
     return 1;
   }
+  TPoseDetectorOptions detector;
+  if (!a.mark.empty()) {
+    if (a.mark.size() != 4 && a.mark.size() != 5) {
+      std::fprintf(stderr, "sparsecap replay: --mark takes YAW_DEG,X,Y,Z[,SCALE]\n");
+      return 1;
+    }
+    detector.use_mark = true;
+    detector.mark.facing_yaw_rad = degrees_to_radians(a.mark[0]);
+    detector.mark.translation = Vec3(a.mark[1], a.mark[2], a.mark[3]);
+    detector.mark.scale = a.mark.size() == 5 ? a.mark[4] : 0.0f;
+    detector.calibration.center_tpose_horizontally = true;
+  }
   std::string why;
-  const auto session = eval::calibrate_session(db.view(), sim::to_tracker_frames(read.recording, set), &why);
+  const auto session = eval::calibrate_session(db.view(), sim::to_tracker_frames(read.recording, set), &why, detector);
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
@@ -65,6 +79,7 @@ int replay(const ReplayArgs& a) {
   config.k = a.k;
   config.temporal_filter = !a.no_filter;
   config.ik = !a.no_ik;
+  config.input_filter = a.input_filter;
   config.enabled_sensors = present;
   Reconstructor reconstructor;
   if (reconstructor.init(db.view(), config) != Result::ok) {
@@ -114,6 +129,11 @@ int main(int argc, char** argv) {
   cmd->add_option("--method", a->method, "ik, nn, blend, linear, kcca (default), kcca-global");
   cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter");
+  cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
+  cmd->add_option("--mark", a->mark,
+                  "The T-pose was held on a surveyed mark: YAW_DEG,X,Y,Z[,SCALE] (the calibration frame psi and b; "
+                  "sparsecap-tool eval prints it); default: fit the frame from the T-pose alone")
+      ->delimiter(',');
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
   cmd->callback([a, &exit_status] { exit_status = replay(*a); });
   try {

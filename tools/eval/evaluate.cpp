@@ -163,6 +163,7 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 
 }  // namespace sparsecap::eval
 
+#include <cstdio>
 #include <optional>
 #include <stdexcept>
 
@@ -215,6 +216,13 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
     detector.mark = sim::mark_frame(simulation.truth.room,
                                     protocol == CalibrationProtocol::kMarkKnownScale ? simulation.truth.body_scale : 0.0f);
     detector.calibration.center_tpose_horizontally = true;
+  }
+  if (on_mark) {
+    // What `sparsecap replay --mark` needs to calibrate the written recording the same way.
+    std::printf("eval: %s: mark %.4f,%.5f,%.5f,%.5f%s\n", name.c_str(), double{radians_to_degrees(detector.mark.facing_yaw_rad)},
+                double{detector.mark.translation.x()}, double{detector.mark.translation.y()},
+                double{detector.mark.translation.z()},
+                detector.mark.scale > 0.0f ? ("," + std::to_string(detector.mark.scale)).c_str() : "");
   }
   std::string why;
   const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);

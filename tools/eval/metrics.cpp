@@ -38,6 +38,13 @@ MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<J
     }
   }
   out.root = 0;
+  for (int j = 0; j < skeleton.joint_count(); ++j) {
+    const std::string_view name = skeleton.name(static_cast<JointIndex>(j));
+    if (name == "head" || name == "Head" || name.ends_with("_Head") || name.ends_with(":Head")) {
+      out.head = static_cast<JointIndex>(j);
+      break;
+    }
+  }
   for (JointIndex j : sensor_joints) {
     if (j == 0) continue;
     out.end_effectors.push_back(j);
@@ -53,6 +60,12 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
   for (std::size_t f = 0; f < n; ++f) {
     const FrameJoints& p = predicted[f];
     const FrameJoints& t = truth[f];
+    if (joints.head != kNoJoint &&
+        rotation_angle_between(t.local_rotations[static_cast<std::size_t>(joints.head)], Quat::Identity()) >
+            joints.max_truth_head_rotation_rad) {
+      ++corrupt_frames;
+      continue;
+    }
     const auto r = static_cast<std::size_t>(joints.root);
     const Vec3 root_p = p.world_positions[r], root_t = t.world_positions[r];
     joint_rotation_error.resize(joints.body.size(), 0.0);
@@ -164,6 +177,7 @@ void MetricAccumulator::merge(const MetricAccumulator& o) {
     joint_position_error[b] += o.joint_position_error[b];
   }
   joint_frames += o.joint_frames;
+  corrupt_frames += o.corrupt_frames;
   lag_frames += o.lag_frames;
   lag_weight += o.lag_weight;
   skate += o.skate;
@@ -182,6 +196,7 @@ Metrics MetricAccumulator::result() const {
   m.jitter = mean(jitter, jitter_count);
   m.jitter_gt = mean(jitter_gt, jitter_count);
   m.lag_frames = mean(lag_frames, lag_weight);
+  m.corrupt_frames = corrupt_frames;
   for (std::size_t b = 0; b < joint_rotation_error.size(); ++b) {
     m.joint_rot_deg.push_back(kDegreesPerRadian * mean(joint_rotation_error[b], joint_frames));
     m.joint_position_cm.push_back(100.0 * mean(joint_position_error[b], joint_frames));

@@ -26,6 +26,13 @@ struct MetricJoints {
   /// Foot joints of the skate metric (the ankles).
   std::vector<JointIndex> feet;
   JointIndex root = 0;
+  /// The head ("head" or "Head" in its name), or kNoJoint. Ground-truth frames whose local head
+  /// rotation exceeds max_truth_head_rotation_rad are capture faults (shared/mocap/README.md:
+  /// the head turned ~180 degrees in salsa_06 and 39 % of salsa_07): they are left out of the
+  /// per-frame pose metrics (MPJPE, rot, MPJRE, EE), and counted. Jitter, lag and skate, which
+  /// need consecutive frames, keep them.
+  JointIndex head = kNoJoint;
+  float max_truth_head_rotation_rad = 2.0943951f;  // 120 degrees, as the bake drops them
 };
 
 /// The 19 body joints of evaluation.md when the skeleton has the cmu-daz names; otherwise every
@@ -50,6 +57,8 @@ struct Metrics {
   /// the body joints' positions; see metrics.cpp).
   double lag_frames = 0;
   std::size_t frames = 0;
+  /// Frames left out of the pose metrics as corrupt ground truth (MetricJoints::head).
+  std::size_t corrupt_frames = 0;
   /// Per joint of MetricJoints::body, in its order: mean rotation error (deg) and mean
   /// position error (cm). Where the error lives.
   std::vector<double> joint_rot_deg, joint_position_cm;
@@ -66,6 +75,7 @@ struct MetricAccumulator {
   double skate = 0;
   std::size_t skate_count = 0;
   std::size_t frames = 0;
+  std::size_t corrupt_frames = 0;
   std::vector<double> joint_rotation_error, joint_position_error;  ///< per body joint, summed over frames
   std::size_t joint_frames = 0;
 

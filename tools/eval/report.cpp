@@ -25,6 +25,17 @@ void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
   for (const EvalRow& r : rows) {
     if (r.clip != "all") print_row(r);
   }
+  // Ground-truth frames left out of the pose metrics, once per clip.
+  std::vector<std::string> noted;
+  for (const EvalRow& r : rows) {
+    if (r.clip == "all" || r.metrics.corrupt_frames == 0 ||
+        std::find(noted.begin(), noted.end(), r.clip) != noted.end()) {
+      continue;
+    }
+    noted.push_back(r.clip);
+    std::fprintf(out, "note: %s: %zu of %zu scored frames left out of MPJPE/rot/MPJRE/EE (ground-truth head turned beyond 120 degrees)\n",
+                 r.clip.c_str(), r.metrics.corrupt_frames, r.metrics.frames);
+  }
 }
 
 namespace {
@@ -76,6 +87,7 @@ std::string rows_to_json(const std::vector<EvalRow>& rows) {
       << ", \"rot_deg\": " << json_number(m.rot_deg) << ", \"mpjre_deg\": " << json_number(m.mpjre_deg)
       << ", \"ee_cm\": " << json_number(m.ee_cm) << ", \"jitter\": " << json_number(m.jitter)
       << ", \"jitter_gt\": " << json_number(m.jitter_gt) << ", \"lag_frames\": " << json_number(m.lag_frames)
+      << ", \"corrupt_frames\": " << m.corrupt_frames
       << ", \"skate_cms\": " << json_number(m.skate_cms)
       << ", \"time_p50_us\": " << json_number(r.time_p50_us) << ", \"time_p99_us\": " << json_number(r.time_p99_us)
       << "}" << (i + 1 < rows.size() ? "," : "") << "\n";
