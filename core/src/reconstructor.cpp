@@ -105,7 +105,8 @@ bool parse_method(const char* name, ReconstructionMethod* out_method) {
 bool ReconstructorConfig::validate() const {
   return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelCca) && k >= 1 &&
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
-         (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate();
+         (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate() &&
+         leg_swivel_weight >= 0.0f && leg_swivel_weight <= 1.0f && arm_swivel_weight >= 0.0f && arm_swivel_weight <= 1.0f;
 }
 
 struct Reconstructor::State {
@@ -126,6 +127,7 @@ struct Reconstructor::State {
   // Per limb: LimbSwivel of its kind, and the learnt mid-joint side in the end joint's frame.
   std::array<LimbSwivel, kMaxSensors> limb_swivel{};
   std::array<Vec3, kMaxSensors> swivel_in_end{};
+  std::array<float, kMaxSensors> swivel_weight{};
   std::array<SensorHistory, kMaxSensors> history{};
   std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
@@ -169,6 +171,9 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
     if (!has_limb[k]) continue;
     const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
     limb_swivel[k] = leg ? settings.leg_swivel : settings.arm_swivel;
+    swivel_weight[k] = settings.method == ReconstructionMethod::kIkOnly ? 1.0f
+                       : leg                                            ? settings.leg_swivel_weight
+                                                                        : settings.arm_swivel_weight;
     any = any || limb_swivel[k] == LimbSwivel::kFromEndSensor;
   }
   if (!any) return Result::ok;
@@ -531,6 +536,8 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   const auto t_ik = Clock::now();
   if (cfg.ik) {
     LimbTargetList targets;
+    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
+    bool world_current = false;
     for (int i = 1; i < sensor_count; ++i) {
       const auto kk = static_cast<std::size_t>(i);
       if ((live & (1u << i)) == 0 || !s.has_limb[kk]) continue;
@@ -538,6 +545,25 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
         options.pole = now[kk].orientation * s.swivel_in_end[kk];
+        if (s.swivel_weight[kk] < 1.0f) {
+          // Blend with the side the pose before IK has, both perpendicular to root -> target.
+          if (!world_current) {
+            if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
+            world_current = true;
+          }
+          const Vec3 root = world[static_cast<std::size_t>(s.limbs[kk].root)].translation;
+          const Vec3 axis = now[kk].position - root;
+          if (axis.norm() > 1e-4f) {
+            const Vec3 u = axis.normalized();
+            const auto perpendicular = [&](const Vec3& v) -> Vec3 {
+              const Vec3 p = v - u * u.dot(v);
+              return p.norm() > 1e-6f ? Vec3(p.normalized()) : Vec3::Zero();
+            };
+            const Vec3 from_pose = perpendicular(world[static_cast<std::size_t>(s.limbs[kk].mid)].translation - root);
+            const Vec3 blended = s.swivel_weight[kk] * perpendicular(options.pole) + (1.0f - s.swivel_weight[kk]) * from_pose;
+            if (blended.norm() > 1e-4f) options.pole = blended;
+          }
+        }
       }
       (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, options});
     }

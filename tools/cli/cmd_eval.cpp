@@ -38,6 +38,7 @@ struct EvalArgs {
   std::vector<float> input_filter_process;
   std::uint32_t knn_leaves = 0;
   bool per_joint = false;
+  float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight, leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
   std::string leg_swivel = "sensor", arm_swivel = "sensor";
 };
 
@@ -117,6 +118,8 @@ int run_eval(const EvalArgs& a) {
   options.base.ik = !a.no_ik;
   options.base.input_filter = a.input_filter;
   options.base.knn_max_leaves = a.knn_leaves;
+  options.base.arm_swivel_weight = a.arm_swivel_weight;
+  options.base.leg_swivel_weight = a.leg_swivel_weight;
   for (const auto& [text, out] : {std::pair{&a.leg_swivel, &options.base.leg_swivel}, std::pair{&a.arm_swivel, &options.base.arm_swivel}}) {
     if (*text == "pose") {
       *out = LimbSwivel::kKeepPose;
@@ -230,6 +233,10 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)");
   cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
   cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
+  cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight, "With --arm-swivel sensor: share of the sensor's side, 0..1")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--leg-swivel-weight", a->leg_swivel_weight, "With --leg-swivel sensor: share of the sensor's side, 0..1")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
   cmd->add_option("--input-filter-process", a->input_filter_process,

@@ -82,6 +82,13 @@ struct ReconstructorConfig {
   /// it took IK only from 39.1 to 15.1 degrees and KCCA from 14.9 to 12.2 (docs/results.md).
   LimbSwivel leg_swivel = LimbSwivel::kFromEndSensor;
   LimbSwivel arm_swivel = LimbSwivel::kFromEndSensor;
+  /// With kFromEndSensor: how far the knee (elbow) side goes from where the pose before IK has
+  /// it toward the sensor's side, in [0, 1] (1: the sensor's side; the two sides are blended
+  /// as unit directions perpendicular to the root-target axis). kIkOnly always uses 1 (its
+  /// pose before IK is the T-pose, which knows nothing). Defaults chosen on a validation split
+  /// cut from the database (docs/results.md): KCCA 9.5 -> 7.2 degrees there.
+  float leg_swivel_weight = 0.5f;
+  float arm_swivel_weight = 0.25f;
   /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (pelvis) is required.
   std::uint32_t enabled_sensors = 0xffffffffu;
   /// A sensor that stops tracking is predicted for at most this long, then left out.
