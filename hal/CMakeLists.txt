@@ -1,11 +1,21 @@
-# hal: tracker hardware abstraction. The pure IS-900 serial protocol (parser and encoder: bytes
-# in, events out; no I/O, no heap, no exceptions) is here now; the serial driver and the
-# backends arrive with the hardware-layer issue.
+# hal: tracker hardware abstraction (docs/hal.md). The interface and the pure IS-900 protocol
+# (parser and encoder: bytes in, events out; no I/O, no heap, no exceptions) are sparsecap_hal;
+# each backend is one folder and one static library beside it (Monado style), picked by the
+# caller at link time:
+#   is900/   sparsecap_hal_is900   the IS-900 serial driver (libserialport or termios), raw
+#                                  byte capture and its replay
+#   replay/  sparsecap_hal_replay  replay of parsed frames (e.g. a CSV recording read by tools/)
+#   fake/    sparsecap_hal_fake    deterministic synthetic or fixed samples
 add_library(sparsecap_hal STATIC
   src/is900_protocol.cpp
   src/is900_encoder.cpp
+  src/tracker_source.cpp
 )
 add_library(sparsecap::hal ALIAS sparsecap_hal)
 target_include_directories(sparsecap_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sparsecap_hal PUBLIC sparsecap::core sparsecap_libserialport PRIVATE sparsecap_warnings)
+target_link_libraries(sparsecap_hal PUBLIC sparsecap::core PRIVATE sparsecap_warnings)
 target_compile_options(sparsecap_hal PRIVATE -fno-exceptions)
+
+add_subdirectory(is900)
+add_subdirectory(replay)
+add_subdirectory(fake)

@@ -96,3 +96,9 @@ sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
+sparsecap_add_test(test_hal_sources SOURCES test_hal_sources.cpp
+                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake)
+if(CMAKE_CROSSCOMPILING)
+  # qemu-user (the cross emulator) cannot start threads here: the pty test runs single-threaded.
+  target_compile_definitions(test_hal_sources PRIVATE SPARSECAP_TEST_NO_THREADS=1)
+endif()
