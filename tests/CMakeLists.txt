@@ -96,6 +96,17 @@ sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
-# IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link.
+# IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link. The pty
+# test runs the emulator loop in a thread, which qemu-user (the cross emulator) cannot start
+# here; the emulator is a host tool, so that test runs in the host builds only.
 sparsecap_add_test(test_is900_emulator SOURCES test_is900_emulator.cpp LIBS sparsecap_is900_emulator sparsecap_bake NEEDS_SHARED)
-sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator NEEDS_SHARED)
+if(NOT CMAKE_CROSSCOMPILING)
+  sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator NEEDS_SHARED)
+endif()
+# The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends.
+sparsecap_add_test(test_hal_sources SOURCES test_hal_sources.cpp
+                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake)
+if(CMAKE_CROSSCOMPILING)
+  # qemu-user (the cross emulator) cannot start threads here: the pty test runs single-threaded.
+  target_compile_definitions(test_hal_sources PRIVATE SPARSECAP_TEST_NO_THREADS=1)
+endif()
