@@ -516,6 +516,7 @@ TEST_CASE("IS-900 driver abandons bring-up without status and reopens") {
   CHECK(std::string(src.last_error()).find("status") != std::string::npos);
   mute.mute = false;
   REQUIRE(r.frames(3, 20.0).size() == 3);
+  r.source.reset();  // the source closes its transport: before `mute` (declared after r) goes
 }
 
 TEST_CASE("IS-900 watchdog: silence for 2 s means a full reconfiguration") {
