@@ -568,8 +568,8 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, options});
     }
     if (targets.count > 0) {
-      MultiLimbIkJob ik{&s.skeleton, &pose, &targets, {s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count())},
-                        false, {}};
+      // The swivel blend above may already have run FK of this very pose into world.
+      MultiLimbIkJob ik{&s.skeleton, &pose, &targets, world, world_current, {}};
       if (Result r = ik.run(); failed(r)) return r;
     }
   }
