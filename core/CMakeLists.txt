@@ -15,6 +15,7 @@ add_library(sparsecap_core STATIC
   src/blob_view.cpp
   src/knn.cpp
   src/local_regression.cpp
+  src/global_pose_model.cpp
   src/two_bone_ik.cpp
   src/temporal_filter.cpp
   src/calibration.cpp

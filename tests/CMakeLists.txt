@@ -31,7 +31,7 @@ sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparseca
 
 # Motion database blob (docs/blob-format.md).
 sparsecap_add_test(test_blob_knn SOURCES test_blob_knn.cpp LIBS sparsecap_blob_builder nanoflann::nanoflann)
-sparsecap_add_test(test_blob_verify SOURCES test_blob_verify.cpp LIBS sparsecap_blob_builder sparsecap::platform)
+sparsecap_add_test(test_blob_verify SOURCES test_blob_verify.cpp LIBS sparsecap_blob_builder sparsecap_bake sparsecap::platform)
 sparsecap_add_test(test_blob_alloc SOURCES test_blob_alloc.cpp LIBS sparsecap_blob_builder sparsecap::platform)
 sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_blob_builder)
 sparsecap_add_test(test_blob_real SOURCES test_blob_real.cpp LIBS sparsecap_bake nanoflann::nanoflann NEEDS_SHARED)

@@ -15,6 +15,7 @@
 #include <random>
 #include <string>
 
+#include "../tools/bake/global_model_fit.h"
 #include "blob_test_support.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
@@ -52,6 +53,11 @@ const tools::BlobBytes& good_blob() {
     Pose other = *contents.calibration_pose;
     other.local_rotations[1] = (Quat(Eigen::AngleAxisf(0.1f, Vec3::UnitX())) * other.local_rotations[1]).normalized();
     contents.more_calibration_poses.push_back(other);
+    // And a small global pose model (format 1.2), for the same reason.
+    bake::GlobalModelFitOptions fit;
+    fit.feature_count = 32;
+    fit.validation_every = 3;
+    contents.global_model = bake::fit_global_model(contents, fit);
     return tools::build_blob(contents, build);
   }();
   return bytes;
@@ -666,7 +672,7 @@ TEST_CASE("platform: mapping and opening blob files") {
 TEST_CASE("further calibration poses (CALX): read back, and only in a blob of minor 1 or later") {
   BlobView view;
   REQUIRE(verify_blob(good(), BlobVerifyLevel::kFull, &view) == Result::ok);
-  CHECK(read_at<std::uint16_t>(good(), offsetof(blob::FileHeader, format_minor)) == 1);
+  CHECK(read_at<std::uint16_t>(good(), offsetof(blob::FileHeader, format_minor)) == blob::kMinorWithGlobalModel);
   REQUIRE(view.calibration_pose_count() == 2);
   Pose first, second, none;
   REQUIRE(view.load_calibration_pose(0, &first) == Result::ok);
@@ -685,4 +691,78 @@ TEST_CASE("further calibration poses (CALX): read back, and only in a blob of mi
   const std::uint64_t count_at = test::entry_offset(good(), SectionId::kCalibrationPoses) + offsetof(blob::SectionEntry, element_count);
   const Outcome many = verify_edited([&](std::span<std::byte> b) { write_at<std::uint64_t>(b, count_at, 17); });
   CHECK(many.result != Result::ok);
+}
+
+TEST_CASE("the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, checked, only in a blob of minor 2 or later") {
+  BlobView view;
+  REQUIRE(verify_blob(good(), BlobVerifyLevel::kStructure, &view) == Result::ok);
+  REQUIRE(view.has_global_model());
+  const GlobalModelView& g = view.global_model();
+  CHECK(g.record->feature_count == 32);
+  CHECK(g.record->input_dimension == static_cast<std::uint32_t>(view.feature_dimension()));
+  CHECK(g.record->output_dimension == 3 * g.joints.size());
+  CHECK(g.record->candidate_count == 4);
+  CHECK(g.record->bandwidth > 0.0f);
+  CHECK(g.joints.front().joint >= 1);
+
+  using H = blob::FileHeader;
+  const Outcome old = verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 1); });
+  CHECK_REJECTS(old, Result::blob_bad_section_table, SectionId::kGlobalModel);
+
+  // One of the five missing: its id renamed to one this reader does not know (a newer minor's).
+  const Outcome missing = verify_edited([](std::span<std::byte> b) {
+    write_at<std::uint32_t>(b, entry_offset(b, SectionId::kGlobalMeanPose), blob::fourcc('Z', 'Z', 'Z', 'Z'));
+    write_at<std::uint16_t>(b, offsetof(H, format_minor), blob::kFormatMinor + 1);
+    const H h = test::header_of(b);
+    for (std::uint32_t i = 0; i < h.section_count; ++i) {  // an unknown section must not be required
+      write_at<std::uint16_t>(b, h.section_table_offset + i * sizeof(blob::SectionEntry) + offsetof(blob::SectionEntry, flags), 0);
+    }
+  });
+  CHECK_REJECTS(missing, Result::blob_missing_section, SectionId::kGlobalMeanPose);
+
+  const std::uint64_t record_at = data_offset(SectionId::kGlobalModel);
+  const Outcome features = verify_edited([&](std::span<std::byte> b) {
+    write_at<std::uint32_t>(b, record_at + offsetof(blob::GlobalModelRecord, feature_count), 33);
+  });
+  CHECK_REJECTS(features, Result::blob_bad_count, SectionId::kGlobalProjection);
+  const Outcome huge = verify_edited([&](std::span<std::byte> b) {
+    write_at<std::uint32_t>(b, record_at + offsetof(blob::GlobalModelRecord, feature_count), 1u << 30);
+  });
+  CHECK_REJECTS(huge, Result::blob_bad_count, SectionId::kGlobalModel);
+  const Outcome outputs = verify_edited([&](std::span<std::byte> b) {
+    write_at<std::uint32_t>(b, record_at + offsetof(blob::GlobalModelRecord, output_dimension), 7);
+  });
+  CHECK_REJECTS(outputs, Result::blob_bad_count, SectionId::kGlobalModel);
+  const Outcome bandwidth = verify_edited([&](std::span<std::byte> b) {
+    write_at<float>(b, record_at + offsetof(blob::GlobalModelRecord, bandwidth), -1.0f);
+  });
+  CHECK_REJECTS(bandwidth, Result::blob_bad_value, SectionId::kGlobalModel);
+  const Outcome ridge = verify_edited([&](std::span<std::byte> b) {
+    write_at<float>(b, record_at + offsetof(blob::GlobalModelRecord, ridge), kNaN);
+  });
+  CHECK_REJECTS(ridge, Result::blob_bad_value, SectionId::kGlobalModel);
+  const Outcome reserved = verify_edited([&](std::span<std::byte> b) {
+    write_at<std::uint8_t>(b, record_at + offsetof(blob::GlobalModelRecord, reserved) + 5, 1);
+  });
+  CHECK_REJECTS(reserved, Result::blob_bad_value, SectionId::kGlobalModel);
+
+  // Values: checked at the structure level too (the model is small next to the bulk arrays).
+  for (const SectionId id : {SectionId::kGlobalProjection, SectionId::kGlobalPhases, SectionId::kGlobalCoefficients}) {
+    const Outcome nan = verify_edited([&](std::span<std::byte> b) { write_at<float>(b, data_offset(id) + 4, kNaN); },
+                                      BlobVerifyLevel::kStructure);
+    CHECK_REJECTS(nan, Result::blob_bad_value, id);
+  }
+  // (GPRJ's row padding goes through the same row check as FEAT's and PROJ's, tested above; this
+  // blob's D = 24 has none.)
+  const std::uint64_t joints_at = data_offset(SectionId::kGlobalMeanPose);
+  const Outcome root = verify_edited([&](std::span<std::byte> b) { write_at<std::int16_t>(b, joints_at, 0); });
+  CHECK_REJECTS(root, Result::blob_bad_value, SectionId::kGlobalMeanPose);
+  const Outcome beyond = verify_edited([&](std::span<std::byte> b) {
+    write_at<std::int16_t>(b, joints_at + (g.joints.size() - 1) * sizeof(blob::GlobalModelJointRecord), 1000);
+  });
+  CHECK_REJECTS(beyond, Result::blob_bad_value, SectionId::kGlobalMeanPose);
+  const Outcome unit = verify_edited([&](std::span<std::byte> b) {
+    write_at<float>(b, joints_at + offsetof(blob::GlobalModelJointRecord, rotation), 2.0f);
+  });
+  CHECK_REJECTS(unit, Result::blob_bad_value, SectionId::kGlobalMeanPose);
 }

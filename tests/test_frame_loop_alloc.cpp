@@ -79,7 +79,10 @@ using namespace sparsecap;
 TEST_CASE("10,000 frames of every method allocate nothing after init") {
   const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
   REQUIRE(m.ok());
-  const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), {});
+  bake::BakeOptions bake_options;
+  bake_options.fit_global_model = true;  // for the krr method
+  bake_options.global_model.feature_count = 256;
+  const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), bake_options);
   BlobView view;
   REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
   Skeleton skeleton;
@@ -99,14 +102,16 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
   }
   for (ReconstructionMethod method : {ReconstructionMethod::kIkOnly, ReconstructionMethod::kBlend,
                                       ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
-                                      ReconstructionMethod::kGlobalKernelCca}) {
+                                      ReconstructionMethod::kGlobalKernelCca, ReconstructionMethod::kGlobalKernelRidge}) {
     CAPTURE(method_name(method));
     ReconstructorConfig config;
     config.method = method;
-    config.input_filter = method == ReconstructionMethod::kKernelCca;  // the product's pipeline too
+    // The paper's pipeline and the product's (krr with the input filter).
+    config.input_filter = method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge;
     Reconstructor reconstructor;
     REQUIRE(reconstructor.init(view, config) == Result::ok);
-    const int frames = method == ReconstructionMethod::kKernelCca ? 10000 : 1000;
+    const int frames =
+        method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge ? 10000 : 1000;
     ReconstructedFrame out;
     int failures = 0;
     g_allocations = 0;

@@ -16,6 +16,7 @@
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
+#include "sparsecap/tools/synthetic_database.h"
 #include "test_support.h"
 
 using namespace sparsecap;
@@ -33,7 +34,10 @@ SmallDatabase& database() {
     REQUIRE(m.ok());
     const auto sources = bake::select_sources(m.manifest, {"cmu-daz/014/*"}, {"cmu-daz/014/14_37.bvh"});
     SmallDatabase out;
-    out.bytes = bake::bake_database(sources, {});
+    bake::BakeOptions options;
+    options.fit_global_model = true;  // for krr
+    options.global_model.feature_count = 500;
+    out.bytes = bake::bake_database(sources, options);
     REQUIRE(verify_blob(out.bytes, BlobVerifyLevel::kFull, &out.view) == Result::ok);
     return out;
   }();
@@ -63,7 +67,7 @@ TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
   eval::EvalRunOptions options;
   options.methods = {ReconstructionMethod::kIkOnly, ReconstructionMethod::kNearest, ReconstructionMethod::kBlend,
                      ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
-                     ReconstructionMethod::kGlobalKernelCca};
+                     ReconstructionMethod::kGlobalKernelCca, ReconstructionMethod::kGlobalKernelRidge};
   options.sensor_counts = {5, 3};
   const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view, takes, options);
   std::map<std::string, eval::Metrics> all;
@@ -74,12 +78,33 @@ TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
                      << r.metrics.jitter_gt << "), p50 " << r.time_p50_us << " us");
     all[r.method + std::to_string(r.sensors)] = r.metrics;
   }
-  REQUIRE(all.size() == 12);
+  REQUIRE(all.size() == 14);
   // IK pins the end effectors onto perfect sensors.
   CHECK(all["kcca5"].ee_cm < 0.5);
+  CHECK(all["krr5"].ee_cm < 0.5);
   // The data-driven methods beat IK only on joint rotations.
   CHECK(all["kcca5"].rot_deg < all["ik5"].rot_deg - 2.0);
   CHECK(all["kcca5"].mpjpe_cm < 6.0);
+  CHECK(all["krr5"].rot_deg < all["ik5"].rot_deg - 2.0);
+  CHECK(all["krr5"].mpjpe_cm < 6.0);
+  // Without the ankle sensors krr takes the local KCCA path on the live sensors.
+  CHECK(all["krr3"].mpjpe_cm == doctest::Approx(all["kcca3"].mpjpe_cm).epsilon(0.01));
+}
+
+TEST_CASE("krr needs a blob with the global pose model") {
+  tools::SyntheticDatabaseOptions o;
+  o.pose_count = 300;
+  o.clip_length = 100;
+  const tools::BlobBytes bytes = tools::build_blob(tools::make_synthetic_database(o));
+  BlobView view;
+  REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
+  REQUIRE_FALSE(view.has_global_model());
+  ReconstructorConfig config;
+  config.method = ReconstructionMethod::kGlobalKernelRidge;
+  Reconstructor reconstructor;
+  CHECK(reconstructor.init(view, config) == Result::not_found);
+  config.method = ReconstructionMethod::kKernelCca;
+  CHECK(reconstructor.init(view, config) == Result::ok);
 }
 
 TEST_CASE("replaying the recording eval writes gives eval's own input and poses") {

@@ -55,6 +55,21 @@ bool valid_name(const char* field, std::size_t field_size, std::size_t min_lengt
   return true;
 }
 
+/// The format minor that introduced a known section kind (0: the first format).
+std::uint16_t minor_introducing(SectionId id) {
+  if (id == SectionId::kCalibrationPoses) return blob::kMinorWithCalibrationPoses;
+  for (const SectionId g : blob::kGlobalModelSections) {
+    if (g == id) return blob::kMinorWithGlobalModel;
+  }
+  return 0;
+}
+
+/// Sections a blob may lack: the calibration poses and the global model.
+bool optional_section(SectionId id) {
+  return id == SectionId::kCalibrationPose || id == SectionId::kCalibrationPoses ||
+         minor_introducing(id) == blob::kMinorWithGlobalModel;
+}
+
 class Verifier {
  public:
   Verifier(std::span<const std::byte> bytes, BlobVerifyLevel level, BlobErrorDetail* detail)
@@ -111,6 +126,8 @@ class Verifier {
   Result verify_clips();
   Result verify_calibration();
   Result verify_reduced_points();
+  Result verify_global_model_shapes();
+  Result verify_global_model();
 
   const std::byte* base_;
   std::size_t size_;
@@ -254,10 +271,10 @@ Result Verifier::verify_table() {
       if (known_[k] != nullptr) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, 1, 2, "section listed twice");
       }
-      if (static_cast<SectionId>(e.id) == SectionId::kCalibrationPoses &&
-          header_->format_minor < blob::kMinorWithCalibrationPoses) {
-        return fail(Result::blob_bad_section_table, e.id, entry_offset, blob::kMinorWithCalibrationPoses,
-                    header_->format_minor, "section newer than the blob's minor version");
+      const std::uint16_t introduced = minor_introducing(static_cast<SectionId>(e.id));
+      if (header_->format_minor < introduced) {
+        return fail(Result::blob_bad_section_table, e.id, entry_offset, introduced, header_->format_minor,
+                    "section newer than the blob's minor version");
       }
       if (e.version != 1) {
         return fail(Result::blob_bad_version, e.id, entry_offset + offsetof(SectionEntry, version), 1,
@@ -294,8 +311,7 @@ Result Verifier::verify_table() {
     return fail(Result::blob_bad_value, 0, cursor, 0, 0, "padding after the last section not zero");
   }
   for (std::size_t k = 0; k < known_.size(); ++k) {
-    if (known_[k] == nullptr && blob::kKnownSections[k] != SectionId::kCalibrationPose &&
-        blob::kKnownSections[k] != SectionId::kCalibrationPoses) {
+    if (known_[k] == nullptr && !optional_section(blob::kKnownSections[k])) {
       return fail(Result::blob_missing_section, id_of(blob::kKnownSections[k]), 0,
                   id_of(blob::kKnownSections[k]), 0, "required section missing");
     }
@@ -423,6 +439,7 @@ Result Verifier::verify_shapes() {
                   e->element_count, "further calibration poses not in 1..16");
     }
   }
+  SPARSECAP_VERIFY(verify_global_model_shapes());
   for (const Shape& s : shapes) {
     const SectionEntry* e = section(s.id);
     if (e == nullptr) continue;  // only CALI may be absent here
@@ -829,6 +846,109 @@ Result Verifier::verify_reduced_points() {
   return Result::ok;
 }
 
+// GMOD holds one record; the other four sections are all present with it, or all absent, and
+// their shapes follow from it and INFO.
+Result Verifier::verify_global_model_shapes() {
+  const SectionEntry* model = section(SectionId::kGlobalModel);
+  for (const SectionId id : blob::kGlobalModelSections) {
+    if ((section(id) == nullptr) != (model == nullptr)) {
+      return fail(Result::blob_missing_section, id_of(id), 0, id_of(SectionId::kGlobalModel), id_of(id),
+                  "global model sections not all present (GMOD, GPRJ, GPHS, GCOE, GMEA)");
+    }
+  }
+  if (model == nullptr) return Result::ok;
+  if (model->element_count != 1 || model->element_size != sizeof(blob::GlobalModelRecord)) {
+    return fail(Result::blob_bad_count, model->id, offset_of(model), sizeof(blob::GlobalModelRecord),
+                model->element_size, "GMOD must hold one 256-byte record");
+  }
+  const auto* g = section_data<blob::GlobalModelRecord>(SectionId::kGlobalModel);
+  const auto bad = [&](const void* field, std::uint64_t expected, std::uint64_t found, const char* what) {
+    return fail_at(Result::blob_bad_count, SectionId::kGlobalModel, field, expected, found, what);
+  };
+  if (g->feature_count == 0 || g->feature_count > blob::kMaxGlobalFeatures) {
+    return bad(&g->feature_count, blob::kMaxGlobalFeatures, g->feature_count, "random feature count not in 1..8192");
+  }
+  if (g->input_dimension != info_.feature_dimension) {
+    return bad(&g->input_dimension, info_.feature_dimension, g->input_dimension,
+               "global model input dimension is not the feature dimension");
+  }
+  if (g->output_joint_count == 0 || g->output_joint_count >= info_.joint_count) {
+    return bad(&g->output_joint_count, info_.joint_count - 1, g->output_joint_count,
+               "global model output joints not in 1..joint count - 1");
+  }
+  if (g->output_dimension != 3 * g->output_joint_count) {
+    return bad(&g->output_dimension, 3 * std::uint64_t{g->output_joint_count}, g->output_dimension,
+               "global model output dimension is not 3 x its joints");
+  }
+  if (g->candidate_count > blob::kMaxRidgeCandidates) {
+    return bad(&g->candidate_count, blob::kMaxRidgeCandidates, g->candidate_count, "more than 8 regulariser candidates");
+  }
+  struct Shape {
+    SectionId id;
+    std::uint64_t count;
+    std::uint64_t element_size;
+  };
+  const Shape shapes[] = {
+      {SectionId::kGlobalProjection, g->feature_count, std::uint64_t{info_.feature_stride} * sizeof(float)},
+      {SectionId::kGlobalPhases, g->feature_count, sizeof(float)},
+      {SectionId::kGlobalCoefficients, std::uint64_t{g->feature_count} + 1, std::uint64_t{g->output_dimension} * sizeof(float)},
+      {SectionId::kGlobalMeanPose, g->output_joint_count, sizeof(blob::GlobalModelJointRecord)},
+  };
+  for (const Shape& shape : shapes) {
+    const SectionEntry* e = section(shape.id);
+    if (e->element_size != shape.element_size || e->element_count != shape.count) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.count, e->element_count,
+                  "global model section shape disagrees with GMOD");
+    }
+  }
+  return Result::ok;
+}
+
+// The global model's values: finite, in range, zero where reserved; its joints valid.
+Result Verifier::verify_global_model() {
+  if (section(SectionId::kGlobalModel) == nullptr) return Result::ok;
+  const auto* g = section_data<blob::GlobalModelRecord>(SectionId::kGlobalModel);
+  const auto bad_value = [&](const void* field, std::uint64_t found, const char* what) {
+    return fail_at(Result::blob_bad_value, SectionId::kGlobalModel, field, 0, found, what);
+  };
+  if (!is_finite(g->bandwidth) || !(g->bandwidth > 0.0f) || !is_finite(g->bandwidth_factor) ||
+      !(g->bandwidth_factor > 0.0f)) {
+    return bad_value(&g->bandwidth, 0, "global model bandwidth not finite and positive");
+  }
+  if (!is_finite(g->ridge) || !(g->ridge > 0.0f) || !is_finite(g->validation_rotation_deg) ||
+      !all_finite(g->candidate_ridge.data(), blob::kMaxRidgeCandidates) ||
+      !all_finite(g->candidate_rotation_deg.data(), blob::kMaxRidgeCandidates)) {
+    return bad_value(&g->ridge, 0, "global model regulariser or validation figures not finite (or ridge <= 0)");
+  }
+  for (std::uint32_t i = g->candidate_count; i < blob::kMaxRidgeCandidates; ++i) {
+    if (g->candidate_ridge[i] != 0.0f || g->candidate_rotation_deg[i] != 0.0f) {
+      return bad_value(&g->candidate_ridge[i], i, "unused regulariser candidate not zero");
+    }
+  }
+  if (!all_zero(g->reserved)) return bad_value(&g->reserved, 0, "reserved bytes not zero");
+  SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalProjection, g->feature_count, info_.feature_stride,
+                               info_.feature_dimension, true, "global model frequency not finite"));
+  SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalPhases, 1, g->feature_count, g->feature_count, true,
+                               "global model phase not finite"));
+  SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalCoefficients, std::uint64_t{g->feature_count} + 1,
+                               g->output_dimension, g->output_dimension, true, "global model coefficient not finite"));
+  const auto* joints = section_data<blob::GlobalModelJointRecord>(SectionId::kGlobalMeanPose);
+  std::int32_t previous = 0;
+  for (std::uint32_t i = 0; i < g->output_joint_count; ++i) {
+    const blob::GlobalModelJointRecord& r = joints[i];
+    if (r.joint <= previous || static_cast<std::uint32_t>(r.joint) >= info_.joint_count || r.reserved != 0) {
+      return fail_at(Result::blob_bad_value, SectionId::kGlobalMeanPose, &r, static_cast<std::uint64_t>(previous + 1),
+                     static_cast<std::uint64_t>(r.joint), "output joint not increasing in 1..J-1, or reserved bytes set");
+    }
+    if (!unit_quaternion(r.rotation.data())) {
+      return fail_at(Result::blob_bad_value, SectionId::kGlobalMeanPose, &r.rotation, 0, i,
+                     "mean rotation not a unit quaternion");
+    }
+    previous = r.joint;
+  }
+  return Result::ok;
+}
+
 Result Verifier::run(detail::BlobLayout* out_layout) {
   SPARSECAP_VERIFY(verify_header());
   SPARSECAP_VERIFY(verify_table());
@@ -841,6 +961,7 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   SPARSECAP_VERIFY(verify_animated_joints());
   SPARSECAP_VERIFY(verify_clips());
   SPARSECAP_VERIFY(verify_calibration());
+  SPARSECAP_VERIFY(verify_global_model());
   if (full()) {
     SPARSECAP_VERIFY(verify_rows(SectionId::kFeatures, info_.pose_count, info_.feature_stride,
                                  info_.feature_dimension, true, "feature not finite"));
@@ -874,6 +995,14 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   if (const SectionEntry* calx = section(SectionId::kCalibrationPoses)) {
     v.more_calibration = base_ + calx->offset;
     v.more_calibration_count = static_cast<std::uint32_t>(calx->element_count);
+  }
+  if (section(SectionId::kGlobalModel) != nullptr) {
+    const auto* g = section_data<blob::GlobalModelRecord>(SectionId::kGlobalModel);
+    v.global_model = {g,
+                      section_data<float>(SectionId::kGlobalProjection),
+                      section_data<float>(SectionId::kGlobalPhases),
+                      section_data<float>(SectionId::kGlobalCoefficients),
+                      {section_data<blob::GlobalModelJointRecord>(SectionId::kGlobalMeanPose), g->output_joint_count}};
   }
   return Result::ok;
 }

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/core/global_pose_model.h"
 
 namespace sparsecap {
 namespace {
@@ -17,7 +18,7 @@ float micros_since(Clock::time_point start) {
   return std::chrono::duration<float, std::micro>(Clock::now() - start).count();
 }
 
-constexpr const char* kMethodNames[] = {"ik", "nn", "blend", "linear", "kcca", "kcca-global"};
+constexpr const char* kMethodNames[] = {"ik", "nn", "blend", "linear", "kcca", "kcca-global", "krr"};
 
 // Recent samples of one sensor, oldest overwritten first.
 struct SensorHistory {
@@ -103,10 +104,11 @@ bool parse_method(const char* name, ReconstructionMethod* out_method) {
 }
 
 bool ReconstructorConfig::validate() const {
-  return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelCca) && k >= 1 &&
+  return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelRidge) && k >= 1 &&
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
          (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate() &&
-         leg_swivel_weight >= 0.0f && leg_swivel_weight <= 1.0f && arm_swivel_weight >= 0.0f && arm_swivel_weight <= 1.0f;
+         leg_swivel_weight >= 0.0f && leg_swivel_weight <= 1.0f && arm_swivel_weight >= 0.0f && arm_swivel_weight <= 1.0f &&
+         std::isfinite(far_start) && std::isfinite(far_end);
 }
 
 struct Reconstructor::State {
@@ -143,6 +145,9 @@ struct Reconstructor::State {
   std::array<std::uint32_t, kMaxTrainingSamples> global_poses{};
   int global_count = 0;
   std::unique_ptr<LocalRegressionScratch> scratch;
+  std::unique_ptr<GlobalPoseModelScratch> global_scratch;
+  // The standardised features padded with zeros to the blob's feature stride.
+  alignas(64) std::array<float, blob::kMaxFeatureStride> padded{};
   TemporalFilter filter;
   std::array<Transform, kMaxJoints> world{};
 
@@ -266,6 +271,10 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
         static_cast<std::uint32_t>((static_cast<std::uint64_t>(i) * n) / static_cast<std::uint64_t>(s->global_count));
   }
   s->scratch = std::make_unique<LocalRegressionScratch>();
+  if (config.method == ReconstructionMethod::kGlobalKernelRidge) {
+    if (!blob.has_global_model()) return Result::not_found;
+    s->global_scratch = std::make_unique<GlobalPoseModelScratch>();
+  }
   if (Result r = s->filter.set_options(config.filter); failed(r)) return r;
   s->input_filters.fill(SensorFilter(config.input_filter_options));
   state_ = std::move(s);
@@ -386,11 +395,14 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     }
     return sum;
   };
-  const int k = cfg.k;
-  if (uses_database) {
+  // The global model needs every sensor; without one, this frame takes the local KCCA path.
+  const bool global_model = cfg.method == ReconstructionMethod::kGlobalKernelRidge && live == s.all_sensors;
+  const int k = global_model ? 1 : cfg.k;
+  if (uses_database && !(global_model && !cfg.confidence_search)) {
     if (live == s.all_sensors) {
       int count = 0;
-      KnnSearchJob search{&blob, {s.standardised.data(), dims}, k, cfg.knn_epsilon, cfg.knn_max_leaves,
+      KnnSearchJob search{&blob, {s.standardised.data(), dims}, k, global_model ? 0.0f : cfg.knn_epsilon,
+                          global_model ? cfg.confidence_max_leaves : cfg.knn_max_leaves,
                           {s.neighbours.data(), static_cast<std::size_t>(k)}, &count};
       if (Result r = search.run(); failed(r)) return r;
       s.neighbour_count = count;
@@ -421,7 +433,12 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   pose = s.base_pose;
   out->regression_fell_back = false;
   int m = 0;
-  if (uses_database) {
+  if (global_model) {
+    std::copy_n(s.standardised.begin(), dims, s.padded.begin());
+    const auto stride = static_cast<std::size_t>(blob.feature_stride());
+    GlobalPoseModelJob job{&blob.global_model(), {s.padded.data(), stride}, s.global_scratch.get(), &pose};
+    if (Result r = job.run(); failed(r)) return r;
+  } else if (uses_database) {
     if (cfg.method == ReconstructionMethod::kGlobalKernelCca) {
       for (int i = 0; i < s.global_count; ++i) {
         const std::uint32_t p = s.global_poses[static_cast<std::size_t>(i)];
@@ -514,6 +531,14 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       rotation = norm > 1e-6f && std::isfinite(norm) ? Quat(rotation.coeffs() / norm)
                                                      : output_reference[static_cast<std::size_t>(o)];
       pose.local_rotations[static_cast<std::size_t>(s.output_joints[static_cast<std::size_t>(o)])] = rotation;
+    }
+  }
+  // Far from the database: toward the T-pose, which IK then bends onto the sensors.
+  if (cfg.far_end > cfg.far_start && uses_database && out->nearest_distance_sq > cfg.far_start) {
+    const float w = std::min(1.0f, (out->nearest_distance_sq - cfg.far_start) / (cfg.far_end - cfg.far_start));
+    for (int j = 1; j < s.skeleton.joint_count(); ++j) {
+      Quat& q = pose.local_rotations[static_cast<std::size_t>(j)];
+      q = q.slerp(w, s.base_pose.local_rotations[static_cast<std::size_t>(j)]).normalized();
     }
   }
   out->neighbours = m;

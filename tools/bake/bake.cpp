@@ -395,6 +395,12 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   report.calibration_poses = calibration ? 1 + static_cast<int>(contents.more_calibration_poses.size()) : 0;
   report.seconds_read = t_read;
   report.seconds_features = t_features;
+  if (options.fit_global_model) {
+    const auto t_model = std::chrono::steady_clock::now();
+    contents.global_model = fit_global_model(contents, options.global_model);
+    report.global_model = contents.global_model->record;
+    report.seconds_global_model = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_model).count();
+  }
   tools::BlobBytes bytes = tools::build_blob(contents, options.build, &report.build);
   if (out_report != nullptr) *out_report = std::move(report);
   return bytes;

@@ -16,6 +16,7 @@
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
+#include "global_model_fit.h"
 
 namespace sparsecap::bake {
 
@@ -69,6 +70,9 @@ struct BakeOptions {
   /// Frames whose local head rotation exceeds this are corrupt and dropped (degrees).
   float max_head_rotation_deg = 120.0f;
   tools::BlobBuildOptions build{};
+  /// Also fit the global pose model (format 1.2 sections) with these options.
+  bool fit_global_model = false;
+  GlobalModelFitOptions global_model{};
   /// Called after each source with (sources done, sources total, poses so far); may be empty.
   std::function<void(std::size_t, std::size_t, std::size_t)> progress;
 };
@@ -90,6 +94,9 @@ struct BakeReport {
   int calibration_poses = 0;
   double seconds_read = 0.0;
   double seconds_features = 0.0;
+  /// The global model's figures (zero when it was not fitted) and its fit time.
+  blob::GlobalModelRecord global_model{};
+  double seconds_global_model = 0.0;
   tools::BlobBuildReport build{};
 };
 

@@ -29,6 +29,10 @@ struct BakeArgs {
   double fps = 0.0;
   int pca_dimension = 0;
   int leaf_size = 16;
+  int global_features = 2000;
+  float global_bandwidth_factor = 1.5f;
+  std::vector<float> global_ridges{1e-5f, 1e-4f, 1e-3f, 1e-2f};
+  std::uint64_t global_seed = 1;
   bool quiet = false;
 };
 
@@ -71,8 +75,22 @@ int run_bake(const BakeArgs& a) {
   options.mirror = a.mirror;
   options.build.pca_dimension = a.pca_dimension;
   options.build.leaf_size = a.leaf_size;
+  options.fit_global_model = a.global_features > 0;
+  options.global_model.feature_count = a.global_features;
+  options.global_model.bandwidth_factor = a.global_bandwidth_factor;
+  options.global_model.ridge_candidates = a.global_ridges;
+  options.global_model.seed = a.global_seed;
   const bool tty = isatty(STDERR_FILENO) != 0;
   if (!a.quiet) {
+    options.global_model.progress = [tty, start](const char* stage, double fraction) {
+      const double s = std::chrono::duration<double>(Clock::now() - start).count();
+      if (tty) {
+        std::fprintf(stderr, "\rbake: global model: %s %3.0f%%, %.1f s   ", stage, 100.0 * fraction, s);
+        if (fraction >= 1.0) std::fprintf(stderr, "\n");
+      } else if (fraction >= 1.0) {
+        std::fprintf(stderr, "bake: global model: %s done, %.1f s\n", stage, s);
+      }
+    };
     options.progress = [tty, start](std::size_t done, std::size_t total, std::size_t poses) {
       const double s = std::chrono::duration<double>(Clock::now() - start).count();
       if (tty) {
@@ -101,6 +119,17 @@ int run_bake(const BakeArgs& a) {
               report.feature_dimension, report.build.pca_dimension,
               100.0 * report.build.explained_variance, report.build.node_count, report.build.tree_depth,
               report.build.animated_joint_count);
+  if (options.fit_global_model) {
+    const blob::GlobalModelRecord& g = report.global_model;
+    std::printf("  global model: R=%d random features, sigma %.3f (%.2f x median distance), lambda %g chosen on %u held-out "
+                "samples (joint rotation error %.2f deg; tried",
+                a.global_features, static_cast<double>(g.bandwidth), static_cast<double>(g.bandwidth_factor),
+                static_cast<double>(g.ridge), g.validation_count, static_cast<double>(g.validation_rotation_deg));
+    for (std::uint32_t i = 0; i < g.candidate_count; ++i) {
+      std::printf(" %g: %.2f", static_cast<double>(g.candidate_ridge[i]), static_cast<double>(g.candidate_rotation_deg[i]));
+    }
+    std::printf("), fitted on %u samples in %.1f s\n", g.training_count, report.seconds_global_model);
+  }
   std::printf("  %llu bytes (%.0f bytes/pose); read %.2f s, features %.2f s, PCA %.2f s, tree %.2f s, write %.2f s, total %.2f s\n",
               static_cast<unsigned long long>(report.build.file_size), report.build.bytes_per_pose, report.seconds_read,
               report.seconds_features, report.build.seconds_pca, report.build.seconds_tree, report.build.seconds_write,
@@ -134,6 +163,16 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--units", args->units, "BVH files: m, cm, mm, in, cmu or metres per unit (default: guessed)")->needs(files);
   cmd->add_option("--pca-dim", args->pca_dimension, "Dimensions the kd-tree splits on (0: by explained variance)");
   cmd->add_option("--leaf-size", args->leaf_size, "Most points per kd-tree leaf")->check(CLI::Range(1, 256));
+  cmd->add_option("--global-features", args->global_features,
+                  "Random Fourier features of the global pose model (0: no model; format 1.0/1.1 blob)")
+      ->check(CLI::Range(0, static_cast<int>(blob::kMaxGlobalFeatures)));
+  cmd->add_option("--global-bandwidth", args->global_bandwidth_factor,
+                  "Global model kernel width over the median pairwise feature distance")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--global-ridge", args->global_ridges,
+                  "Regulariser candidates (per sample) the held-out clips choose from, comma-separated")
+      ->delimiter(',');
+  cmd->add_option("--global-seed", args->global_seed, "Seed of the global model's random features");
   cmd->add_flag("-q,--quiet", args->quiet, "No progress output");
   cmd->callback([args, &exit_status] {
     if (args->manifest.empty() && args->files.empty()) {

@@ -24,7 +24,7 @@ struct EvalArgs {
   std::string db;
   std::string manifest;
   std::vector<std::string> files, includes, excludes, sets;
-  std::vector<std::string> methods{"ik", "nn", "blend", "linear", "kcca", "kcca-global"};
+  std::vector<std::string> methods{"ik", "nn", "blend", "linear", "kcca", "kcca-global", "krr"};
   std::vector<int> sensors{5, 3};
   std::uint64_t seed = 1;
   std::string json, out_dir, sensors_out;
@@ -107,8 +107,13 @@ int run_eval(const EvalArgs& a) {
   for (const std::string& m : a.methods) {
     ReconstructionMethod method{};
     if (!parse_method(m.c_str(), &method)) {
-      std::fprintf(stderr, "sparsecap-tool eval: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global)\n", m.c_str());
+      std::fprintf(stderr, "sparsecap-tool eval: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global, krr)\n", m.c_str());
       return 1;
+    }
+    if (method == ReconstructionMethod::kGlobalKernelRidge && !db.view().has_global_model()) {
+      std::fprintf(stderr, "sparsecap-tool eval: %s has no global pose model (bake with --global-features): method krr skipped\n",
+                   a.db.c_str());
+      continue;
     }
     options.methods.push_back(method);
   }
@@ -217,7 +222,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->needs(manifest);
   cmd->add_option("--include", a->includes, "Glob of test clips (set 'test'); repeatable")->needs(manifest);
   cmd->add_option("--exclude", a->excludes, "Glob of clips to leave out; repeatable")->needs(manifest);
-  cmd->add_option("--methods", a->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global")->delimiter(',');
+  cmd->add_option("--methods", a->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global,krr (krr needs a blob with the global model)")->delimiter(',');
   cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands)")->delimiter(',');
   cmd->add_option("--seed", a->seed, "Seed of the sensor simulation (clip i uses seed + i)");
   cmd->add_option("--json", a->json, "Write the rows as JSON");

@@ -348,6 +348,23 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     if (p.joint_count != joints) bad_input("calibration pose joint count");
   }
   if (o.leaf_size < 1 || o.leaf_size > static_cast<int>(blob::kMaxLeafSize)) bad_input("leaf size not in 1..256");
+  if (c.global_model) {
+    const GlobalModelContents& g = *c.global_model;
+    const std::size_t r = g.feature_count();
+    if (r == 0 || r > blob::kMaxGlobalFeatures) bad_input("global model random feature count not in 1..8192");
+    if (g.projection.size() != r * udim) bad_input("global model projection must hold R x D floats");
+    if (g.joints.empty() || g.joints.size() != g.mean_rotations.size()) bad_input("global model joints and mean rotations differ in count");
+    if (g.coefficients.size() != (r + 1) * 3 * g.joints.size()) bad_input("global model coefficients must hold (R + 1) x 3J floats");
+    check_finite(g.projection.data(), g.projection.size(), "global model projection");
+    check_finite(g.phases.data(), g.phases.size(), "global model phases");
+    check_finite(g.coefficients.data(), g.coefficients.size(), "global model coefficients");
+    for (std::size_t i = 0; i < g.joints.size(); ++i) {
+      if (g.joints[i] < 1 || g.joints[i] >= joints || (i > 0 && g.joints[i] <= g.joints[i - 1])) {
+        bad_input("global model joints must increase within 1..J-1");
+      }
+      check_unit(g.mean_rotations[i], "global model mean rotation");
+    }
+  }
 
   // ---- PCA and reduced points
   auto start = Clock::now();
@@ -413,6 +430,23 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       case SectionId::kCalibrationPoses:
         if (!c.more_calibration_poses.empty()) {
           plan.push_back({id, c.more_calibration_poses.size(), blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
+        }
+        break;
+      case SectionId::kGlobalModel:
+      case SectionId::kGlobalProjection:
+      case SectionId::kGlobalPhases:
+      case SectionId::kGlobalCoefficients:
+      case SectionId::kGlobalMeanPose:
+        if (c.global_model) {
+          const std::uint64_t r = c.global_model->feature_count();
+          const auto out_bytes = static_cast<std::uint32_t>(3 * c.global_model->joints.size() * sizeof(float));
+          switch (id) {
+            case SectionId::kGlobalModel: plan.push_back({id, 1, sizeof(blob::GlobalModelRecord)}); break;
+            case SectionId::kGlobalProjection: plan.push_back({id, r, row_bytes}); break;
+            case SectionId::kGlobalPhases: plan.push_back({id, r, sizeof(float)}); break;
+            case SectionId::kGlobalCoefficients: plan.push_back({id, r + 1, out_bytes}); break;
+            default: plan.push_back({id, c.global_model->joints.size(), sizeof(blob::GlobalModelJointRecord)}); break;
+          }
         }
         break;
     }
@@ -588,6 +622,33 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
                                                               i * blob::calibration_record_size(static_cast<std::uint32_t>(joints)));
   }
 
+  if (c.global_model) {
+    const GlobalModelContents& g = *c.global_model;
+    const std::size_t r = g.feature_count();
+    blob::GlobalModelRecord record = g.record;
+    record.feature_count = static_cast<std::uint32_t>(r);
+    record.input_dimension = static_cast<std::uint32_t>(dim);
+    record.output_joint_count = static_cast<std::uint32_t>(g.joints.size());
+    record.output_dimension = static_cast<std::uint32_t>(3 * g.joints.size());
+    record.reserved = {};
+    put(base, offset_of(SectionId::kGlobalModel), record);
+    std::byte* projection = base + offset_of(SectionId::kGlobalProjection);
+    for (std::size_t i = 0; i < r; ++i) {
+      std::memcpy(projection + i * row_bytes, g.projection.data() + i * udim, udim * sizeof(float));
+    }
+    std::memcpy(base + offset_of(SectionId::kGlobalPhases), g.phases.data(), r * sizeof(float));
+    std::memcpy(base + offset_of(SectionId::kGlobalCoefficients), g.coefficients.data(), g.coefficients.size() * sizeof(float));
+    std::uint64_t off = offset_of(SectionId::kGlobalMeanPose);
+    for (std::size_t i = 0; i < g.joints.size(); ++i) {
+      const Quat q = g.mean_rotations[i].normalized();
+      blob::GlobalModelJointRecord jr{};
+      jr.joint = static_cast<std::int16_t>(g.joints[i]);
+      jr.rotation = {q.w(), q.x(), q.y(), q.z()};
+      put(base, off, jr);
+      off += sizeof jr;
+    }
+  }
+
   // ---- section table, checksums and header
   for (std::size_t i = 0; i < plan.size(); ++i) {
     const SectionPlan& p = plan[i];
@@ -606,7 +667,9 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   h.magic = blob::kMagic;
   h.format_major = blob::kFormatMajor;
   // The lowest minor that describes this blob, so that older readers keep reading what they can.
-  h.format_minor = c.more_calibration_poses.empty() ? 0 : blob::kMinorWithCalibrationPoses;
+  h.format_minor = c.global_model                      ? blob::kMinorWithGlobalModel
+                   : c.more_calibration_poses.empty() ? std::uint16_t{0}
+                                                      : blob::kMinorWithCalibrationPoses;
   h.endian_marker = blob::kEndianMarker;
   h.size_of_float = sizeof(float);
   h.size_of_index = sizeof(std::uint32_t);

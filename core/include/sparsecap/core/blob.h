@@ -53,6 +53,16 @@ std::size_t format_blob_error(const BlobErrorDetail& detail, std::span<char> out
 
 class BlobView;
 
+/// The global pose model of a blob (GMOD and its arrays, docs/blob-format.md); `record` is null
+/// when the blob has none.
+struct GlobalModelView {
+  const blob::GlobalModelRecord* record = nullptr;
+  const float* projection = nullptr;    ///< feature_count rows of feature_stride floats
+  const float* phases = nullptr;        ///< feature_count floats
+  const float* coefficients = nullptr;  ///< feature_count + 1 rows of output_dimension floats
+  std::span<const blob::GlobalModelJointRecord> joints;
+};
+
 namespace detail {
 /// Where each part of a verified blob lives; filled by verify_blob() only.
 struct BlobLayout {
@@ -78,6 +88,7 @@ struct BlobLayout {
   const std::byte* calibration = nullptr;
   const std::byte* more_calibration = nullptr;
   std::uint32_t more_calibration_count = 0;
+  GlobalModelView global_model{};
 };
 }  // namespace detail
 
@@ -144,6 +155,10 @@ class BlobView {
   std::span<const blob::AnimatedJointRecord> animated_joints() const { return layout_.animated; }
   std::span<const blob::ClipRecord> clips() const { return layout_.clips; }
   bool has_calibration_pose() const { return layout_.calibration != nullptr; }
+  /// True when the blob holds the global pose model (format 1.2).
+  bool has_global_model() const { return layout_.global_model.record != nullptr; }
+  /// The global pose model; its record is null when has_global_model() is false.
+  const GlobalModelView& global_model() const { return layout_.global_model; }
   /// Bytes of one POSE record.
   std::uint32_t pose_record_size() const { return blob::pose_record_size(layout_.info->animated_joint_count); }
 

@@ -26,10 +26,12 @@ inline constexpr std::array<char, 8> kMagic = {'S', 'P', 'C', 'A', 'P', 'D', 'B'
 inline constexpr std::uint16_t kFormatMajor = 1;
 /// Format minor version: a newer minor only adds optional sections or uses reserved fields; a
 /// reader accepts it, reports the sections it does not know and ignores them.
-inline constexpr std::uint16_t kFormatMinor = 1;
+inline constexpr std::uint16_t kFormatMinor = 2;
 /// The minor that introduced CALX. A writer stamps the lowest minor that describes its blob, so a
 /// blob without CALX stays 1.0 and 1.0 readers read it.
 inline constexpr std::uint16_t kMinorWithCalibrationPoses = 1;
+/// The minor that introduced the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA).
+inline constexpr std::uint16_t kMinorWithGlobalModel = 2;
 /// Written as a native u32 by a little-endian writer: bytes 04 03 02 01 on disk.
 inline constexpr std::uint32_t kEndianMarker = 0x01020304u;
 /// Every section (and the section table) starts at a multiple of this many bytes, and the
@@ -95,6 +97,13 @@ enum class SectionId : std::uint32_t {
   kClips = fourcc('C', 'L', 'I', 'P'),             ///< ClipRecord per clip
   kCalibrationPose = fourcc('C', 'A', 'L', 'I'),   ///< one full pose (optional)
   kCalibrationPoses = fourcc('C', 'A', 'L', 'X'),  ///< further calibration poses (1.1, optional)
+  // The global pose model (1.2, optional; all five or none): kernel ridge regression on random
+  // Fourier features, features -> joint rotations (docs/blob-format.md).
+  kGlobalModel = fourcc('G', 'M', 'O', 'D'),       ///< one GlobalModelRecord
+  kGlobalProjection = fourcc('G', 'P', 'R', 'J'),  ///< R rows of feature_stride floats: frequencies
+  kGlobalPhases = fourcc('G', 'P', 'H', 'S'),      ///< R floats: phases, in [0, 2 pi]
+  kGlobalCoefficients = fourcc('G', 'C', 'O', 'E'),///< R + 1 rows of output_dimension floats
+  kGlobalMeanPose = fourcc('G', 'M', 'E', 'A'),    ///< GlobalModelJointRecord per output joint
 };
 
 /// Four-character name of a section id ("INFO"), or "????" for a non-printable id. Writes
@@ -102,7 +111,7 @@ enum class SectionId : std::uint32_t {
 const char* section_name(std::uint32_t id, std::span<char, 5> out);
 
 /// Number of section kinds this reader knows.
-inline constexpr int kKnownSectionCount = 15;
+inline constexpr int kKnownSectionCount = 20;
 /// Most records of the CALX section.
 inline constexpr std::uint32_t kMaxExtraCalibrationPoses = 16;
 /// Every section kind of this format version, in the order the builder writes them.
@@ -111,8 +120,19 @@ inline constexpr std::array<SectionId, kKnownSectionCount> kKnownSections = {
     SectionId::kNormalisation, SectionId::kProjection,     SectionId::kTreeNodes,
     SectionId::kPermutation,   SectionId::kInversePermutation, SectionId::kAnimatedJoints,
     SectionId::kClips,         SectionId::kCalibrationPose, SectionId::kCalibrationPoses,
+    SectionId::kGlobalModel,   SectionId::kGlobalProjection, SectionId::kGlobalPhases,
+    SectionId::kGlobalCoefficients, SectionId::kGlobalMeanPose,
     SectionId::kReducedPoints, SectionId::kFeatures,      SectionId::kPoses,
 };
+/// The sections of the global pose model: a blob holds all of them or none.
+inline constexpr std::array<SectionId, 5> kGlobalModelSections = {
+    SectionId::kGlobalModel, SectionId::kGlobalProjection, SectionId::kGlobalPhases,
+    SectionId::kGlobalCoefficients, SectionId::kGlobalMeanPose,
+};
+/// Most random features of the global model.
+inline constexpr std::uint32_t kMaxGlobalFeatures = 8192;
+/// Most regulariser candidates GMOD records.
+inline constexpr std::uint32_t kMaxRidgeCandidates = 8;
 
 /// Index of a section kind in kKnownSections, or -1.
 int known_section_index(std::uint32_t id);
@@ -303,6 +323,45 @@ struct ClipRecord {
 static_assert(std::is_trivially_copyable_v<ClipRecord> && std::is_standard_layout_v<ClipRecord>);
 static_assert(sizeof(ClipRecord) == 96);
 static_assert(offsetof(ClipRecord, first_pose) == 64);
+
+/// GMOD: the global pose model's shape, hyper-parameters and the validation figures they were
+/// chosen by (256 bytes). With x the standardised feature vector (feature_stride floats, zero
+/// padded), W the GPRJ rows, b the GPHS phases and C the GCOE rows:
+///   z_r = cos(W_r . x + b_r),  y = C_R + sum_r z_r C_r  (output_dimension numbers),
+/// and output joint i (GMEA record i) gets the local rotation mean_i * exp(y[3i .. 3i+2])
+/// (rotation vector, radians). The sqrt(2 / R) of the random-feature map is folded into C.
+struct GlobalModelRecord {
+  std::uint32_t feature_count;        ///< R random features, 1..kMaxGlobalFeatures
+  std::uint32_t input_dimension;      ///< == DatabaseInfo::feature_dimension
+  std::uint32_t output_joint_count;   ///< GMEA records, 1..joint_count - 1
+  std::uint32_t output_dimension;     ///< 3 * output_joint_count
+  std::uint32_t training_count;       ///< samples the final model was fitted on
+  std::uint32_t validation_count;     ///< held-out samples the regulariser was chosen on
+  std::uint32_t seed;                 ///< of the frequencies and phases
+  std::uint32_t candidate_count;      ///< regulariser candidates tried, 0..kMaxRidgeCandidates
+  float bandwidth;                    ///< Gaussian kernel sigma, standardised feature units, > 0
+  float bandwidth_factor;             ///< sigma / the median pairwise feature distance, > 0
+  float ridge;                        ///< chosen lambda per training sample, > 0
+  float validation_rotation_deg;      ///< mean joint rotation error on validation at `ridge`
+  std::array<float, kMaxRidgeCandidates> candidate_ridge;         ///< tried lambdas; unused 0
+  std::array<float, kMaxRidgeCandidates> candidate_rotation_deg;  ///< their validation errors
+  std::array<std::uint8_t, 144> reserved;  ///< zero
+};
+static_assert(std::is_trivially_copyable_v<GlobalModelRecord> && std::is_standard_layout_v<GlobalModelRecord>);
+static_assert(sizeof(GlobalModelRecord) == 256);
+static_assert(offsetof(GlobalModelRecord, bandwidth) == 32);
+static_assert(offsetof(GlobalModelRecord, candidate_ridge) == 48);
+static_assert(offsetof(GlobalModelRecord, reserved) == 112);
+
+/// GMEA: one output joint of the global model and its mean local rotation (20 bytes). Joints
+/// strictly increasing, none the root.
+struct GlobalModelJointRecord {
+  std::int16_t joint;             ///< skeleton joint, 1..J-1
+  std::uint16_t reserved;         ///< zero
+  std::array<float, 4> rotation;  ///< w, x, y, z; unit
+};
+static_assert(std::is_trivially_copyable_v<GlobalModelJointRecord>);
+static_assert(sizeof(GlobalModelJointRecord) == 20);
 
 // ---- hashing ---------------------------------------------------------------------------------
 

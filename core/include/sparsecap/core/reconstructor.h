@@ -44,9 +44,13 @@ enum class ReconstructionMethod : std::uint8_t {
   kLocalLinear = 3,  ///< local linear (PCA) regression on the neighbours
   kKernelCca = 4,    ///< local kernel CCA regression (the paper)
   kGlobalKernelCca = 5,  ///< one kernel CCA fitted at init on an even subsample of the database
+  /// The blob's global pose model (kernel ridge regression on random Fourier features, baked
+  /// offline; format 1.2): no neighbour search, cost independent of the database's size. With
+  /// a sensor lost it falls back to kKernelCca on the live sensors for those frames.
+  kGlobalKernelRidge = 6,
 };
 
-/// Short name: "ik", "nn", "blend", "linear", "kcca", "kcca-global"; never null.
+/// Short name: "ik", "nn", "blend", "linear", "kcca", "kcca-global", "krr"; never null.
 const char* method_name(ReconstructionMethod method);
 /// The method with this short name; false when there is none.
 bool parse_method(const char* name, ReconstructionMethod* out_method);
@@ -100,6 +104,15 @@ struct ReconstructorConfig {
   /// little lag (docs/results.md). false: the paper's pipeline, raw samples.
   bool input_filter = false;
   SensorFilterOptions input_filter_options{};
+  /// kGlobalKernelRidge: also look up the nearest database pose (k = 1, an approximate search
+  /// visiting at most confidence_max_leaves leaves) for ReconstructedFrame::nearest_distance_sq.
+  bool confidence_search = true;
+  std::uint32_t confidence_max_leaves = 8;
+  /// Blend toward IK only when the database is far from the performer: the body joints' rotations
+  /// go from the model's (nearest_distance_sq <= far_start) to the T-pose's (>= far_end) before
+  /// IK. far_end <= far_start: off.
+  float far_start = 0.0f;
+  float far_end = 0.0f;
 
   /// True when every field lies in its documented range.
   bool validate() const;

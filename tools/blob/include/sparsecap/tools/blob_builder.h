@@ -48,6 +48,24 @@ struct BlobClip {
   std::uint32_t flags = 0;               ///< free for the bake (e.g. mirrored); not interpreted
 };
 
+/// The global pose model (GMOD ... GMEA, format 1.2) in memory; see blob::GlobalModelRecord for
+/// how the runtime evaluates it.
+struct GlobalModelContents {
+  /// Hyper-parameters and validation figures; the builder fills the counts and dimensions.
+  blob::GlobalModelRecord record{};
+  /// R x D frequencies, row-major, D = the feature dimension (unpadded).
+  std::vector<float> projection;
+  /// R phases.
+  std::vector<float> phases;
+  /// (R + 1) x 3J coefficients, row-major; the last row is the intercept.
+  std::vector<float> coefficients;
+  /// The J output joints (increasing, none the root) and their mean local rotations.
+  std::vector<JointIndex> joints;
+  std::vector<Quat> mean_rotations;
+
+  std::size_t feature_count() const { return phases.size(); }
+};
+
 /// Everything a blob holds, in memory, poses in database order (clip after clip).
 struct BlobContents {
   Skeleton skeleton;
@@ -68,6 +86,8 @@ struct BlobContents {
   /// Further calibration T-poses (CALX, format 1.1; at most blob::kMaxExtraCalibrationPoses;
   /// needs calibration_pose). Empty: the blob is written as format 1.0.
   std::vector<Pose> more_calibration_poses;
+  /// The global pose model (format 1.2); absent: no GMOD ... GMEA sections.
+  std::optional<GlobalModelContents> global_model;
   /// Hash of the sources the contents were made from (SourceHasher).
   std::uint64_t source_hash = 0;
 
