@@ -10,6 +10,7 @@
 //   SPARSECAP_PRINT_GOLDEN_EXPECTED=1 build/tests/test_blob_golden   (prints kExpected)
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -19,7 +20,9 @@
 
 #include "blob_test_support.h"
 #include "sparsecap/core/blob.h"
+#include "sparsecap/core/global_pose_model.h"
 #include "sparsecap/core/knn.h"
+#include "sparsecap/core/sensor_features.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/synthetic_database.h"
 
@@ -29,6 +32,7 @@ using namespace sparsecap;
 
 constexpr const char* kGoldenV1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1.bin";
 constexpr const char* kGoldenV1_1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_1.bin";
+constexpr const char* kGoldenV1_2 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_2.bin";
 constexpr int kK = 8;
 constexpr int kHeldOutQueries = 12;
 constexpr int kPoseQueries = 4;
@@ -164,12 +168,21 @@ TEST_CASE("baking the version 1 dataset today reproduces the golden bytes") {
 
 // Format 1.1: the version 1 dataset plus a second calibration T-pose (CALX). Regenerate with
 //   SPARSECAP_WRITE_GOLDEN_1_1=tests/data/golden/blob_v1_1.bin build/tests/test_blob_golden
-TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder") {
+namespace {
+/// The version 1 dataset plus a second calibration T-pose (CALX).
+tools::BlobContents golden_v1_1_contents() {
   tools::BlobContents contents = tools::make_synthetic_database(golden_v1_dataset());
   REQUIRE(contents.calibration_pose.has_value());
   Pose other = *contents.calibration_pose;
   other.local_rotations[2] = (Quat(Eigen::AngleAxisf(0.2f, Vec3::UnitZ())) * other.local_rotations[2]).normalized();
   contents.more_calibration_poses.push_back(other);
+  return contents;
+}
+}  // namespace
+
+TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder") {
+  const tools::BlobContents contents = golden_v1_1_contents();
+  const Pose& other = contents.more_calibration_poses.front();
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
   if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_1")) {
     tools::write_blob_file(out, built);
@@ -190,6 +203,95 @@ TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder
   BlobView old;
   REQUIRE(verify_blob(golden_1_0.cbytes(), BlobVerifyLevel::kFull, &old) == Result::ok);
   CHECK(old.calibration_pose_count() == 1);
+}
+
+// Format 1.2: the 1.1 dataset plus a global pose model with fixed (not fitted) numbers, so the
+// bytes are the same on every machine. Regenerate with
+//   SPARSECAP_WRITE_GOLDEN_1_2=tests/data/golden/blob_v1_2.bin build/tests/test_blob_golden
+namespace {
+
+tools::GlobalModelContents golden_v1_2_model(const tools::BlobContents& contents) {
+  tools::GlobalModelContents g;
+  constexpr int kFeatures = 16;
+  const int dim = contents.feature_dimension();
+  g.joints = {1, 2, 4};
+  for (const JointIndex j : g.joints) g.mean_rotations.push_back(contents.calibration_pose->local_rotations[static_cast<std::size_t>(j)]);
+  for (int r = 0; r < kFeatures; ++r) {
+    for (int k = 0; k < dim; ++k) g.projection.push_back(0.25f * static_cast<float>((r * 7 + k * 3) % 11 - 5) / 5.0f);
+    g.phases.push_back(0.375f * static_cast<float>(r));
+  }
+  const int outputs = 3 * static_cast<int>(g.joints.size());
+  for (int r = 0; r <= kFeatures; ++r) {
+    for (int o = 0; o < outputs; ++o) g.coefficients.push_back(0.01f * static_cast<float>((r * 5 + o) % 9 - 4));
+  }
+  g.record.seed = 7;
+  g.record.bandwidth = 2.0f;
+  g.record.bandwidth_factor = 1.5f;
+  g.record.ridge = 1e-5f;
+  g.record.validation_rotation_deg = 4.5f;
+  g.record.candidate_count = 2;
+  g.record.candidate_ridge = {1e-5f, 1e-4f};
+  g.record.candidate_rotation_deg = {4.5f, 5.25f};
+  g.record.training_count = 128;
+  g.record.validation_count = 32;
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, reproduced by today's builder") {
+  tools::BlobContents contents = golden_v1_1_contents();
+  contents.global_model = golden_v1_2_model(contents);
+  const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
+  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_2")) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  const std::vector<std::byte> file = read_file(kGoldenV1_2);
+  REQUIRE(built.size() == file.size());
+  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  test::AlignedBlob golden(file);
+  BlobView view;
+  REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
+  CHECK(view.header().format_minor == blob::kMinorWithGlobalModel);
+  REQUIRE(view.has_global_model());
+  const tools::GlobalModelContents& g = *contents.global_model;
+
+  // The runtime against the formula of blob::GlobalModelRecord, in double precision.
+  const int dim = view.feature_dimension();
+  std::vector<float> x(static_cast<std::size_t>(view.feature_stride()), 0.0f);
+  for (int k = 0; k < dim; ++k) x[static_cast<std::size_t>(k)] = 0.1f * static_cast<float>(k % 7) - 0.3f;
+  GlobalPoseModelScratch scratch;
+  Pose pose = *contents.calibration_pose;
+  REQUIRE(GlobalPoseModelJob{&view.global_model(), x, &scratch, &pose}.run() == Result::ok);
+  const std::size_t features = g.feature_count(), outputs = 3 * g.joints.size();
+  for (std::size_t i = 0; i < g.joints.size(); ++i) {
+    double y[3];
+    for (std::size_t c = 0; c < 3; ++c) {
+      const std::size_t o = 3 * i + c;
+      y[c] = g.coefficients[features * outputs + o];
+      for (std::size_t r = 0; r < features; ++r) {
+        double dot = g.phases[r];
+        for (int k = 0; k < dim; ++k) dot += double{g.projection[r * static_cast<std::size_t>(dim) + static_cast<std::size_t>(k)]} * x[static_cast<std::size_t>(k)];
+        y[c] += std::cos(dot) * g.coefficients[r * outputs + o];
+      }
+    }
+    const Quat expected = (g.mean_rotations[i] * rotation_exp(Vec3(static_cast<float>(y[0]), static_cast<float>(y[1]),
+                                                                     static_cast<float>(y[2])))).normalized();
+    CHECK(rotation_angle_between(pose.local_rotations[static_cast<std::size_t>(g.joints[i])], expected) < 1e-4f);
+  }
+  // A joint outside the model keeps its rotation.
+  CHECK(pose.local_rotations[3].coeffs() == contents.calibration_pose->local_rotations[3].coeffs());
+  // Short inputs are refused.
+  CHECK(GlobalPoseModelJob{&view.global_model(), std::span<const float>(x).first(4), &scratch, &pose}.run() ==
+        Result::invalid_argument);
+  // The older goldens still verify.
+  for (const char* older : {kGoldenV1, kGoldenV1_1}) {
+    test::AlignedBlob b(read_file(older));
+    BlobView v;
+    CHECK(verify_blob(b.cbytes(), BlobVerifyLevel::kFull, &v) == Result::ok);
+    CHECK_FALSE(v.has_global_model());
+  }
 }
 
 // The seed corpus of the blob fuzz target (tests/fuzz/corpus/blob/): the golden, small valid
@@ -231,6 +333,7 @@ TEST_CASE("fuzz seed corpus") {
   add("tiny_v1", tiny, true);
   const tools::BlobBytes plain = small_blob(40, 2, 3, 3, false, 4);
   add("no_calibration_v1", plain, true);
+  add("golden_v1_2", read_file(kGoldenV1_2), true);
   {
     // A newer minor version with an optional section this reader does not know.
     test::AlignedBlob b(tiny);
@@ -260,7 +363,7 @@ TEST_CASE("fuzz seed corpus") {
   }
   if (const char* dir = std::getenv("SPARSECAP_WRITE_FUZZ_CORPUS")) {
     for (const Seed& s : seeds) tools::write_blob_file(std::string(dir) + "/" + s.name, s.bytes);
-    MESSAGE("wrote " << seeds.size() << " seeds to " << dir);
+    MESSAGE("wrote " << seeds.size() << " seeds to " << std::string(dir));
   }
   for (const Seed& s : seeds) {
     test::AlignedBlob b(s.bytes);

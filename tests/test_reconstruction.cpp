@@ -87,8 +87,9 @@ TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
   CHECK(all["kcca5"].mpjpe_cm < 6.0);
   CHECK(all["krr5"].rot_deg < all["ik5"].rot_deg - 2.0);
   CHECK(all["krr5"].mpjpe_cm < 6.0);
-  // Without the ankle sensors krr takes the local KCCA path on the live sensors.
-  CHECK(all["krr3"].mpjpe_cm == doctest::Approx(all["kcca3"].mpjpe_cm).epsilon(0.01));
+  // Without the ankle sensors krr takes the local KCCA path on the live sensors (with krr's own
+  // limb swivel, so close to kcca's figures but not equal).
+  CHECK(all["krr3"].mpjpe_cm < 1.1 * all["kcca3"].mpjpe_cm);
 }
 
 TEST_CASE("krr needs a blob with the global pose model") {

@@ -107,8 +107,25 @@ bool ReconstructorConfig::validate() const {
   return static_cast<int>(method) <= static_cast<int>(ReconstructionMethod::kGlobalKernelRidge) && k >= 1 &&
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
          (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate() &&
-         leg_swivel_weight >= 0.0f && leg_swivel_weight <= 1.0f && arm_swivel_weight >= 0.0f && arm_swivel_weight <= 1.0f &&
+         leg_swivel_weight <= 1.0f && arm_swivel_weight <= 1.0f && !std::isnan(leg_swivel_weight) &&
+         !std::isnan(arm_swivel_weight) &&
          std::isfinite(far_start) && std::isfinite(far_end);
+}
+
+MethodSwivelWeight method_swivel_weight(ReconstructionMethod method) {
+  switch (method) {
+    case ReconstructionMethod::kIkOnly: return {1.0f, 1.0f};
+    case ReconstructionMethod::kGlobalKernelRidge: return {0.0f, 0.0f};
+    default: return {1.0f, 0.25f};
+  }
+}
+
+ReconstructorConfig product_config(const BlobView& blob) {
+  ReconstructorConfig config;
+  config.method = blob.valid() && blob.has_global_model() ? ReconstructionMethod::kGlobalKernelRidge
+                                                          : ReconstructionMethod::kKernelCca;
+  config.input_filter = true;
+  return config;
 }
 
 struct Reconstructor::State {
@@ -130,6 +147,13 @@ struct Reconstructor::State {
   std::array<LimbSwivel, kMaxSensors> limb_swivel{};
   std::array<Vec3, kMaxSensors> swivel_in_end{};
   std::array<float, kMaxSensors> swivel_weight{};
+  // Sensors in IK order: limbs whose root is nearer the skeleton's root first, so a spine chain
+  // (a head tracker's chest-neck-head) is solved before the arms hanging off it.
+  std::array<int, kMaxSensors> ik_order{};
+  // Sensors on the spine (a head tracker): their chain's root is an ancestor of another limb's
+  // root. Two-bone IK would bend the chest to reach them and throw the arms off; instead the
+  // joint only takes the sensor's world rotation after the limbs' IK (its position is a feature).
+  std::array<bool, kMaxSensors> spine_sensor{};
   std::array<SensorHistory, kMaxSensors> history{};
   std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
@@ -176,9 +200,13 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
     if (!has_limb[k]) continue;
     const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
     limb_swivel[k] = leg ? settings.leg_swivel : settings.arm_swivel;
+    const MethodSwivelWeight own = method_swivel_weight(settings.method);
+    const float configured = leg ? settings.leg_swivel_weight : settings.arm_swivel_weight;
     swivel_weight[k] = settings.method == ReconstructionMethod::kIkOnly ? 1.0f
-                       : leg                                            ? settings.leg_swivel_weight
-                                                                        : settings.arm_swivel_weight;
+                       : configured >= 0.0f                             ? configured
+                       : leg                                            ? own.leg
+                                                                        : own.arm;
+    if (swivel_weight[k] == 0.0f) limb_swivel[k] = LimbSwivel::kKeepPose;  // the same side, without the blend
     any = any || limb_swivel[k] == LimbSwivel::kFromEndSensor;
   }
   if (!any) return Result::ok;
@@ -263,6 +291,31 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
     s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
   }
   if (Result r = s->learn_limb_swivels(blob, config); failed(r)) return r;
+  {
+    std::array<int, kMaxSensors> depth{};
+    for (int i = 0; i < s->sensor_set.count; ++i) {
+      s->ik_order[static_cast<std::size_t>(i)] = i;
+      for (JointIndex j = s->limbs[static_cast<std::size_t>(i)].root; s->has_limb[static_cast<std::size_t>(i)] && j > 0;
+           j = s->skeleton.parent(j)) {
+        ++depth[static_cast<std::size_t>(i)];
+      }
+    }
+    const auto is_ancestor = [&](JointIndex a, JointIndex j) {
+      for (; j >= 0; j = s->skeleton.parent(j)) {
+        if (j == a) return true;
+      }
+      return false;
+    };
+    for (int i = 1; i < s->sensor_set.count; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      for (int o = 1; o < s->sensor_set.count && s->has_limb[k]; ++o) {
+        const auto ko = static_cast<std::size_t>(o);
+        if (o != i && s->has_limb[ko] && is_ancestor(s->limbs[k].root, s->limbs[ko].root)) s->spine_sensor[k] = true;
+      }
+    }
+    std::stable_sort(s->ik_order.begin(), s->ik_order.begin() + s->sensor_set.count,
+                     [&](int a, int b) { return depth[static_cast<std::size_t>(a)] < depth[static_cast<std::size_t>(b)]; });
+  }
   // The global model's training set: an even subsample of the whole database.
   const std::uint32_t n = blob.pose_count();
   s->global_count = static_cast<int>(std::min<std::uint32_t>(n, kMaxTrainingSamples));
@@ -563,9 +616,10 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     LimbTargetList targets;
     const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
     bool world_current = false;
-    for (int i = 1; i < sensor_count; ++i) {
+    for (int n = 0; n < sensor_count; ++n) {
+      const int i = s.ik_order[static_cast<std::size_t>(n)];
       const auto kk = static_cast<std::size_t>(i);
-      if ((live & (1u << i)) == 0 || !s.has_limb[kk]) continue;
+      if (i == 0 || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
       TwoBoneIkOptions options = cfg.ik_options;
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
@@ -596,6 +650,22 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       // The swivel blend above may already have run FK of this very pose into world.
       MultiLimbIkJob ik{&s.skeleton, &pose, &targets, world, world_current, {}};
       if (Result r = ik.run(); failed(r)) return r;
+    }
+  }
+  if (cfg.ik) {
+    // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
+    bool world_current = false;
+    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
+    for (int i = 1; i < sensor_count; ++i) {
+      const auto kk = static_cast<std::size_t>(i);
+      if (!s.spine_sensor[kk] || (live & (1u << i)) == 0) continue;
+      if (!world_current) {
+        if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
+        world_current = true;
+      }
+      const JointIndex joint = s.limbs[kk].end;
+      const Quat parent = world[static_cast<std::size_t>(s.skeleton.parent(joint))].rotation;
+      pose.local_rotations[static_cast<std::size_t>(joint)] = (parent.conjugate() * now[kk].orientation).normalized();
     }
   }
   out->times.ik_us = micros_since(t_ik);

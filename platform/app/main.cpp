@@ -17,9 +17,9 @@
 namespace {
 
 struct ReplayArgs {
-  std::string db, sensors, out, method = "kcca";
+  std::string db, sensors, out, method = "auto";
   int k = 8;
-  bool no_filter = false, no_ik = false, input_filter = false;
+  bool no_filter = false, no_ik = false, input_filter = false, no_input_filter = false;
   /// The calibration mark: facing yaw (degrees), b (x, y, z metres) and optionally the scale.
   std::vector<float> mark;
 };
@@ -71,19 +71,23 @@ int replay(const ReplayArgs& a) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
   }
-  ReconstructorConfig config;
-  if (!parse_method(a.method.c_str(), &config.method)) {
-    std::fprintf(stderr, "sparsecap replay: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global)\n", a.method.c_str());
+  // The product's pipeline unless told otherwise: krr on a blob with the global model, else kcca;
+  // both with the input filter.
+  ReconstructorConfig config = product_config(db.view());
+  if (a.method != "auto" && !parse_method(a.method.c_str(), &config.method)) {
+    std::fprintf(stderr, "sparsecap replay: unknown method '%s' (auto, ik, nn, blend, linear, kcca, kcca-global, krr)\n",
+                 a.method.c_str());
     return 1;
   }
   config.k = a.k;
   config.temporal_filter = !a.no_filter;
   config.ik = !a.no_ik;
-  config.input_filter = a.input_filter;
+  config.input_filter = (config.input_filter || a.input_filter) && !a.no_input_filter;
   config.enabled_sensors = present;
   Reconstructor reconstructor;
-  if (reconstructor.init(db.view(), config) != Result::ok) {
-    std::fprintf(stderr, "sparsecap replay: the reconstruction could not start with this database and configuration\n");
+  if (const Result r = reconstructor.init(db.view(), config); r != Result::ok) {
+    std::fprintf(stderr, "sparsecap replay: the reconstruction could not start with this database and configuration%s\n",
+                 r == Result::not_found ? " (krr needs a blob baked with the global model)" : "");
     return 1;
   }
   std::vector<Pose> poses;
@@ -111,7 +115,7 @@ int replay(const ReplayArgs& a) {
   }
   std::printf("replayed %s: %zu steps at %.2f Hz, calibrated at %.2f s (scale %.3f), method %s -> %s\n",
               a.sensors.c_str(), steps.size(), 1.0 / frame_time, session->calibrated_at_s, session->calibration.scale,
-              a.method.c_str(), a.out.c_str());
+              method_name(config.method), a.out.c_str());
   return 0;
 }
 
@@ -126,10 +130,12 @@ int main(int argc, char** argv) {
   cmd->add_option("--db", a->db, "Database blob")->required();
   cmd->add_option("--sensors", a->sensors, "Recording: t,sensor,px,py,pz,qw,qx,qy,qz,tracked (docs/recording-format.md)")->required();
   cmd->add_option("--out", a->out, "BVH file to write")->required();
-  cmd->add_option("--method", a->method, "ik, nn, blend, linear, kcca (default), kcca-global");
+  cmd->add_option("--method", a->method,
+                  "auto (default: krr on a blob with the global model, else kcca), ik, nn, blend, linear, kcca, kcca-global, krr");
   cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter");
-  cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
+  cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK (default with auto)");
+  cmd->add_flag("--no-input-filter", a->no_input_filter, "Raw sensor samples (the paper's pipeline)");
   cmd->add_option("--mark", a->mark,
                   "The T-pose was held on a surveyed mark: YAW_DEG,X,Y,Z[,SCALE] (the calibration frame psi and b; "
                   "sparsecap-tool eval prints it); default: fit the frame from the T-pose alone")

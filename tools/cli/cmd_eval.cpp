@@ -36,6 +36,9 @@ struct EvalArgs {
   std::string calibration = "mark";
   bool input_filter = false;
   std::vector<float> input_filter_process;
+  std::string input_filter_kind = "kalman";
+  std::vector<float> one_euro;
+  float far_start = 0.0f, far_end = 0.0f;
   std::uint32_t knn_leaves = 0;
   bool per_joint = false;
   float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight, leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
@@ -142,6 +145,28 @@ int run_eval(const EvalArgs& a) {
     std::fprintf(stderr, "sparsecap-tool eval: --input-filter-process takes two numbers, POSITION,ROTATION\n");
     return 1;
   }
+  if (a.input_filter_kind == "one-euro") {
+    options.base.input_filter_options.kind = SensorFilterKind::kOneEuro;
+  } else if (a.input_filter_kind != "kalman") {
+    std::fprintf(stderr, "sparsecap-tool eval: unknown --input-filter-kind '%s' (kalman, one-euro)\n", a.input_filter_kind.c_str());
+    return 1;
+  }
+  if (a.one_euro.size() == 4) {
+    SensorFilterOptions& f = options.base.input_filter_options;
+    f.position_min_cutoff_hz = a.one_euro[0];
+    f.position_beta = a.one_euro[1];
+    f.rotation_min_cutoff_hz = a.one_euro[2];
+    f.rotation_beta = a.one_euro[3];
+  } else if (!a.one_euro.empty()) {
+    std::fprintf(stderr, "sparsecap-tool eval: --one-euro takes four numbers, POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA\n");
+    return 1;
+  }
+  if (!options.base.input_filter_options.validate()) {
+    std::fprintf(stderr, "sparsecap-tool eval: input filter parameters must be positive and finite\n");
+    return 1;
+  }
+  options.base.far_start = a.far_start;
+  options.base.far_end = a.far_end;
   options.out_dir = a.out_dir;
   sim::SimulationOptions sim_options;
   sim_options.seed = a.seed;
@@ -158,9 +183,19 @@ int run_eval(const EvalArgs& a) {
               static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
               a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol));
   if (a.input_filter) {
-    std::printf("eval: input filter on, process noise %g m^2/s^3, %g rad^2/s^3\n",
-                double{options.base.input_filter_options.position_process},
-                double{options.base.input_filter_options.rotation_process});
+    const SensorFilterOptions& f = options.base.input_filter_options;
+    if (f.kind == SensorFilterKind::kOneEuro) {
+      std::printf("eval: input filter on: one-euro, position %g Hz + %g per m/s, rotation %g Hz + %g per rad/s\n",
+                  double{f.position_min_cutoff_hz}, double{f.position_beta}, double{f.rotation_min_cutoff_hz},
+                  double{f.rotation_beta});
+    } else {
+      std::printf("eval: input filter on: kalman, process noise %g m^2/s^3, %g rad^2/s^3\n", double{f.position_process},
+                  double{f.rotation_process});
+    }
+  }
+  if (a.far_end > a.far_start) {
+    std::printf("eval: toward IK only between nearest squared feature distances %g and %g\n", double{a.far_start},
+                double{a.far_end});
   }
 
   std::vector<eval::EvalTake> takes;
@@ -238,15 +273,23 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)");
   cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
   cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
-  cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight, "With --arm-swivel sensor: share of the sensor's side, 0..1")
+  cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight,
+                  "With --arm-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 0.25; krr 0)")
       ->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--leg-swivel-weight", a->leg_swivel_weight, "With --leg-swivel sensor: share of the sensor's side, 0..1")
+  cmd->add_option("--leg-swivel-weight", a->leg_swivel_weight,
+                  "With --leg-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
   cmd->add_option("--input-filter-process", a->input_filter_process,
                   "Input filter process noise POSITION,ROTATION (m^2/s^3, rad^2/s^3)")
       ->delimiter(',');
+  cmd->add_option("--input-filter-kind", a->input_filter_kind, "Input filter: kalman (default) or one-euro");
+  cmd->add_option("--one-euro", a->one_euro,
+                  "One-Euro parameters POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA (default 1,2,1,0.5)")
+      ->delimiter(',');
+  cmd->add_option("--far-blend", a->far_start, "Blend toward IK only from this nearest squared feature distance...");
+  cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 
@@ -15,17 +16,26 @@ SensorSetup sensor_setup(const SensorSet& set, int count) {
   SensorSetup setup;
   setup.count = count;
   setup.mask = 0;
-  auto bit = [&](const char* name) {
-    const int i = set.find(name);
-    return i < 0 ? 0u : 1u << i;
+  // All named sensors, or 0 when the set lacks one.
+  const auto all_of = [&](std::initializer_list<const char*> names) {
+    std::uint32_t mask = 0;
+    for (const char* name : names) {
+      const int i = set.find(name);
+      if (i < 0) return 0u;
+      mask |= 1u << i;
+    }
+    return mask;
   };
-  if (count >= set.count || count >= 5) {
-    setup.mask = (1u << std::min(count, set.count)) - 1u;
+  if (count == 1) {
+    setup.mask = 0;  // the right hand alone: needs a root regression (not yet)
+  } else if (count == 2) {
+    setup.mask = all_of({"pelvis", "rhand"});
   } else if (count == 3) {
-    setup.mask = bit("pelvis") | bit("lhand") | bit("rhand");
-    if (setup.mask != (bit("pelvis") | bit("lhand") | bit("rhand")) || std::popcount(setup.mask) != 3) setup.mask = 0;
-  } else {
-    setup.mask = 0;  // other setups need root regression (not yet)
+    setup.mask = all_of({"pelvis", "lhand", "rhand"});
+  } else if (count == 4) {
+    setup.mask = all_of({"pelvis", "lhand", "rhand", "head"});  // the upper body with a head tracker
+  } else if (count <= set.count) {
+    setup.mask = (1u << count) - 1u;  // the blob's first sensors (5: pelvis, hands, ankles)
   }
   return setup;
 }
@@ -73,7 +83,12 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
   std::vector<EvalRow> rows;
   for (int count : options.sensor_counts) {
     const SensorSetup setup = sensor_setup(set, count);
-    if (setup.mask == 0) continue;
+    if (setup.mask == 0) {
+      std::fprintf(stderr, "eval: no %d-sensor setup with this blob's sensors (1: the right hand alone needs a root "
+                           "regression, not yet; 2: pelvis + rhand; 3: + lhand; 4: + head; 5, 6: the blob's first ones)\n",
+                   count);
+      continue;
+    }
     std::vector<JointIndex> live_joints;
     for (int i = 0; i < set.count; ++i) {
       if ((setup.mask & (1u << i)) != 0) live_joints.push_back(sensor_joints[static_cast<std::size_t>(i)]);
@@ -84,7 +99,11 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
       config.method = method;
       config.enabled_sensors = setup.mask;
       Reconstructor reconstructor;
-      if (reconstructor.init(blob, config) != Result::ok) continue;
+      if (const Result r = reconstructor.init(blob, config); r != Result::ok) {
+        std::fprintf(stderr, "eval: method %s with %d sensors cannot start on this blob: %s\n", method_name(method), count,
+                     describe(r));
+        continue;
+      }
       std::map<std::string, std::pair<MetricAccumulator, std::vector<float>>> per_set;
       for (const EvalTake& take : takes) {
         reconstructor.reset();

@@ -65,6 +65,13 @@ enum class LimbSwivel : std::uint8_t {
   kFromEndSensor = 1,
 };
 
+/// A method's limb swivel weights when the config leaves them negative.
+struct MethodSwivelWeight {
+  float leg = 1.0f;
+  float arm = 0.25f;
+};
+MethodSwivelWeight method_swivel_weight(ReconstructionMethod method);
+
 /// Every parameter of the pipeline, with its default.
 struct ReconstructorConfig {
   ReconstructionMethod method = ReconstructionMethod::kKernelCca;
@@ -88,12 +95,14 @@ struct ReconstructorConfig {
   LimbSwivel arm_swivel = LimbSwivel::kFromEndSensor;
   /// With kFromEndSensor: how far the knee (elbow) side goes from where the pose before IK has
   /// it toward the sensor's side, in [0, 1] (1: the sensor's side; the two sides are blended
-  /// as unit directions perpendicular to the root-target axis). kIkOnly always uses 1 (its
-  /// pose before IK is the T-pose, which knows nothing). Arms: chosen on a validation split cut
-  /// from the database (docs/results.md): KCCA 9.5 -> 7.5 degrees there at 0.25. Legs: 1, the
-  /// sensor alone (0.5 gained 0.3 degrees on validation, within noise, and lost on test A).
-  float leg_swivel_weight = 1.0f;
-  float arm_swivel_weight = 0.25f;
+  /// as unit directions perpendicular to the root-target axis), or negative for the method's
+  /// own default (kMethodSwivelWeight). kIkOnly always uses 1 (its pose before IK is the T-pose,
+  /// which knows nothing). The defaults were chosen on a validation split cut from the database
+  /// (docs/results.md): local methods, arms 0.25 (KCCA 9.5 -> 7.5 degrees there), legs 1 (0.5
+  /// was within noise); krr, 0 for both (its own knees and elbows: 2.39 cm / 7.0 degrees -> 2.23 /
+  /// 6.0 there).
+  float leg_swivel_weight = -1.0f;
+  float arm_swivel_weight = -1.0f;
   /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (pelvis) is required.
   std::uint32_t enabled_sensors = 0xffffffffu;
   /// A sensor that stops tracking is predicted for at most this long, then left out.
@@ -117,6 +126,11 @@ struct ReconstructorConfig {
   /// True when every field lies in its documented range.
   bool validate() const;
 };
+
+/// The product's pipeline for a blob (docs/results.md): krr with the input filter when the blob
+/// holds the global pose model, else the paper's kcca with the input filter; every other field
+/// at its default.
+ReconstructorConfig product_config(const BlobView& blob);
 
 /// One time step of calibrated input: per sensor of the blob's set (in its order), the joint's
 /// pose in the model frame at database size, and whether the tracker reported it.

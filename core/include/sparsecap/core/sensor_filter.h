@@ -9,8 +9,14 @@
 // sensor accelerates, and shrinks as q grows. Orientation is filtered multiplicatively: the
 // innovation is log(z * q_hat^-1) in the model frame, so quaternion signs never matter.
 //
+// The alternative kind, kOneEuro, is the One-Euro filter (Casiez, Roussel & Vogel, CHI 2012): a
+// first-order low-pass whose cutoff rises with the filtered speed, min_cutoff_hz + beta x speed,
+// applied to position and (multiplicatively, as above) to orientation.
+//
 // Allocation-free, never throws.
 #pragma once
+
+#include <cstdint>
 
 #include "sparsecap/core/math.h"
 #include "sparsecap/core/result.h"
@@ -18,7 +24,16 @@
 
 namespace sparsecap {
 
+enum class SensorFilterKind : std::uint8_t {
+  kKalman = 0,   ///< constant-velocity Kalman filter (the default)
+  kOneEuro = 1,  ///< One-Euro filter
+};
+
+/// "kalman" or "one-euro"; never null.
+const char* sensor_filter_kind_name(SensorFilterKind kind);
+
 struct SensorFilterOptions {
+  SensorFilterKind kind = SensorFilterKind::kKalman;
   /// Measurement noise, RMS per axis: metres of position, radians of rotation. Defaults: the
   /// IS-900 class of shared/docs/evaluation.md (3 mm and 0.5 degrees RMS in 3-D).
   float position_noise_m = 0.0017f;
@@ -31,8 +46,15 @@ struct SensorFilterOptions {
   float rotation_process = 5.0f;
   /// A gap between two updates longer than this restarts the filter from the new sample.
   float restart_gap_s = 0.25f;
+  /// kOneEuro: cutoff at rest (Hz) and its growth per unit of speed (per m/s for position, per
+  /// rad/s for orientation), and the cutoff of the speed estimate itself (Hz).
+  float position_min_cutoff_hz = 1.0f;
+  float position_beta = 2.0f;
+  float rotation_min_cutoff_hz = 1.0f;
+  float rotation_beta = 0.5f;
+  float derivative_cutoff_hz = 1.0f;
 
-  /// True when every field is positive and finite.
+  /// True when the kind is known and every other field is positive and finite (the betas may be 0).
   bool validate() const;
 };
 
@@ -57,6 +79,9 @@ class SensorFilter {
   // Predicts a (value, velocity) covariance across dt with process noise q, then returns the
   // gains of a measurement with variance r and updates the covariance.
   static void predict_and_gain(Covariance& p, float dt, float q, float r, float* k0, float* k1);
+  // The Kalman (or One-Euro) step from the state to the measurement z, dt after the state.
+  void kalman_step(float dt, const SensorSample& measurement, const Quat& z);
+  void one_euro_step(float dt, const SensorSample& measurement, const Quat& z);
 
   SensorFilterOptions options_{};
   bool started_ = false;
