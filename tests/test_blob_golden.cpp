@@ -254,6 +254,9 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
   CHECK(view.header().format_minor == blob::kMinorWithGlobalModel);
+  // The model is optional to older readers; CALX is not.
+  CHECK(test::entry_of(file, blob::SectionId::kGlobalCoefficients).flags == 0);
+  CHECK(test::entry_of(file, blob::SectionId::kCalibrationPoses).flags == blob::kSectionFlagRequired);
   REQUIRE(view.has_global_model());
   const tools::GlobalModelContents& g = *contents.global_model;
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "sparsecap/core/sensor_filter.h"
 
@@ -140,4 +141,52 @@ TEST_CASE("sensor filter: gaps and time going backwards restart it; bad input is
   CHECK(refused.update(0.0, next, &out) == Result::invalid_argument);
   CHECK_FALSE(bad.validate());
   CHECK(SensorFilterOptions{}.validate());
+}
+
+TEST_CASE("sensor filter, One-Euro kind: noise on a still sensor is reduced; a constant velocity is followed") {
+  SensorFilterOptions options;
+  options.kind = SensorFilterKind::kOneEuro;
+  REQUIRE(options.validate());
+  CHECK(std::string(sensor_filter_kind_name(options.kind)) == "one-euro");
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.0f, 0.002f), angle(0.0f, 0.005f);
+  SensorFilter still(options);
+  SensorSample out;
+  const SensorSample truth{Vec3(0.2f, 1.4f, 0.3f), Quat(Eigen::AngleAxisf(1.0f, Vec3(1, 2, 3).normalized()))};
+  double in_sq = 0.0, out_sq = 0.0, in_rot = 0.0, out_rot = 0.0;
+  for (int i = 0; i < 2000; ++i) {
+    SensorSample z = truth;
+    z.position += Vec3(noise(rng), noise(rng), noise(rng));
+    z.orientation = (rotation_exp(Vec3(angle(rng), angle(rng), angle(rng))) * truth.orientation).normalized();
+    REQUIRE(still.update(i * kDt, z, &out) == Result::ok);
+    if (i < 100) continue;
+    in_sq += (z.position - truth.position).squaredNorm();
+    out_sq += (out.position - truth.position).squaredNorm();
+    in_rot += rotation_angle_between(z.orientation, truth.orientation);
+    out_rot += rotation_angle_between(out.orientation, truth.orientation);
+  }
+  MESSAGE("one-euro on a still sensor: position RMS " << std::sqrt(in_sq / 1900) * 1e3 << " -> " << std::sqrt(out_sq / 1900) * 1e3
+                                                      << " mm, rotation " << in_rot / 1900 << " -> " << out_rot / 1900 << " rad");
+  CHECK(out_sq < 0.5 * in_sq);
+  CHECK(out_rot < 0.7 * in_rot);
+
+  // At constant velocity the speed estimate settles and the cutoff rises: a bounded lag.
+  SensorFilter moving(options);
+  float position_error = 0.0f, rotation_error = 0.0f;
+  for (int i = 0; i < 240; ++i) {
+    const SensorSample z = moving_sample(i * kDt);
+    REQUIRE(moving.update(i * kDt, z, &out) == Result::ok);
+    if (i >= 120) {
+      position_error = std::max(position_error, (out.position - z.position).norm());
+      rotation_error = std::max(rotation_error, rotation_angle_between(out.orientation, z.orientation));
+    }
+  }
+  MESSAGE("one-euro at constant velocity: position lag error " << position_error * 1e3f << " mm, rotation "
+                                                               << radians_to_degrees(rotation_error) << " deg");
+  CHECK(position_error < 0.02f);      // 1.2 m/s: under 1 frame of lag
+  CHECK(rotation_error < 0.05f);      // 1.4 rad/s
+  CHECK(position_error > 1e-4f);      // unlike the Kalman filter, it does lag
+
+  options.position_beta = -1.0f;
+  CHECK_FALSE(options.validate());
 }

@@ -286,7 +286,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->delimiter(',');
   cmd->add_option("--input-filter-kind", a->input_filter_kind, "Input filter: kalman (default) or one-euro");
   cmd->add_option("--one-euro", a->one_euro,
-                  "One-Euro parameters POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA (default 1,2,1,0.5)")
+                  "One-Euro parameters POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA (default 4,40,4,5)")
       ->delimiter(',');
   cmd->add_option("--far-blend", a->far_start, "Blend toward IK only from this nearest squared feature distance...");
   cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");

@@ -655,7 +655,11 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     blob::SectionEntry e{};
     e.id = static_cast<std::uint32_t>(p.id);
     e.version = 1;
-    e.flags = blob::kSectionFlagRequired;
+    // The global model is an extra method: an older reader may skip it and still run every other
+    // one. Everything else (CALX included: it changes the calibration) is required.
+    bool optional = false;
+    for (const SectionId g : blob::kGlobalModelSections) optional = optional || p.id == g;
+    e.flags = optional ? std::uint16_t{0} : blob::kSectionFlagRequired;
     e.offset = p.offset;
     e.size = p.count * p.element_size;
     e.element_count = p.count;

@@ -47,11 +47,13 @@ struct SensorFilterOptions {
   /// A gap between two updates longer than this restarts the filter from the new sample.
   float restart_gap_s = 0.25f;
   /// kOneEuro: cutoff at rest (Hz) and its growth per unit of speed (per m/s for position, per
-  /// rad/s for orientation), and the cutoff of the speed estimate itself (Hz).
-  float position_min_cutoff_hz = 1.0f;
-  float position_beta = 2.0f;
-  float rotation_min_cutoff_hz = 1.0f;
-  float rotation_beta = 0.5f;
+  /// rad/s for orientation), and the cutoff of the speed estimate itself (Hz). Defaults chosen
+  /// on the validation clips (docs/results.md); at equal jitter it lags more than the Kalman
+  /// filter there, which is why kKalman is the default.
+  float position_min_cutoff_hz = 4.0f;
+  float position_beta = 40.0f;
+  float rotation_min_cutoff_hz = 4.0f;
+  float rotation_beta = 5.0f;
   float derivative_cutoff_hz = 1.0f;
 
   /// True when the kind is known and every other field is positive and finite (the betas may be 0).
