@@ -148,3 +148,44 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
   }
   CHECK(worst == 0.0f);
 }
+
+TEST_CASE("confidence: the nearest-pose distance is reported, and far from the database the pose blends to IK only") {
+  SmallDatabase& db = database();
+  Skeleton skeleton;
+  SensorSet set;
+  REQUIRE(db.view.load_skeleton(&skeleton) == Result::ok);
+  REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
+  const std::vector<Pose> poses = test_clip_poses("cmu-daz/014/14_37.bvh", 60.0);
+  const eval::EvalTake take = eval::perfect_sensor_take(skeleton, set, poses, 60.0, "014/14_37", "B");
+  ReconstructorConfig near_config;
+  near_config.method = ReconstructionMethod::kGlobalKernelRidge;
+  ReconstructorConfig far_config = near_config;
+  far_config.far_start = 0.0f;
+  far_config.far_end = 1e-9f;  // every frame counts as far
+  ReconstructorConfig ik_config;
+  ik_config.method = ReconstructionMethod::kIkOnly;
+  Reconstructor near, far, ik;
+  REQUIRE(near.init(db.view, near_config) == Result::ok);
+  REQUIRE(far.init(db.view, far_config) == Result::ok);
+  REQUIRE(ik.init(db.view, ik_config) == Result::ok);
+  const JointIndex abdomen = skeleton.find("abdomen");
+  REQUIRE(abdomen >= 0);
+  ReconstructedFrame a, b, c;
+  float far_vs_ik = 0.0f, near_vs_ik = 0.0f;
+  int finite_distances = 0;
+  const std::size_t frames = std::min<std::size_t>(300, take.frames.size());
+  REQUIRE(frames > 100);
+  for (std::size_t f = 0; f < frames; ++f) {
+    REQUIRE(near.step(take.frames[f], &a) == Result::ok);
+    REQUIRE(far.step(take.frames[f], &b) == Result::ok);
+    REQUIRE(ik.step(take.frames[f], &c) == Result::ok);
+    if (std::isfinite(a.nearest_distance_sq) && a.nearest_distance_sq >= 0.0f) ++finite_distances;
+    const auto j = static_cast<std::size_t>(abdomen);
+    far_vs_ik = std::max(far_vs_ik, rotation_angle_between(b.pose.local_rotations[j], c.pose.local_rotations[j]));
+    near_vs_ik = std::max(near_vs_ik, rotation_angle_between(a.pose.local_rotations[j], c.pose.local_rotations[j]));
+  }
+  CHECK(finite_distances == static_cast<int>(frames));
+  // The temporal filter only smooths toward the same T-pose rotation: equal to IK only's.
+  CHECK(far_vs_ik < 1e-3f);
+  CHECK(near_vs_ik > 0.05f);  // the model moves the spine
+}
