@@ -22,3 +22,8 @@ target_link_libraries(sparsecap-tool PRIVATE sparsecap::platform)
 # sparsecap-tool sim-is900 (IS-900 tracker emulator on a pty).
 target_sources(sparsecap-tool PRIVATE cli/cmd_sim_is900.cpp)
 target_link_libraries(sparsecap-tool PRIVATE sparsecap_is900_emulator)
+# sparsecap-tool bench (per-stage frame time, tools/bench/frame_bench.h).
+target_sources(sparsecap-tool PRIVATE cli/cmd_bench.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_frame_bench)
+target_compile_definitions(sparsecap-tool PRIVATE
+  SPARSECAP_DEFAULT_MANIFEST="${SPARSECAP_SHARED_DIR}/mocap/clips.tsv")

@@ -202,6 +202,48 @@ SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset_na
   return set;
 }
 
+namespace {
+
+// Keeps poses floor(i * n / count), i < count, of the n in contents (and their raw features, d
+// numbers a pose); the clips are cut to the kept poses and the empty ones dropped.
+void subsample_poses(std::size_t count, tools::BlobContents* contents, std::vector<float>* raw_features) {
+  const std::size_t n = contents->root_translations.size();
+  const auto d = static_cast<std::size_t>(contents->sensor_set.feature_dimension());
+  const auto joints = static_cast<std::size_t>(contents->skeleton.joint_count());
+  std::vector<Vec3> roots;
+  std::vector<Quat> rotations;
+  std::vector<float> features;
+  std::vector<tools::BlobClip> clips;
+  roots.reserve(count);
+  rotations.reserve(count * joints);
+  features.reserve(count * d);
+  std::size_t kept = 0;
+  for (const tools::BlobClip& clip : contents->clips) {
+    tools::BlobClip cut = clip;
+    cut.first_pose = static_cast<std::uint32_t>(roots.size());
+    cut.pose_count = 0;
+    const std::size_t end = std::size_t{clip.first_pose} + clip.pose_count;
+    for (; kept < count; ++kept) {
+      const std::size_t pose = kept * n / count;
+      if (pose >= end) break;
+      if (cut.pose_count == 0) cut.source_frame_offset = clip.source_frame_offset + static_cast<std::uint32_t>(pose - clip.first_pose);
+      roots.push_back(contents->root_translations[pose]);
+      rotations.insert(rotations.end(), contents->rotations.begin() + static_cast<std::ptrdiff_t>(pose * joints),
+                       contents->rotations.begin() + static_cast<std::ptrdiff_t>((pose + 1) * joints));
+      features.insert(features.end(), raw_features->begin() + static_cast<std::ptrdiff_t>(pose * d),
+                      raw_features->begin() + static_cast<std::ptrdiff_t>((pose + 1) * d));
+      ++cut.pose_count;
+    }
+    if (cut.pose_count > 0) clips.push_back(cut);
+  }
+  contents->root_translations = std::move(roots);
+  contents->rotations = std::move(rotations);
+  contents->clips = std::move(clips);
+  *raw_features = std::move(features);
+}
+
+}  // namespace
+
 tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const BakeOptions& options,
                                BakeReport* out_report) {
   if (sources.empty()) throw BakeError("nothing to bake: no source clips");
@@ -323,8 +365,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     if (options.progress) options.progress(source_index + 1, sources.size(), contents.root_translations.size());
   }
 
-  const std::size_t n = contents.root_translations.size();
-  if (n == 0) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
+  if (contents.root_translations.empty()) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
   const auto d = static_cast<std::size_t>(contents.sensor_set.feature_dimension());
 
   // Direction the pelvis faces in its own frame, from the calibration T-pose (or the first pose).
@@ -350,6 +391,11 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     }
     t_features += seconds_since(t2);
   }
+
+  if (options.max_poses > 0 && options.max_poses < contents.root_translations.size()) {
+    subsample_poses(options.max_poses, &contents, &raw_features);
+  }
+  const std::size_t n = contents.root_translations.size();
 
   // Standardise: per-dimension mean; per-term scale sqrt(c_term / total variance of the term),
   // so each term's expected squared distance is its weight.

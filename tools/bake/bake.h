@@ -68,6 +68,11 @@ struct BakeOptions {
   int blend_in_frames = 9;
   /// Frames whose local head rotation exceeds this are corrupt and dropped (degrees).
   float max_head_rotation_deg = 120.0f;
+  /// > 0: keep an even subsample of this many poses (every max_poses-th of the whole database,
+  /// so each clip keeps its share; a clip left with none is dropped). The features are computed
+  /// on the full clips first, so a kept pose has the same derivatives as without the cap. More
+  /// than the database holds keeps everything.
+  std::size_t max_poses = 0;
   tools::BlobBuildOptions build{};
   /// Called after each source with (sources done, sources total, poses so far); may be empty.
   std::function<void(std::size_t, std::size_t, std::size_t)> progress;

@@ -21,6 +21,7 @@ struct BakeArgs {
   double rate_hz = 60.0;
   std::vector<double> speeds{1.0};
   bool mirror = false;
+  std::size_t max_poses = 0;
   std::string manifest;
   std::vector<std::string> includes, excludes;
   std::vector<std::string> files;
@@ -69,6 +70,7 @@ int run_bake(const BakeArgs& a) {
   options.rate_hz = a.rate_hz;
   options.speeds = a.speeds;
   options.mirror = a.mirror;
+  options.max_poses = a.max_poses;
   options.build.pca_dimension = a.pca_dimension;
   options.build.leaf_size = a.leaf_size;
   const bool tty = isatty(STDERR_FILENO) != 0;
@@ -124,6 +126,7 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--speeds", args->speeds, "Playback speeds to resample each clip at, comma-separated (augmentation)")
       ->delimiter(',');
   cmd->add_flag("--mirror", args->mirror, "Also add every clip mirrored left/right");
+  cmd->add_option("--max-poses", args->max_poses, "Keep an even subsample of this many poses (0: all)");
   auto* manifest = cmd->add_option("--manifest", args->manifest, "A manifest in the clips.tsv format");
   cmd->add_option("--include", args->includes, "Glob on the manifest's path column; repeatable")->needs(manifest);
   cmd->add_option("--exclude", args->excludes, "Glob on the manifest's path column; repeatable")->needs(manifest);
