@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command of the README and of CI: installs packages, then configures, builds and runs
 # every test suite in each configuration the product ships in:
-#   release  g++ Release build, all tests
+#   release  g++ Release build, all tests, then the frame benchmark on a small database
 #   asan     g++ with -fsanitize=address,undefined, all tests
 #   aarch64  cross build for 64-bit ARM boards, all tests under qemu-aarch64
 #   armhf    cross build for 32-bit ARM boards: the runtime libraries and the `sparsecap` program
@@ -48,7 +48,15 @@ for config in "${configs[@]}"; do
   case $config in
     release)
       configure_build release -DCMAKE_BUILD_TYPE=Release
-      run_ctest release ;;
+      run_ctest release
+      if [ -d ../shared/mocap ]; then
+        # The frame benchmark on a small database, so it cannot rot (seconds; figures, not a test).
+        # The full 1M-pose run is in docs/results.md, "Frame time".
+        step "frame benchmark: 10k poses"
+        bench_args=(--sizes 10000 --train 'cmu-daz/088/*' --db-dir "$build_root/bench-db")
+        "$build_root/release/tools/sparsecap-tool" bench "${bench_args[@]}" --frames 300 | grep -v '^eval: '
+        scripts/frame-instructions.sh --tool "$build_root/release/tools/sparsecap-tool" "${bench_args[@]}" --frames 50
+      fi ;;
     asan)
       # Release flags keep the sanitized build and its run short; -g only costs time here.
       configure_build asan -DCMAKE_BUILD_TYPE=Release -DSPARSECAP_SANITIZE=address,undefined

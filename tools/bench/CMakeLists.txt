@@ -6,3 +6,7 @@ target_link_libraries(sparsecap-blob-bench PRIVATE sparsecap_blob_builder sparse
 add_library(sparsecap_frame_bench STATIC frame_bench.cpp)
 target_include_directories(sparsecap_frame_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(sparsecap_frame_bench PUBLIC sparsecap_eval sparsecap_bake sparsecap::platform PRIVATE sparsecap_warnings)
+# sparsecap-footprint: heap, stack and resident memory of start-up and the frame loop (not a test).
+add_executable(sparsecap-footprint footprint.cpp)
+target_link_libraries(sparsecap-footprint PRIVATE sparsecap_eval sparsecap::platform CLI11::CLI11 sparsecap_warnings)
+target_compile_definitions(sparsecap-footprint PRIVATE SPARSECAP_DEFAULT_MANIFEST="${SPARSECAP_SHARED_DIR}/mocap/clips.tsv")

@@ -36,7 +36,7 @@ struct EvalArgs {
   std::string calibration = "mark";
   bool input_filter = false;
   std::vector<float> input_filter_process;
-  std::uint32_t knn_leaves = 0;
+  std::uint32_t knn_leaves = ReconstructorConfig{}.knn_max_leaves;
   bool per_joint = false;
   float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight, leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
   std::string leg_swivel = "sensor", arm_swivel = "sensor";
@@ -230,7 +230,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--calibration", a->calibration,
                   "How the simulated performer calibrates: free (nothing known), mark (T-pose on a surveyed floor "
                   "mark; body scale fitted; default), mark-known-scale (also a measured body scale)");
-  cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)");
+  cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)")->capture_default_str();
   cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
   cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
   cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight, "With --arm-swivel sensor: share of the sensor's side, 0..1")
