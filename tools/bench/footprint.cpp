@@ -160,6 +160,8 @@ int run(const std::string& db_path, const std::string& manifest_path, const std:
   std::printf("  stack high-water mark of the frame loop: %zu B\n", stack_high_water);
   std::printf("  resident (VmRSS): start %ld kB, blob open %ld kB, initialised %ld kB, after the loop %ld kB; peak (VmHWM) %ld kB\n",
               rss_start, rss_open, rss_init, rss_loop, status_kb("VmHWM"));
+  std::printf("  of which private (RssAnon) %ld kB and file pages (RssFile) %ld kB after the loop\n", status_kb("RssAnon"),
+              status_kb("RssFile"));
   std::printf("  resident part of the blob mapping: after open %ld kB, after the loop %ld kB\n", blob_open, blob_loop);
   return loop_heap.allocations == 0 && loop.failures == 0 ? 0 : 1;
 }

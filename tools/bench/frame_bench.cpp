@@ -9,6 +9,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <sched.h>
+
 #if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
 #define SPARSECAP_HAVE_CALLGRIND 1
@@ -180,6 +182,18 @@ std::vector<StageRow> run_frame_bench(const FrameBenchOptions& o) {
   const sim::SimulationSource source =
       sim::load_simulation_source(clip->file, clip->metres_per_unit(), clip->true_fps, clip->frame0_is_tpose);
 
+  if (o.verbose) {
+    // Scheduling shapes the tail: say what this run had (docs/results.md, "Frame time").
+    sched_param param{};
+    const int policy = sched_getscheduler(0);
+    (void)sched_getparam(0, &param);
+    cpu_set_t cpus;
+    CPU_ZERO(&cpus);
+    const int cpu_count = sched_getaffinity(0, sizeof cpus, &cpus) == 0 ? CPU_COUNT(&cpus) : -1;
+    std::printf("bench: scheduling %s priority %d, %d CPU(s) allowed\n",
+                policy == SCHED_FIFO ? "SCHED_FIFO" : policy == SCHED_RR ? "SCHED_RR" : "SCHED_OTHER", param.sched_priority,
+                cpu_count);
+  }
   std::vector<std::string> blobs = o.blobs;
   if (blobs.empty()) {
     for (const std::uint32_t n : o.sizes) blobs.push_back(baked_database(o, manifest, n));
@@ -246,11 +260,11 @@ void print_frame_bench(const std::vector<StageRow>& rows, std::FILE* out) {
     return nullptr;
   };
   std::fprintf(out, "\nper-stage time, microseconds: p50 / p99 / max\n");
-  std::fprintf(out, "%9s %-7s %3s", "db poses", "method", "k");
+  std::fprintf(out, "%9s %-11s %3s", "db poses", "method", "k");
   for (const char* s : kStages) std::fprintf(out, " %22s", s);
   std::fprintf(out, "\n");
   for (const Run& run : runs) {
-    std::fprintf(out, "%9u %-7s %3d", run.db_poses, run.method.c_str(), run.k);
+    std::fprintf(out, "%9u %-11s %3d", run.db_poses, run.method.c_str(), run.k);
     for (const char* s : kStages) {
       const StageRow* r = find(s, run.method, run.db_poses, run.k);
       char cell[64];
@@ -262,11 +276,11 @@ void print_frame_bench(const std::vector<StageRow>& rows, std::FILE* out) {
   std::fprintf(out, "\nwhole frame beside the references: seed paper 12,500 us a frame (80 fps, 2013 Core i7, <= 47k "
                     "poses); IS-900 update period %.0f us (180 Hz)\n",
                kIs900PeriodUs);
-  std::fprintf(out, "%-7s %3s", "method", "k");
+  std::fprintf(out, "%-11s %3s", "method", "k");
   for (const std::uint32_t n : sizes) std::fprintf(out, "  %9u p50 / p99 us", n);
   std::fprintf(out, "   p99 growth   largest db: p99 vs paper, vs IS-900 period\n");
   for (const auto& [method, k] : configs) {
-    std::fprintf(out, "%-7s %3d", method.c_str(), k);
+    std::fprintf(out, "%-11s %3d", method.c_str(), k);
     const StageRow* smallest = nullptr;
     const StageRow* largest = nullptr;
     for (const std::uint32_t n : sizes) {
