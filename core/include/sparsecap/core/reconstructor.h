@@ -72,7 +72,8 @@ struct ReconstructorConfig {
   LocalRegressionConfig regression{};
   /// kd-tree approximation (KnnSearchJob::epsilon, max_leaves); 0 = exact.
   float knn_epsilon = 0.0f;
-  /// 256 leaves: a bounded search (1M poses, kcca: frame p50 5 ms exact -> 0.12 ms), as accurate as exact on the dev split (docs/results.md, "Frame time").
+  /// 256 leaves by default: a bounded search (1M poses, kcca, k = 8: frame p99 40 ms exact, 0.2 ms
+  /// with it) as accurate as exact on the dev split (docs/results.md, "Frame time").
   std::uint32_t knn_max_leaves = 256;
   bool temporal_filter = true;
   TemporalFilterOptions filter{};
