@@ -194,3 +194,28 @@ TEST_CASE("sensor presets and explicit sensors") {
   options.sensors = {"pelvis", "wing=NoSuchJoint"};
   CHECK_THROWS_AS((void)bake::bake_database(src, options), bake::BakeError);
 }
+
+TEST_CASE("max_poses keeps an even subsample of the poses, clip by clip") {
+  const auto src = sources({"cmu-daz/088/88_0[1-3].bvh"});
+  const tools::BlobBytes full_bytes = bake::bake_database(src, {});
+  const BlobView full = verify(full_bytes);
+  bake::BakeOptions options;
+  options.max_poses = 100;
+  const tools::BlobBytes bytes = bake::bake_database(src, options);
+  const BlobView cut = verify(bytes);
+  REQUIRE(cut.pose_count() == 100);
+  REQUIRE(cut.clips().size() == 2);
+  CHECK(cut.clips()[0].pose_count + cut.clips()[1].pose_count == 100);
+  // Kept pose j is pose floor(j * n / 100) of the full database.
+  const std::uint32_t n = full.pose_count();
+  Pose kept, original;
+  for (std::uint32_t j = 0; j < 100; ++j) {
+    REQUIRE(cut.load_pose(j, &kept) == Result::ok);
+    REQUIRE(full.load_pose(static_cast<std::uint32_t>(std::uint64_t{j} * n / 100), &original) == Result::ok);
+    CHECK((kept.local_translations[0] - original.local_translations[0]).norm() == 0.0f);
+    CHECK(kept.local_rotations[5].isApprox(original.local_rotations[5]));
+  }
+  // A cap above the pose count keeps everything.
+  options.max_poses = n + 1;
+  CHECK(verify(bake::bake_database(src, options)).pose_count() == n);
+}
