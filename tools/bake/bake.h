@@ -71,7 +71,7 @@ struct BakeOptions {
   /// > 0: keep an even subsample of this many poses (every max_poses-th of the whole database,
   /// so each clip keeps its share; a clip left with none is dropped). The features are computed
   /// on the full clips first, so a kept pose has the same derivatives as without the cap. More
-  /// than the database holds keeps everything.
+  /// than the database holds keeps everything. BakeReport::clips count the poses before the cut.
   std::size_t max_poses = 0;
   tools::BlobBuildOptions build{};
   /// Called after each source with (sources done, sources total, poses so far); may be empty.
