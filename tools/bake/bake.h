@@ -69,6 +69,11 @@ struct BakeOptions {
   int blend_in_frames = 9;
   /// Frames whose local head rotation exceeds this are corrupt and dropped (degrees).
   float max_head_rotation_deg = 120.0f;
+  /// > 0: keep an even subsample of this many poses (every max_poses-th of the whole database,
+  /// so each clip keeps its share; a clip left with none is dropped). The features are computed
+  /// on the full clips first, so a kept pose has the same derivatives as without the cap. More
+  /// than the database holds keeps everything. BakeReport::clips count the poses before the cut.
+  std::size_t max_poses = 0;
   tools::BlobBuildOptions build{};
   /// Also fit the global pose model (format 1.2 sections) with these options.
   bool fit_global_model = false;
