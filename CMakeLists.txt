@@ -45,9 +45,9 @@ if(SPARSECAP_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-# The board program. It links the BVH writer and the recording reader, which live in tools/ for
-# now (they move to a board-side library with the live-capture issue).
+# The board program. `run` (the daemon) is board-side code only (platform/live); `replay` still
+# links the CSV recording reader, the BVH clip writer and the session calibration of tools/.
 if(SPARSECAP_BUILD_TOOLS)
-  add_executable(sparsecap platform/app/main.cpp)
-  target_link_libraries(sparsecap PRIVATE sparsecap_eval sparsecap::platform CLI11::CLI11 sparsecap_warnings)
+  add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
+  target_link_libraries(sparsecap PRIVATE sparsecap_eval sparsecap::platform sparsecap::live CLI11::CLI11 sparsecap_warnings)
 endif()

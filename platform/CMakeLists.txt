@@ -7,3 +7,5 @@ add_library(sparsecap::platform ALIAS sparsecap_platform)
 target_include_directories(sparsecap_platform PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(sparsecap_platform PUBLIC sparsecap::core PRIVATE sparsecap_warnings)
 target_compile_options(sparsecap_platform PRIVATE -fno-exceptions)
+
+add_subdirectory(live)

@@ -1,12 +1,13 @@
 // sparsecap: the capture program of the board. Subcommands:
+//   run     the live capture daemon (platform/live, docs/run.md)
 //   replay  offline reconstruction of a tracker recording (CSV) into a BVH take
-// (the live `run` daemon arrives with the hardware-layer issue).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "cmd_run.h"
 #include "session.h"
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
@@ -121,6 +122,7 @@ int main(int argc, char** argv) {
   CLI::App app{"sparsecap: full-body capture from sparse trackers"};
   app.require_subcommand(1);
   int exit_status = 0;
+  sparsecap::app::add_run_command(app, &exit_status);
   auto a = std::make_shared<ReplayArgs>();
   CLI::App* cmd = app.add_subcommand("replay", "Reconstruct a tracker recording (CSV) into a BVH take");
   cmd->add_option("--db", a->db, "Database blob")->required();

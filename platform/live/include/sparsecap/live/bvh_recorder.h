@@ -1,0 +1,66 @@
+// A BVH take written while it is captured, built to survive a crash or a power cut
+// (docs/run.md, "Recording guarantee"):
+//   - the header (skeleton, root 6 channels Xposition Yposition Zposition Zrotation Xrotation
+//     Yrotation, joints Zrotation Xrotation Yrotation, End Sites) is written and synced at open;
+//   - every frame is one line formatted into a buffer sized at open and handed to the kernel by
+//     one write(): once write_frame() returns, the line survives the process being killed
+//     (kill -9, a crash);
+//   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
+//     in place with the count so far and the file is fdatasync'ed: a power cut loses at most the
+//     frames of the last interval, and leaves at most one incomplete last line;
+//   - a reader must trust the frame lines over the count and drop an incomplete last line
+//     (tools/bvh BvhReadOptions::trust_frame_lines); close() writes the exact count, so a take
+//     that ended cleanly reads with any BVH reader.
+// Positions are written in centimetres (the cmu-daz unit). write_frame() never allocates.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/result.h"
+#include "sparsecap/core/skeleton.h"
+
+namespace sparsecap::live {
+
+class BvhRecorder {
+ public:
+  /// Digits of the Frames: field: room for 10^10 - 1 frames (over a year at 240 Hz).
+  static constexpr int kFramesFieldWidth = 10;
+
+  BvhRecorder() = default;
+  ~BvhRecorder();
+  BvhRecorder(const BvhRecorder&) = delete;
+  BvhRecorder& operator=(const BvhRecorder&) = delete;
+
+  /// Creates (replaces) the file and writes the header of skeleton (which must outlive the
+  /// recorder) with the given frame time. Returns "" or why it failed (the file cannot be
+  /// created or written, frame time or interval not positive, no joints).
+  std::string open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s);
+  /// Appends one frame (a pose of the skeleton) at monotonic time now_s, and syncs when the
+  /// interval has passed. io_error when the write failed (the frame is not counted; the take
+  /// stays readable up to the previous frame), invalid_argument when not open.
+  [[nodiscard]] Result write_frame(const Pose& pose, double now_s);
+  /// Writes the count and syncs now. io_error when that failed.
+  [[nodiscard]] Result sync();
+  /// sync() and close; harmless when not open.
+  void close();
+
+  bool is_open() const { return fd_ >= 0; }
+  std::uint64_t frames_written() const { return frames_; }
+  std::uint64_t write_errors() const { return write_errors_; }
+  std::uint64_t syncs() const { return syncs_; }
+
+ private:
+  const Skeleton* skeleton_ = nullptr;
+  std::vector<JointIndex> order_;  ///< joints in file (depth-first) order
+  std::vector<char> line_;         ///< one frame line
+  int fd_ = -1;
+  std::uint64_t frames_field_offset_ = 0;
+  double sync_interval_s_ = 0.5;
+  double last_sync_s_ = -1.0;
+  std::uint64_t frames_ = 0, synced_frames_ = ~0ull, write_errors_ = 0, syncs_ = 0;
+};
+
+}  // namespace sparsecap::live

@@ -1,0 +1,38 @@
+// `sparsecap run`, the on-board capture daemon (docs/run.md): trackers on a serial link
+// (hal Is900SerialSource) -> hands-free T-pose calibration (TPoseDetector) -> a full-body pose
+// per frame set (Reconstructor) -> VMC over UDP and a crash-safe BVH take. Everything is sized
+// before the first frame; the frame loop allocates nothing.
+#pragma once
+
+#include <cstdint>
+
+#include "sparsecap/live/run_config.h"
+
+namespace sparsecap::live {
+
+/// Where every frame went. received = before_calibration + reconstructed + reconstruct_failures;
+/// with VMC on, streamed + stream_errors = received (status-only bundles before calibration);
+/// with recording on, recorded + record_errors = reconstructed.
+struct RunCounters {
+  std::uint64_t received = 0;           ///< frames the tracker source delivered
+  std::uint64_t superseded = 0;         ///< frames the source completed but never delivered
+  std::uint64_t before_calibration = 0; ///< fed to the T-pose detector only
+  std::uint64_t reconstructed = 0;
+  std::uint64_t reconstruct_failures = 0;
+  std::uint64_t streamed = 0;           ///< VMC bundles sent
+  std::uint64_t streamed_poses = 0;     ///< of which carried a pose
+  std::uint64_t stream_errors = 0;
+  std::uint64_t recorded = 0;           ///< BVH frame lines written
+  std::uint64_t record_errors = 0;
+  double latency_sum_s = 0.0, latency_max_s = 0.0;  ///< receive -> sent and recorded
+  std::uint64_t reconnects = 0, watchdog_resets = 0, bringups = 0;
+};
+
+/// Asks a running daemon to finish (async-signal-safe: the SIGINT/SIGTERM handler calls it).
+void request_stop();
+
+/// Runs the daemon until stopped (signal, config.seconds) and prints the summary. Returns the
+/// process exit status: 0 after a clean stop, 1 when start-up failed (message on stderr).
+int run_capture_daemon(const RunConfig& config);
+
+}  // namespace sparsecap::live

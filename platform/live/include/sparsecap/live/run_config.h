@@ -1,0 +1,67 @@
+// What `sparsecap run` is told (docs/run.md): the show's settings, read from a TOML file a crew
+// edits per show and overridden by the command line. Start-up code: allocates, never runs in
+// the frame loop.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace sparsecap::live {
+
+/// When the one-line status is drawn.
+enum class StatusMode { automatic, always, never };
+
+struct RunConfig {
+  /// Motion database blob.
+  std::string db;
+  /// Tracker serial device (a pty path works: the termios transport is chosen for /dev/pts).
+  std::string port;
+  int baud = 115200;
+  /// IS-900 station of each sensor of the database's set, in set order, comma-separated.
+  std::string stations = "1,2,3,4,5";
+  /// "termios", "libserialport" or "auto" (termios for pseudo-terminals, else libserialport).
+  std::string transport = "auto";
+
+  /// Reconstruction: method name (ik, nn, blend, linear, kcca, kcca-global), neighbours, stages.
+  std::string method = "kcca";
+  int k = 8;
+  bool temporal_filter = true;
+  bool ik = true;
+  bool input_filter = false;
+  /// The T-pose is held on a surveyed mark: YAW_DEG, X, Y, Z[, SCALE]; empty: fitted.
+  std::vector<float> mark;
+
+  /// VMC target HOST:PORT; empty: no streaming.
+  std::string vmc;
+  /// Overrides of the skeleton joint -> Unity HumanBodyBones map ({joint, bone}; bone "" drops
+  /// the joint).
+  std::vector<std::pair<std::string, std::string>> vmc_bones;
+
+  /// BVH take to record; empty: no recording.
+  std::string record;
+  /// Longest time between two fdatasync of the take (the power-loss window), seconds.
+  double record_sync_s = 0.5;
+
+  /// Stop after this many seconds (0: until SIGINT or SIGTERM).
+  double seconds = 0.0;
+  StatusMode status = StatusMode::automatic;
+
+  /// Board: lock memory (warn when not permitted), SCHED_FIFO priority (0: not), CPU (-1: any).
+  bool lock_memory = true;
+  int sched_fifo = 0;
+  int cpu = -1;
+};
+
+/// Reads a TOML config file into *config (keys absent from the file keep their values).
+/// Returns "" on success, else one message "FILE:LINE: what" (LINE 0 when the file cannot be
+/// read); an unknown key or a value of the wrong type or range is an error.
+std::string load_run_config(const std::string& path, RunConfig* config);
+
+/// Checks what the daemon needs (db, port, ranges). "" when fine, else a message.
+std::string check_run_config(const RunConfig& config);
+
+/// Splits "HOST:PORT"; false when malformed or the port is outside 1..65535.
+bool parse_host_port(const std::string& text, std::string* out_host, int* out_port);
+
+}  // namespace sparsecap::live

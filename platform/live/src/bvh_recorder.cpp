@@ -1,0 +1,152 @@
+#include "sparsecap/live/bvh_recorder.h"
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+namespace sparsecap::live {
+namespace {
+
+constexpr float kUnitsPerMetre = 100.0f;  // centimetres in the file
+
+bool write_all(int fd, const char* data, std::size_t size) {
+  while (size > 0) {
+    const ssize_t n = ::write(fd, data, size);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    data += n;
+    size -= static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+void append_vec(std::string& out, const Vec3& v) {
+  char text[96];
+  std::snprintf(text, sizeof text, "%.6g %.6g %.6g", static_cast<double>(v.x() * kUnitsPerMetre),
+                static_cast<double>(v.y() * kUnitsPerMetre), static_cast<double>(v.z() * kUnitsPerMetre));
+  out += text;
+}
+
+/// Appends one value, the shortest decimal that reads back as the same float, and a separator.
+char* put_value(char* at, char* end, float value, char separator) {
+  const std::to_chars_result r = std::to_chars(at, end - 1, value);
+  *r.ptr = separator;
+  return r.ptr + 1;
+}
+
+}  // namespace
+
+BvhRecorder::~BvhRecorder() { close(); }
+
+std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s) {
+  close();
+  if (skeleton.joint_count() < 1) return "the skeleton has no joints";
+  if (!(frame_time_s > 0.0) || !(sync_interval_s > 0.0)) return "frame time and sync interval must be positive";
+  skeleton_ = &skeleton;
+  sync_interval_s_ = sync_interval_s;
+  frames_ = write_errors_ = syncs_ = 0;
+  synced_frames_ = ~0ull;
+  last_sync_s_ = -1.0;
+
+  // Depth-first order, children in index order (the skeleton's own order when it came from BVH).
+  std::string header = "HIERARCHY\n";
+  order_.clear();
+  std::function<void(JointIndex, int)> write_joint = [&](JointIndex j, int depth) {
+    const std::string indent(static_cast<std::size_t>(depth), '\t');
+    order_.push_back(j);
+    header += indent + (j == 0 ? "ROOT " : "JOINT ") + std::string(skeleton.name(j)) + "\n" + indent + "{\n";
+    header += indent + "\tOFFSET ";
+    append_vec(header, skeleton.rest_offset(j));
+    header += "\n" + indent +
+              (j == 0 ? "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+                      : "\tCHANNELS 3 Zrotation Xrotation Yrotation\n");
+    bool children = false;
+    for (JointIndex c = j + 1; c < skeleton.joint_count(); ++c) {
+      if (skeleton.parent(c) == j) {
+        write_joint(c, depth + 1);
+        children = true;
+      }
+    }
+    if (!children) {
+      header += indent + "\tEnd Site\n" + indent + "\t{\n" + indent + "\t\tOFFSET ";
+      append_vec(header, skeleton.has_end_site(j) ? skeleton.end_site_offset(j) : Vec3::Zero());
+      header += "\n" + indent + "\t}\n";
+    }
+    header += indent + "}\n";
+  };
+  write_joint(0, 0);
+  header += "MOTION\nFrames: ";
+  frames_field_offset_ = header.size();
+  header += std::string(kFramesFieldWidth - 1, ' ') + "0\n";
+  char frame_time[64];
+  std::snprintf(frame_time, sizeof frame_time, "Frame Time: %.9g\n", frame_time_s);
+  header += frame_time;
+  // 16 bytes per value is more than the longest float to_chars writes plus the separator.
+  line_.assign((order_.size() * 3 + 3) * 16 + 2, 0);
+
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) return path + ": " + std::strerror(errno);
+  if (!write_all(fd_, header.data(), header.size()) || ::fdatasync(fd_) != 0) {
+    const std::string why = path + ": " + std::strerror(errno);
+    ::close(fd_);
+    fd_ = -1;
+    return why;
+  }
+  return "";
+}
+
+Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
+  if (fd_ < 0) return Result::invalid_argument;
+  char* at = line_.data();
+  char* const end = line_.data() + line_.size();
+  const Vec3 root = (pose.local_translations[0] - skeleton_->rest_offset(0)) * kUnitsPerMetre;
+  for (int a = 0; a < 3; ++a) at = put_value(at, end, root[a], ' ');
+  for (JointIndex j : order_) {
+    // ZXY: R = Rz(a0) Rx(a1) Ry(a2), listed in the CHANNELS order.
+    const Vec3 angles = euler_from_quat(EulerOrder::kZXY, pose.local_rotations[static_cast<std::size_t>(j)]) *
+                        radians_to_degrees(1.0f);
+    for (int a = 0; a < 3; ++a) at = put_value(at, end, std::isfinite(angles[a]) ? angles[a] : 0.0f, ' ');
+  }
+  at[-1] = '\n';
+  if (!write_all(fd_, line_.data(), static_cast<std::size_t>(at - line_.data()))) {
+    ++write_errors_;
+    return Result::io_error;
+  }
+  ++frames_;
+  if (last_sync_s_ < 0.0) last_sync_s_ = now_s;
+  if (now_s - last_sync_s_ >= sync_interval_s_) {
+    last_sync_s_ = now_s;
+    return sync();
+  }
+  return Result::ok;
+}
+
+Result BvhRecorder::sync() {
+  if (fd_ < 0) return Result::invalid_argument;
+  if (synced_frames_ == frames_) return Result::ok;
+  char field[kFramesFieldWidth + 1];
+  std::snprintf(field, sizeof field, "%*llu", kFramesFieldWidth, static_cast<unsigned long long>(frames_));
+  if (::pwrite(fd_, field, kFramesFieldWidth, static_cast<off_t>(frames_field_offset_)) != kFramesFieldWidth ||
+      ::fdatasync(fd_) != 0) {
+    ++write_errors_;
+    return Result::io_error;
+  }
+  synced_frames_ = frames_;
+  ++syncs_;
+  return Result::ok;
+}
+
+void BvhRecorder::close() {
+  if (fd_ < 0) return;
+  (void)sync();
+  ::close(fd_);
+  fd_ = -1;
+}
+
+}  // namespace sparsecap::live
