@@ -110,3 +110,24 @@ if(CMAKE_CROSSCOMPILING)
   # qemu-user (the cross emulator) cannot start threads here: the pty test runs single-threaded.
   target_compile_definitions(test_hal_sources PRIVATE SPARSECAP_TEST_NO_THREADS=1)
 endif()
+# The capture daemon end to end (docs/run.md): emulator on a pty -> `sparsecap run` -> VMC to a
+# liblo server in the test, and the BVH take. Child processes and ptys: host builds only.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_executable(test_run_daemon test_run_daemon.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_run_daemon PRIVATE sparsecap_test_main sparsecap_bake sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_run_daemon PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_run_daemon sparsecap sparsecap-tool)
+  # One ctest test per case, so that ctest -j runs them side by side.
+  foreach(case accuracy faults kill)
+    if(case STREQUAL accuracy)
+      set(filter "emulator -> sparsecap run*")
+    elseif(case STREQUAL faults)
+      set(filter "an emulator reboot*")
+    else()
+      set(filter "kill -9*")
+    endif()
+    add_test(NAME test_run_daemon_${case} COMMAND test_run_daemon "--test-case=${filter}")
+    set_tests_properties(test_run_daemon_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+  endforeach()
+endif()

@@ -1,0 +1,199 @@
+#include "run_daemon_test_support.h"
+
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <csignal>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <thread>
+
+#include <fcntl.h>
+#include <lo/lo.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/live/vmc_sender.h"
+
+extern char** environ;
+
+namespace sparsecap::test {
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int e = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  REQUIRE_MESSAGE(e == 0, "cannot start " << args[0]);
+  return pid;
+}
+
+int stop_program(pid_t pid, int signal) {
+  ::kill(pid, signal);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return status;
+}
+
+int wait_program(pid_t pid, double timeout_s) {
+  const double end = now_s() + timeout_s;
+  int status = 0;
+  while (now_s() < end) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) return status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  stop_program(pid, SIGKILL);
+  return -1;
+}
+
+double summary_value(const std::filesystem::path& log, const std::string& key) {
+  std::ifstream in(log);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.find("summary:") == std::string::npos) continue;
+    const std::size_t at = line.find(" " + key + "=");
+    if (at != std::string::npos) return std::stod(line.substr(at + key.size() + 2));
+  }
+  return -1;
+}
+
+namespace {
+
+VmcReceiver* as_receiver(void* data) { return static_cast<VmcReceiver*>(data); }
+
+int on_time(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
+  VmcFrame f;
+  f.received_s = now_s();
+  f.time_s = argv[0]->f;
+  as_receiver(data)->frames.push_back(f);
+  return 0;
+}
+int on_ok(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
+  auto& frames = as_receiver(data)->frames;
+  if (!frames.empty()) {
+    frames.back().calibration_state = argv[1]->i;
+    frames.back().tracking = argv[3]->i;
+  }
+  return 0;
+}
+int on_bone(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
+  auto& frames = as_receiver(data)->frames;
+  if (frames.empty()) return 0;
+  const Vec3 p = live::to_unity_position(Vec3(argv[1]->f, argv[2]->f, argv[3]->f));
+  const Quat q = live::to_unity_rotation(Quat(argv[7]->f, argv[4]->f, argv[5]->f, argv[6]->f));
+  frames.back().bones[&argv[0]->s] = Transform{q.normalized(), p};
+  return 0;
+}
+void on_error(int, const char* message, const char* where) {
+  std::fprintf(stderr, "liblo: %s (%s)\n", message, where != nullptr ? where : "");
+}
+
+}  // namespace
+
+VmcReceiver::VmcReceiver() {
+  lo_server s = lo_server_new(nullptr, on_error);
+  REQUIRE(s != nullptr);
+  server_ = s;
+  port_ = lo_server_get_port(s);
+  lo_server_add_method(s, "/VMC/Ext/T", "f", on_time, this);
+  lo_server_add_method(s, "/VMC/Ext/OK", "iiii", on_ok, this);
+  lo_server_add_method(s, "/VMC/Ext/Bone/Pos", "sfffffff", on_bone, this);
+}
+
+VmcReceiver::~VmcReceiver() { lo_server_free(static_cast<lo_server>(server_)); }
+
+void VmcReceiver::pump_until(double until_s) {
+  while (now_s() < until_s) (void)lo_server_recv_noblock(static_cast<lo_server>(server_), 5);
+}
+
+VmcJoints vmc_joints(const Skeleton& skeleton) {
+  VmcJoints m;
+  std::vector<int> bone_of_joint(static_cast<std::size_t>(skeleton.joint_count()), -1);
+  for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
+    for (const auto& [joint, bone] : live::default_vmc_bone_map()) {
+      if (skeleton.name(j) != joint) continue;
+      int parent = -1;
+      for (JointIndex a = skeleton.parent(j); a >= 0 && parent < 0; a = skeleton.parent(a)) {
+        parent = bone_of_joint[static_cast<std::size_t>(a)];
+      }
+      bone_of_joint[static_cast<std::size_t>(j)] = static_cast<int>(m.bones.size());
+      m.bones.push_back(bone);
+      m.joints.push_back(j);
+      m.parent_bone.push_back(parent);
+    }
+  }
+  return m;
+}
+
+namespace {
+PelvisFramePositions in_pelvis_frame(const std::vector<Transform>& world) {
+  const Transform pelvis_from_world = world.front().inverse();
+  PelvisFramePositions out;
+  for (const Transform& t : world) out.push_back(pelvis_from_world * t.translation);
+  return out;
+}
+}  // namespace
+
+PelvisFramePositions positions_of_pose(const Skeleton& skeleton, const VmcJoints& map, const Pose& pose) {
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  ForwardKinematicsJob fk{&skeleton, &pose, world};
+  REQUIRE(fk.run() == Result::ok);
+  std::vector<Transform> mapped;
+  for (JointIndex j : map.joints) mapped.push_back(world[static_cast<std::size_t>(j)]);
+  return in_pelvis_frame(mapped);
+}
+
+bool positions_of_vmc(const VmcJoints& map, const VmcFrame& frame, PelvisFramePositions* out) {
+  std::vector<Transform> world;
+  for (std::size_t b = 0; b < map.bones.size(); ++b) {
+    const auto it = frame.bones.find(map.bones[b]);
+    if (it == frame.bones.end()) return false;
+    world.push_back(map.parent_bone[b] < 0 ? it->second : world[static_cast<std::size_t>(map.parent_bone[b])] * it->second);
+  }
+  *out = in_pelvis_frame(world);
+  return true;
+}
+
+std::vector<double> track_clip_errors(const std::vector<PelvisFramePositions>& clip,
+                                      const std::vector<PelvisFramePositions>& received) {
+  auto error = [&](std::size_t f, const PelvisFramePositions& r) {
+    double sum = 0.0;
+    for (std::size_t j = 0; j < r.size(); ++j) sum += (clip[f][j] - r[j]).norm();
+    return sum / static_cast<double>(r.size());
+  };
+  std::vector<double> errors;
+  std::size_t at = 0;
+  for (std::size_t i = 0; i < received.size(); ++i) {
+    double best = std::numeric_limits<double>::infinity();
+    std::size_t best_f = at;
+    const long n = static_cast<long>(clip.size());
+    const long from = i == 0 ? 0 : static_cast<long>(at) - 2;
+    const long to = i == 0 ? n - 1 : static_cast<long>(at) + 6;
+    for (long k = from; k <= to; ++k) {
+      const std::size_t f = static_cast<std::size_t>(((k % n) + n) % n);
+      const double e = error(f, received[i]);
+      if (e < best) {
+        best = e;
+        best_f = f;
+      }
+    }
+    at = best_f;
+    errors.push_back(best);
+  }
+  return errors;
+}
+
+}  // namespace sparsecap::test

@@ -1,0 +1,76 @@
+// What the `sparsecap run` suites share: child processes (the daemon and the emulator, spawned
+// as the programs a crew runs), a VMC receiver on a real liblo server (no server thread: the
+// test pumps it), and the accuracy of received poses against the clip the emulator played.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <sys/types.h>
+
+#include "sparsecap/core/math.h"
+#include "sparsecap/core/pose.h"
+#include "sparsecap/core/skeleton.h"
+
+namespace sparsecap::test {
+
+/// Monotonic seconds.
+double now_s();
+/// Starts program args[0] with stdout and stderr into log; returns its pid (REQUIREs success).
+pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log);
+/// Sends signal and waits; returns the wait status.
+int stop_program(pid_t pid, int signal);
+/// Waits up to timeout_s for the process to exit by itself; -1 on timeout (then killed).
+int wait_program(pid_t pid, double timeout_s);
+/// The value of key=NUMBER in the daemon's summary line of log; -1 when absent.
+double summary_value(const std::filesystem::path& log, const std::string& key);
+
+/// One received VMC bundle.
+struct VmcFrame {
+  double received_s = 0.0;  ///< now_s() at arrival
+  float time_s = 0.0f;
+  int calibration_state = -1;
+  int tracking = -1;
+  /// Bone name -> parent-relative transform, converted back to our axes.
+  std::map<std::string, Transform> bones;
+};
+
+/// A liblo server on a free UDP port collecting /VMC/Ext/* bundles.
+class VmcReceiver {
+ public:
+  VmcReceiver();
+  ~VmcReceiver();
+  int port() const { return port_; }
+  /// Receives until now_s() reaches until_s.
+  void pump_until(double until_s);
+  std::vector<VmcFrame> frames;
+
+ private:
+  void* server_ = nullptr;
+  int port_ = 0;
+};
+
+/// Joint positions of every VMC-mapped joint in the pelvis (hip) frame, for comparing poses
+/// whatever the room placement and facing.
+using PelvisFramePositions = std::vector<Vec3>;
+
+/// The mapped joints of skeleton (default VMC map), parents first.
+struct VmcJoints {
+  std::vector<std::string> bones;
+  std::vector<JointIndex> joints;
+  std::vector<int> parent_bone;  ///< index into bones, -1 for the top
+};
+VmcJoints vmc_joints(const Skeleton& skeleton);
+PelvisFramePositions positions_of_pose(const Skeleton& skeleton, const VmcJoints& map, const Pose& pose);
+/// false when a bone is missing from the frame.
+bool positions_of_vmc(const VmcJoints& map, const VmcFrame& frame, PelvisFramePositions* out);
+
+/// Mean per-joint position error (metres) of each received pose against the clip frame it
+/// shows: the first is matched against every clip frame, each next one within a few frames
+/// after the previous match (the clip loops). Returns one error per pose.
+std::vector<double> track_clip_errors(const std::vector<PelvisFramePositions>& clip,
+                                      const std::vector<PelvisFramePositions>& received);
+
+}  // namespace sparsecap::test

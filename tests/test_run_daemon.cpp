@@ -1,0 +1,256 @@
+// `sparsecap run` end to end, as on set: the IS-900 emulator on a pty plays a shared clip
+// (cmu-daz 88_11, test B of evaluation.md; the database is 88_0*, which leaves it out), the
+// daemon brings the link up, calibrates from the T-pose hold, reconstructs, streams VMC to a
+// real liblo server in this test and records BVH. Each case is one ctest test of a few seconds.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <csignal>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "../tools/bake/bake.h"
+#include "run_daemon_test_support.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+#include "sparsecap/tools/clip_manifest.h"
+#include "test_support.h"
+
+namespace sparsecap {
+namespace {
+
+/// A scratch folder with the database blob, the link, the logs and the take.
+struct Scene {
+  std::filesystem::path dir, db, link, take, daemon_log, emulator_log;
+  test::VmcReceiver receiver;
+  double start_s = 0.0;
+
+  explicit Scene(const std::string& name) {
+    dir = std::filesystem::temp_directory_path() / ("sparsecap-run-" + name + "-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    db = dir / "db.blob";
+    link = dir / "is900";
+    take = dir / "take.bvh";
+    daemon_log = dir / "run.log";
+    emulator_log = dir / "sim.log";
+    const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+    REQUIRE(m.ok());
+    const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), {});
+    std::ofstream(db, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  }
+  ~Scene() { std::filesystem::remove_all(dir); }
+
+  static std::filesystem::path clip() { return test::mocap_dir() / "cmu-daz/088/88_11.bvh"; }
+
+  pid_t start_daemon(double seconds) {
+    start_s = test::now_s();
+    return test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
+                                "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
+                                std::to_string(seconds), "--status", "on", "--no-mlock"},
+                               daemon_log);
+  }
+  pid_t start_emulator(const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> args = {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", clip().string(), "--link", link.string(),
+                                     "--seed", "11", "--tpose-hold", "3"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return test::spawn_program(args, emulator_log);
+  }
+  /// Received pose frames whose arrival lies in [from, to) seconds after the daemon started.
+  int poses_between(double from, double to) const {
+    int n = 0;
+    for (const test::VmcFrame& f : receiver.frames) {
+      const double t = f.received_s - start_s;
+      if (!f.bones.empty() && t >= from && t < to) ++n;
+    }
+    return n;
+  }
+  std::string logs() const {
+    std::ifstream a(daemon_log), b(emulator_log);
+    std::stringstream s;
+    s << "daemon:\n" << a.rdbuf() << "\nemulator:\n" << b.rdbuf();
+    return s.str();
+  }
+};
+
+/// The clip's poses as pelvis-frame joint positions.
+std::vector<test::PelvisFramePositions> clip_positions(const test::VmcJoints& map, Skeleton* out_skeleton) {
+  const tools::BvhReadResult read = tools::read_bvh_file(Scene::clip());
+  REQUIRE(read.ok());
+  REQUIRE(tools::bvh_to_skeleton(read.clip, 0.01f, *out_skeleton) == Result::ok);
+  std::vector<test::PelvisFramePositions> out;
+  Pose pose;
+  for (int f = 0; f < read.clip.frame_count; ++f) {
+    REQUIRE(tools::bvh_frame_to_pose(read.clip, f, 0.01f, pose) == Result::ok);
+    out.push_back(test::positions_of_pose(*out_skeleton, map, pose));
+  }
+  return out;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / v.size(); }
+
+}  // namespace
+
+TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
+  Scene scene("accuracy");
+  const pid_t daemon = scene.start_daemon(7.0);
+  usleep(300000);
+  const pid_t emulator = scene.start_emulator();
+  scene.receiver.pump_until(scene.start_s + 7.5);
+  const int status = test::wait_program(daemon, 5.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+
+  // Every frame accounted for.
+  const double received = test::summary_value(scene.daemon_log, "received");
+  const double reconstructed = test::summary_value(scene.daemon_log, "reconstructed");
+  const double before = test::summary_value(scene.daemon_log, "before_calibration");
+  const double streamed_poses = test::summary_value(scene.daemon_log, "streamed_poses");
+  const double recorded = test::summary_value(scene.daemon_log, "recorded");
+  CHECK(received > 250);
+  CHECK(reconstructed > 150);
+  CHECK(received == before + reconstructed);
+  CHECK(test::summary_value(scene.daemon_log, "streamed") == received);
+  CHECK(streamed_poses == reconstructed);
+  CHECK(recorded == reconstructed);
+  CHECK(test::summary_value(scene.daemon_log, "stream_errors") == 0);
+  CHECK(static_cast<double>(scene.receiver.frames.size()) >= 0.99 * received);
+
+  // The received poses show the clip.
+  Skeleton skeleton;
+  const test::VmcJoints map = test::vmc_joints([] {
+    Skeleton s;
+    const tools::BvhReadResult r = tools::read_bvh_file(Scene::clip());
+    REQUIRE(tools::bvh_to_skeleton(r.clip, 0.01f, s) == Result::ok);
+    return s;
+  }());
+  REQUIRE(map.bones.size() == 19);
+  const std::vector<test::PelvisFramePositions> clip = clip_positions(map, &skeleton);
+  std::vector<test::PelvisFramePositions> vmc;
+  std::vector<double> vmc_times;
+  for (const test::VmcFrame& f : scene.receiver.frames) {
+    test::PelvisFramePositions p;
+    if (!f.bones.empty()) {
+      CHECK(f.calibration_state == 3);
+      REQUIRE(test::positions_of_vmc(map, f, &p));
+      vmc.push_back(p);
+      vmc_times.push_back(f.received_s - scene.start_s);
+    }
+  }
+  REQUIRE(vmc.size() > 150);
+  const std::vector<double> vmc_errors = test::track_clip_errors(clip, vmc);
+  // The motion: after the emulator's T-pose hold (3 s from its start, 0.3 s after the daemon's)
+  // and its 0.5 s blend into the clip.
+  std::vector<double> motion_errors;
+  for (std::size_t i = 0; i < vmc.size(); ++i) {
+    if (vmc_times[i] > 3.9) motion_errors.push_back(vmc_errors[i]);
+  }
+  REQUIRE(motion_errors.size() > 120);
+  MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
+                        << "in motion: median " << 100 * median(motion_errors) << " cm, mean " << 100 * mean(motion_errors)
+                        << " cm; all: median " << 100 * median(vmc_errors) << " cm");
+  CHECK(median(motion_errors) < 0.07);
+  CHECK(mean(motion_errors) < 0.09);
+
+  // The take holds the same frames.
+  tools::BvhReadOptions options;
+  options.trust_frame_lines = true;
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take, options);
+  REQUIRE(take.ok());
+  CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
+  CHECK(take.clip.frame_count == recorded);
+  Skeleton take_skeleton;
+  REQUIRE(tools::bvh_to_skeleton(take.clip, 0.01f, take_skeleton) == Result::ok);
+  std::vector<test::PelvisFramePositions> recorded_positions;
+  Pose pose;
+  for (int f = 0; f < take.clip.frame_count; ++f) {
+    REQUIRE(tools::bvh_frame_to_pose(take.clip, f, 0.01f, pose) == Result::ok);
+    recorded_positions.push_back(test::positions_of_pose(take_skeleton, map, pose));
+  }
+  const std::vector<double> take_errors = test::track_clip_errors(clip, recorded_positions);
+  MESSAGE("BVH take: " << take.clip.frame_count << " frames, median " << 100 * median(take_errors) << " cm");
+  CHECK(median(take_errors) < 0.05);
+  // Frame by frame, the take and the stream agree (same pose, 1 mm: decimal text and floats).
+  const std::size_t n = std::min(vmc.size(), recorded_positions.size());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < vmc[i].size(); ++j) worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
+  }
+  CHECK(worst < 0.001);
+}
+
+TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and brought back") {
+  Scene scene("faults");
+  const pid_t daemon = scene.start_daemon(14.0);
+  usleep(300000);
+  // Reboot 4 s after the emulator starts; silent 1 s, then its saved (power-up) configuration.
+  pid_t emulator = scene.start_emulator({"--fault", "reboot:at=4", "--reboot-time", "1"});
+  scene.receiver.pump_until(scene.start_s + 9.5);
+  test::stop_program(emulator, SIGTERM);  // the link vanishes
+  scene.receiver.pump_until(scene.start_s + 10.5);
+  emulator = scene.start_emulator();  // and comes back on the same path
+  scene.receiver.pump_until(scene.start_s + 14.5);
+  const int status = test::wait_program(daemon, 5.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  CHECK(scene.poses_between(3.0, 4.3) > 30);    // calibrated and streaming before the reboot
+  CHECK(scene.poses_between(5.0, 6.0) == 0);    // the box is silent while it reboots
+  CHECK(scene.poses_between(8.0, 9.5) > 60);    // reconfigured after the reboot
+  CHECK(scene.poses_between(10.0, 10.5) == 0);  // no device
+  CHECK(scene.poses_between(13.0, 14.0) > 40);  // reopened and streaming again
+  CHECK(test::summary_value(scene.daemon_log, "watchdog_resets") >= 1);
+  CHECK(test::summary_value(scene.daemon_log, "reconnects") >= 1);
+  CHECK(test::summary_value(scene.daemon_log, "received") ==
+        test::summary_value(scene.daemon_log, "before_calibration") + test::summary_value(scene.daemon_log, "reconstructed"));
+}
+
+TEST_CASE("kill -9 while recording: the BVH reader reads every frame written before it") {
+  Scene scene("kill");
+  const pid_t daemon = scene.start_daemon(0.0);
+  usleep(300000);
+  const pid_t emulator = scene.start_emulator();
+  scene.receiver.pump_until(scene.start_s + 6.0);
+  test::stop_program(daemon, SIGKILL);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  CHECK(test::summary_value(scene.daemon_log, "received") < 0);  // no summary: it was killed
+  // What the file holds: the complete lines after "Frame Time:".
+  std::ifstream in(scene.take, std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t motion = text.find("Frame Time:");
+  REQUIRE(motion != std::string::npos);
+  const std::size_t first_frame = text.find('\n', motion) + 1;
+  const long complete_lines = std::count(text.begin() + static_cast<long>(first_frame), text.end(), '\n');
+  tools::BvhReadOptions options;
+  options.trust_frame_lines = true;
+  const tools::BvhReadResult take = tools::read_bvh(text, options);
+  REQUIRE(take.ok());
+  CHECK(complete_lines > 60);
+  CHECK(take.clip.frame_count == complete_lines);
+  // The count rewritten in place lags by at most one sync interval (0.5 s at 60 Hz).
+  CHECK(take.header_frame_count <= complete_lines);
+  CHECK(take.header_frame_count >= complete_lines - 40);
+  // VMC saw the same number of poses (each frame is recorded before the next is read).
+  int streamed = 0;
+  for (const test::VmcFrame& f : scene.receiver.frames) streamed += f.bones.empty() ? 0 : 1;
+  CHECK(std::abs(streamed - complete_lines) <= 1);
+  // A cut in the middle of the last line (a power cut) loses that line only.
+  const std::string cut = text.substr(0, text.size() - 17);
+  const tools::BvhReadResult cut_take = tools::read_bvh(cut, options);
+  REQUIRE(cut_take.ok());
+  CHECK(cut_take.clip.frame_count == complete_lines - 1);
+}
+
+}  // namespace sparsecap
