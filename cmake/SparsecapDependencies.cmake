@@ -12,16 +12,22 @@ endfunction()
 sparsecap_require_package(Eigen3 libeigen3-dev CONFIG)
 sparsecap_require_package(nanoflann libnanoflann-dev CONFIG)
 
-# libserialport ships no CMake config; find it by header and library (multiarch aware).
-find_path(LIBSERIALPORT_INCLUDE_DIR libserialport.h)
-find_library(LIBSERIALPORT_LIBRARY serialport)
-if(NOT LIBSERIALPORT_INCLUDE_DIR OR NOT LIBSERIALPORT_LIBRARY)
-  message(FATAL_ERROR "sparsecap needs libserialport: install the Debian package "
-                      "'libserialport-dev' (for a cross build: libserialport-dev:<arch>).")
-endif()
-add_library(sparsecap_libserialport INTERFACE)
-target_include_directories(sparsecap_libserialport SYSTEM INTERFACE ${LIBSERIALPORT_INCLUDE_DIR})
-target_link_libraries(sparsecap_libserialport INTERFACE ${LIBSERIALPORT_LIBRARY})
+# A library without a CMake config, found by header and library (multiarch aware), as the
+# INTERFACE target `target`; a configure error naming the packages when either is missing.
+function(sparsecap_find_by_header target header library_names packages)
+  find_path(${target}_INCLUDE_DIR ${header})
+  find_library(${target}_LIBRARY NAMES ${library_names})
+  if(NOT ${target}_INCLUDE_DIR OR NOT ${target}_LIBRARY)
+    message(FATAL_ERROR "sparsecap needs ${header}: install ${packages} and configure again.")
+  endif()
+  add_library(${target} INTERFACE)
+  target_include_directories(${target} SYSTEM INTERFACE ${${target}_INCLUDE_DIR})
+  target_link_libraries(${target} INTERFACE ${${target}_LIBRARY})
+endfunction()
+
+# libserialport ships no CMake config.
+sparsecap_find_by_header(sparsecap_libserialport libserialport.h serialport
+                         "the Debian package 'libserialport-dev' (for a cross build: libserialport-dev:<arch>)")
 
 if(SPARSECAP_BUILD_TOOLS)
   sparsecap_require_package(CLI11 libcli11-dev CONFIG)
@@ -42,14 +48,7 @@ if(LIBLO_FOUND)
   add_library(sparsecap_liblo INTERFACE)
   target_link_libraries(sparsecap_liblo INTERFACE PkgConfig::LIBLO)
 else()
-  find_path(LIBLO_INCLUDE_DIR lo/lo.h)
-  find_library(LIBLO_LIBRARY NAMES lo liblo.so.7)
-  if(NOT LIBLO_INCLUDE_DIR OR NOT LIBLO_LIBRARY)
-    message(FATAL_ERROR "sparsecap needs liblo: install the Debian package 'liblo-dev' "
-                        "(for a cross build: liblo-dev on the host and liblo7:<arch>).")
-  endif()
-  add_library(sparsecap_liblo INTERFACE)
-  target_include_directories(sparsecap_liblo SYSTEM INTERFACE ${LIBLO_INCLUDE_DIR})
-  target_link_libraries(sparsecap_liblo INTERFACE ${LIBLO_LIBRARY})
+  sparsecap_find_by_header(sparsecap_liblo lo/lo.h "lo;liblo.so.7"
+                           "the Debian package 'liblo-dev' (for a cross build: liblo-dev on the host and liblo7:<arch>)")
 endif()
 sparsecap_require_package(tomlplusplus libtomlplusplus-dev CONFIG)

@@ -94,7 +94,7 @@ sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS spar
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
-sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
+sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp counting_allocator.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
 # IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link. The pty
 # test runs the emulator loop in a thread, which qemu-user (the cross emulator) cannot start
@@ -131,3 +131,6 @@ if(NOT CMAKE_CROSSCOMPILING)
     set_tests_properties(test_run_daemon_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
   endforeach()
 endif()
+# The daemon's streaming path allocates nothing: parser, driver read loop, VMC send, BVH write.
+sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
+                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)

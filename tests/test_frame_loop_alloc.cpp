@@ -1,78 +1,15 @@
 // The whole frame loop (features, kNN, local model, pose, filter, IK) allocates nothing after
-// Reconstructor::init(): every heap allocation in the process is counted, including Eigen's,
-// which bypass operator new (glibc malloc is interposed; under AddressSanitizer, which owns
-// malloc, through its allocator hook).
+// Reconstructor::init(): every heap allocation in the process is counted (counting_allocator.h).
 #include <doctest/doctest.h>
-
-#include <atomic>
-#include <cstdlib>
-#include <new>
 
 #include "../tools/bake/bake.h"
 #include "../tools/bake/motion_ops.h"
+#include "counting_allocator.h"
 #include "evaluate.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
 #include "test_support.h"
-
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-void note_allocation() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-#if defined(__SANITIZE_ADDRESS__)
-#define SPARSECAP_COUNTS_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define SPARSECAP_COUNTS_MALLOC 0
-#endif
-#endif
-#ifndef SPARSECAP_COUNTS_MALLOC
-#define SPARSECAP_COUNTS_MALLOC 1
-#endif
-
-#if SPARSECAP_COUNTS_MALLOC
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void* malloc(std::size_t n) {
-  note_allocation();
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t a, std::size_t b) {
-  note_allocation();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, std::size_t n) {
-  note_allocation();
-  return __libc_realloc(p, n);
-}
-int posix_memalign(void** out, std::size_t alignment, std::size_t n) {
-  note_allocation();
-  *out = __libc_memalign(alignment, n);
-  return *out != nullptr ? 0 : ENOMEM;
-}
-void* aligned_alloc(std::size_t alignment, std::size_t n) {
-  note_allocation();
-  return __libc_memalign(alignment, n);
-}
-}
-#else
-// AddressSanitizer owns malloc and operator new; its allocator reports every allocation to a hook.
-extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
-                                                        void (*free_hook)(const volatile void*));
-namespace {
-void on_sanitizer_malloc(const volatile void*, std::size_t) { note_allocation(); }
-void on_sanitizer_free(const volatile void*) {}
-const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(on_sanitizer_malloc, on_sanitizer_free);
-}  // namespace
-#endif
 
 using namespace sparsecap;
 
@@ -109,8 +46,7 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
     const int frames = method == ReconstructionMethod::kKernelCca ? 10000 : 1000;
     ReconstructedFrame out;
     int failures = 0;
-    g_allocations = 0;
-    g_counting = true;
+    test::start_counting_allocations();
     double t = 0.0;
     for (int i = 0; i < frames; ++i) {
       SensorFrame frame = take.frames[static_cast<std::size_t>(i) % take.frames.size()];
@@ -118,19 +54,17 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
       t += 1.0 / 60.0;
       if (reconstructor.step(frame, &out) != Result::ok) ++failures;
     }
-    g_counting = false;
+    const long allocations = test::stop_counting_allocations();
     CHECK(failures == 0);
-    CHECK(g_allocations.load() == 0);
+    CHECK(allocations == 0);
   }
   // The counter itself works: an allocation while counting is seen.
-  g_allocations = 0;
-  g_counting = true;
+  test::start_counting_allocations();
   {
     Eigen::MatrixXf dynamic(16, 16);
     dynamic.setZero();
     CHECK(dynamic.sum() == 0.0f);
   }
-  g_counting = false;
-  CHECK(g_allocations.load() > 0);
-  MESSAGE("heap allocations counted through " << std::string(SPARSECAP_COUNTS_MALLOC ? "malloc" : "the sanitizer hook"));
+  CHECK(test::stop_counting_allocations() > 0);
+  MESSAGE("heap allocations counted through " << std::string(test::allocation_counting_method()));
 }

@@ -54,6 +54,12 @@ struct Scene {
                                 std::to_string(seconds), "--status", "on", "--no-mlock"},
                                daemon_log);
   }
+  /// The daemon, then 0.3 s later the emulator (the daemon waits for the port to appear).
+  std::pair<pid_t, pid_t> start_both(double seconds, const std::vector<std::string>& emulator_args = {}) {
+    const pid_t daemon = start_daemon(seconds);
+    usleep(300000);
+    return {daemon, start_emulator(emulator_args)};
+  }
   pid_t start_emulator(const std::vector<std::string>& extra = {}) {
     std::vector<std::string> args = {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", clip().string(), "--link", link.string(),
                                      "--seed", "11", "--tpose-hold", "3"};
@@ -101,9 +107,7 @@ double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumu
 
 TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
   Scene scene("accuracy");
-  const pid_t daemon = scene.start_daemon(7.0);
-  usleep(300000);
-  const pid_t emulator = scene.start_emulator();
+  const auto [daemon, emulator] = scene.start_both(7.0);
   scene.receiver.pump_until(scene.start_s + 7.5);
   const int status = test::wait_program(daemon, 5.0);
   test::stop_program(emulator, SIGTERM);
@@ -191,10 +195,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
 
 TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and brought back") {
   Scene scene("faults");
-  const pid_t daemon = scene.start_daemon(14.0);
-  usleep(300000);
   // Reboot 4 s after the emulator starts; silent 1 s, then its saved (power-up) configuration.
-  pid_t emulator = scene.start_emulator({"--fault", "reboot:at=4", "--reboot-time", "1"});
+  auto [daemon, emulator] = scene.start_both(14.0, {"--fault", "reboot:at=4", "--reboot-time", "1"});
   scene.receiver.pump_until(scene.start_s + 9.5);
   test::stop_program(emulator, SIGTERM);  // the link vanishes
   scene.receiver.pump_until(scene.start_s + 10.5);
@@ -218,9 +220,7 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
 
 TEST_CASE("kill -9 while recording: the BVH reader reads every frame written before it") {
   Scene scene("kill");
-  const pid_t daemon = scene.start_daemon(0.0);
-  usleep(300000);
-  const pid_t emulator = scene.start_emulator();
+  const auto [daemon, emulator] = scene.start_both(0.0);
   scene.receiver.pump_until(scene.start_s + 6.0);
   test::stop_program(daemon, SIGKILL);
   test::stop_program(emulator, SIGTERM);

@@ -1,0 +1,16 @@
+// Counts every heap allocation of the process while counting is on, Eigen's included (they
+// bypass operator new): glibc malloc is interposed, or under AddressSanitizer (which owns
+// malloc) its allocator hook. Link counting_allocator.cpp into a suite to use it; keep the
+// counted section single-threaded.
+#pragma once
+
+namespace sparsecap::test {
+
+/// Starts counting from zero.
+void start_counting_allocations();
+/// Stops counting; returns the allocations seen since start.
+long stop_counting_allocations();
+/// How allocations are counted: "malloc" or "the sanitizer hook".
+const char* allocation_counting_method();
+
+}  // namespace sparsecap::test
