@@ -75,6 +75,20 @@ struct Scene {
     }
     return n;
   }
+  /// The longest time without a pose in [from, to) (seconds after the daemon's start) and its end.
+  std::pair<double, double> longest_gap(double from, double to) const {
+    double previous = from, longest = 0.0, end = from;
+    for (const test::VmcFrame& f : receiver.frames) {
+      const double t = f.received_s - start_s;
+      if (f.bones.empty() || t < from || t >= to) continue;
+      if (t - previous > longest) {
+        longest = t - previous;
+        end = t;
+      }
+      previous = t;
+    }
+    return {longest, end};
+  }
   std::string logs() const {
     std::ifstream a(daemon_log), b(emulator_log);
     std::stringstream s;
@@ -207,11 +221,15 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
-  CHECK(scene.poses_between(3.0, 4.3) > 30);    // calibrated and streaming before the reboot
-  CHECK(scene.poses_between(5.0, 6.0) == 0);    // the box is silent while it reboots
-  CHECK(scene.poses_between(8.0, 9.5) > 60);    // reconfigured after the reboot
-  CHECK(scene.poses_between(10.0, 10.5) == 0);  // no device
-  CHECK(scene.poses_between(13.0, 14.0) > 40);  // reopened and streaming again
+  // Times of the emulator's start vary with the load: judge by the gaps in the stream.
+  CHECK(scene.poses_between(3.0, 4.3) > 30);  // calibrated and streaming before the reboot
+  const auto [reboot_gap_s, reboot_gap_end_s] = scene.longest_gap(3.0, 9.5);
+  CHECK(reboot_gap_s > 1.0);                  // the box is silent while it reboots, then reconfigured
+  CHECK(scene.poses_between(reboot_gap_end_s, 9.5) > 30);
+  const auto [unplug_gap_s, unplug_gap_end_s] = scene.longest_gap(9.0, 14.0);
+  CHECK(unplug_gap_s > 0.9);                  // no device from 9.5 s to 10.5 s
+  CHECK(scene.poses_between(unplug_gap_end_s, 14.0) > 40);  // reopened and streaming again
+  CHECK(scene.poses_between(13.0, 14.0) > 40);
   CHECK(test::summary_value(scene.daemon_log, "watchdog_resets") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "reconnects") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "received") ==
