@@ -114,7 +114,7 @@ endif()
 # liblo server in the test, and the BVH take. Child processes and ptys: host builds only.
 if(NOT CMAKE_CROSSCOMPILING)
   add_executable(test_run_daemon test_run_daemon.cpp run_daemon_test_support.cpp suite_flags.cpp)
-  target_link_libraries(test_run_daemon PRIVATE sparsecap_test_main sparsecap_bake sparsecap::live sparsecap_liblo)
+  target_link_libraries(test_run_daemon PRIVATE sparsecap_test_main sparsecap_bake sparsecap_take_check sparsecap::live sparsecap_liblo)
   target_compile_definitions(test_run_daemon PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
                              SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
   add_dependencies(test_run_daemon sparsecap sparsecap-tool)

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <csignal>
 #include <fstream>
-#include <limits>
 #include <sstream>
 #include <thread>
 
@@ -15,7 +14,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/live/vmc_sender.h"
 
 extern char** environ;
@@ -119,81 +117,15 @@ void VmcReceiver::pump_until(double until_s) {
   while (now_s() < until_s) (void)lo_server_recv_noblock(static_cast<lo_server>(server_), 5);
 }
 
-VmcJoints vmc_joints(const Skeleton& skeleton) {
-  VmcJoints m;
-  std::vector<int> bone_of_joint(static_cast<std::size_t>(skeleton.joint_count()), -1);
-  for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
-    for (const auto& [joint, bone] : live::default_vmc_bone_map()) {
-      if (skeleton.name(j) != joint) continue;
-      int parent = -1;
-      for (JointIndex a = skeleton.parent(j); a >= 0 && parent < 0; a = skeleton.parent(a)) {
-        parent = bone_of_joint[static_cast<std::size_t>(a)];
-      }
-      bone_of_joint[static_cast<std::size_t>(j)] = static_cast<int>(m.bones.size());
-      m.bones.push_back(bone);
-      m.joints.push_back(j);
-      m.parent_bone.push_back(parent);
-    }
-  }
-  return m;
-}
-
-namespace {
-PelvisFramePositions in_pelvis_frame(const std::vector<Transform>& world) {
-  const Transform pelvis_from_world = world.front().inverse();
-  PelvisFramePositions out;
-  for (const Transform& t : world) out.push_back(pelvis_from_world * t.translation);
-  return out;
-}
-}  // namespace
-
-PelvisFramePositions positions_of_pose(const Skeleton& skeleton, const VmcJoints& map, const Pose& pose) {
-  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
-  ForwardKinematicsJob fk{&skeleton, &pose, world};
-  REQUIRE(fk.run() == Result::ok);
-  std::vector<Transform> mapped;
-  for (JointIndex j : map.joints) mapped.push_back(world[static_cast<std::size_t>(j)]);
-  return in_pelvis_frame(mapped);
-}
-
-bool positions_of_vmc(const VmcJoints& map, const VmcFrame& frame, PelvisFramePositions* out) {
+bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame, take_check::PelvisFramePositions* out) {
   std::vector<Transform> world;
-  for (std::size_t b = 0; b < map.bones.size(); ++b) {
-    const auto it = frame.bones.find(map.bones[b]);
+  for (std::size_t b = 0; b < joints.bones.size(); ++b) {
+    const auto it = frame.bones.find(joints.bones[b]);
     if (it == frame.bones.end()) return false;
-    world.push_back(map.parent_bone[b] < 0 ? it->second : world[static_cast<std::size_t>(map.parent_bone[b])] * it->second);
+    world.push_back(joints.parent[b] < 0 ? it->second : world[static_cast<std::size_t>(joints.parent[b])] * it->second);
   }
-  *out = in_pelvis_frame(world);
+  *out = take_check::in_pelvis_frame(world);
   return true;
-}
-
-std::vector<double> track_clip_errors(const std::vector<PelvisFramePositions>& clip,
-                                      const std::vector<PelvisFramePositions>& received) {
-  auto error = [&](std::size_t f, const PelvisFramePositions& r) {
-    double sum = 0.0;
-    for (std::size_t j = 0; j < r.size(); ++j) sum += (clip[f][j] - r[j]).norm();
-    return sum / static_cast<double>(r.size());
-  };
-  std::vector<double> errors;
-  std::size_t at = 0;
-  for (std::size_t i = 0; i < received.size(); ++i) {
-    double best = std::numeric_limits<double>::infinity();
-    std::size_t best_f = at;
-    const long n = static_cast<long>(clip.size());
-    const long from = i == 0 ? 0 : static_cast<long>(at) - 2;
-    const long to = i == 0 ? n - 1 : static_cast<long>(at) + 6;
-    for (long k = from; k <= to; ++k) {
-      const std::size_t f = static_cast<std::size_t>(((k % n) + n) % n);
-      const double e = error(f, received[i]);
-      if (e < best) {
-        best = e;
-        best_f = f;
-      }
-    }
-    at = best_f;
-    errors.push_back(best);
-  }
-  return errors;
 }
 
 }  // namespace sparsecap::test

@@ -13,6 +13,7 @@
 #include "sparsecap/core/math.h"
 #include "sparsecap/core/pose.h"
 #include "sparsecap/core/skeleton.h"
+#include "sparsecap/take_check/take_accuracy.h"
 
 namespace sparsecap::test {
 
@@ -52,25 +53,8 @@ class VmcReceiver {
   int port_ = 0;
 };
 
-/// Joint positions of every VMC-mapped joint in the pelvis (hip) frame, for comparing poses
-/// whatever the room placement and facing.
-using PelvisFramePositions = std::vector<Vec3>;
-
-/// The mapped joints of skeleton (default VMC map), parents first.
-struct VmcJoints {
-  std::vector<std::string> bones;
-  std::vector<JointIndex> joints;
-  std::vector<int> parent_bone;  ///< index into bones, -1 for the top
-};
-VmcJoints vmc_joints(const Skeleton& skeleton);
-PelvisFramePositions positions_of_pose(const Skeleton& skeleton, const VmcJoints& map, const Pose& pose);
-/// false when a bone is missing from the frame.
-bool positions_of_vmc(const VmcJoints& map, const VmcFrame& frame, PelvisFramePositions* out);
-
-/// Mean per-joint position error (metres) of each received pose against the clip frame it
-/// shows: the first is matched against every clip frame, each next one within a few frames
-/// after the previous match (the clip loops). Returns one error per pose.
-std::vector<double> track_clip_errors(const std::vector<PelvisFramePositions>& clip,
-                                      const std::vector<PelvisFramePositions>& received);
+/// Pelvis-frame positions of the body joints (parents first, as take_check::body_joints) from
+/// the bones of one frame; false when a bone is missing.
+bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame, take_check::PelvisFramePositions* out);
 
 }  // namespace sparsecap::test

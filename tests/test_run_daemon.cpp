@@ -16,6 +16,7 @@
 #include "../tools/bake/bake.h"
 #include "run_daemon_test_support.h"
 #include "sparsecap/tools/bvh.h"
+#include "sparsecap/take_check/take_accuracy.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
 #include "test_support.h"
@@ -97,20 +98,6 @@ struct Scene {
   }
 };
 
-/// The clip's poses as pelvis-frame joint positions.
-std::vector<test::PelvisFramePositions> clip_positions(const test::VmcJoints& map, Skeleton* out_skeleton) {
-  const tools::BvhReadResult read = tools::read_bvh_file(Scene::clip());
-  REQUIRE(read.ok());
-  REQUIRE(tools::bvh_to_skeleton(read.clip, 0.01f, *out_skeleton) == Result::ok);
-  std::vector<test::PelvisFramePositions> out;
-  Pose pose;
-  for (int f = 0; f < read.clip.frame_count; ++f) {
-    REQUIRE(tools::bvh_frame_to_pose(read.clip, f, 0.01f, pose) == Result::ok);
-    out.push_back(test::positions_of_pose(*out_skeleton, map, pose));
-  }
-  return out;
-}
-
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0.0 : v[v.size() / 2];
@@ -145,28 +132,27 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   CHECK(static_cast<double>(scene.receiver.frames.size()) >= 0.99 * received);
 
   // The received poses show the clip.
-  Skeleton skeleton;
-  const test::VmcJoints map = test::vmc_joints([] {
+  const std::vector<take_check::PelvisFramePositions> clip = take_check::bvh_positions(Scene::clip(), false);
+  const take_check::BodyJoints joints = take_check::body_joints([] {
     Skeleton s;
     const tools::BvhReadResult r = tools::read_bvh_file(Scene::clip());
     REQUIRE(tools::bvh_to_skeleton(r.clip, 0.01f, s) == Result::ok);
     return s;
   }());
-  REQUIRE(map.bones.size() == 19);
-  const std::vector<test::PelvisFramePositions> clip = clip_positions(map, &skeleton);
-  std::vector<test::PelvisFramePositions> vmc;
+  REQUIRE(joints.bones.size() == 19);
+  std::vector<take_check::PelvisFramePositions> vmc;
   std::vector<double> vmc_times;
   for (const test::VmcFrame& f : scene.receiver.frames) {
-    test::PelvisFramePositions p;
+    take_check::PelvisFramePositions p;
     if (!f.bones.empty()) {
       CHECK(f.calibration_state == 3);
-      REQUIRE(test::positions_of_vmc(map, f, &p));
+      REQUIRE(test::positions_of_vmc(joints, f, &p));
       vmc.push_back(p);
       vmc_times.push_back(f.received_s - scene.start_s);
     }
   }
   REQUIRE(vmc.size() > 150);
-  const std::vector<double> vmc_errors = test::track_clip_errors(clip, vmc);
+  const std::vector<double> vmc_errors = take_check::track_clip_errors(clip, vmc);
   // The motion: after the emulator's T-pose hold (3 s from its start, 0.3 s after the daemon's)
   // and its 0.5 s blend into the clip.
   std::vector<double> motion_errors;
@@ -187,15 +173,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(take.ok());
   CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
   CHECK(take.clip.frame_count == recorded);
-  Skeleton take_skeleton;
-  REQUIRE(tools::bvh_to_skeleton(take.clip, 0.01f, take_skeleton) == Result::ok);
-  std::vector<test::PelvisFramePositions> recorded_positions;
-  Pose pose;
-  for (int f = 0; f < take.clip.frame_count; ++f) {
-    REQUIRE(tools::bvh_frame_to_pose(take.clip, f, 0.01f, pose) == Result::ok);
-    recorded_positions.push_back(test::positions_of_pose(take_skeleton, map, pose));
-  }
-  const std::vector<double> take_errors = test::track_clip_errors(clip, recorded_positions);
+  const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
+  const std::vector<double> take_errors = take_check::track_clip_errors(clip, recorded_positions);
   MESSAGE("BVH take: " << take.clip.frame_count << " frames, median " << 100 * median(take_errors) << " cm");
   CHECK(median(take_errors) < 0.05);
   // Frame by frame, the take and the stream agree (same pose, 1 mm: decimal text and floats).

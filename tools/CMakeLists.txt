@@ -8,6 +8,7 @@ add_subdirectory(bake)
 add_subdirectory(eval)
 add_subdirectory(sim)
 add_subdirectory(is900_emulator)
+add_subdirectory(take_check)
 
 add_executable(sparsecap-tool
   cli/main.cpp
@@ -22,3 +23,6 @@ target_link_libraries(sparsecap-tool PRIVATE sparsecap::platform)
 # sparsecap-tool sim-is900 (IS-900 tracker emulator on a pty).
 target_sources(sparsecap-tool PRIVATE cli/cmd_sim_is900.cpp)
 target_link_libraries(sparsecap-tool PRIVATE sparsecap_is900_emulator)
+# sparsecap-tool take-accuracy (a live take against the clip the trackers played).
+target_sources(sparsecap-tool PRIVATE cli/cmd_take_accuracy.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_take_check)
