@@ -1,22 +1,43 @@
 #!/usr/bin/env bash
-# The README's main command. For now: installs packages, builds the release tree and prints
-# what sparsecap-tool bvh-info reads from a shared motion capture clip (default:
-# cmu-daz/135/martial_04.bvh). Later issues turn this into the live capture demo.
-# Usage: scripts/demo.sh [FILE.bvh...]
+# The README's main command: the live capture chain on this machine. Installs packages, builds,
+# starts the IS-900 emulator on a pseudo-terminal playing a motion clip (a shared CMU clip, or
+# motion the project makes itself without ../shared: scripts/live-common.sh), runs
+# `sparsecap run` against it for a few seconds with a real VMC receiver (liblo's oscdump)
+# listening, then prints the rate, the latency and the accuracy against the clip it played,
+# and leaves the recorded take.
+# Usage: scripts/demo.sh   Environment: DEMO_SECONDS (default 10), DEMO_TAKE (default
+# build/demo-take.bvh), SPARSECAP_SKIP_INSTALL=1, BUILD_ROOT (default build/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/live-common.sh
 if [ "${SPARSECAP_SKIP_INSTALL:-0}" != 1 ]; then
   bash scripts/install-deps.sh
 fi
 build=${BUILD_ROOT:-build}/release
-cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build" -j "$(nproc)" --target sparsecap-tool
-clips=("$@")
-if [ ${#clips[@]} -eq 0 ]; then
-  if [ ! -d ../shared/mocap ]; then
-    echo "demo.sh: ../shared/mocap not found; pass a BVH file: scripts/demo.sh FILE.bvh" >&2
-    exit 1
-  fi
-  clips=(../shared/mocap/cmu-daz/135/martial_04.bvh)
-fi
-"$build/tools/sparsecap-tool" bvh-info "${clips[@]}"
+seconds=${DEMO_SECONDS:-10}
+take=${DEMO_TAKE:-${BUILD_ROOT:-build}/demo-take.bvh}
+live_build "$build"
+work=$(mktemp -d)
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; rm -rf "$work"; }
+trap cleanup EXIT
+live_prepare "$build" "$work"
+echo "demo: $LIVE_MOTION"
+
+port=$(( 39539 + RANDOM % 1000 ))
+oscdump "$port" >"$work/osc.log" 2>&1 & pids+=($!)
+# The daemon first: it waits for the port to appear, as it would for a box being switched on.
+(sleep 0.3; exec "$build/tools/sparsecap-tool" sim-is900 --clip "$LIVE_CLIP" --link "$work/is900" --seed 11 --tpose-hold 3 \
+  >"$work/sim.log" 2>&1) & pids+=($!)
+"$build/sparsecap" run --db "$LIVE_DB" --port "$work/is900" --vmc "127.0.0.1:$port" --record "$take" \
+  --seconds "$seconds" --no-mlock | tee "$work/run.log"
+sleep 0.2
+
+echo
+echo "demo: rate $(live_summary "$work/run.log" rate_hz) Hz (frame sets received and reconstructed);" \
+  "latency (receive -> VMC sent and recorded) mean $(live_summary "$work/run.log" latency_mean_ms) ms," \
+  "max $(live_summary "$work/run.log" latency_max_ms) ms"
+echo "demo: VMC receiver (oscdump on UDP $port) got $(grep -c '/VMC/Ext/T' "$work/osc.log" || true) bundles," \
+  "$(grep -c '"Hips"' "$work/osc.log" || true) with a pose"
+"$build/tools/sparsecap-tool" take-accuracy --clip "$LIVE_CLIP" --take "$take"
+echo "demo: the take is $take ($(live_summary "$work/run.log" recorded) frames; open it in Blender or: $build/tools/sparsecap-tool bvh-info $take)"

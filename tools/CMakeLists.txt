@@ -26,3 +26,6 @@ target_link_libraries(sparsecap-tool PRIVATE sparsecap_is900_emulator)
 # sparsecap-tool take-accuracy (a live take against the clip the trackers played).
 target_sources(sparsecap-tool PRIVATE cli/cmd_take_accuracy.cpp)
 target_link_libraries(sparsecap-tool PRIVATE sparsecap_take_check)
+# sparsecap-tool synth-clip (motion the project makes itself, for the demo without ../shared).
+target_sources(sparsecap-tool PRIVATE cli/cmd_synth_clip.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_sim)

@@ -15,6 +15,7 @@ void add_bake_command(CLI::App& app, int& exit_status);
 void add_eval_command(CLI::App& app, int& exit_status);
 void add_sim_is900_command(CLI::App& app, int& exit_status);
 void add_take_accuracy_command(CLI::App& app, int& exit_status);
+void add_synth_clip_command(CLI::App& app, int& exit_status);
 
 /// Runs a subcommand's body: its exit status, or 1 after printing "sparsecap-tool NAME: what"
 /// when it throws.

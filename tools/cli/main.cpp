@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   sparsecap::cli::add_eval_command(app, exit_status);
   sparsecap::cli::add_sim_is900_command(app, exit_status);
   sparsecap::cli::add_take_accuracy_command(app, exit_status);
+  sparsecap::cli::add_synth_clip_command(app, exit_status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

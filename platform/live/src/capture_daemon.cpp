@@ -111,11 +111,13 @@ VmcCalibrationState vmc_state(TPoseState s) {
 
 void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) {
   const double processed = static_cast<double>(c.reconstructed + c.before_calibration);
+  const double span = c.last_frame_s - c.first_frame_s;
   std::printf(
-      "sparsecap run: summary: seconds=%.1f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
+      "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
       "reconstruct_failures=%llu streamed=%llu streamed_poses=%llu stream_errors=%llu recorded=%llu record_errors=%llu "
       "latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
-      seconds, static_cast<unsigned long long>(c.received), static_cast<unsigned long long>(c.superseded),
+      seconds, c.received > 1 && span > 0.0 ? static_cast<double>(c.received - 1) / span : 0.0,
+      static_cast<unsigned long long>(c.received), static_cast<unsigned long long>(c.superseded),
       static_cast<unsigned long long>(c.before_calibration), static_cast<unsigned long long>(c.reconstructed),
       static_cast<unsigned long long>(c.reconstruct_failures), static_cast<unsigned long long>(c.streamed),
       static_cast<unsigned long long>(c.streamed_poses), static_cast<unsigned long long>(c.stream_errors),
@@ -221,8 +223,9 @@ int run_capture_daemon(const RunConfig& config) {
     c.watchdog_resets = s.watchdog_resets;
     c.bringups = s.bringups;
     if (r == Result::ok) {
-      ++c.received;
       const TrackerFrame& f = frame.frame;
+      if (c.received++ == 0) c.first_frame_s = f.time_s;
+      c.last_frame_s = f.time_s;
       bool sent_pose = false;
       if (!calibrated) {
         ++c.before_calibration;

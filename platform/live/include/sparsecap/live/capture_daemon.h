@@ -25,6 +25,7 @@ struct RunCounters {
   std::uint64_t recorded = 0;           ///< BVH frame lines written
   std::uint64_t record_errors = 0;
   double latency_sum_s = 0.0, latency_max_s = 0.0;  ///< receive -> sent and recorded
+  double first_frame_s = 0.0, last_frame_s = 0.0;   ///< receive times (rate = received frames over them)
   std::uint64_t reconnects = 0, watchdog_resets = 0, bringups = 0;
 };
 
