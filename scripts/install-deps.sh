@@ -17,10 +17,14 @@ apt-get -o DPkg::Lock::Timeout=600 update -qq
 host_packages=(
   cmake ninja-build g++ clang libclang-rt-14-dev pkg-config
   libeigen3-dev libnanoflann-dev doctest-dev libcli11-dev libserialport-dev
+  liblo-dev liblo-tools libtomlplusplus-dev
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
   valgrind python3
 )
-target_packages=(libserialport-dev:arm64 libserialport-dev:armhf)
+# liblo-dev cannot be installed for two architectures at once: a cross build takes the host's
+# (architecture-independent) liblo headers and the target's liblo7 library.
+target_packages=(libserialport-dev:arm64 libserialport-dev:armhf liblo7:arm64 liblo7:armhf
+                 libtomlplusplus-dev:arm64 libtomlplusplus-dev:armhf)
 
 apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends "${host_packages[@]}" "${target_packages[@]}" >/dev/null
 echo "install-deps.sh: packages installed"

@@ -2,7 +2,7 @@
 # the live chain and picks the motion the emulator plays and the database the daemon uses.
 #   live_build BUILD_DIR          configure (Release) when needed, build sparsecap and sparsecap-tool
 #   live_prepare BUILD_DIR WORK   sets LIVE_CLIP, LIVE_DB and LIVE_MOTION (a description):
-#     with ../shared/mocap: the clip cmu-daz/088/88_11.bvh (test B of the evaluation) and a
+#     with the shared motion capture ($SPARSECAP_SHARED/mocap, default ../shared/mocap): the clip cmu-daz/088/88_11.bvh (test B of the evaluation) and a
 #     database of cmu-daz/088/88_0* (which leaves it out);
 #     without: motion the project makes itself, `sparsecap-tool synth-clip` (a 120 s clip, seed
 #     1, baked into the database; a different 60 s clip, seed 2, played).
@@ -16,17 +16,17 @@ live_build() {
 }
 
 live_prepare() {
-  local build=$1 work=$2 tool=$1/tools/sparsecap-tool
-  if [ -f ../shared/mocap/clips.tsv ]; then
-    LIVE_CLIP=../shared/mocap/cmu-daz/088/88_11.bvh
+  local build=$1 work=$2 tool=$1/tools/sparsecap-tool mocap=${SPARSECAP_SHARED:-../shared}/mocap
+  if [ -f "$mocap/clips.tsv" ]; then
+    LIVE_CLIP=$mocap/cmu-daz/088/88_11.bvh
     LIVE_MOTION="shared clip cmu-daz/088/88_11.bvh, database cmu-daz/088/88_0*"
-    "$tool" bake -o "$work/db.blob" --manifest ../shared/mocap/clips.tsv --include 'cmu-daz/088/88_0*' >/dev/null
+    "$tool" bake -o "$work/db.blob" --manifest "$mocap/clips.tsv" --include 'cmu-daz/088/88_0*' >/dev/null 2>&1
   else
     LIVE_CLIP=$work/synth-play.bvh
     LIVE_MOTION="synthetic motion (no ../shared/mocap): sparsecap-tool synth-clip, database seed 1, played seed 2"
     "$tool" synth-clip -o "$work/synth-db.bvh" --seconds 120 --seed 1 >/dev/null
     "$tool" synth-clip -o "$LIVE_CLIP" --seconds 60 --seed 2 >/dev/null
-    "$tool" bake -o "$work/db.blob" --tpose --fps 60 --units cm "$work/synth-db.bvh" >/dev/null
+    "$tool" bake -o "$work/db.blob" --tpose --fps 60 --units cm "$work/synth-db.bvh" >/dev/null 2>&1
   fi
   LIVE_DB=$work/db.blob
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command of the README and of CI: installs packages, then configures, builds and runs
 # every test suite in each configuration the product ships in:
-#   release  g++ Release build, all tests
+#   release  g++ Release build, all tests, then a 2-minute soak of the live chain
 #   asan     g++ with -fsanitize=address,undefined, all tests
 #   aarch64  cross build for 64-bit ARM boards, all tests under qemu-aarch64
 #   armhf    cross build for 32-bit ARM boards: the runtime libraries and the `sparsecap` program
@@ -48,7 +48,9 @@ for config in "${configs[@]}"; do
   case $config in
     release)
       configure_build release -DCMAKE_BUILD_TYPE=Release
-      run_ctest release ;;
+      run_ctest release
+      step "soak: 2 minutes of the live chain (scripts/soak.sh)"
+      BUILD_DIR="$build_root/release" LIVE_JOBS="$jobs" bash scripts/soak.sh 2 ;;
     asan)
       # Release flags keep the sanitized build and its run short; -g only costs time here.
       configure_build asan -DCMAKE_BUILD_TYPE=Release -DSPARSECAP_SANITIZE=address,undefined
