@@ -134,3 +134,4 @@ endif()
 # The daemon's streaming path allocates nothing: parser, driver read loop, VMC send, BVH write.
 sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
+sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
