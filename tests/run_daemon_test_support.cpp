@@ -111,6 +111,20 @@ VmcReceiver::VmcReceiver() {
   lo_server_add_method(s, "/VMC/Ext/Bone/Pos", "sfffffff", on_bone, this);
 }
 
+int VmcReceiver::pump_until_exit(pid_t pid, double timeout_s) {
+  const double end = now_s() + timeout_s;
+  int status = 0;
+  while (now_s() < end) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) {
+      pump_until(now_s() + 0.1);  // what is still in the socket
+      return status;
+    }
+    (void)lo_server_recv_noblock(static_cast<lo_server>(server_), 5);
+  }
+  stop_program(pid, SIGKILL);
+  return -1;
+}
+
 VmcReceiver::~VmcReceiver() { lo_server_free(static_cast<lo_server>(server_)); }
 
 void VmcReceiver::pump_until(double until_s) {

@@ -46,6 +46,8 @@ class VmcReceiver {
   int port() const { return port_; }
   /// Receives until now_s() reaches until_s.
   void pump_until(double until_s);
+  /// Receives until process pid exits (its wait status) or timeout_s passes (-1; then killed).
+  int pump_until_exit(pid_t pid, double timeout_s);
   std::vector<VmcFrame> frames;
 
  private:

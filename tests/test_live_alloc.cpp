@@ -195,7 +195,7 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   const std::string path =
       (std::filesystem::temp_directory_path() / ("sparsecap_live_alloc_" + std::to_string(::getpid()) + ".bvh")).string();
   live::BvhRecorder recorder;
-  REQUIRE(recorder.open(path, skeleton, 1.0 / 60.0, 0.5) == "");
+  REQUIRE(recorder.open(path, skeleton, 1.0 / 60.0, 0.5, live::BvhRecorder::SyncMode::in_frame_loop) == "");
   Pose pose = Pose::rest(skeleton);
   int sent = 0;
   test::start_counting_allocations();

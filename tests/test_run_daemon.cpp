@@ -49,17 +49,20 @@ struct Scene {
   static std::filesystem::path clip() { return test::mocap_dir() / "cmu-daz/088/88_11.bvh"; }
 
   pid_t start_daemon(double seconds) {
-    start_s = test::now_s();
     return test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
                                 "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
                                 std::to_string(seconds), "--status", "on", "--no-mlock"},
                                daemon_log);
   }
-  /// The daemon, then 0.3 s later the emulator (the daemon waits for the port to appear).
+  /// The emulator, then the daemon once the link exists (so that the T-pose hold, which starts
+  /// with the emulator, does not depend on the daemon's reconnect backoff on a loaded machine).
+  /// start_s, the origin of every time in the checks, is the emulator's start.
   std::pair<pid_t, pid_t> start_both(double seconds, const std::vector<std::string>& emulator_args = {}) {
-    const pid_t daemon = start_daemon(seconds);
-    usleep(300000);
-    return {daemon, start_emulator(emulator_args)};
+    start_s = test::now_s();
+    const pid_t emulator = start_emulator(emulator_args);
+    while (!std::filesystem::is_symlink(link) && test::now_s() < start_s + 20.0) usleep(20000);
+    REQUIRE(std::filesystem::is_symlink(link));
+    return {start_daemon(seconds), emulator};
   }
   pid_t start_emulator(const std::vector<std::string>& extra = {}) {
     std::vector<std::string> args = {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", clip().string(), "--link", link.string(),
@@ -67,7 +70,7 @@ struct Scene {
     args.insert(args.end(), extra.begin(), extra.end());
     return test::spawn_program(args, emulator_log);
   }
-  /// Received pose frames whose arrival lies in [from, to) seconds after the daemon started.
+  /// Received pose frames whose arrival lies in [from, to) seconds after start_s.
   int poses_between(double from, double to) const {
     int n = 0;
     for (const test::VmcFrame& f : receiver.frames) {
@@ -76,7 +79,7 @@ struct Scene {
     }
     return n;
   }
-  /// The longest time without a pose in [from, to) (seconds after the daemon's start) and its end.
+  /// The longest time without a pose in [from, to) (seconds after start_s) and its end.
   std::pair<double, double> longest_gap(double from, double to) const {
     double previous = from, longest = 0.0, end = from;
     for (const test::VmcFrame& f : receiver.frames) {
@@ -109,8 +112,7 @@ double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumu
 TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
   Scene scene("accuracy");
   const auto [daemon, emulator] = scene.start_both(7.0);
-  scene.receiver.pump_until(scene.start_s + 7.5);
-  const int status = test::wait_program(daemon, 5.0);
+  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
@@ -153,11 +155,10 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   }
   REQUIRE(vmc.size() > 150);
   const std::vector<double> vmc_errors = take_check::track_clip_errors(clip, vmc);
-  // The motion: after the emulator's T-pose hold (3 s from its start, 0.3 s after the daemon's)
-  // and its 0.5 s blend into the clip.
+  // The motion: after the emulator's T-pose hold (3 s from its start) and its 0.5 s blend.
   std::vector<double> motion_errors;
   for (std::size_t i = 0; i < vmc.size(); ++i) {
-    if (vmc_times[i] > 3.9) motion_errors.push_back(vmc_errors[i]);
+    if (vmc_times[i] > 4.0) motion_errors.push_back(vmc_errors[i]);
   }
   REQUIRE(motion_errors.size() > 120);
   MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
@@ -194,14 +195,13 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   test::stop_program(emulator, SIGTERM);  // the link vanishes
   scene.receiver.pump_until(scene.start_s + 10.5);
   emulator = scene.start_emulator();  // and comes back on the same path
-  scene.receiver.pump_until(scene.start_s + 14.5);
-  const int status = test::wait_program(daemon, 5.0);
+  const int status = scene.receiver.pump_until_exit(daemon, 10.0);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
   // Times of the emulator's start vary with the load: judge by the gaps in the stream.
-  CHECK(scene.poses_between(3.0, 4.3) > 30);  // calibrated and streaming before the reboot
+  CHECK(scene.poses_between(2.8, 4.0) > 30);  // calibrated and streaming before the reboot
   const auto [reboot_gap_s, reboot_gap_end_s] = scene.longest_gap(3.0, 9.5);
   CHECK(reboot_gap_s > 1.0);                  // the box is silent while it reboots, then reconfigured
   CHECK(scene.poses_between(reboot_gap_end_s, 9.5) > 30);

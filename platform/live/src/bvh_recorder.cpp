@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <chrono>
 #include <functional>
 
 #include <fcntl.h>
@@ -44,8 +45,10 @@ char* put_value(char* at, char* end, float value, char separator) {
 
 BvhRecorder::~BvhRecorder() { close(); }
 
-std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s) {
+std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s,
+                              SyncMode mode) {
   close();
+  mode_ = mode;
   if (skeleton.joint_count() < 1) return "the skeleton has no joints";
   if (!(frame_time_s > 0.0) || !(sync_interval_s > 0.0)) return "frame time and sync interval must be positive";
   skeleton_ = &skeleton;
@@ -98,6 +101,15 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
     fd_ = -1;
     return why;
   }
+  if (mode_ == SyncMode::background) {
+    stop_ = false;
+    sync_thread_ = std::thread([this] {
+      std::unique_lock lock(stop_mutex_);
+      while (!stop_cv_.wait_for(lock, std::chrono::duration<double>(sync_interval_s_), [this] { return stop_; })) {
+        (void)sync();
+      }
+    });
+  }
   return "";
 }
 
@@ -119,6 +131,7 @@ Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
     return Result::io_error;
   }
   ++frames_;
+  if (mode_ == SyncMode::background) return Result::ok;
   if (last_sync_s_ < 0.0) last_sync_s_ = now_s;
   if (now_s - last_sync_s_ >= sync_interval_s_) {
     last_sync_s_ = now_s;
@@ -129,22 +142,35 @@ Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
 
 Result BvhRecorder::sync() {
   if (fd_ < 0) return Result::invalid_argument;
-  if (synced_frames_ == frames_) return Result::ok;
+  std::lock_guard lock(sync_mutex_);
+  // The lines first, then the count that covers them (on disk at the next sync, or at close):
+  // the count on disk never exceeds the lines on disk.
+  const std::uint64_t frames = frames_.load();
+  if (synced_frames_ == frames) return Result::ok;
   char field[kFramesFieldWidth + 1];
-  std::snprintf(field, sizeof field, "%*llu", kFramesFieldWidth, static_cast<unsigned long long>(frames_));
-  if (::pwrite(fd_, field, kFramesFieldWidth, static_cast<off_t>(frames_field_offset_)) != kFramesFieldWidth ||
-      ::fdatasync(fd_) != 0) {
+  std::snprintf(field, sizeof field, "%*llu", kFramesFieldWidth, static_cast<unsigned long long>(frames));
+  if (::fdatasync(fd_) != 0 ||
+      ::pwrite(fd_, field, kFramesFieldWidth, static_cast<off_t>(frames_field_offset_)) != kFramesFieldWidth) {
     ++write_errors_;
     return Result::io_error;
   }
-  synced_frames_ = frames_;
+  synced_frames_ = frames;
   ++syncs_;
   return Result::ok;
 }
 
 void BvhRecorder::close() {
+  if (sync_thread_.joinable()) {
+    {
+      std::lock_guard lock(stop_mutex_);
+      stop_ = true;
+    }
+    stop_cv_.notify_all();
+    sync_thread_.join();
+  }
   if (fd_ < 0) return;
   (void)sync();
+  (void)::fdatasync(fd_);  // the final count
   ::close(fd_);
   fd_ = -1;
 }

@@ -7,15 +7,22 @@
 //     (kill -9, a crash);
 //   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
 //     in place with the count so far and the file is fdatasync'ed: a power cut loses at most the
-//     frames of the last interval, and leaves at most one incomplete last line;
+//     frames of the last interval, and leaves at most one incomplete last line. With
+//     SyncMode::background a thread of the recorder does this (an fdatasync can take hundreds of
+//     milliseconds on a busy SD card; the frame loop must not wait for it); with
+//     SyncMode::in_frame_loop write_frame() does it itself (no thread);
 //   - a reader must trust the frame lines over the count and drop an incomplete last line
 //     (tools/bvh BvhReadOptions::trust_frame_lines); close() writes the exact count, so a take
 //     that ended cleanly reads with any BVH reader.
 // Positions are written in centimetres (the cmu-daz unit). write_frame() never allocates.
 #pragma once
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "sparsecap/core/pose.h"
@@ -26,6 +33,9 @@ namespace sparsecap::live {
 
 class BvhRecorder {
  public:
+  /// Who runs the periodic sync.
+  enum class SyncMode { background, in_frame_loop };
+
   /// Digits of the Frames: field: room for 10^10 - 1 frames (over a year at 240 Hz).
   static constexpr int kFramesFieldWidth = 10;
 
@@ -37,20 +47,21 @@ class BvhRecorder {
   /// Creates (replaces) the file and writes the header of skeleton (which must outlive the
   /// recorder) with the given frame time. Returns "" or why it failed (the file cannot be
   /// created or written, frame time or interval not positive, no joints).
-  std::string open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s);
+  std::string open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s,
+                   SyncMode mode = SyncMode::background);
   /// Appends one frame (a pose of the skeleton) at monotonic time now_s, and syncs when the
   /// interval has passed. io_error when the write failed (the frame is not counted; the take
   /// stays readable up to the previous frame), invalid_argument when not open.
   [[nodiscard]] Result write_frame(const Pose& pose, double now_s);
   /// Writes the count and syncs now. io_error when that failed.
   [[nodiscard]] Result sync();
-  /// sync() and close; harmless when not open.
+  /// Stops the sync thread, sync() and close; harmless when not open.
   void close();
 
   bool is_open() const { return fd_ >= 0; }
-  std::uint64_t frames_written() const { return frames_; }
-  std::uint64_t write_errors() const { return write_errors_; }
-  std::uint64_t syncs() const { return syncs_; }
+  std::uint64_t frames_written() const { return frames_.load(); }
+  std::uint64_t write_errors() const { return write_errors_.load(); }
+  std::uint64_t syncs() const { return syncs_.load(); }
 
  private:
   const Skeleton* skeleton_ = nullptr;
@@ -60,7 +71,14 @@ class BvhRecorder {
   std::uint64_t frames_field_offset_ = 0;
   double sync_interval_s_ = 0.5;
   double last_sync_s_ = -1.0;
-  std::uint64_t frames_ = 0, synced_frames_ = ~0ull, write_errors_ = 0, syncs_ = 0;
+  SyncMode mode_ = SyncMode::background;
+  std::atomic<std::uint64_t> frames_{0}, write_errors_{0}, syncs_{0};
+  std::uint64_t synced_frames_ = ~0ull;
+  std::mutex sync_mutex_;  ///< sync() from the thread and from close()
+  std::mutex stop_mutex_;
+  std::condition_variable stop_cv_;
+  bool stop_ = false;
+  std::thread sync_thread_;
 };
 
 }  // namespace sparsecap::live
