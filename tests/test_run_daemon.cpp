@@ -187,14 +187,16 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   CHECK(worst < 0.001);
 }
 
-TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and brought back") {
+TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and brought back; SIGTERM ends cleanly") {
   Scene scene("faults");
   // Reboot 4 s after the emulator starts; silent 1 s, then its saved (power-up) configuration.
-  auto [daemon, emulator] = scene.start_both(14.0, {"--fault", "reboot:at=4", "--reboot-time", "1"});
+  auto [daemon, emulator] = scene.start_both(0.0, {"--fault", "reboot:at=4", "--reboot-time", "1"});
   scene.receiver.pump_until(scene.start_s + 9.5);
   test::stop_program(emulator, SIGTERM);  // the link vanishes
   scene.receiver.pump_until(scene.start_s + 10.5);
   emulator = scene.start_emulator();  // and comes back on the same path
+  scene.receiver.pump_until(scene.start_s + 14.5);
+  ::kill(daemon, SIGTERM);  // as systemd stops it
   const int status = scene.receiver.pump_until_exit(daemon, 10.0);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
@@ -209,6 +211,13 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   CHECK(unplug_gap_s > 0.9);                  // no device from 9.5 s to 10.5 s
   CHECK(scene.poses_between(unplug_gap_end_s, 14.0) > 40);  // reopened and streaming again
   CHECK(scene.poses_between(13.0, 14.0) > 40);
+  // The take was closed: the count is exact.
+  tools::BvhReadOptions options;
+  options.trust_frame_lines = true;
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take, options);
+  REQUIRE(take.ok());
+  CHECK(take.header_frame_count == take.clip.frame_count);
+  CHECK(take.clip.frame_count == test::summary_value(scene.daemon_log, "recorded"));
   CHECK(test::summary_value(scene.daemon_log, "watchdog_resets") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "reconnects") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "received") ==
