@@ -49,14 +49,10 @@ Quat to_unity_rotation(const Quat& q) { return Quat(q.w(), -q.x(), -q.y(), q.z()
 VmcSender::~VmcSender() { release(); }
 
 void VmcSender::release() {
-  // The bundles reference the messages; free them first, then the messages.
-  if (pose_bundle_ != nullptr) lo_bundle_free(as_bundle(pose_bundle_));
-  if (status_bundle_ != nullptr) lo_bundle_free(as_bundle(status_bundle_));
-  for (Bone& b : bones_) {
-    if (b.message != nullptr) lo_message_free(as_message(b.message));
-  }
-  for (void* m : {time_message_, ok_message_, root_message_}) {
-    if (m != nullptr) lo_message_free(as_message(m));
+  // A bundle holds a reference to each of its messages and a copy of each path:
+  // lo_bundle_free_recursive drops both, and frees a message with its last reference.
+  for (void* bundle : {pose_bundle_, status_bundle_}) {
+    if (bundle != nullptr) lo_bundle_free_recursive(as_bundle(bundle));
   }
   if (socket_ >= 0) ::close(socket_);
   bones_.clear();
