@@ -1,6 +1,8 @@
 #include "sparsecap/live/capture_daemon.h"
 
+#include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <csignal>
 #include <cstdio>

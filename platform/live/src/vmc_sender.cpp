@@ -124,12 +124,12 @@ std::string VmcSender::init(const Skeleton& skeleton, const std::vector<std::pai
     return "VMC target " + host + ":" + service + ": " + ::gai_strerror(e);
   }
   socket_ = ::socket(found->ai_family, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  if (socket_ < 0 || found->ai_addrlen > address_.size()) {
+  if (socket_ < 0 || found->ai_addrlen > sizeof address_) {
     ::freeaddrinfo(found);
     return std::string("VMC socket: ") + std::strerror(errno);
   }
-  std::memcpy(address_.data(), found->ai_addr, found->ai_addrlen);
-  address_length_ = static_cast<unsigned>(found->ai_addrlen);
+  std::memcpy(&address_, found->ai_addr, found->ai_addrlen);
+  address_length_ = found->ai_addrlen;
   ::freeaddrinfo(found);
   return "";
 }
@@ -157,7 +157,7 @@ Result VmcSender::send_bundle(void* bundle, std::size_t length) {
     return Result::io_error;
   }
   const ssize_t sent = ::sendto(socket_, buffer_.data(), size, MSG_DONTWAIT,
-                                reinterpret_cast<const sockaddr*>(address_.data()), address_length_);
+                                reinterpret_cast<const sockaddr*>(&address_), address_length_);
   if (sent != static_cast<ssize_t>(size)) {
     ++send_errors_;
     return Result::io_error;

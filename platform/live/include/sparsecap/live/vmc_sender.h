@@ -15,6 +15,8 @@
 #include <utility>
 #include <vector>
 
+#include <sys/socket.h>
+
 #include "sparsecap/core/limits.h"
 #include "sparsecap/core/pose.h"
 #include "sparsecap/core/result.h"
@@ -82,8 +84,8 @@ class VmcSender {
   std::size_t status_length_ = 0, pose_length_ = 0;
   std::vector<std::uint8_t> buffer_;
   int socket_ = -1;
-  std::array<std::uint8_t, 128> address_{};  ///< sockaddr_storage
-  unsigned address_length_ = 0;
+  sockaddr_storage address_{};
+  socklen_t address_length_ = 0;
   std::uint64_t bundles_sent_ = 0, send_errors_ = 0;
 };
 
