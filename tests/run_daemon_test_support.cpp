@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <csignal>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -72,27 +73,41 @@ namespace {
 
 VmcReceiver* as_receiver(void* data) { return static_cast<VmcReceiver*>(data); }
 
+/// liblo's argument pointers are 4-byte aligned, its lo_arg union 8: copy the bytes out.
+float arg_float(const lo_arg* a) {
+  float v;
+  std::memcpy(&v, static_cast<const void*>(a), sizeof v);
+  return v;
+}
+std::int32_t arg_int(const lo_arg* a) {
+  std::int32_t v;
+  std::memcpy(&v, static_cast<const void*>(a), sizeof v);
+  return v;
+}
+
 int on_time(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
   VmcFrame f;
   f.received_s = now_s();
-  f.time_s = argv[0]->f;
+  f.time_s = arg_float(argv[0]);
   as_receiver(data)->frames.push_back(f);
   return 0;
 }
 int on_ok(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
   auto& frames = as_receiver(data)->frames;
   if (!frames.empty()) {
-    frames.back().calibration_state = argv[1]->i;
-    frames.back().tracking = argv[3]->i;
+    frames.back().calibration_state = arg_int(argv[1]);
+    frames.back().tracking = arg_int(argv[3]);
   }
   return 0;
 }
 int on_bone(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
   auto& frames = as_receiver(data)->frames;
   if (frames.empty()) return 0;
-  const Vec3 p = live::to_unity_position(Vec3(argv[1]->f, argv[2]->f, argv[3]->f));
-  const Quat q = live::to_unity_rotation(Quat(argv[7]->f, argv[4]->f, argv[5]->f, argv[6]->f));
-  frames.back().bones[&argv[0]->s] = Transform{q.normalized(), p};
+  float v[8];
+  for (int i = 1; i < 8; ++i) v[i] = arg_float(argv[i]);
+  const Vec3 p = live::to_unity_position(Vec3(v[1], v[2], v[3]));
+  const Quat q = live::to_unity_rotation(Quat(v[7], v[4], v[5], v[6]));
+  frames.back().bones[reinterpret_cast<const char*>(static_cast<const void*>(argv[0]))] = Transform{q.normalized(), p};
   return 0;
 }
 void on_error(int, const char* message, const char* where) {

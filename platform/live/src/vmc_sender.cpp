@@ -12,6 +12,14 @@ namespace sparsecap::live {
 namespace {
 
 lo_message as_message(void* m) { return static_cast<lo_message>(m); }
+
+/// Writes one 32-bit argument in place. liblo's argument pointers are only 4-byte aligned
+/// while its lo_arg union asks for 8, so the bytes are copied rather than a member assigned.
+template <class T>
+void set_arg(lo_arg* arg, T value) {
+  static_assert(sizeof(T) == 4);
+  std::memcpy(static_cast<void*>(arg), &value, sizeof value);
+}
 lo_bundle as_bundle(void* b) { return static_cast<lo_bundle>(b); }
 
 /// Writes a position and a rotation (Unity axes, x y z w) into the float arguments first..first+6.
@@ -20,7 +28,7 @@ void set_transform_args(void* message, int first, const Vec3& p, const Quat& q) 
   const Vec3 up = to_unity_position(p);
   const Quat uq = to_unity_rotation(q);
   const float values[7] = {up.x(), up.y(), up.z(), uq.x(), uq.y(), uq.z(), uq.w()};
-  for (int i = 0; i < 7; ++i) argv[first + i]->f = values[i];
+  for (int i = 0; i < 7; ++i) set_arg(argv[first + i], values[i]);
 }
 
 lo_message transform_message(const char* name) {
@@ -136,10 +144,10 @@ std::string VmcSender::init(const Skeleton& skeleton, const std::vector<std::pai
 
 Result VmcSender::send(double time_s, VmcCalibrationState state, bool tracking_ok, const Pose* pose) {
   if (socket_ < 0) return Result::invalid_argument;
-  lo_message_get_argv(as_message(time_message_))[0]->f = static_cast<float>(time_s);
+  set_arg(lo_message_get_argv(as_message(time_message_))[0], static_cast<float>(time_s));
   lo_arg** ok = lo_message_get_argv(as_message(ok_message_));
-  ok[1]->i = static_cast<int>(state);
-  ok[3]->i = tracking_ok ? 1 : 0;
+  set_arg(ok[1], static_cast<std::int32_t>(state));
+  set_arg(ok[3], static_cast<std::int32_t>(tracking_ok ? 1 : 0));
   if (pose == nullptr) return send_bundle(status_bundle_, status_length_);
   set_transform_args(root_message_, 1, Vec3::Zero(), Quat::Identity());
   for (const Bone& b : bones_) {
