@@ -17,11 +17,7 @@ build=${BUILD_ROOT:-build}/release
 seconds=${DEMO_SECONDS:-10}
 take=${DEMO_TAKE:-${BUILD_ROOT:-build}/demo-take.bvh}
 live_build "$build"
-work=$(mktemp -d)
-pids=()
-cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; rm -rf "$work"; }
-trap cleanup EXIT
-live_prepare "$build" "$work"
+live_start "$build"
 echo "demo: $LIVE_MOTION"
 
 port=$(( 39539 + RANDOM % 1000 ))

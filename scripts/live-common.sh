@@ -1,6 +1,8 @@
 # Shared by scripts/demo.sh and scripts/soak.sh (sourced, not run): builds the two programs of
 # the live chain and picks the motion the emulator plays and the database the daemon uses.
 #   live_build BUILD_DIR          configure (Release) when needed, build sparsecap and sparsecap-tool
+#   live_start BUILD_DIR          a scratch folder $work (removed at exit, when the processes in
+#                                 $pids are stopped too), then live_prepare BUILD_DIR $work
 #   live_prepare BUILD_DIR WORK   sets LIVE_CLIP, LIVE_DB and LIVE_MOTION (a description):
 #     with the shared motion capture ($SPARSECAP_SHARED/mocap, default ../shared/mocap): the clip cmu-daz/088/88_11.bvh (test B of the evaluation) and a
 #     database of cmu-daz/088/88_0* (which leaves it out);
@@ -29,6 +31,19 @@ live_prepare() {
     "$tool" bake -o "$work/db.blob" --tpose --fps 60 --units cm "$work/synth-db.bvh" >/dev/null 2>&1
   fi
   LIVE_DB=$work/db.blob
+}
+
+live_start() {
+  work=$(mktemp -d)
+  pids=()
+  trap live_cleanup EXIT
+  live_prepare "$1" "$work"
+}
+
+live_cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  rm -rf "$work"
 }
 
 # The value of key=NUMBER in the daemon's summary line (file $1), or empty.

@@ -15,11 +15,7 @@ build=${BUILD_DIR:-${BUILD_ROOT:-build}/release}
 growth_limit_kb=${SOAK_RSS_GROWTH_KB:-1024}
 seconds=$(( minutes * 60 ))
 live_build "$build"
-work=$(mktemp -d)
-pids=()
-cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; rm -rf "$work"; }
-trap cleanup EXIT
-live_prepare "$build" "$work"
+live_start "$build"
 echo "soak: ${minutes} min, $LIVE_MOTION"
 
 "$build/sparsecap" run --db "$LIVE_DB" --port "$work/is900" --vmc 127.0.0.1:$(( 40000 + RANDOM % 1000 )) \
