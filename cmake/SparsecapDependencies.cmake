@@ -12,16 +12,22 @@ endfunction()
 sparsecap_require_package(Eigen3 libeigen3-dev CONFIG)
 sparsecap_require_package(nanoflann libnanoflann-dev CONFIG)
 
-# libserialport ships no CMake config; find it by header and library (multiarch aware).
-find_path(LIBSERIALPORT_INCLUDE_DIR libserialport.h)
-find_library(LIBSERIALPORT_LIBRARY serialport)
-if(NOT LIBSERIALPORT_INCLUDE_DIR OR NOT LIBSERIALPORT_LIBRARY)
-  message(FATAL_ERROR "sparsecap needs libserialport: install the Debian package "
-                      "'libserialport-dev' (for a cross build: libserialport-dev:<arch>).")
-endif()
-add_library(sparsecap_libserialport INTERFACE)
-target_include_directories(sparsecap_libserialport SYSTEM INTERFACE ${LIBSERIALPORT_INCLUDE_DIR})
-target_link_libraries(sparsecap_libserialport INTERFACE ${LIBSERIALPORT_LIBRARY})
+# A library without a CMake config, found by header and library (multiarch aware), as the
+# INTERFACE target `target`; a configure error naming the packages when either is missing.
+function(sparsecap_find_by_header target header library_names packages)
+  find_path(${target}_INCLUDE_DIR ${header})
+  find_library(${target}_LIBRARY NAMES ${library_names})
+  if(NOT ${target}_INCLUDE_DIR OR NOT ${target}_LIBRARY)
+    message(FATAL_ERROR "sparsecap needs ${header}: install ${packages} and configure again.")
+  endif()
+  add_library(${target} INTERFACE)
+  target_include_directories(${target} SYSTEM INTERFACE ${${target}_INCLUDE_DIR})
+  target_link_libraries(${target} INTERFACE ${${target}_LIBRARY})
+endfunction()
+
+# libserialport ships no CMake config.
+sparsecap_find_by_header(sparsecap_libserialport libserialport.h serialport
+                         "the Debian package 'libserialport-dev' (for a cross build: libserialport-dev:<arch>)")
 
 if(SPARSECAP_BUILD_TOOLS)
   sparsecap_require_package(CLI11 libcli11-dev CONFIG)
@@ -29,3 +35,20 @@ endif()
 if(SPARSECAP_BUILD_TESTS)
   sparsecap_require_package(doctest doctest-dev CONFIG)
 endif()
+
+# The live daemon (platform/live): liblo for VMC (OSC over UDP) and tomlplusplus for the show's
+# config file. liblo-dev is not multiarch co-installable, so a cross build takes the
+# architecture-independent headers of the host's liblo-dev and the target's liblo7:<arch>
+# library; a native build finds it through pkg-config.
+find_package(PkgConfig QUIET)
+if(NOT CMAKE_CROSSCOMPILING AND PKG_CONFIG_FOUND)
+  pkg_check_modules(LIBLO QUIET IMPORTED_TARGET liblo)
+endif()
+if(LIBLO_FOUND)
+  add_library(sparsecap_liblo INTERFACE)
+  target_link_libraries(sparsecap_liblo INTERFACE PkgConfig::LIBLO)
+else()
+  sparsecap_find_by_header(sparsecap_liblo lo/lo.h "lo;liblo.so.7"
+                           "the Debian package 'liblo-dev' (for a cross build: liblo-dev on the host and liblo7:<arch>)")
+endif()
+sparsecap_require_package(tomlplusplus libtomlplusplus-dev CONFIG)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command of the README and of CI: installs packages, then configures, builds and runs
 # every test suite in each configuration the product ships in:
-#   release  g++ Release build, all tests, then the frame benchmark on a small database
+#   release  g++ Release build, all tests, then the frame benchmark on a small database and a
+#            2-minute soak of the live chain
 #   asan     g++ with -fsanitize=address,undefined, all tests
 #   aarch64  cross build for 64-bit ARM boards, all tests under qemu-aarch64
 #   armhf    cross build for 32-bit ARM boards: the runtime libraries and the `sparsecap` program
@@ -57,7 +58,9 @@ for config in "${configs[@]}"; do
         "$build_root/release/tools/sparsecap-tool" bench "${bench_args[@]}" --frames 300 | grep -v '^eval: '
         scripts/frame-instructions.sh --tool "$build_root/release/tools/sparsecap-tool" "${bench_args[@]}" --frames 50
         scripts/frame-instructions.sh --tool "$build_root/release/tools/sparsecap-tool" "${bench_args[@]}" --frames 50 --methods krr
-      fi ;;
+      fi
+      step "soak: 2 minutes of the live chain (scripts/soak.sh)"
+      BUILD_DIR="$build_root/release" LIVE_JOBS="$jobs" bash scripts/soak.sh 2 ;;
     asan)
       # Release flags keep the sanitized build and its run short; -g only costs time here.
       configure_build asan -DCMAKE_BUILD_TYPE=Release -DSPARSECAP_SANITIZE=address,undefined

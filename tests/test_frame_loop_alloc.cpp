@@ -1,16 +1,10 @@
 // The whole frame loop (features, kNN, local model, pose, filter, IK) allocates nothing after
-// Reconstructor::init(): every heap allocation in the process is counted, including Eigen's,
-// which bypass operator new (glibc malloc is interposed; under AddressSanitizer, which owns
-// malloc, through its allocator hook).
+// Reconstructor::init(): every heap allocation in the process is counted (counting_allocator.h).
 #include <doctest/doctest.h>
-
-#include <atomic>
-#include <cstdlib>
-#include <new>
 
 #include "../tools/bake/bake.h"
 #include "../tools/bake/motion_ops.h"
-#include "../tools/bench/heap_counter.h"
+#include "counting_allocator.h"
 #include "evaluate.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -57,8 +51,7 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
         method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge ? 10000 : 1000;
     ReconstructedFrame out;
     int failures = 0;
-    heap_counter::allocations = 0;
-    heap_counter::counting = true;
+    test::start_counting_allocations();
     double t = 0.0;
     for (int i = 0; i < frames; ++i) {
       SensorFrame frame = take.frames[static_cast<std::size_t>(i) % take.frames.size()];
@@ -66,19 +59,17 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
       t += 1.0 / 60.0;
       if (reconstructor.step(frame, &out) != Result::ok) ++failures;
     }
-    heap_counter::counting = false;
+    const long allocations = test::stop_counting_allocations();
     CHECK(failures == 0);
-    CHECK(heap_counter::allocations.load() == 0);
+    CHECK(allocations == 0);
   }
   // The counter itself works: an allocation while counting is seen.
-  heap_counter::allocations = 0;
-  heap_counter::counting = true;
+  test::start_counting_allocations();
   {
     Eigen::MatrixXf dynamic(16, 16);
     dynamic.setZero();
     CHECK(dynamic.sum() == 0.0f);
   }
-  heap_counter::counting = false;
-  CHECK(heap_counter::allocations.load() > 0);
-  MESSAGE("heap allocations counted through " << std::string(SPARSECAP_COUNTS_MALLOC ? "malloc" : "the sanitizer hook"));
+  CHECK(test::stop_counting_allocations() > 0);
+  MESSAGE("heap allocations counted through " << std::string(test::allocation_counting_method()));
 }

@@ -8,6 +8,7 @@ add_subdirectory(bake)
 add_subdirectory(eval)
 add_subdirectory(sim)
 add_subdirectory(is900_emulator)
+add_subdirectory(take_check)
 
 add_executable(sparsecap-tool
   cli/main.cpp
@@ -27,3 +28,9 @@ target_sources(sparsecap-tool PRIVATE cli/cmd_bench.cpp)
 target_link_libraries(sparsecap-tool PRIVATE sparsecap_frame_bench)
 target_compile_definitions(sparsecap-tool PRIVATE
   SPARSECAP_DEFAULT_MANIFEST="${SPARSECAP_SHARED_DIR}/mocap/clips.tsv")
+# sparsecap-tool take-accuracy (a live take against the clip the trackers played).
+target_sources(sparsecap-tool PRIVATE cli/cmd_take_accuracy.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_take_check)
+# sparsecap-tool synth-clip (motion the project makes itself, for the demo without ../shared).
+target_sources(sparsecap-tool PRIVATE cli/cmd_synth_clip.cpp)
+target_link_libraries(sparsecap-tool PRIVATE sparsecap_sim)
