@@ -54,16 +54,22 @@ std::vector<Pose> test_clip_poses(const char* path, double rate_hz) {
   return bake::resample(poses, 1.0 / read.clip.frame_time_s, rate_hz);
 }
 
-}  // namespace
-
-TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
-  SmallDatabase& db = database();
+// The held-out clip 14_37 as perfect sensors of the small database.
+eval::EvalTake held_out_take(const SmallDatabase& db, Skeleton* out_skeleton = nullptr) {
   Skeleton skeleton;
   SensorSet set;
   REQUIRE(db.view.load_skeleton(&skeleton) == Result::ok);
   REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
+  if (out_skeleton != nullptr) *out_skeleton = skeleton;
   const std::vector<Pose> poses = test_clip_poses("cmu-daz/014/14_37.bvh", 60.0);
-  std::vector<eval::EvalTake> takes{eval::perfect_sensor_take(skeleton, set, poses, 60.0, "014/14_37", "B")};
+  return eval::perfect_sensor_take(skeleton, set, poses, 60.0, "014/14_37", "B");
+}
+
+}  // namespace
+
+TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
+  SmallDatabase& db = database();
+  std::vector<eval::EvalTake> takes{held_out_take(db)};
   eval::EvalRunOptions options;
   options.methods = {ReconstructionMethod::kIkOnly, ReconstructionMethod::kNearest, ReconstructionMethod::kBlend,
                      ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
@@ -152,11 +158,7 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
 TEST_CASE("confidence: the nearest-pose distance is reported, and far from the database the pose blends to IK only") {
   SmallDatabase& db = database();
   Skeleton skeleton;
-  SensorSet set;
-  REQUIRE(db.view.load_skeleton(&skeleton) == Result::ok);
-  REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
-  const std::vector<Pose> poses = test_clip_poses("cmu-daz/014/14_37.bvh", 60.0);
-  const eval::EvalTake take = eval::perfect_sensor_take(skeleton, set, poses, 60.0, "014/14_37", "B");
+  const eval::EvalTake take = held_out_take(db, &skeleton);
   ReconstructorConfig near_config;
   near_config.method = ReconstructionMethod::kGlobalKernelRidge;
   ReconstructorConfig far_config = near_config;
