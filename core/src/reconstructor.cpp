@@ -170,8 +170,6 @@ struct Reconstructor::State {
   int global_count = 0;
   std::unique_ptr<LocalRegressionScratch> scratch;
   std::unique_ptr<GlobalPoseModelScratch> global_scratch;
-  // The standardised features padded with zeros to the blob's feature stride.
-  alignas(64) std::array<float, blob::kMaxFeatureStride> padded{};
   TemporalFilter filter;
   std::array<Transform, kMaxJoints> world{};
 
@@ -179,7 +177,11 @@ struct Reconstructor::State {
   // base pose) and learns swivel_in_end for the limbs that take it from their end sensor.
   Result learn_limb_swivels(const BlobView& database, const ReconstructorConfig& settings);
   Pose work;
-  std::array<float, kMaxFeatureDimension> raw{}, standardised{};
+  std::array<float, kMaxFeatureDimension> raw{};
+  // Sized to the longest feature row and zero past the feature dimension, so the global model
+  // reads it as the blob's zero-padded row.
+  alignas(64) std::array<float, blob::kMaxFeatureStride> standardised{};
+  static_assert(blob::round_up(kMaxFeatureDimension, blob::kFeatureStrideMultiple) <= blob::kMaxFeatureStride);
   std::array<std::uint16_t, kMaxFeatureDimension> masked_dims{};
 };
 
@@ -487,9 +489,8 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   out->regression_fell_back = false;
   int m = 0;
   if (global_model) {
-    std::copy_n(s.standardised.begin(), dims, s.padded.begin());
     const auto stride = static_cast<std::size_t>(blob.feature_stride());
-    GlobalPoseModelJob job{&blob.global_model(), {s.padded.data(), stride}, s.global_scratch.get(), &pose};
+    GlobalPoseModelJob job{&blob.global_model(), {s.standardised.data(), stride}, s.global_scratch.get(), &pose};
     if (Result r = job.run(); failed(r)) return r;
   } else if (uses_database) {
     if (cfg.method == ReconstructionMethod::kGlobalKernelCca) {
@@ -650,12 +651,9 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       // The swivel blend above may already have run FK of this very pose into world.
       MultiLimbIkJob ik{&s.skeleton, &pose, &targets, world, world_current, {}};
       if (Result r = ik.run(); failed(r)) return r;
+      world_current = true;  // every solve leaves world matching the pose
     }
-  }
-  if (cfg.ik) {
     // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
-    bool world_current = false;
-    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
     for (int i = 1; i < sensor_count; ++i) {
       const auto kk = static_cast<std::size_t>(i);
       if (!s.spine_sensor[kk] || (live & (1u << i)) == 0) continue;
