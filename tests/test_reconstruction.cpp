@@ -191,3 +191,47 @@ TEST_CASE("confidence: the nearest-pose distance is reported, and far from the d
   CHECK(far_vs_ik < 1e-3f);
   CHECK(near_vs_ik > 0.05f);  // the model moves the spine
 }
+
+TEST_CASE("the right hand alone: the body is placed from the hand, which IK pins to its sensor") {
+  const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+  REQUIRE(m.ok());
+  const auto sources = bake::select_sources(m.manifest, {"cmu-daz/014/*"}, {"cmu-daz/014/14_37.bvh"});
+  bake::BakeOptions options;
+  options.sensors = {"rhand"};
+  const tools::BlobBytes bytes = bake::bake_database(sources, options);
+  BlobView view;
+  REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
+  SensorSet set;
+  REQUIRE(view.load_sensor_set(&set) == Result::ok);
+  REQUIRE(set.count == 1);
+  CHECK(set.sensors[0].name_view() == "rhand");
+  CHECK(eval::sensor_setup(set, 1).mask == 1u);
+  SensorSet five;
+  REQUIRE(database().view.load_sensor_set(&five) == Result::ok);
+  CHECK(eval::sensor_setup(five, 1).mask == 0u);  // the right hand of a pelvis-first set cannot stand alone
+
+  Skeleton skeleton;
+  REQUIRE(view.load_skeleton(&skeleton) == Result::ok);
+  const std::vector<Pose> poses = test_clip_poses("cmu-daz/014/14_37.bvh", 60.0);
+  std::vector<eval::EvalTake> takes{eval::perfect_sensor_take(skeleton, set, poses, 60.0, "014/14_37", "B")};
+  eval::EvalRunOptions run;
+  run.methods = {ReconstructionMethod::kIkOnly, ReconstructionMethod::kBlend, ReconstructionMethod::kKernelCca};
+  run.sensor_counts = {1};
+  std::map<std::string, eval::Metrics> all;
+  for (const eval::EvalRow& r : eval::run_evaluation(view, takes, run)) {
+    if (r.clip != "all") continue;
+    MESSAGE(r.method << " 1: MPJPE " << r.metrics.mpjpe_cm << " cm, rot " << r.metrics.rot_deg << " deg, EE "
+                     << r.metrics.ee_cm << " cm");
+    all[r.method] = r.metrics;
+  }
+  REQUIRE(all.size() == 3);
+  for (const auto& [method, metrics] : all) CHECK(metrics.ee_cm < 0.5);  // the hand meets its sensor
+  // The database places the body far better than the T-pose hung from the hand.
+  CHECK(all["kcca"].mpjpe_cm < 0.6 * all["ik"].mpjpe_cm);
+  CHECK(all["blend"].mpjpe_cm < 0.6 * all["ik"].mpjpe_cm);
+  CHECK(all["kcca"].rot_deg < all["ik"].rot_deg);
+
+  // A set with a pelvis sensor must still put it first.
+  options.sensors = {"rhand", "pelvis"};
+  CHECK_THROWS_AS(bake::bake_database(sources, options), bake::BakeError);
+}

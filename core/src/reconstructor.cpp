@@ -154,6 +154,11 @@ struct Reconstructor::State {
   // root. Two-bone IK would bend the chest to reach them and throw the arms off; instead the
   // joint only takes the sensor's world rotation after the limbs' IK (its position is a feature).
   std::array<bool, kMaxSensors> spine_sensor{};
+  // Sensor 0 sits on the skeleton's root (the pelvis): the root takes its reading. Otherwise
+  // (the right hand alone) sensor 0 is a limb like the others and the body is placed from it.
+  bool reference_on_root = true;
+  // The first sensor that is a limb: 1 with a root sensor, else 0.
+  int first_limb_sensor = 1;
   std::array<SensorHistory, kMaxSensors> history{};
   std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
@@ -195,9 +200,9 @@ const ReconstructorConfig& Reconstructor::config() const { return state_->config
 Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const ReconstructorConfig& settings) {
   const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
   if (Result r = ForwardKinematicsJob{&skeleton, &base_pose, joints}.run(); failed(r)) return r;
-  const float pelvis_height = joints[static_cast<std::size_t>(sensor_set.sensors[0].joint)].translation.y();
+  const float pelvis_height = joints[0].translation.y();  // the skeleton root's
   bool any = false;
-  for (int i = 1; i < sensor_set.count; ++i) {
+  for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (!has_limb[k]) continue;
     const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
@@ -223,7 +228,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
   for (std::uint32_t q = 0; q < samples; ++q) {
     const auto index = static_cast<std::uint32_t>((std::uint64_t{q} * n) / samples);
     if (failed(database.load_pose(index, &pose)) || failed(ForwardKinematicsJob{&skeleton, &pose, joints}.run())) continue;
-    for (int i = 1; i < sensor_set.count; ++i) {
+    for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
       if (!has_limb[k] || limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
       const Vec3 a = joints[static_cast<std::size_t>(limbs[k].root)].translation;
@@ -238,7 +243,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
       sum[k] += end.rotation.conjugate() * side.normalized();
     }
   }
-  for (int i = 1; i < sensor_set.count; ++i) {
+  for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
     if (sum[k].norm() > 1e-3f) {
@@ -288,7 +293,9 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
     }
   }
   s->all_sensors = (1u << s->sensor_set.count) - 1u;
-  for (int i = 1; i < s->sensor_set.count; ++i) {
+  s->reference_on_root = s->sensor_set.sensors[0].joint == 0;
+  s->first_limb_sensor = s->reference_on_root ? 1 : 0;
+  for (int i = s->first_limb_sensor; i < s->sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
   }
@@ -308,9 +315,9 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
       }
       return false;
     };
-    for (int i = 1; i < s->sensor_set.count; ++i) {
+    for (int i = s->first_limb_sensor; i < s->sensor_set.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
-      for (int o = 1; o < s->sensor_set.count && s->has_limb[k]; ++o) {
+      for (int o = s->first_limb_sensor; o < s->sensor_set.count && s->has_limb[k]; ++o) {
         const auto ko = static_cast<std::size_t>(o);
         if (o != i && s->has_limb[ko] && is_ancestor(s->limbs[k].root, s->limbs[ko].root)) s->spine_sensor[k] = true;
       }
@@ -598,10 +605,26 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   out->neighbours = m;
   out->times.model_us = micros_since(t_model);
 
-  // 5. Root from the pelvis sensor.
+  // 5. Root from the pelvis sensor, or placed so that the predicted pose's reference joint lies
+  // at the reference sensor, turned to its heading (yaw only: the root keeps the base pose's tilt).
   const auto t_pose = Clock::now();
-  pose.local_translations[0] = now[0].position;
-  pose.local_rotations[0] = now[0].orientation.normalized();
+  if (s.reference_on_root) {
+    pose.local_translations[0] = now[0].position;
+    pose.local_rotations[0] = now[0].orientation.normalized();
+  } else {
+    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
+    pose.local_translations[0] = Vec3::Zero();
+    pose.local_rotations[0] = s.base_pose.local_rotations[0];
+    if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
+    const Transform& joint = world[static_cast<std::size_t>(s.sensor_set.sensors[0].joint)];
+    Transform placed = world_from_heading({joint.translation, joint.rotation}, s.sensor_set.pelvis_forward_local);
+    Transform measured = world_from_heading(now[0], s.sensor_set.pelvis_forward_local);
+    placed.translation.y() = joint.translation.y();  // the joint itself, not its floor point
+    measured.translation.y() = now[0].position.y();
+    const Transform root = measured * placed.inverse() * Transform{pose.local_rotations[0], Vec3::Zero()};
+    pose.local_translations[0] = root.translation;
+    pose.local_rotations[0] = root.rotation.normalized();
+  }
   out->times.pose_us = micros_since(t_pose);
 
   // 6. Temporal filter.
@@ -620,7 +643,7 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     for (int n = 0; n < sensor_count; ++n) {
       const int i = s.ik_order[static_cast<std::size_t>(n)];
       const auto kk = static_cast<std::size_t>(i);
-      if (i == 0 || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
+      if (i < s.first_limb_sensor || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
       TwoBoneIkOptions options = cfg.ik_options;
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
@@ -654,7 +677,7 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       world_current = true;  // every solve leaves world matching the pose
     }
     // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
-    for (int i = 1; i < sensor_count; ++i) {
+    for (int i = s.first_limb_sensor; i < sensor_count; ++i) {
       const auto kk = static_cast<std::size_t>(i);
       if (!s.spine_sensor[kk] || (live & (1u << i)) == 0) continue;
       if (!world_current) {

@@ -50,7 +50,7 @@ int replay(const ReplayArgs& a) {
   std::uint32_t present = 0;
   for (std::size_t i = 0; i < mapping.size(); ++i) present |= mapping[i] >= 0 ? 1u << i : 0u;
   if ((present & 1u) == 0) {
-    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the pelvis tracker is required\n", a.sensors.c_str(),
+    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n", a.sensors.c_str(),
                  set.sensors[0].name_view().data());
     return 1;
   }

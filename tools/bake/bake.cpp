@@ -195,8 +195,11 @@ SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset_na
                       std::to_string(kMaxSensors) + " sensors)");
     }
   }
-  if (set.count == 0 || set.sensors[0].name_view() != "pelvis") {
-    throw BakeError("the first sensor must be 'pelvis' (it defines the heading frame)");
+  if (set.count == 0) throw BakeError("the sensor set is empty");
+  // The first sensor defines the heading frame. Without a pelvis sensor it is the reference the
+  // reconstructor places the body from (the right hand alone, the paper's 1-sensor setup).
+  if (set.find("pelvis") > 0) {
+    throw BakeError("the first sensor must be 'pelvis' when the set has one (it defines the heading frame)");
   }
   if (set.feature_dimension() == 0) throw BakeError("every metric weight is zero");
   return set;

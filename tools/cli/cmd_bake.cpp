@@ -147,7 +147,7 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   cmd->add_option("-o,--output", args->output, "Blob file to write")->required();
   cmd->add_option("--preset", args->preset, "Sensor preset: cmu-daz, cmu-iclone, cmu-hahne (default: the one that fits)");
   cmd->add_option("--sensors", args->sensors,
-                  "Sensors, comma-separated: preset names (pelvis,lhand,rhand,lankle,rankle,head) or name=joint; pelvis first")
+                  "Sensors, comma-separated: preset names (pelvis,lhand,rhand,lankle,rankle,head) or name=joint; pelvis first (without pelvis the first sensor is the body's reference, e.g. rhand alone)")
       ->delimiter(',');
   cmd->add_option("--weights", args->weights, "Metric weights c_p,c_q,c_v,c_w,c_d,c_e (default 0.6,0.2,0.2,0,0,0)")
       ->delimiter(',');

@@ -258,7 +258,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--include", a->includes, "Glob of test clips (set 'test'); repeatable")->needs(manifest);
   cmd->add_option("--exclude", a->excludes, "Glob of clips to leave out; repeatable")->needs(manifest);
   cmd->add_option("--methods", a->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global,krr (krr needs a blob with the global model)")->delimiter(',');
-  cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands)")->delimiter(',');
+  cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands), 2 (pelvis, rhand), 4 (pelvis, hands, head), 6 (the blob's first six), 1 (rhand alone: a blob baked with --sensors rhand)")->delimiter(',');
   cmd->add_option("--seed", a->seed, "Seed of the sensor simulation (clip i uses seed + i)");
   cmd->add_option("--json", a->json, "Write the rows as JSON");
   cmd->add_option("--out-dir", a->out_dir, "Write reconstructed BVH per method and per-frame error plots (SVG)");

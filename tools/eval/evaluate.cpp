@@ -27,7 +27,8 @@ SensorSetup sensor_setup(const SensorSet& set, int count) {
     return mask;
   };
   if (count == 1) {
-    setup.mask = 0;  // the right hand alone: needs a root regression (not yet)
+    // The right hand alone: a blob baked with --sensors rhand (the body is placed from it).
+    setup.mask = set.count >= 1 && set.sensors[0].name_view() == "rhand" ? 1u : 0u;
   } else if (count == 2) {
     setup.mask = all_of({"pelvis", "rhand"});
   } else if (count == 3) {
@@ -84,8 +85,8 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
   for (int count : options.sensor_counts) {
     const SensorSetup setup = sensor_setup(set, count);
     if (setup.mask == 0) {
-      std::fprintf(stderr, "eval: no %d-sensor setup with this blob's sensors (1: the right hand alone needs a root "
-                           "regression, not yet; 2: pelvis + rhand; 3: + lhand; 4: + head; 5, 6: the blob's first ones)\n",
+      std::fprintf(stderr, "eval: no %d-sensor setup with this blob's sensors (1: the right hand alone, a blob baked "
+                           "with --sensors rhand; 2: pelvis + rhand; 3: + lhand; 4: + head; 5, 6: the blob's first ones)\n",
                    count);
       continue;
     }
@@ -247,6 +248,9 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
   const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
   if (!session) throw std::runtime_error(name + ": " + why);
   const Calibration& cal = session->calibration;
+  std::printf("eval: %s: calibrated at %.2f s against T-pose %d: body scale %.4f (simulated %.4f)\n", name.c_str(),
+              session->calibrated_at_s, session->calibration_pose_index, double{cal.scale},
+              double{simulation.truth.body_scale});
   const Transform cal_from_model = cal.model_from_tracker * simulation.truth.tracker_from_model;
   const float inv_scale = 1.0f / cal.scale;
 

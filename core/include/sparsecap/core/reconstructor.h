@@ -13,7 +13,9 @@
 //      local rotations of the animated joints (root excluded), sign-aligned to the nearest
 //      neighbour; LocalRegressionJob predicts the live query
 //   5. pose: quaternions renormalised; the root (pelvis joint) takes the pelvis sensor's
-//      position and rotation
+//      position and rotation. A set whose sensor 0 is not on the root (the right hand alone)
+//      places the predicted pose so that sensor 0's joint lies at its sensor, turned to the
+//      sensor's heading; the root keeps the base pose's tilt
 //   6. temporal filter of eq. 6
 //   7. analytic two-bone IK so hands and ankles meet their sensors in position and rotation
 // Baselines (ReconstructionMethod) reuse the same stages. Everything is in the calibrated model
@@ -105,7 +107,8 @@ struct ReconstructorConfig {
   /// 6.0 there).
   float leg_swivel_weight = -1.0f;
   float arm_swivel_weight = -1.0f;
-  /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (pelvis) is required.
+  /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (the pelvis, or the
+  /// reference sensor of a set without one) is required.
   std::uint32_t enabled_sensors = 0xffffffffu;
   /// A sensor that stops tracking is predicted for at most this long, then left out.
   float bridge_s = 0.25f;
@@ -176,8 +179,8 @@ class Reconstructor {
   Result init(const BlobView& blob, const ReconstructorConfig& config);
   /// Forgets the history (a new take).
   void reset();
-  /// Reconstructs one frame. invalid_argument before init() or when the pelvis has never been
-  /// tracked; ok otherwise. Never allocates.
+  /// Reconstructs one frame. invalid_argument before init() or when sensor 0 (the pelvis) has
+  /// never been tracked; ok otherwise. Never allocates.
   Result step(const SensorFrame& frame, ReconstructedFrame* out);
 
   const Skeleton& skeleton() const;
