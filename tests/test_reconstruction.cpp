@@ -1,9 +1,9 @@
 // The reconstruction pipeline end to end on real clips with perfect sensors: every method runs,
-// the data-driven methods beat IK only on joint rotations, IK pins the end effectors, and the
-// frame loop allocates nothing after init().
-#include <limits>
+// the data-driven methods beat IK only on joint rotations, IK pins the end effectors, the right
+// hand alone places the body, and eval's lag measures delay.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <limits>
 #include <map>
 
@@ -234,4 +234,35 @@ TEST_CASE("the right hand alone: the body is placed from the hand, which IK pins
   // A set with a pelvis sensor must still put it first.
   options.sensors = {"rhand", "pelvis"};
   CHECK_THROWS_AS(bake::bake_database(sources, options), bake::BakeError);
+}
+
+TEST_CASE("the end-effector lag is the delay of the velocity tracks, blind to a constant offset") {
+  eval::MetricJoints joints;
+  joints.body = {0, 1, 2};
+  joints.end_effectors = {1, 2};
+  joints.root = 0;
+  auto track = [](double t, int k) {
+    return Vec3(static_cast<float>(0.3 * std::sin(0.11 * t + k)), static_cast<float>(0.2 * std::cos(0.07 * t * (k + 1))),
+                static_cast<float>(0.1 * std::sin(0.05 * t + 2.0 * k)));
+  };
+  for (const double delay : {1.5, -0.74, 0.0}) {
+    std::vector<eval::FrameJoints> truth(400), predicted(400);
+    for (std::size_t f = 0; f < truth.size(); ++f) {
+      for (auto* frames : {&truth, &predicted}) {
+        (*frames)[f].world_positions.resize(3);
+        (*frames)[f].local_rotations.assign(3, Quat::Identity());
+      }
+      for (int k = 0; k < 3; ++k) {
+        truth[f].world_positions[static_cast<std::size_t>(k)] = track(static_cast<double>(f), k);
+        // Late by `delay` frames, and 4 cm off: a calibration residual must not look like lag.
+        predicted[f].world_positions[static_cast<std::size_t>(k)] =
+            track(static_cast<double>(f) - delay, k) + Vec3(0.04f, -0.02f, 0.03f);
+      }
+    }
+    eval::MetricAccumulator acc;
+    acc.add_take(predicted, truth, joints, 60.0);
+    const eval::Metrics m = acc.result();
+    MESSAGE("delay " << delay << ": end-effector lag " << m.ee_lag_frames << ", body lag " << m.lag_frames);
+    CHECK(std::abs(m.ee_lag_frames - delay) < 0.03);
+  }
 }

@@ -1,4 +1,5 @@
 // sparsecap-tool eval: the accuracy benchmark of shared/docs/evaluation.md on any baked blob.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -43,6 +44,11 @@ struct EvalArgs {
   bool per_joint = false;
   float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight, leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
   std::string leg_swivel = "sensor", arm_swivel = "sensor";
+  // The local model's and the eq. 6 filter's parameters (defaults: the paper's).
+  LocalRegressionConfig regression{};
+  std::string kcca_width_rule = "std";
+  std::vector<float> kcca_width_scale;
+  TemporalFilterOptions filter{};
 };
 
 struct TestClip {
@@ -128,6 +134,32 @@ int run_eval(const EvalArgs& a) {
   options.base.knn_max_leaves = a.knn_leaves;
   options.base.arm_swivel_weight = a.arm_swivel_weight;
   options.base.leg_swivel_weight = a.leg_swivel_weight;
+  options.base.regression = a.regression;
+  options.base.filter = a.filter;
+  {
+    const std::pair<const char*, KernelWidthRule> rules[] = {{"std", KernelWidthRule::kStandardDeviation},
+                                                             {"mean", KernelWidthRule::kMeanDistance},
+                                                             {"median", KernelWidthRule::kMedianDistance}};
+    const auto* rule = std::find_if(std::begin(rules), std::end(rules),
+                                    [&](const auto& r) { return a.kcca_width_rule == r.first; });
+    if (rule == std::end(rules)) {
+      std::fprintf(stderr, "sparsecap-tool eval: unknown kernel width rule '%s' (std, mean, median)\n", a.kcca_width_rule.c_str());
+      return 1;
+    }
+    options.base.regression.kcca_width_rule = rule->second;
+    if (!a.kcca_width_scale.empty()) {
+      if (a.kcca_width_scale.size() != 2) {
+        std::fprintf(stderr, "sparsecap-tool eval: --kcca-width-scale takes INPUT,OUTPUT\n");
+        return 1;
+      }
+      options.base.regression.kcca_input_width_scale = a.kcca_width_scale[0];
+      options.base.regression.kcca_output_width_scale = a.kcca_width_scale[1];
+    }
+    if (!options.base.regression.validate()) {
+      std::fprintf(stderr, "sparsecap-tool eval: a local model parameter is out of range\n");
+      return 1;
+    }
+  }
   for (const auto& [text, out] : {std::pair{&a.leg_swivel, &options.base.leg_swivel}, std::pair{&a.arm_swivel, &options.base.arm_swivel}}) {
     if (*text == "pose") {
       *out = LimbSwivel::kKeepPose;
@@ -278,6 +310,19 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--leg-swivel-weight", a->leg_swivel_weight,
                   "With --leg-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--kcca-bases", a->regression.kcca_bases, "Kernel CCA: canonical bases l (default 5)")
+      ->check(CLI::Range(1, 64));
+  cmd->add_option("--kcca-width-rule", a->kcca_width_rule,
+                  "Kernel CCA: Gaussian width rule std (the paper's: RMS distance to the mean), mean or median pairwise distance");
+  cmd->add_option("--kcca-width-scale", a->kcca_width_scale, "Kernel CCA: multipliers INPUT,OUTPUT of the widths (default 1,1)")
+      ->delimiter(',');
+  cmd->add_option("--kcca-regularisation", a->regression.kcca_regularisation,
+                  "Kernel CCA: kappa relative to the mean kernel eigenvalue (default 0.05)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--filter-alpha", a->filter.alpha, "Eq. 6 filter: pull toward the prediction, 0..1 (default 0.3)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--filter-beta", a->filter.beta, "Eq. 6 filter: share of the last displacement continued, 0..1 (default 0.4)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");

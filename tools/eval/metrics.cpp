@@ -16,6 +16,44 @@ bool contains_any(std::string_view name, std::initializer_list<std::string_view>
 
 constexpr double kDegreesPerRadian = 57.29577951308232;
 
+// The end effectors' delay, frames: the shift tau in [-2, 4] (steps of 0.02, truth interpolated
+// linearly) that maximises the normalised cross-correlation of the predicted velocity tracks
+// (first differences of every end effector's x, y, z) with the ground truth's shifted by tau.
+// Velocities, not positions: a constant offset (a calibration residual) must not bias the peak.
+double end_effector_lag(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
+                        const std::vector<JointIndex>& end_effectors) {
+  const std::size_t n = predicted.size();
+  if (n <= 16 || end_effectors.empty()) return 0.0;
+  auto velocity = [](const std::vector<FrameJoints>& s, std::size_t f, std::size_t k) -> Vec3 {
+    return s[f].world_positions[k] - s[f - 1].world_positions[k];
+  };
+  double best_tau = 0.0, best_score = -std::numeric_limits<double>::infinity();
+  for (int step = -100; step <= 200; ++step) {
+    const double tau = 0.02 * step;
+    const auto whole = static_cast<std::ptrdiff_t>(std::floor(tau));
+    const auto frac = static_cast<float>(tau - static_cast<double>(whole));
+    double cross = 0.0, predicted_energy = 0.0, truth_energy = 0.0;
+    for (std::size_t f = 8; f + 8 < n; ++f) {
+      const auto a = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(f) - whole);
+      for (JointIndex j : end_effectors) {
+        const auto k = static_cast<std::size_t>(j);
+        const Vec3 shifted = (1.0f - frac) * velocity(truth, a, k) + frac * velocity(truth, a - 1, k);
+        const Vec3 v = velocity(predicted, f, k);
+        cross += v.dot(shifted);
+        predicted_energy += v.squaredNorm();
+        truth_energy += shifted.squaredNorm();
+      }
+    }
+    const double norm = std::sqrt(predicted_energy * truth_energy);
+    const double score = norm > 0.0 ? cross / norm : 0.0;
+    if (score > best_score) {
+      best_score = score;
+      best_tau = tau;
+    }
+  }
+  return best_tau;
+}
+
 }  // namespace
 
 MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints) {
@@ -133,6 +171,7 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
       }
     }
     lag_frames += best_tau * static_cast<double>(n);
+    ee_lag_frames += end_effector_lag(predicted, truth, joints.end_effectors) * static_cast<double>(n);
     lag_weight += n;
   }
   // Skate: predicted horizontal foot speed while the ground-truth foot is planted.
@@ -179,6 +218,7 @@ void MetricAccumulator::merge(const MetricAccumulator& o) {
   joint_frames += o.joint_frames;
   corrupt_frames += o.corrupt_frames;
   lag_frames += o.lag_frames;
+  ee_lag_frames += o.ee_lag_frames;
   lag_weight += o.lag_weight;
   skate += o.skate;
   skate_count += o.skate_count;
@@ -196,6 +236,7 @@ Metrics MetricAccumulator::result() const {
   m.jitter = mean(jitter, jitter_count);
   m.jitter_gt = mean(jitter_gt, jitter_count);
   m.lag_frames = mean(lag_frames, lag_weight);
+  m.ee_lag_frames = mean(ee_lag_frames, lag_weight);
   m.corrupt_frames = corrupt_frames;
   for (std::size_t b = 0; b < joint_rotation_error.size(); ++b) {
     m.joint_rot_deg.push_back(kDegreesPerRadian * mean(joint_rotation_error[b], joint_frames));

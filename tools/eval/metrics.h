@@ -56,6 +56,9 @@ struct Metrics {
   /// Delay of the reconstruction behind the ground truth, frames (best least-squares shift of
   /// the body joints' positions; see metrics.cpp).
   double lag_frames = 0;
+  /// Delay of the end effectors (hands, ankles) behind the ground truth, frames: the peak of
+  /// the normalised cross-correlation of their velocity tracks (see metrics.cpp).
+  double ee_lag_frames = 0;
   std::size_t frames = 0;
   /// Frames left out of the pose metrics as corrupt ground truth (MetricJoints::head).
   std::size_t corrupt_frames = 0;
@@ -70,7 +73,8 @@ struct MetricAccumulator {
   std::size_t position_count = 0, rotation_count = 0, mpjre_count = 0, ee_count = 0;
   double jitter = 0, jitter_gt = 0;
   std::size_t jitter_count = 0;
-  double lag_frames = 0;  ///< sum of per-take lag times the take's frames
+  double lag_frames = 0;     ///< sum of per-take lag times the take's frames
+  double ee_lag_frames = 0;  ///< the same for the end-effector lag
   std::size_t lag_weight = 0;
   double skate = 0;
   std::size_t skate_count = 0;

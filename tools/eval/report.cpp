@@ -7,15 +7,17 @@
 namespace sparsecap::eval {
 
 void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
-  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %7s %8s %8s\n", "method", "sen", "test",
-               "clip", "MPJPE", "MPJPErr", "rot", "MPJRE", "EE", "jitter", "jit_gt", "lag", "skate", "p50_us", "p99_us");
-  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %7s %8s %8s\n", "", "", "", "", "cm", "cm",
-               "deg", "deg", "cm", "m/s3", "m/s3", "frame", "cm/s", "", "");
+  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %5s %7s %8s %8s\n", "method", "sen", "test",
+               "clip", "MPJPE", "MPJPErr", "rot", "MPJRE", "EE", "jitter", "jit_gt", "lag", "eelag", "skate", "p50_us",
+               "p99_us");
+  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %5s %7s %8s %8s\n", "", "", "", "", "cm", "cm",
+               "deg", "deg", "cm", "m/s3", "m/s3", "frame", "frame", "cm/s", "", "");
   auto print_row = [&](const EvalRow& r) {
     const Metrics& m = r.metrics;
-    std::fprintf(out, "%-12s %3d %-5s %-34.34s %7.2f %7.2f %6.1f %6.1f %6.2f %8.0f %8.0f %5.2f %7.1f %8.1f %8.1f\n",
+    std::fprintf(out, "%-12s %3d %-5s %-34.34s %7.2f %7.2f %6.1f %6.1f %6.2f %8.0f %8.0f %5.2f %5.2f %7.1f %8.1f %8.1f\n",
                  r.method.c_str(), r.sensors, r.test.c_str(), r.clip.c_str(), m.mpjpe_cm, m.mpjpe_rr_cm, m.rot_deg,
-                 m.mpjre_deg, m.ee_cm, m.jitter, m.jitter_gt, m.lag_frames, m.skate_cms, r.time_p50_us, r.time_p99_us);
+                 m.mpjre_deg, m.ee_cm, m.jitter, m.jitter_gt, m.lag_frames, m.ee_lag_frames, m.skate_cms, r.time_p50_us,
+                 r.time_p99_us);
   };
   // Aggregates first, then per clip.
   for (const EvalRow& r : rows) {
@@ -87,6 +89,7 @@ std::string rows_to_json(const std::vector<EvalRow>& rows) {
       << ", \"rot_deg\": " << json_number(m.rot_deg) << ", \"mpjre_deg\": " << json_number(m.mpjre_deg)
       << ", \"ee_cm\": " << json_number(m.ee_cm) << ", \"jitter\": " << json_number(m.jitter)
       << ", \"jitter_gt\": " << json_number(m.jitter_gt) << ", \"lag_frames\": " << json_number(m.lag_frames)
+      << ", \"ee_lag_frames\": " << json_number(m.ee_lag_frames)
       << ", \"corrupt_frames\": " << m.corrupt_frames
       << ", \"skate_cms\": " << json_number(m.skate_cms)
       << ", \"time_p50_us\": " << json_number(r.time_p50_us) << ", \"time_p99_us\": " << json_number(r.time_p99_us)
