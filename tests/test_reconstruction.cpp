@@ -195,7 +195,7 @@ TEST_CASE("confidence: the nearest-pose distance is reported, and far from the d
 TEST_CASE("the right hand alone: the body is placed from the hand, which IK pins to its sensor") {
   const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
   REQUIRE(m.ok());
-  const auto sources = bake::select_sources(m.manifest, {"cmu-daz/014/*"}, {"cmu-daz/014/14_37.bvh"});
+  const auto sources = bake::select_sources(m.manifest, {"cmu-daz/014/14_1*", "cmu-daz/014/14_2*"}, {"cmu-daz/014/14_37.bvh"});
   bake::BakeOptions options;
   options.sensors = {"rhand"};
   const tools::BlobBytes bytes = bake::bake_database(sources, options);
