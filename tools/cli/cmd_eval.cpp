@@ -255,6 +255,10 @@ int run_eval(const EvalArgs& a) {
     }
   }
   const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view(), takes, options);
+  if (rows.empty()) {
+    std::fprintf(stderr, "sparsecap-tool eval: no requested method and sensor setup can run on %s (see above)\n", a.db.c_str());
+    return 1;
+  }
   eval::print_table(rows, stdout);
   if (a.per_joint) {
     Skeleton skeleton;
