@@ -4,7 +4,7 @@ project(sparsecap VERSION 0.1.0 LANGUAGES CXX)
 # sparsecap: full-body motion reconstruction from sparse 6-DOF trackers.
 # Layers (dependencies point down only):
 #   tools/    host programs (BVH import, bake, eval); may allocate and throw
-#   platform/ OS services for the board (mmap, clocks)
+#   platform/ the board: OS services (mmap, clocks), the capture daemon (live/), replay (replay/)
 #   hal/      tracker hardware abstraction (IS-900 protocol, backends)
 #   core/     runtime library: math, skeleton, pose, FK; no heap after init, no exceptions
 
@@ -45,9 +45,10 @@ if(SPARSECAP_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-# The board program. `run` (the daemon) is board-side code only (platform/live); `replay` still
-# links the CSV recording reader, the BVH clip writer and the session calibration of tools/.
+# The board program, board-side code only: `run` (the daemon, platform/live) and `replay` (the
+# recording reader, session calibration and BVH take writer of platform/replay); nothing of
+# tools/. Still built with the tools only because CLI11 is looked for with them.
 if(SPARSECAP_BUILD_TOOLS)
   add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
-  target_link_libraries(sparsecap PRIVATE sparsecap_eval sparsecap::platform sparsecap::live CLI11::CLI11 sparsecap_warnings)
+  target_link_libraries(sparsecap PRIVATE sparsecap::platform sparsecap::live sparsecap::replay CLI11::CLI11 sparsecap_warnings)
 endif()

@@ -4,7 +4,8 @@
 # caller at link time:
 #   is900/   sparsecap_hal_is900   the IS-900 serial driver (libserialport or termios), raw
 #                                  byte capture and its replay
-#   replay/  sparsecap_hal_replay  replay of parsed frames (e.g. a CSV recording read by tools/)
+#   replay/  sparsecap_hal_replay  replay of parsed frames (e.g. a CSV recording read by
+#                                  platform/replay)
 #   fake/    sparsecap_hal_fake    deterministic synthetic or fixed samples
 add_library(sparsecap_hal STATIC
   src/is900_protocol.cpp

@@ -1,7 +1,9 @@
-# platform: operating-system services the board build needs (file mapping, clocks).
+# platform: operating-system services the board build needs (file mapping, clocks, text files).
 add_library(sparsecap_platform STATIC
   src/mapped_file.cpp
   src/database.cpp
+  src/text_error.cpp
+  src/text_file.cpp
 )
 add_library(sparsecap::platform ALIAS sparsecap_platform)
 target_include_directories(sparsecap_platform PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -9,3 +11,4 @@ target_link_libraries(sparsecap_platform PUBLIC sparsecap::core PRIVATE sparseca
 target_compile_options(sparsecap_platform PRIVATE -fno-exceptions)
 
 add_subdirectory(live)
+add_subdirectory(replay)

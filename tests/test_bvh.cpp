@@ -9,14 +9,20 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <span>
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "bvh_test_helpers.h"
 #include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/replay/bvh_take.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -174,6 +180,20 @@ std::string too_many_joints_file(int joints) {
 Quat random_quat(std::mt19937& rng) {
   std::normal_distribution<float> n(0.0f, 1.0f);
   return Quat(n(rng), n(rng), n(rng), n(rng)).normalized();
+}
+
+/// count poses of skeleton: random joint rotations, the root translated up to travel metres
+/// along each axis.
+std::vector<Pose> random_poses(const Skeleton& skeleton, int count, std::mt19937& rng, float travel) {
+  std::uniform_real_distribution<float> along(-travel, travel);
+  std::vector<Pose> poses;
+  for (int f = 0; f < count; ++f) {
+    Pose pose = Pose::rest(skeleton);
+    for (int j = 0; j < skeleton.joint_count(); ++j) pose.local_rotations[static_cast<std::size_t>(j)] = random_quat(rng);
+    pose.local_translations[0] = Vec3(along(rng), along(rng), along(rng));
+    poses.push_back(pose);
+  }
+  return poses;
 }
 
 std::vector<Transform> world_transforms(const Skeleton& skeleton, const Pose& pose) {
@@ -460,15 +480,7 @@ TEST_CASE("Pose -> clip -> text -> clip -> Pose keeps rotations for all six Eule
   REQUIRE(skeleton.add_joint("arm", 1, Vec3(0.2f, 0.4f, 0)) == Result::ok);
   REQUIRE(skeleton.set_end_site(2, Vec3(0, 0.2f, 0)) == Result::ok);
   std::mt19937 rng(11);
-  std::uniform_real_distribution<float> travel(-2.0f, 2.0f);
-  std::vector<Pose> poses;
-  for (int f = 0; f < 200; ++f) {
-    Pose pose = Pose::rest(skeleton);
-    for (int j = 0; j < skeleton.joint_count(); ++j)
-      pose.local_rotations[static_cast<std::size_t>(j)] = random_quat(rng);
-    pose.local_translations[0] = Vec3(travel(rng), travel(rng), travel(rng));
-    poses.push_back(pose);
-  }
+  const std::vector<Pose> poses = random_poses(skeleton, 200, rng, 2.0f);
   for (const EulerOrder order : kAllEulerOrders) {
     CAPTURE(euler_order_name(order));
     std::vector<BvhChannelList> layout(static_cast<std::size_t>(skeleton.joint_count()));
@@ -499,6 +511,54 @@ TEST_CASE("Pose -> clip -> text -> clip -> Pose keeps rotations for all six Eule
     CHECK(worst_angle < 1e-3f);
     CHECK(worst_translation < 1e-5f);
   }
+}
+
+TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/bvh's default export") {
+  // Not in depth-first order, End Sites on a leaf and on a joint with a child, offsets and
+  // translations that are not whole centimetres, an odd frame time.
+  Skeleton skeleton;
+  REQUIRE(skeleton.add_joint("root", kNoJoint, Vec3(0.013f, 0.97f, -0.0021f)) == Result::ok);
+  REQUIRE(skeleton.add_joint("left", 0, Vec3(0.1f, 0, 0.0333f)) == Result::ok);
+  REQUIRE(skeleton.add_joint("right", 0, Vec3(-0.1f, 0, 0)) == Result::ok);
+  REQUIRE(skeleton.add_joint("left_end", 1, Vec3(0, -0.5f, 0)) == Result::ok);
+  REQUIRE(skeleton.add_joint("right_end", 2, Vec3(0, -0.47f, 1e-7f)) == Result::ok);
+  REQUIRE(skeleton.set_end_site(3, Vec3(0, -0.07f, 0.01f)) == Result::ok);
+  REQUIRE(skeleton.set_end_site(2, Vec3(0.3f, 0, 0)) == Result::ok);
+  std::mt19937 rng(17);
+  const std::vector<Pose> poses = random_poses(skeleton, 50, rng, 3.0f);
+  const double frame_time = 4.13 / 247.0;
+  BvhClip clip;
+  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, poses, clip) ==
+          Result::ok);
+  std::string expected;
+  REQUIRE_FALSE(write_bvh(clip, expected).has_value());
+
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("sparsecap-test-take-" + std::to_string(::getpid()) + ".bvh");
+  const auto error = replay::write_bvh_take(path, skeleton, frame_time, poses);
+  REQUIRE_MESSAGE(!error.has_value(), error_text(error, path.string()));
+  std::ifstream in(path, std::ios::binary);
+  const std::string written((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  CHECK(written == expected);
+
+  // Refused like the clip export: a value that is not finite, a pose of another skeleton, a
+  // frame time not positive; nothing is written.
+  std::filesystem::remove(path);
+  std::vector<Pose> broken = poses;
+  broken[7].local_translations[0].y() = std::numeric_limits<float>::infinity();
+  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, broken, clip) ==
+          Result::ok);
+  const auto clip_error = check_bvh_clip(clip);
+  REQUIRE(clip_error.has_value());
+  const auto take_error = replay::write_bvh_take(path, skeleton, frame_time, broken);
+  REQUIRE(take_error.has_value());
+  CHECK(take_error->message == clip_error->message);
+  broken = poses;
+  broken[3].joint_count = 4;
+  CHECK(replay::write_bvh_take(path, skeleton, frame_time, broken).has_value());
+  CHECK(replay::write_bvh_take(path, skeleton, 0.0, poses).has_value());
+  CHECK_FALSE(std::filesystem::exists(path));
 }
 
 TEST_CASE("the default export layout and a skeleton not in depth-first order") {

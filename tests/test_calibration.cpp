@@ -77,7 +77,7 @@ sim::Simulation simulate(const sim::SimulationOptions& options, const sim::Simul
 }
 
 /// The recording through the CSV writer and reader, as the system would replay it.
-std::vector<TrackerFrame> replay(const sim::Simulation& s, const SensorSet& set) {
+std::vector<TrackerFrame> through_csv(const sim::Simulation& s, const SensorSet& set) {
   std::string text;
   REQUIRE_FALSE(sim::write_recording(s.recording, text).has_value());
   const sim::RecordingReadResult read = sim::read_recording(text);
@@ -135,7 +135,7 @@ struct Trial {
 /// how far the performer's T-pose may lie from the database's (see true_frame).
 Trial run_trial(const sim::SimulationOptions& options, const Database& db = database(), float max_mismatch_m = 0.003f) {
   const sim::Simulation s = simulate(options, performer(), db);
-  const std::vector<TrackerFrame> frames = replay(s, db.set);
+  const std::vector<TrackerFrame> frames = through_csv(s, db.set);
   static TPoseDetector detector;  // ~100 KB: not on the stack
   REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
   Trial t;
@@ -378,7 +378,7 @@ TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are
     o.seed = 5;
     o.tpose_hold_s = 0.0;
     MESSAGE("seed " << o.seed);
-    const std::vector<TrackerFrame> frames = replay(simulate(o), db.set);
+    const std::vector<TrackerFrame> frames = through_csv(simulate(o), db.set);
     CHECK(test::feed_until_calibrated(detector, frames) == -1);
     CHECK(detector.state() != TPoseState::kCalibrated);
   }
@@ -390,7 +390,7 @@ TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are
     MESSAGE("seed " << o.seed);
     const Pose& stance = source.motion[200];
     const sim::Simulation s = sim::simulate(source.skeleton, &stance, source.motion, source.rate_hz, db.set, o);
-    const std::vector<TrackerFrame> frames = replay(s, db.set);
+    const std::vector<TrackerFrame> frames = through_csv(s, db.set);
     CHECK(test::feed_until_calibrated(detector, frames) == -1);
     // During the hold the detector saw stillness but rejected the geometry.
     detector.reset();
@@ -416,12 +416,12 @@ TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are
     o.tpose_hold_s = 0.0;
     MESSAGE("seed " << o.seed);
     const sim::Simulation s = sim::simulate(walk.skeleton, nullptr, walk.motion, walk.rate_hz, set, o);
-    CHECK(test::feed_until_calibrated(walk_detector, replay(s, set)) == -1);
+    CHECK(test::feed_until_calibrated(walk_detector, through_csv(s, set)) == -1);
     // With a hold of the rest pose placed at the first frame's root, the same start calibrates.
     o.tpose_hold_s = 1.2;
     const sim::Simulation held = sim::simulate(walk.skeleton, nullptr, walk.motion, walk.rate_hz, set, o);
     walk_detector.reset();
-    const int at = test::feed_until_calibrated(walk_detector, replay(held, set));
+    const int at = test::feed_until_calibrated(walk_detector, through_csv(held, set));
     CHECK(at >= 0);
     CHECK(at < held.truth.hold_steps);
   }
@@ -439,7 +439,7 @@ TEST_CASE("the mark protocol: a T-pose on a surveyed floor mark calibrates witho
       o.body_scale = scale;
       o.tpose_on_mark = true;
       const sim::Simulation s = simulate(o);
-      const std::vector<TrackerFrame> frames = replay(s, db.set);
+      const std::vector<TrackerFrame> frames = through_csv(s, db.set);
       for (const bool known : {true, false}) {
         static TPoseDetector detector;
         TPoseDetectorOptions options;

@@ -10,7 +10,7 @@
 #include "../tools/bake/bake.h"
 #include "../tools/bake/motion_ops.h"
 #include "evaluate.h"
-#include "session.h"
+#include "sparsecap/replay/session.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh.h"
@@ -130,7 +130,7 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
   SensorSet set;
   REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
   std::string why;
-  const auto session = eval::calibrate_session(db.view, sim::to_tracker_frames(read.recording, set), &why);
+  const auto session = replay::calibrate_session(db.view, sim::to_tracker_frames(read.recording, set), &why);
   REQUIRE_MESSAGE(session.has_value(), why);
   REQUIRE(session->frames.size() == take.frames.size());
   Reconstructor a, b;

@@ -8,12 +8,11 @@
 #include <vector>
 
 #include "cmd_run.h"
-#include "session.h"
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
-#include "sparsecap/sim/recording.h"
-#include "sparsecap/tools/bvh.h"
-#include "sparsecap/tools/bvh_pose.h"
+#include "sparsecap/replay/bvh_take.h"
+#include "sparsecap/replay/recording.h"
+#include "sparsecap/replay/session.h"
 
 namespace {
 
@@ -35,7 +34,7 @@ int replay(const ReplayArgs& a) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.db.c_str(), r == Result::io_error ? db.io_error_message() : text.data());
     return 1;
   }
-  const sim::RecordingReadResult read = sim::read_recording_file(a.sensors);
+  const replay::RecordingReadResult read = replay::read_recording_file(a.sensors);
   if (!read.ok()) {
     std::fprintf(stderr, "sparsecap replay: %s\n", read.error->format(a.sensors).c_str());
     return 1;
@@ -46,7 +45,7 @@ int replay(const ReplayArgs& a) {
     std::fprintf(stderr, "sparsecap replay: %s: no skeleton or sensor set\n", a.db.c_str());
     return 1;
   }
-  const std::vector<int> mapping = sim::map_sensors(read.recording, set);
+  const std::vector<int> mapping = replay::map_sensors(read.recording, set);
   std::uint32_t present = 0;
   for (std::size_t i = 0; i < mapping.size(); ++i) present |= mapping[i] >= 0 ? 1u << i : 0u;
   if ((present & 1u) == 0) {
@@ -67,7 +66,7 @@ int replay(const ReplayArgs& a) {
     detector.calibration.center_tpose_horizontally = true;
   }
   std::string why;
-  const auto session = eval::calibrate_session(db.view(), sim::to_tracker_frames(read.recording, set), &why, detector);
+  const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set), &why, detector);
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
@@ -104,13 +103,7 @@ int replay(const ReplayArgs& a) {
   const auto& steps = read.recording.steps;
   const double duration = steps.back().time_s - steps.front().time_s;
   const double frame_time = steps.size() > 1 ? duration / static_cast<double>(steps.size() - 1) : 1.0 / 60.0;
-  tools::BvhClip clip;
-  if (tools::bvh_from_poses(skeleton, tools::default_bvh_channel_layout(skeleton), 0.01f, frame_time, poses, clip) !=
-      Result::ok) {
-    std::fprintf(stderr, "sparsecap replay: the poses cannot be written as BVH\n");
-    return 1;
-  }
-  if (const auto e = tools::write_bvh_file(a.out, clip)) {
+  if (const auto e = replay::write_bvh_take(a.out, skeleton, frame_time, poses)) {
     std::fprintf(stderr, "sparsecap replay: %s\n", e->format(a.out).c_str());
     return 1;
   }

@@ -1,9 +1,9 @@
 # sparsecap_bvh: BVH reader and writer, clips.tsv manifest reader, and the conversion between
-# BVH channels and core skeletons and poses. Host-side (allocates); depends on core only.
+# BVH channels and core skeletons and poses. Host-side (allocates); depends on core and on
+# platform (its TextError and number formatting).
 # Sources are listed with absolute paths so other targets (the fuzz build in tests/) can compile
 # the same files with their own instrumentation.
 add_library(sparsecap_bvh STATIC
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/text_error.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/text_scan.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_reader.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_writer.cpp
@@ -11,4 +11,4 @@ add_library(sparsecap_bvh STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/src/clip_manifest.cpp
 )
 target_include_directories(sparsecap_bvh PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sparsecap_bvh PUBLIC sparsecap::core PRIVATE sparsecap_warnings)
+target_link_libraries(sparsecap_bvh PUBLIC sparsecap::core sparsecap::platform PRIVATE sparsecap_warnings)

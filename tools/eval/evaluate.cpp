@@ -188,7 +188,7 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 #include <stdexcept>
 
 #include "../bake/motion_ops.h"
-#include "session.h"
+#include "sparsecap/replay/session.h"
 
 namespace sparsecap::eval {
 
@@ -245,7 +245,7 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
                 detector.mark.scale > 0.0f ? ("," + std::to_string(detector.mark.scale)).c_str() : "");
   }
   std::string why;
-  const auto session = calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
+  const auto session = replay::calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
   if (!session) throw std::runtime_error(name + ": " + why);
   const Calibration& cal = session->calibration;
   std::printf("eval: %s: calibrated at %.2f s against T-pose %d: body scale %.4f (simulated %.4f)\n", name.c_str(),

@@ -79,8 +79,8 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 namespace sparsecap::eval {
 
 /// A simulated take: the clip (resampled to rate_hz) played by a simulated performer wearing the
-/// blob's sensor set, the recording calibrated through calibrate_session exactly as a live
-/// session would, and the ground truth mapped into the calibrated frame at database size.
+/// blob's sensor set, the recording calibrated through replay::calibrate_session exactly as a
+/// live session would, and the ground truth mapped into the calibrated frame at database size.
 /// Throws std::runtime_error naming the clip when the simulation or the calibration fails.
 /// With a mark protocol the simulation's options.tpose_on_mark is forced on and the
 /// calibration is given the room's mark (sim::mark_frame).

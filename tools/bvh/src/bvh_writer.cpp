@@ -1,14 +1,11 @@
 // BVH writer: checks, then the header and the frame lines, separately so a recorder can
 // stream frames after the header.
-#include <cerrno>
-#include <charconv>
 #include <cmath>
-#include <cstdio>
-#include <cstring>
 #include <string>
 #include <vector>
 
 #include "sparsecap/core/limits.h"
+#include "sparsecap/platform/text_file.h"
 #include "sparsecap/tools/bvh.h"
 #include "text_scan.h"
 
@@ -19,22 +16,8 @@ std::optional<TextError> invalid(std::string message) { return TextError{0, std:
 
 bool finite(const Vec3& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
 
-/// Appends the shortest fixed-notation decimal that reads back as exactly value.
-void append_float(float value, std::string& out) {
-  char buffer[64];  // the longest fixed float (about 48 characters) fits
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, value, std::chars_format::fixed);
-  if (ec == std::errc{}) {
-    out.append(buffer, end);
-  } else {
-    out.append(buffer, std::to_chars(buffer, buffer + sizeof buffer, value).ptr);
-  }
-}
-
-/// Appends the shortest decimal that reads back as exactly value.
-void append_double(double value, std::string& out) {
-  char buffer[64];
-  out.append(buffer, std::to_chars(buffer, buffer + sizeof buffer, value).ptr);
-}
+using platform::append_shortest;
+using platform::append_shortest_fixed;
 
 void append_indent(int depth, std::string& out) { out.append(static_cast<std::size_t>(depth), '\t'); }
 
@@ -43,7 +26,7 @@ void append_offset(const Vec3& offset, int depth, std::string& out) {
   out += "OFFSET";
   for (int axis = 0; axis < 3; ++axis) {
     out += ' ';
-    append_float(offset[axis], out);
+    append_shortest_fixed(offset[axis], out);
   }
   out += '\n';
 }
@@ -189,7 +172,7 @@ std::optional<TextError> write_bvh_header(const BvhClip& clip, std::string& out,
   }
   text += count;
   text += "\nFrame Time: ";
-  append_double(clip.frame_time_s, text);
+  append_shortest(clip.frame_time_s, text);
   text += '\n';
   out += text;
   if (out_frames_field_offset != nullptr) *out_frames_field_offset = field_offset;
@@ -199,7 +182,7 @@ std::optional<TextError> write_bvh_header(const BvhClip& clip, std::string& out,
 void write_bvh_frame(std::span<const float> values, std::string& out) {
   for (std::size_t i = 0; i < values.size(); ++i) {
     if (i > 0) out += ' ';
-    append_float(values[i], out);
+    append_shortest_fixed(values[i], out);
   }
   out += '\n';
 }
@@ -214,14 +197,7 @@ std::optional<TextError> write_bvh(const BvhClip& clip, std::string& out) {
 std::optional<TextError> write_bvh_file(const std::filesystem::path& path, const BvhClip& clip) {
   std::string text;
   if (std::optional<TextError> error = write_bvh(clip, text)) return error;
-  std::FILE* file = std::fopen(path.c_str(), "wb");
-  if (file == nullptr) return invalid("cannot create " + path.string() + ": " + std::strerror(errno));
-  const bool written = std::fwrite(text.data(), 1, text.size(), file) == text.size();
-  const int saved_errno = errno;
-  const bool closed = std::fclose(file) == 0;
-  if (!written || !closed)
-    return invalid("cannot write " + path.string() + ": " + std::strerror(written ? errno : saved_errno));
-  return std::nullopt;
+  return platform::write_text_file(path, text);
 }
 
 }  // namespace sparsecap::tools

@@ -51,18 +51,6 @@ bool parse_int64(std::string_view token, std::int64_t& out) {
   return true;
 }
 
-std::string quote(std::string_view token) {
-  constexpr std::size_t kLongest = 40;
-  std::string s = "'";
-  for (std::size_t i = 0; i < token.size() && i < kLongest; ++i) {
-    const auto c = static_cast<unsigned char>(token[i]);
-    s += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  if (token.size() > kLongest) s += "...";
-  s += "'";
-  return s;
-}
-
 bool iequals(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;
   for (std::size_t i = 0; i < a.size(); ++i) {

@@ -8,6 +8,8 @@
 #include <string>
 #include <string_view>
 
+#include "sparsecap/platform/text_error.h"
+
 namespace sparsecap::tools::detail {
 
 /// Whitespace inside a line: space, tab, CR (so CRLF and LF read alike), VT, FF.
@@ -32,9 +34,9 @@ NumberStatus parse_double(std::string_view token, double& out);
 /// else, including overflow.
 bool parse_int64(std::string_view token, std::int64_t& out);
 
-/// The token in single quotes for a message, non-printable bytes shown as '?', cut at 40
-/// characters with "...".
-std::string quote(std::string_view token);
+/// The token in single quotes for a message (platform::quote_token): non-printable bytes shown
+/// as '?', cut at 40 characters with "...".
+inline std::string quote(std::string_view token) { return platform::quote_token(token); }
 
 /// ASCII case-insensitive equality.
 bool iequals(std::string_view a, std::string_view b);

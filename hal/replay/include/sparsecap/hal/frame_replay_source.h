@@ -1,6 +1,6 @@
 // Replay of already-parsed tracker frames (docs/hal.md, "Backends"). hal does not read CSV
-// recordings: tools/sim's reader (sparsecap::sim::read_recording_file + to_tracker_frames)
-// parses them on the host, and the caller hands the frames over; open() copies them (the one
+// recordings: platform/replay's reader (sparsecap::replay::read_recording_file +
+// to_tracker_frames) parses them, and the caller hands the frames over; open() copies them (the one
 // allocation), so the caller's vector may go away afterwards.
 #pragma once
 

@@ -1,20 +1,11 @@
-// The error every host-side text reader (BVH, clips.tsv) and writer reports: a line number and
-// a message saying what was expected and what was found.
+// The error the host-side text readers and writers report (BVH, clips.tsv): the board's
+// TextError (platform/text_error.h), under the tools' namespace.
 #pragma once
 
-#include <string>
-#include <string_view>
+#include "sparsecap/platform/text_error.h"
 
 namespace sparsecap::tools {
 
-/// A failure in a text file. line is 1-based; 0 when the failure belongs to no line (the file
-/// could not be opened or written, an option was out of range).
-struct TextError {
-  int line = 0;
-  std::string message;
-
-  /// "SOURCE:LINE: message", or "SOURCE: message" when line is 0; never fails.
-  std::string format(std::string_view source) const;
-};
+using platform::TextError;
 
 }  // namespace sparsecap::tools

@@ -1,6 +1,7 @@
 // An offline capture session: a tracker recording is calibrated from its T-pose hold (found by
 // the same TPoseDetector a live session uses) and turned into the reconstructor's input frames.
-// Shared by `sparsecap replay` and `sparsecap-tool eval`, so both see identical input.
+// Shared by `sparsecap replay` and `sparsecap-tool eval` (tools/eval), so both see identical
+// input. Allocates (the frames, error text), never throws.
 #pragma once
 
 #include <optional>
@@ -13,7 +14,7 @@
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/core/tracker_sample.h"
 
-namespace sparsecap::eval {
+namespace sparsecap::replay {
 
 struct CalibratedSession {
   Calibration calibration{};
@@ -33,4 +34,4 @@ struct CalibratedSession {
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
                                                    std::string* out_error, const TPoseDetectorOptions& options = {});
 
-}  // namespace sparsecap::eval
+}  // namespace sparsecap::replay

@@ -1,9 +1,9 @@
-#include "session.h"
+#include "sparsecap/replay/session.h"
 
 #include <algorithm>
 #include <vector>
 
-namespace sparsecap::eval {
+namespace sparsecap::replay {
 
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
                                                    std::string* out_error, const TPoseDetectorOptions& options) {
@@ -59,4 +59,4 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
   return session;
 }
 
-}  // namespace sparsecap::eval
+}  // namespace sparsecap::replay
