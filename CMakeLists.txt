@@ -47,8 +47,6 @@ endif()
 
 # The board program, board-side code only: `run` (the daemon, platform/live) and `replay` (the
 # recording reader, session calibration and BVH take writer of platform/replay); nothing of
-# tools/. Still built with the tools only because CLI11 is looked for with them.
-if(SPARSECAP_BUILD_TOOLS)
-  add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
-  target_link_libraries(sparsecap PRIVATE sparsecap::platform sparsecap::live sparsecap::replay CLI11::CLI11 sparsecap_warnings)
-endif()
+# tools/, so a board build (-DSPARSECAP_BUILD_TOOLS=OFF -DSPARSECAP_BUILD_TESTS=OFF) has it too.
+add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
+target_link_libraries(sparsecap PRIVATE sparsecap::platform sparsecap::live sparsecap::replay CLI11::CLI11 sparsecap_warnings)

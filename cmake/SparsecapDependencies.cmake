@@ -29,9 +29,8 @@ endfunction()
 sparsecap_find_by_header(sparsecap_libserialport libserialport.h serialport
                          "the Debian package 'libserialport-dev' (for a cross build: libserialport-dev:<arch>)")
 
-if(SPARSECAP_BUILD_TOOLS)
-  sparsecap_require_package(CLI11 libcli11-dev CONFIG)
-endif()
+# CLI11 (header-only) parses the command lines of the board program and of the tools.
+sparsecap_require_package(CLI11 libcli11-dev CONFIG)
 if(SPARSECAP_BUILD_TESTS)
   sparsecap_require_package(doctest doctest-dev CONFIG)
 endif()

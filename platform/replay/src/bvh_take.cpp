@@ -91,9 +91,10 @@ std::optional<TextError> write_bvh_take(const std::filesystem::path& path, const
       const auto s = static_cast<std::size_t>(j);
       bool finite = true;
       if (j == 0) {
-        // As tools/bvh: the position channels are translation - OFFSET in file units.
-        const Vec3 offset = skeleton.rest_offset(j) * kUnitsPerMetre;
-        const Vec3 position = pose.local_translations[s] * kUnitsPerMetre - offset;
+        // As tools/bvh: the position channels are translation - OFFSET in file units, subtracted
+        // before scaling so that no multiply feeds an add: a compiler that contracts to fused
+        // multiply-adds (g++ for aarch64) rounds it as one without them does.
+        const Vec3 position = (pose.local_translations[s] - skeleton.rest_offset(j)) * kUnitsPerMetre;
         for (int axis = 0; axis < 3 && finite; ++axis) finite = put(position[axis]);
       }
       // ZXY: R = Rz(a0) Rx(a1) Ry(a2), listed in the CHANNELS order.

@@ -202,7 +202,9 @@ Result bvh_from_poses(const Skeleton& skeleton, std::span<const BvhChannelList> 
       const EulerOrder euler = bvh_rotation_order(joint.channels);
       const std::array<int, 3> slots = slot_of_axis(euler);
       const Vec3 angles_deg = euler_from_quat(euler, pose.local_rotations[s]) * radians_to_degrees(1.0f);
-      const Vec3 position = pose.local_translations[s] * units_per_metre - joint.offset;
+      // Subtracted before scaling: no multiply feeds an add, so builds that contract to fused
+      // multiply-adds (g++ for aarch64) write the bytes of builds that do not.
+      const Vec3 position = (pose.local_translations[s] - skeleton.rest_offset(order[i])) * units_per_metre;
       for (const BvhChannel channel : joint.channels) {
         const auto axis = static_cast<std::size_t>(channel_axis(channel));
         clip.motion.push_back(is_rotation(channel) ? angles_deg[slots[axis]] : position[static_cast<int>(axis)]);
