@@ -5,7 +5,8 @@
 #            2-minute soak of the live chain
 #   asan     g++ with -fsanitize=address,undefined, all tests
 #   aarch64  cross build for 64-bit ARM boards, all tests under qemu-aarch64
-#   armhf    cross build for 32-bit ARM boards: the runtime libraries and the `sparsecap` program
+#   armhf    cross build for 32-bit ARM boards, board-only (no tools, no tests): core, hal,
+#            platform and the `sparsecap` program
 #   fuzz     clang libFuzzer targets, each run for a bounded time from the committed corpus
 # Usage: scripts/test.sh [CONFIG...]   (default: all of them, in that order)
 # Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 60) is
@@ -70,8 +71,8 @@ for config in "${configs[@]}"; do
         -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/aarch64-linux-gnu.cmake"
       run_ctest aarch64 ;;
     armhf)
-      configure_build armhf --target sparsecap_core --target sparsecap_platform --target sparsecap \
-        -DCMAKE_BUILD_TYPE=Release -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/arm-linux-gnueabihf.cmake" ;;
+      configure_build armhf -DCMAKE_BUILD_TYPE=Release -DSPARSECAP_BUILD_TOOLS=OFF -DSPARSECAP_BUILD_TESTS=OFF \
+        -DCMAKE_TOOLCHAIN_FILE="$PWD/toolchains/arm-linux-gnueabihf.cmake" ;;
     fuzz)
       CXX=clang++ configure_build fuzz --target sparsecap_fuzz_targets -DCMAKE_BUILD_TYPE=RelWithDebInfo \
         -DSPARSECAP_FUZZ=ON -DSPARSECAP_BUILD_TESTS=ON
