@@ -4,6 +4,11 @@
 # sparsecap_add_test(NAME SOURCES... [LIBS...] [NEEDS_SHARED])
 #   NEEDS_SHARED: the suite reads ../shared/mocap; without it the suite prints why and exits
 #   77, which ctest reports as skipped.
+#
+# Allocation checks: a suite that proves code allocates nothing lists counting_allocator.cpp in
+# its SOURCES (the one heap counter of the suites, counting_allocator.h) and defines no
+# operator new or malloc of its own. It must be in a program once: it defines malloc (or
+# installs the sanitizer hook), so no library a suite links may contain it.
 
 add_library(sparsecap_test_main STATIC test_main.cpp)
 target_link_libraries(sparsecap_test_main PUBLIC doctest::doctest sparsecap::core sparsecap_warnings)
@@ -32,7 +37,7 @@ sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparseca
 # Motion database blob (docs/blob-format.md).
 sparsecap_add_test(test_blob_knn SOURCES test_blob_knn.cpp LIBS sparsecap_blob_builder nanoflann::nanoflann)
 sparsecap_add_test(test_blob_verify SOURCES test_blob_verify.cpp LIBS sparsecap_blob_builder sparsecap_bake sparsecap::platform)
-sparsecap_add_test(test_blob_alloc SOURCES test_blob_alloc.cpp LIBS sparsecap_blob_builder sparsecap::platform)
+sparsecap_add_test(test_blob_alloc SOURCES test_blob_alloc.cpp counting_allocator.cpp LIBS sparsecap_blob_builder sparsecap::platform)
 sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_blob_builder)
 sparsecap_add_test(test_blob_real SOURCES test_blob_real.cpp LIBS sparsecap_bake nanoflann::nanoflann NEEDS_SHARED)
 if(TARGET sparsecap-tool)
@@ -88,12 +93,12 @@ if(SPARSECAP_FUZZ)
   add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser)
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
-sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp)
-sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp)
+sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
+sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp counting_allocator.cpp)
 sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake NEEDS_SHARED)
-sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp LIBS sparsecap_sim)
+sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp counting_allocator.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
 # IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link. The pty

@@ -3,6 +3,8 @@
 // counting_allocator.h.
 #include "counting_allocator.h"
 
+#include <cstdlib>
+
 #include "../tools/bench/heap_counter.h"
 
 namespace sparsecap::test {
@@ -16,6 +18,21 @@ void start_counting_allocations() {
 long stop_counting_allocations() {
   heap_counter::counting = false;
   return heap_counter::allocations.load();
+}
+
+long count_probe_allocations() {
+  // Volatile pointers, so that the compiler cannot drop the allocation pairs.
+  static int* volatile object = nullptr;
+  static void* volatile raw = nullptr;
+  start_counting_allocations();
+  object = new int(3);
+  raw = std::malloc(64);
+  const long seen = stop_counting_allocations();
+  delete object;
+  std::free(raw);
+  object = nullptr;
+  raw = nullptr;
+  return seen;
 }
 
 const char* allocation_counting_method() { return SPARSECAP_COUNTS_MALLOC ? "malloc" : "the sanitizer hook"; }

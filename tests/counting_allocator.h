@@ -10,6 +10,9 @@ namespace sparsecap::test {
 void start_counting_allocations();
 /// Stops counting; returns the allocations seen since start.
 long stop_counting_allocations();
+/// Counts two deliberate allocations, one operator new and one malloc, and returns what the
+/// counter saw: 2 when both paths are counted. A suite checks it to show its counter works.
+long count_probe_allocations();
 /// How allocations are counted: "malloc" or "the sanitizer hook".
 const char* allocation_counting_method();
 

@@ -1,66 +1,26 @@
-// After a database is open, queries allocate nothing: every global operator new and delete of
-// this program is replaced by a counting one, and Eigen's own allocations assert
-// (EIGEN_RUNTIME_NO_MALLOC with malloc disallowed) while the queries run.
+// Opening a database allocates nothing, and neither do 10k queries on it (kNN, brute force,
+// poses, standardisation) nor closing it: every heap allocation of the process, malloc and
+// operator new alike, is counted by the suites' shared counter (counting_allocator.h) around
+// the open and around the queries, and Eigen's own allocations assert (EIGEN_RUNTIME_NO_MALLOC
+// with malloc disallowed) meanwhile. Single-threaded, no doctest assertion inside; the counter
+// is shown to see an operator new and a malloc.
 #define EIGEN_RUNTIME_NO_MALLOC
 #include <doctest/doctest.h>
 
 #include <unistd.h>
 
-#include <atomic>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <new>
 #include <string>
 #include <vector>
 
+#include "counting_allocator.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/synthetic_database.h"
-
-namespace {
-std::atomic<long> g_allocations{0};
-
-void* counted(std::size_t size, std::size_t alignment) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (size == 0) size = 1;
-  void* p = alignment > alignof(std::max_align_t) ? std::aligned_alloc(alignment, (size + alignment - 1) / alignment * alignment)
-                                                  : std::malloc(size);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-// Every replaceable allocation function (the nothrow ones too), counted.
-void* operator new(std::size_t size) { return counted(size, 0); }
-void* operator new[](std::size_t size) { return counted(size, 0); }
-void* operator new(std::size_t size, std::align_val_t a) { return counted(size, static_cast<std::size_t>(a)); }
-void* operator new[](std::size_t size, std::align_val_t a) { return counted(size, static_cast<std::size_t>(a)); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 
 using namespace sparsecap;
 
@@ -87,11 +47,14 @@ TEST_CASE("opening a database and 10k queries allocate nothing") {
   long checksum = 0;
 
   const std::string path_text = path.string();
-  const long before_open = g_allocations.load();
   Eigen::internal::set_is_malloc_allowed(false);
+  test::start_counting_allocations();
   const Result opened = db.open(path_text.c_str());
-  const long after_open = g_allocations.load();
+  const long open_allocations = test::stop_counting_allocations();
+  // The doctest assertion runs outside the counted sections, and so do the FAIL()s below,
+  // which run only on a failure (the test has failed then anyway).
   REQUIRE(opened == Result::ok);
+  test::start_counting_allocations();
   for (int i = 0; i < 10000; ++i) {
     const std::span<const float> q(queries.data() + (static_cast<std::size_t>(i) % query_count) * static_cast<std::size_t>(dim),
                                    static_cast<std::size_t>(dim));
@@ -121,13 +84,12 @@ TEST_CASE("opening a database and 10k queries allocate nothing") {
     }
   }
   db.close();
+  const long query_allocations = test::stop_counting_allocations();
   Eigen::internal::set_is_malloc_allowed(true);
-  const long after_queries = g_allocations.load();
-  CHECK(after_open - before_open == 0);
-  CHECK(after_queries - after_open == 0);
+  CHECK(open_allocations == 0);
+  CHECK(query_allocations == 0);
   CHECK(checksum > 0);
-  // The counter does count: a vector allocates.
-  std::vector<int> v(10);
-  CHECK(g_allocations.load() > after_queries);
+  // The counter does count: an operator new and a malloc while counting are seen.
+  CHECK(test::count_probe_allocations() == 2);
   std::filesystem::remove(path);
 }

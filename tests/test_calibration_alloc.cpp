@@ -1,65 +1,24 @@
 // Calibration and T-pose detection on a synthetic humanoid (no shared data needed): frames and
 // the axis change, averaging, exactness without offsets, the quality checks, the detector's
-// states, and zero heap allocations in CalibrationApplyJob::run, CalibrationJob::run and
-// TPoseDetector::feed (every global operator new of this program is counted, and Eigen's
-// allocations assert under EIGEN_RUNTIME_NO_MALLOC).
+// states, and zero heap allocations in CalibrationApplyJob::run, CalibrationJob::run,
+// average_tpose_frames and TPoseDetector::feed: every heap allocation of the process, malloc
+// and operator new alike, is counted by the suites' shared counter (counting_allocator.h)
+// around those calls, single-threaded and with no doctest assertion inside, and Eigen's
+// allocations assert meanwhile (EIGEN_RUNTIME_NO_MALLOC with malloc disallowed); the counter
+// is shown to see an operator new and a malloc.
 #define EIGEN_RUNTIME_NO_MALLOC
 #include <doctest/doctest.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <memory>
-#include <new>
 #include <vector>
 
 #include "calibration_test_support.h"
+#include "counting_allocator.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/sim/sensor_simulator.h"
-
-// ---- Every heap allocation of this executable is counted.
-namespace {
-std::atomic<long> g_allocations{0};
-
-void* counted_alloc(std::size_t size, std::size_t alignment) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (size == 0) size = 1;
-  if (alignment <= alignof(std::max_align_t)) return std::malloc(size);
-  void* p = nullptr;
-  return posix_memalign(&p, alignment, size) == 0 ? p : nullptr;
-}
-void* counted_alloc_or_throw(std::size_t size, std::size_t alignment) {
-  void* p = counted_alloc(size, alignment);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return counted_alloc_or_throw(n, 0); }
-void* operator new[](std::size_t n) { return counted_alloc_or_throw(n, 0); }
-void* operator new(std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
-void* operator new[](std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
-void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 
 using namespace sparsecap;
 
@@ -336,8 +295,8 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   std::array<SensorSample, kMaxSensors> out{};
   TPoseSamples samples;
 
-  const long before = g_allocations.load();
   Eigen::internal::set_is_malloc_allowed(false);
+  test::start_counting_allocations();
   bool ok = true;
   for (int round = 0; round < 3; ++round) {
     detector->reset();
@@ -354,9 +313,11 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   CalibrationQuality q;
   const CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &again, &q};
   ok = ok && job.run() == Result::ok;
+  const long allocations = test::stop_counting_allocations();
   Eigen::internal::set_is_malloc_allowed(true);
-  const long after = g_allocations.load();
 
   CHECK(ok);
-  CHECK(after - before == 0);
+  CHECK(allocations == 0);
+  // The counter does count: an operator new and a malloc while counting are seen.
+  CHECK(test::count_probe_allocations() == 2);
 }

@@ -1,6 +1,9 @@
 // Post-processing (paper 5.3): analytic two-bone IK and the temporal filter of eq. 6. Accuracy
 // on hand-built and random chains, degenerate chains, the filter's lag and noise figures, and a
-// proof that neither job allocates (counting operator new + EIGEN_RUNTIME_NO_MALLOC).
+// proof that neither job allocates: every heap allocation of the process, malloc and operator
+// new alike, is counted by the suites' shared counter (counting_allocator.h) around 10k runs of
+// each job (single-threaded, no doctest assertion inside), Eigen's allocations assert meanwhile
+// (EIGEN_RUNTIME_NO_MALLOC), and the counter is shown to see an operator new and a malloc.
 //
 // EIGEN_RUNTIME_NO_MALLOC makes Eigen check every heap allocation against
 // set_is_malloc_allowed(); its check is an eigen_assert, off under NDEBUG, so this suite's
@@ -18,62 +21,18 @@
 #include <doctest/doctest.h>
 
 #include <array>
-#include <atomic>
 #include <ctime>
 #include <cmath>
-#include <new>
 #include <random>
 #include <string>
 
+#include "counting_allocator.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/core/temporal_filter.h"
 #include "sparsecap/core/two_bone_ik.h"
 
 using namespace sparsecap;
-
-// ---- Every heap allocation of this executable is counted.
-namespace {
-std::atomic<long> g_allocations{0};
-
-void* counted_alloc(std::size_t size, std::size_t alignment) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (size == 0) size = 1;
-  if (alignment <= alignof(std::max_align_t)) return std::malloc(size);
-  void* p = nullptr;
-  return posix_memalign(&p, alignment, size) == 0 ? p : nullptr;
-}
-void* counted_alloc_or_throw(std::size_t size, std::size_t alignment) {
-  void* p = counted_alloc(size, alignment);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return counted_alloc_or_throw(n, 0); }
-void* operator new[](std::size_t n) { return counted_alloc_or_throw(n, 0); }
-void* operator new(std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
-void* operator new[](std::size_t n, std::align_val_t a) { return counted_alloc_or_throw(n, static_cast<std::size_t>(a)); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, 0); }
-void* operator new(std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-void* operator new[](std::size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
-  return counted_alloc(n, static_cast<std::size_t>(a));
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace {
 
@@ -1105,8 +1064,8 @@ TEST_CASE("IK and filter run() never allocate; timings") {
   int failures = 0;
   float checksum = 0.0f;
 
-  const long before = g_allocations.load();
   Eigen::internal::set_is_malloc_allowed(false);
+  test::start_counting_allocations();
   const double t0 = thread_cpu_us();
   for (int call = 0; call < kCalls; ++call) {
     const auto v = static_cast<std::size_t>(call % kVariants);
@@ -1122,22 +1081,18 @@ TEST_CASE("IK and filter run() never allocate; timings") {
     checksum += filtered.local_rotations[7].w();
   }
   const double t2 = thread_cpu_us();
+  const long allocations = test::stop_counting_allocations();
   Eigen::internal::set_is_malloc_allowed(true);
-  const long after = g_allocations.load();
 
   CHECK(failures == 0);
-  CHECK(after - before == 0);
+  CHECK(allocations == 0);
   CHECK(std::isfinite(checksum));
   const double us_ik = (t1 - t0) / kCalls;
   const double us_filter = (t2 - t1) / kCalls;
-  MESSAGE("allocations during " << kCalls << " calls of each job: " << (after - before));
+  MESSAGE("allocations during " << kCalls << " calls of each job: " << allocations);
   MESSAGE("multi-limb IK, 4 limbs, 43-joint skeleton, FK and the input pose copy included: " << us_ik
           << " us/call (thread CPU time)");
   MESSAGE("temporal filter, 43-joint pose: " << us_filter << " us/call (thread CPU time)");
-  // Sanity: a counted allocation is seen.
-  const long probe_before = g_allocations.load();
-  static int* volatile probe = nullptr;
-  probe = new int(3);
-  CHECK(g_allocations.load() == probe_before + 1);
-  delete probe;
+  // Sanity: an operator new and a malloc while counting are seen.
+  CHECK(test::count_probe_allocations() == 2);
 }

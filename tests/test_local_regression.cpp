@@ -2,129 +2,34 @@
 // linear map by local linear regression, kernel CCA against a textbook reference and against
 // the baselines on a nonlinear map, degenerate input, and zero heap allocations in run().
 //
-// Allocation proof: every global operator new of this program is replaced by a counting one,
-// and so is malloc (glibc; Eigen allocates with malloc, not new) or, under AddressSanitizer,
-// counted through the sanitizer's malloc hook. Counting is on only between markers around run().
-// EIGEN_RUNTIME_NO_MALLOC with malloc disallowed covers the Eigen code of this file as well;
-// the library itself is compiled without it, which is why malloc is counted too.
+// Allocation proof: every heap allocation of the process, malloc (which Eigen uses, not new)
+// and operator new alike, is counted by the suites' shared counter (counting_allocator.h:
+// glibc's malloc interposed, or the sanitizer's allocator hook under AddressSanitizer), on only
+// around each run(), single-threaded, with no doctest assertion inside; the counter is shown to
+// see an operator new and a malloc. EIGEN_RUNTIME_NO_MALLOC with malloc disallowed
+// covers the Eigen code of this file as well; the library itself is compiled without it, which
+// is why malloc is counted too.
 #define EIGEN_RUNTIME_NO_MALLOC
 #include <doctest/doctest.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <limits>
 #include <memory>
-#include <new>
 #include <random>
 #include <span>
+#include <string>
 #include <vector>
 
 #include <Eigen/Dense>
 
+#include "counting_allocator.h"
 #include "sparsecap/core/local_regression.h"
 
-// ---- allocation counting --------------------------------------------------------------------------
-
 namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-
-void note_allocation() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-
-void* counted_new(std::size_t size, std::size_t alignment) {
-  note_allocation();
-  if (size == 0) size = 1;
-  void* p = alignment > alignof(std::max_align_t)
-                ? std::aligned_alloc(alignment, (size + alignment - 1) / alignment * alignment)
-                : std::malloc(size);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t size) { return counted_new(size, 0); }
-void* operator new[](std::size_t size) { return counted_new(size, 0); }
-void* operator new(std::size_t size, std::align_val_t a) { return counted_new(size, static_cast<std::size_t>(a)); }
-void* operator new[](std::size_t size, std::align_val_t a) { return counted_new(size, static_cast<std::size_t>(a)); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted_new(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
-#if defined(__SANITIZE_ADDRESS__)
-#define SPARSECAP_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define SPARSECAP_TEST_ASAN 1
-#endif
-#endif
-
-#if defined(SPARSECAP_TEST_ASAN)
-extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
-                                                          void (*free_hook)(const volatile void*));
-namespace {
-void asan_malloc_hook(const volatile void*, std::size_t) { note_allocation(); }
-void asan_free_hook(const volatile void*) {}
-// Both hooks must be given, or the sanitizer installs neither.
-const bool g_hook_installed = __sanitizer_install_malloc_and_free_hooks(asan_malloc_hook, asan_free_hook) != 0;
-}  // namespace
-#elif defined(__GLIBC__)
-// glibc allows replacing malloc, calloc, realloc and free together; these forward to glibc's
-// own allocator, so memory from its other entry points (memalign, ...) frees correctly too.
-extern "C" {
-void* __libc_malloc(std::size_t size);
-void* __libc_calloc(std::size_t count, std::size_t size);
-void* __libc_realloc(void* p, std::size_t size);
-void __libc_free(void* p);
-void* malloc(std::size_t size) noexcept {
-  note_allocation();
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t count, std::size_t size) noexcept {
-  note_allocation();
-  return __libc_calloc(count, size);
-}
-void* realloc(void* p, std::size_t size) noexcept {
-  note_allocation();
-  return __libc_realloc(p, size);
-}
-void free(void* p) noexcept { __libc_free(p); }
-}
-#endif
-
-namespace {
-
-/// True when heap allocations through malloc are counted too (not only operator new).
-constexpr bool kCountsMalloc =
-#if defined(SPARSECAP_TEST_ASAN) || defined(__GLIBC__)
-    true;
-#else
-    false;
-#endif
 
 // ---- data ------------------------------------------------------------------------------------------
 
@@ -901,32 +806,20 @@ TEST_CASE("run() allocates nothing: 1,000 solves of every method, every size and
       j.scratch = scratch.get();
       j.out_info = &info;
       Eigen::internal::set_is_malloc_allowed(false);
-      g_allocations.store(0);
-      g_counting.store(true);
+      sparsecap::test::start_counting_allocations();
       const Result result = j.run();
-      g_counting.store(false);
+      allocations += sparsecap::test::stop_counting_allocations();
       Eigen::internal::set_is_malloc_allowed(true);
-      allocations += g_allocations.load();
       REQUIRE(result == Result::ok);
       if (info.fallback != RegressionFallback::kNone) ++fallbacks;
     }
     MESSAGE("method " << static_cast<int>(method) << ": 1000 solves, " << fallbacks << " fell back, "
-                      << allocations << " allocations (malloc counted: " << kCountsMalloc << ")");
+                      << allocations << " allocations (counted through "
+                      << std::string(sparsecap::test::allocation_counting_method()) << ")");
     CHECK(allocations == 0);
   }
-  // The counters work: a vector allocates.
-  g_allocations.store(0);
-  g_counting.store(true);
-  { std::vector<int> v(100); }
-  if (kCountsMalloc) {
-    void* volatile raw = std::malloc(64);
-    std::free(raw);
-  }
-  g_counting.store(false);
-  CHECK(g_allocations.load() >= (kCountsMalloc ? 2 : 1));
-#if defined(SPARSECAP_TEST_ASAN)
-  CHECK(g_hook_installed);
-#endif
+  // The counter works: an operator new and a malloc are seen.
+  CHECK(sparsecap::test::count_probe_allocations() == 2);
 }
 
 TEST_CASE("micro-benchmark (printed, not asserted)") {
