@@ -158,7 +158,7 @@ struct Reconstructor::State {
   // (the right hand alone) sensor 0 is a limb like the others and the body is placed from it.
   bool reference_on_root = true;
   // The first sensor that is a limb: 1 with a root sensor, else 0.
-  int first_limb_sensor = 1;
+  int first_limb_sensor() const { return reference_on_root ? 1 : 0; }
   std::array<SensorHistory, kMaxSensors> history{};
   std::array<SensorFilter, kMaxSensors> input_filters{};
   // Neighbours of this frame and of the previous one.
@@ -202,7 +202,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
   if (Result r = ForwardKinematicsJob{&skeleton, &base_pose, joints}.run(); failed(r)) return r;
   const float pelvis_height = joints[0].translation.y();  // the skeleton root's
   bool any = false;
-  for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
+  for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (!has_limb[k]) continue;
     const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
@@ -228,7 +228,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
   for (std::uint32_t q = 0; q < samples; ++q) {
     const auto index = static_cast<std::uint32_t>((std::uint64_t{q} * n) / samples);
     if (failed(database.load_pose(index, &pose)) || failed(ForwardKinematicsJob{&skeleton, &pose, joints}.run())) continue;
-    for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
+    for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
       if (!has_limb[k] || limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
       const Vec3 a = joints[static_cast<std::size_t>(limbs[k].root)].translation;
@@ -243,7 +243,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
       sum[k] += end.rotation.conjugate() * side.normalized();
     }
   }
-  for (int i = first_limb_sensor; i < sensor_set.count; ++i) {
+  for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     if (limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
     if (sum[k].norm() > 1e-3f) {
@@ -294,8 +294,7 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
   }
   s->all_sensors = (1u << s->sensor_set.count) - 1u;
   s->reference_on_root = s->sensor_set.sensors[0].joint == 0;
-  s->first_limb_sensor = s->reference_on_root ? 1 : 0;
-  for (int i = s->first_limb_sensor; i < s->sensor_set.count; ++i) {
+  for (int i = s->first_limb_sensor(); i < s->sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
   }
@@ -315,9 +314,9 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
       }
       return false;
     };
-    for (int i = s->first_limb_sensor; i < s->sensor_set.count; ++i) {
+    for (int i = s->first_limb_sensor(); i < s->sensor_set.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
-      for (int o = s->first_limb_sensor; o < s->sensor_set.count && s->has_limb[k]; ++o) {
+      for (int o = s->first_limb_sensor(); o < s->sensor_set.count && s->has_limb[k]; ++o) {
         const auto ko = static_cast<std::size_t>(o);
         if (o != i && s->has_limb[ko] && is_ancestor(s->limbs[k].root, s->limbs[ko].root)) s->spine_sensor[k] = true;
       }
@@ -643,7 +642,7 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
     for (int n = 0; n < sensor_count; ++n) {
       const int i = s.ik_order[static_cast<std::size_t>(n)];
       const auto kk = static_cast<std::size_t>(i);
-      if (i < s.first_limb_sensor || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
+      if (i < s.first_limb_sensor() || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
       TwoBoneIkOptions options = cfg.ik_options;
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
@@ -677,7 +676,7 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       world_current = true;  // every solve leaves world matching the pose
     }
     // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
-    for (int i = s.first_limb_sensor; i < sensor_count; ++i) {
+    for (int i = s.first_limb_sensor(); i < sensor_count; ++i) {
       const auto kk = static_cast<std::size_t>(i);
       if (!s.spine_sensor[kk] || (live & (1u << i)) == 0) continue;
       if (!world_current) {

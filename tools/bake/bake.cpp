@@ -445,10 +445,10 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   report.seconds_read = t_read;
   report.seconds_features = t_features;
   if (options.fit_global_model) {
-    const auto t_model = std::chrono::steady_clock::now();
+    const auto t_model = Clock::now();
     contents.global_model = fit_global_model(contents, options.global_model);
     report.global_model = contents.global_model->record;
-    report.seconds_global_model = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_model).count();
+    report.seconds_global_model = seconds_since(t_model);
   }
   tools::BlobBytes bytes = tools::build_blob(contents, options.build, &report.build);
   if (out_report != nullptr) *out_report = std::move(report);

@@ -177,9 +177,9 @@ int run_eval(const EvalArgs& a) {
     std::fprintf(stderr, "sparsecap-tool eval: --input-filter-process takes two numbers, POSITION,ROTATION\n");
     return 1;
   }
-  if (a.input_filter_kind == "one-euro") {
+  if (a.input_filter_kind == sensor_filter_kind_name(SensorFilterKind::kOneEuro)) {
     options.base.input_filter_options.kind = SensorFilterKind::kOneEuro;
-  } else if (a.input_filter_kind != "kalman") {
+  } else if (a.input_filter_kind != sensor_filter_kind_name(SensorFilterKind::kKalman)) {
     std::fprintf(stderr, "sparsecap-tool eval: unknown --input-filter-kind '%s' (kalman, one-euro)\n", a.input_filter_kind.c_str());
     return 1;
   }

@@ -16,22 +16,54 @@ bool contains_any(std::string_view name, std::initializer_list<std::string_view>
 
 constexpr double kDegreesPerRadian = 57.29577951308232;
 
-// The end effectors' delay, frames: the shift tau in [-2, 4] (steps of 0.02, truth interpolated
-// linearly) that maximises the normalised cross-correlation of the predicted velocity tracks
-// (first differences of every end effector's x, y, z) with the ground truth's shifted by tau.
-// Velocities, not positions: a constant offset (a calibration residual) must not bias the peak.
-double end_effector_lag(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
-                        const std::vector<JointIndex>& end_effectors) {
-  const std::size_t n = predicted.size();
-  if (n <= 16 || end_effectors.empty()) return 0.0;
-  auto velocity = [](const std::vector<FrameJoints>& s, std::size_t f, std::size_t k) -> Vec3 {
-    return s[f].world_positions[k] - s[f - 1].world_positions[k];
-  };
+// The delay tau, frames, in [-2, 4] in steps of 0.02, that maximises score(whole, frac): the
+// ground truth tau frames earlier than frame f is (1 - frac) truth[f - whole] + frac truth[f -
+// whole - 1] (linear interpolation). Scores sum over frames [8, n - 8), which every shift keeps
+// inside the take.
+template <typename Score>
+double best_delay(Score score) {
   double best_tau = 0.0, best_score = -std::numeric_limits<double>::infinity();
   for (int step = -100; step <= 200; ++step) {
     const double tau = 0.02 * step;
     const auto whole = static_cast<std::ptrdiff_t>(std::floor(tau));
-    const auto frac = static_cast<float>(tau - static_cast<double>(whole));
+    const double value = score(whole, static_cast<float>(tau - static_cast<double>(whole)));
+    if (value > best_score) {
+      best_score = value;
+      best_tau = tau;
+    }
+  }
+  return best_tau;
+}
+
+// The body joints' delay: least squares between the predicted positions and the shifted truth.
+double body_lag(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
+                const std::vector<JointIndex>& body) {
+  const std::size_t n = predicted.size();
+  return best_delay([&](std::ptrdiff_t whole, float frac) {
+    double cost = 0.0;
+    for (std::size_t f = 8; f + 8 < n; ++f) {
+      const auto a = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(f) - whole);  // truth at f - whole
+      for (JointIndex j : body) {
+        const auto k = static_cast<std::size_t>(j);
+        const Vec3 shifted = (1.0f - frac) * truth[a].world_positions[k] + frac * truth[a - 1].world_positions[k];
+        cost += (predicted[f].world_positions[k] - shifted).squaredNorm();
+      }
+    }
+    return -cost;
+  });
+}
+
+// The end effectors' delay: the normalised cross-correlation of the predicted velocity tracks
+// (first differences of every end effector's x, y, z) with the shifted truth's. Velocities, not
+// positions: a constant offset (a calibration residual) must not bias the peak.
+double end_effector_lag(const std::vector<FrameJoints>& predicted, const std::vector<FrameJoints>& truth,
+                        const std::vector<JointIndex>& end_effectors) {
+  const std::size_t n = predicted.size();
+  if (end_effectors.empty()) return 0.0;
+  auto velocity = [](const std::vector<FrameJoints>& s, std::size_t f, std::size_t k) -> Vec3 {
+    return s[f].world_positions[k] - s[f - 1].world_positions[k];
+  };
+  return best_delay([&](std::ptrdiff_t whole, float frac) {
     double cross = 0.0, predicted_energy = 0.0, truth_energy = 0.0;
     for (std::size_t f = 8; f + 8 < n; ++f) {
       const auto a = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(f) - whole);
@@ -45,13 +77,8 @@ double end_effector_lag(const std::vector<FrameJoints>& predicted, const std::ve
       }
     }
     const double norm = std::sqrt(predicted_energy * truth_energy);
-    const double score = norm > 0.0 ? cross / norm : 0.0;
-    if (score > best_score) {
-      best_score = score;
-      best_tau = tau;
-    }
-  }
-  return best_tau;
+    return norm > 0.0 ? cross / norm : 0.0;
+  });
 }
 
 }  // namespace
@@ -146,31 +173,10 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
       ++jitter_count;
     }
   }
-  // Lag: the delay tau (frames) for which the prediction best matches the ground truth played
-  // tau frames earlier, by least squares over the body joints' positions (truth interpolated
-  // linearly), scanned in steps of 0.02 frames over [-2, 4]. Weighted by the take's frames.
+  // Lag: the delays of the body joints and of the end effectors behind the ground truth (the
+  // helpers above), weighted by the take's frames.
   if (n > 16) {
-    double best_tau = 0.0, best_cost = std::numeric_limits<double>::infinity();
-    for (int step = -100; step <= 200; ++step) {
-      const double tau = 0.02 * step;
-      const auto whole = static_cast<std::ptrdiff_t>(std::floor(tau));
-      const auto frac = static_cast<float>(tau - static_cast<double>(whole));
-      double cost = 0.0;
-      for (std::size_t f = 8; f + 8 < n; ++f) {
-        const auto a = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(f) - whole);  // truth at f - whole
-        const std::size_t b = a - 1;                                                      // and one earlier
-        for (JointIndex j : joints.body) {
-          const auto k = static_cast<std::size_t>(j);
-          const Vec3 shifted = (1.0f - frac) * truth[a].world_positions[k] + frac * truth[b].world_positions[k];
-          cost += (predicted[f].world_positions[k] - shifted).squaredNorm();
-        }
-      }
-      if (cost < best_cost) {
-        best_cost = cost;
-        best_tau = tau;
-      }
-    }
-    lag_frames += best_tau * static_cast<double>(n);
+    lag_frames += body_lag(predicted, truth, joints.body) * static_cast<double>(n);
     ee_lag_frames += end_effector_lag(predicted, truth, joints.end_effectors) * static_cast<double>(n);
     lag_weight += n;
   }

@@ -100,7 +100,7 @@ struct ReconstructorConfig {
   /// With kFromEndSensor: how far the knee (elbow) side goes from where the pose before IK has
   /// it toward the sensor's side, in [0, 1] (1: the sensor's side; the two sides are blended
   /// as unit directions perpendicular to the root-target axis), or negative for the method's
-  /// own default (kMethodSwivelWeight). kIkOnly always uses 1 (its pose before IK is the T-pose,
+  /// own default (method_swivel_weight()). kIkOnly always uses 1 (its pose before IK is the T-pose,
   /// which knows nothing). The defaults were chosen on a validation split cut from the database
   /// (docs/results.md): local methods, arms 0.25 (KCCA 9.5 -> 7.5 degrees there), legs 1 (0.5
   /// was within noise); krr, 0 for both (its own knees and elbows: 2.39 cm / 7.0 degrees -> 2.23 /
