@@ -472,3 +472,126 @@ TEST_CASE("the mark protocol: a T-pose on a surveyed floor mark calibrates witho
     }
   }
 }
+
+TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
+  // The performer first holds the arms down, then raises them rigidly into the T-pose on the
+  // mark. The swing of each hand sensor about its shoulder locates the shoulder free of the
+  // mounting offsets, so the fitted scale no longer carries the offsets' error.
+  const Database& db = database();
+  float worst_with = 0.0f, sum_with = 0.0f, sum_without = 0.0f, worst_offsets_with = 0.0f;
+  int trials = 0;
+  for (const float scale : {0.9f, 1.0f, 1.1f}) {
+    for (const std::uint64_t seed : {11ull, 22ull, 33ull, 44ull}) {
+      sim::SimulationOptions o;
+      o.seed = seed;
+      o.body_scale = scale;
+      o.tpose_on_mark = true;
+      for (const bool arms_down : {false, true}) {
+        o.arms_down_hold_s = arms_down ? 1.0 : 0.0;
+        const sim::Simulation s = simulate(o);
+        const std::vector<TrackerFrame> frames = through_csv(s, db.set);
+        static TPoseDetector detector;
+        TPoseDetectorOptions options;
+        options.use_mark = true;
+        options.mark = sim::mark_frame(s.truth.room, 0.0f);
+        options.calibration.center_tpose_horizontally = true;
+        REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set, options) == Result::ok);
+        (void)test::feed_until_calibrated(detector, frames);
+        CAPTURE(seed);
+        CAPTURE(scale);
+        CAPTURE(arms_down);
+        REQUIRE(detector.state() == TPoseState::kCalibrated);
+        const CalibrationQuality& q = detector.quality();
+        CHECK(detector.has_arms_down() == arms_down);
+        CHECK(q.arm_pivots == (arms_down ? 2 : 0));
+        CHECK(q.arms_down_note[0] == '\0');
+        const float error = 100.0f * std::abs(detector.calibration().scale / scale - 1.0f);
+        const test::OffsetError offsets = test::offset_error(detector.calibration(), s.truth);
+        if (arms_down) {
+          CHECK(q.min_arm_swing_rad > degrees_to_radians(70.0f));
+          CHECK(q.pivot_axis_residual_m < 0.005f);
+          worst_with = std::max(worst_with, error);
+          worst_offsets_with = std::max(worst_offsets_with, offsets.cm);
+          sum_with += error;
+          ++trials;
+        } else {
+          sum_without += error;
+        }
+      }
+    }
+  }
+  MESSAGE("scale error over " << trials << " trials: mean " << sum_with / trials << " % with the arms-down hold (worst "
+                              << worst_with << " %, offsets within " << worst_offsets_with << " cm), "
+                              << sum_without / trials << " % from the T-pose alone");
+  CHECK(worst_with < 0.5f);
+  CHECK(worst_offsets_with < 1.5f);
+  CHECK(sum_with < 0.5f * sum_without);
+}
+
+TEST_CASE("an arms-down hold that is not a rigid swing is left out, and the T-pose alone calibrates") {
+  const Database& db = database();
+  sim::SimulationOptions o;
+  o.seed = 5;
+  o.arms_down_hold_s = 1.0;
+  const sim::Simulation s = simulate(o);
+  static TPoseDetector detector;
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+  (void)test::feed_until_calibrated(detector, through_csv(s, db.set));
+  REQUIRE(detector.state() == TPoseState::kCalibrated);
+  REQUIRE(detector.has_arms_down());
+  CHECK(detector.quality().arm_pivots == 2);  // the fitted frame uses them too
+
+  const auto calibrate = [&](const TPoseSamples& arms_down, CalibrationQuality* q) {
+    Calibration c;
+    const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, nullptr, &c, q, &arms_down};
+    REQUIRE(job.run() == Result::ok);
+    return c;
+  };
+  CalibrationQuality plain_quality;
+  Calibration plain;
+  const CalibrationJob alone{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, nullptr, &plain, &plain_quality};
+  REQUIRE(alone.run() == Result::ok);
+
+  // The T-pose itself as the "arms-down" hold: no swing.
+  CalibrationQuality q;
+  Calibration c = calibrate(detector.tpose_samples(), &q);
+  CHECK(q.arm_pivots == 0);
+  CHECK(std::string(q.arms_down_note).find("swung too little") != std::string::npos);
+  CHECK(c.scale == plain.scale);
+  CHECK(q.passed);
+
+  // The pelvis stepped 5 cm between the holds.
+  TPoseSamples moved = detector.arms_down_samples();
+  moved.mean[0].position.x() += 0.05f;
+  c = calibrate(moved, &q);
+  CHECK(q.arm_pivots == 0);
+  CHECK(std::string(q.arms_down_note).find("moved or turned") != std::string::npos);
+  CHECK(c.scale == plain.scale);
+
+  // A hand slid 5 cm along the swing axis (roughly forward): not a turn about the shoulder.
+  TPoseSamples slid = detector.arms_down_samples();
+  const int hand = db.set.find("lhand");
+  const Quat turn = (slid.mean[static_cast<std::size_t>(hand)].orientation *
+                     detector.tpose_samples().mean[static_cast<std::size_t>(hand)].orientation.conjugate()).normalized();
+  slid.mean[static_cast<std::size_t>(hand)].position += 0.05f * turn.vec().normalized();
+  c = calibrate(slid, &q);
+  CHECK(q.arm_pivots == 0);
+  CHECK(std::string(q.arms_down_note).find("swing axis") != std::string::npos);
+
+  // A hand untracked through the hold.
+  TPoseSamples lost = detector.arms_down_samples();
+  lost.mean[static_cast<std::size_t>(hand)].tracked = false;
+  c = calibrate(lost, &q);
+  CHECK(q.arm_pivots == 0);
+  CHECK(std::string(q.arms_down_note).find("not tracked") != std::string::npos);
+
+  // The hold too old: the detector does not pass it on.
+  TPoseDetectorOptions stale;
+  stale.max_arms_down_age_s = 0.1;  // the raise alone takes 0.5 s
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set, stale) == Result::ok);
+  (void)test::feed_until_calibrated(detector, through_csv(s, db.set));
+  REQUIRE(detector.state() == TPoseState::kCalibrated);
+  CHECK(detector.has_arms_down());
+  CHECK(detector.quality().arm_pivots == 0);
+  CHECK(detector.calibration().scale == plain.scale);
+}

@@ -42,7 +42,62 @@ struct FitData {
   double inv_sigma_r_sq = 1.0;
   double known_scale = 0.0;                             // > 0: fixed
   double fallback_scale = 1.0;
+  // Shoulder pivots from the arms-down hold (measure_pivots); none without one.
+  int pivot_count = 0;
+  std::array<Vec3d, 2> pivot_position{};                // A^T c_k, performer size
+  std::array<Vec3d, 2> pivot_axis{};                    // A^T a_k, unit
+  std::array<Vec3d, 2> pivot_joint{};                   // S_k, database size
+  double inv_sigma_p_sq = 0.0;
 };
+
+// The weight of pivot k at yaw r: (I - a a^T) / sigma_p^2, blind along the swing axis.
+Eigen::Matrix3d pivot_weight(const FitData& d, const Quatd& r, int k) {
+  const Vec3d a = r * d.pivot_axis[static_cast<std::size_t>(k)];
+  return (Eigen::Matrix3d::Identity() - a * a.transpose()) * d.inv_sigma_p_sq;
+}
+
+// sum_k r_k^T W_k r_k over the pivots, r_k = R c_k + b - s S_k.
+double pivot_cost(const FitData& d, const Quatd& r, const Vec3d& translation, double scale) {
+  double cost = 0.0;
+  for (int k = 0; k < d.pivot_count; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    const Vec3d residual = r * d.pivot_position[i] + translation - scale * d.pivot_joint[i];
+    cost += residual.dot(pivot_weight(d, r, k) * residual);
+  }
+  return cost;
+}
+
+// The normal equations of sum_i (y_i + b - s P_i)^T W_i (y_i + b - s P_i) over the sensors
+// (W = I / sigma_t^2) and the pivots, for the unknowns b and s.
+struct WeightedSums {
+  Eigen::Matrix3d w = Eigen::Matrix3d::Zero();  // sum W
+  Vec3d wp = Vec3d::Zero();                     // sum W P
+  Vec3d wy = Vec3d::Zero();                     // sum W y
+  double pwp = 0.0;                             // sum P.W P
+  double pwy = 0.0;                             // sum P.W y
+
+  void add(const Vec3d& y, const Vec3d& p, const Eigen::Matrix3d& weight) {
+    w += weight;
+    wp += weight * p;
+    wy += weight * y;
+    pwp += p.dot(weight * p);
+    pwy += p.dot(weight * y);
+  }
+};
+
+WeightedSums weighted_sums(const FitData& d, const Quatd& r, const std::array<Vec3d, kMaxSensors>& y) {
+  WeightedSums sums;
+  const Eigen::Matrix3d sensor_weight = Eigen::Matrix3d::Identity() * d.inv_sigma_t_sq;
+  for (int i = 0; i < d.n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    sums.add(y[k], d.joint_position[k], sensor_weight);
+  }
+  for (int k = 0; k < d.pivot_count; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    sums.add(r * d.pivot_position[i], d.pivot_joint[i], pivot_weight(d, r, k));
+  }
+  return sums;
+}
 
 struct FrameFit {
   double psi = 0.0;
@@ -63,7 +118,26 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
     y_mean += y[static_cast<std::size_t>(i)];
   }
   y_mean /= d.n;
-  if (d.known_scale > 0.0) {
+  if (d.pivot_count > 0) {
+    // Weighted least squares over the sensors and the pivots: b for a given s, or b and s.
+    const WeightedSums sums = weighted_sums(d, r, y);
+    if (d.known_scale > 0.0 || d.joint_spread_sq < 0.01 * d.n) {
+      f.scale = d.known_scale > 0.0 ? d.known_scale : d.fallback_scale;
+      f.translation = sums.w.ldlt().solve(f.scale * sums.wp - sums.wy);
+    } else {
+      Eigen::Matrix4d m;
+      m.topLeftCorner<3, 3>() = sums.w;
+      m.topRightCorner<3, 1>() = -sums.wp;
+      m.bottomLeftCorner<1, 3>() = -sums.wp.transpose();
+      m(3, 3) = sums.pwp;
+      Eigen::Vector4d v;
+      v << -sums.wy, sums.pwy;
+      const Eigen::Vector4d x = m.fullPivLu().solve(v);
+      f.scale = x[3];
+      if (!(f.scale > 0.0) || !std::isfinite(f.scale)) return f;
+      f.translation = x.head<3>();
+    }
+  } else if (d.known_scale > 0.0) {
     f.scale = d.known_scale;
   } else if (d.joint_spread_sq < 0.01 * d.n) {
     f.scale = d.fallback_scale;  // the sensors do not span enough of the body to measure it
@@ -75,8 +149,8 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
     f.scale = num / d.joint_spread_sq;
     if (!(f.scale > 0.0)) return f;  // a mirrored body: never the answer
   }
-  f.translation = f.scale * d.joint_centroid - y_mean;
-  double cost = 0.0;
+  if (d.pivot_count == 0) f.translation = f.scale * d.joint_centroid - y_mean;
+  double cost = pivot_cost(d, r, f.translation, f.scale);
   for (int i = 0; i < d.n; ++i) {
     const auto k = static_cast<std::size_t>(i);
     cost += (y[k] + f.translation - f.scale * d.joint_position[k]).squaredNorm() * d.inv_sigma_t_sq;
@@ -92,6 +166,13 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
 double fit_scale_at_mark(const FitData& d, double psi, const Vec3d& translation) {
   if (d.known_scale > 0.0) return d.known_scale;
   const Quatd r = yaw(psi);
+  if (d.pivot_count > 0) {
+    // The same weighted fit as fit_for_yaw with b fixed: s = sum P.W (y + b) / sum P.W P.
+    std::array<Vec3d, kMaxSensors> y{};
+    for (int i = 0; i < d.n; ++i) y[static_cast<std::size_t>(i)] = r * d.sensor_position[static_cast<std::size_t>(i)];
+    const WeightedSums sums = weighted_sums(d, r, y);
+    return sums.pwp > 1e-9 ? (sums.pwy + sums.wp.dot(translation)) / sums.pwp : d.fallback_scale;
+  }
   double num = 0.0, den = 0.0;
   for (int i = 0; i < d.n; ++i) {
     const auto k = static_cast<std::size_t>(i);
@@ -137,6 +218,83 @@ FrameFit fit_frame(const FitData& d) {
   while (best.psi >= kTwoPi / 2) best.psi -= kTwoPi;
   while (best.psi < -kTwoPi / 2) best.psi += kTwoPi;
   return best;
+}
+
+// What measure_pivots found, for CalibrationQuality.
+struct PivotReport {
+  const char* note = "";
+  float min_swing_rad = 0.0f;
+  float max_axis_residual_m = 0.0f;
+};
+
+// The shoulder pivots from the arms-down hold into d (pivot_count 0 and a note when the hold is
+// unusable). Per hand sensor: R = q_A q_T^-1 is the arm's turn between the holds and the pivot c
+// solves (I - R) c = p_A - R p_T, fixed along the swing axis a by a.c = a.p_T (the pivot's
+// position along a is not observable; its weight ignores it).
+PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world, const Vec3d& placement,
+                           const Quatd& model_axes_from_is900, FitData* d) {
+  PivotReport report;
+  const TPoseSamples& t = *job.tpose;
+  const TPoseSamples& a = *job.arms_down;
+  const CalibrationThresholds& th = job.thresholds;
+  const SensorSet& set = *job.sensor_set;
+  const int hands[2] = {set.find("lhand"), set.find("rhand")};
+  const auto is_hand = [&](int i) { return i == hands[0] || i == hands[1]; };
+  const auto fail = [&](const char* why) {
+    d->pivot_count = 0;
+    report.note = why;
+    return report;
+  };
+  if (a.sensor_count != t.sensor_count) return fail("the arms-down hold has another sensor count");
+  if (hands[0] < 0 && hands[1] < 0) return fail("the sensor set has no hand sensor (lhand, rhand)");
+  for (int i = 0; i < t.sensor_count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const TrackerSample& m = a.mean[k];
+    if (!m.tracked || !finite(m.position) || !finite(m.orientation) || !(m.orientation.norm() > 0.5f)) {
+      return fail("a sensor was not tracked through the arms-down hold");
+    }
+    if (!(a.position_spread_m[k] <= th.max_position_spread_m) || !(a.rotation_spread_rad[k] <= th.max_rotation_spread_rad)) {
+      return fail("the sensors moved during the arms-down hold");
+    }
+    if (is_hand(i)) continue;
+    if (!((m.position - t.mean[k].position).norm() <= th.max_torso_motion_m) ||
+        !(rotation_angle_between(normalised(m.orientation), normalised(t.mean[k].orientation)) <= th.max_torso_turn_rad)) {
+      return fail("the body moved or turned between the arms-down hold and the T-pose");
+    }
+  }
+  report.min_swing_rad = std::numeric_limits<float>::infinity();
+  for (const int hand : hands) {
+    if (hand < 0) continue;
+    const auto k = static_cast<std::size_t>(hand);
+    const JointIndex forearm = job.skeleton->parent(set.sensors[k].joint);
+    const JointIndex shoulder = forearm == kNoJoint ? kNoJoint : job.skeleton->parent(forearm);
+    if (shoulder == kNoJoint) return fail("a hand sensor's joint has no shoulder (grandparent joint)");
+    const Vec3d p_t = t.mean[k].position.cast<double>(), p_a = a.mean[k].position.cast<double>();
+    Quatd turn = normalised(a.mean[k].orientation).cast<double>() * normalised(t.mean[k].orientation).cast<double>().conjugate();
+    if (turn.w() < 0.0) turn.coeffs() *= -1.0;
+    const double swing = 2.0 * std::acos(std::min(1.0, turn.w()));
+    if (!(swing >= th.min_arm_swing_rad)) return fail("an arm swung too little between the arms-down hold and the T-pose");
+    const Vec3d axis = turn.vec().normalized();
+    const double along = std::abs(axis.dot(p_a - p_t));
+    if (!(along <= th.max_pivot_axis_residual_m)) {
+      return fail("a hand moved along its swing axis: the arm did not swing rigidly about the shoulder");
+    }
+    Eigen::Matrix<double, 4, 3> lhs;
+    lhs.topRows<3>() = Eigen::Matrix3d::Identity() - turn.toRotationMatrix();
+    lhs.row(3) = axis.transpose();
+    Eigen::Vector4d rhs;
+    rhs << p_a - turn * p_t, axis.dot(p_t);
+    const Vec3d pivot = (lhs.transpose() * lhs).ldlt().solve(lhs.transpose() * rhs);
+    if (!std::isfinite(pivot.norm())) return fail("a shoulder pivot could not be solved");
+    const auto slot = static_cast<std::size_t>(d->pivot_count++);
+    d->pivot_position[slot] = model_axes_from_is900 * pivot;
+    d->pivot_axis[slot] = model_axes_from_is900 * axis;
+    d->pivot_joint[slot] = world[static_cast<std::size_t>(shoulder)].translation.cast<double>() + placement;
+    report.min_swing_rad = std::min(report.min_swing_rad, static_cast<float>(swing));
+    report.max_axis_residual_m = std::max(report.max_axis_residual_m, static_cast<float>(along));
+  }
+  d->inv_sigma_p_sq = 1.0 / (double{job.options.pivot_rms_m} * job.options.pivot_rms_m);
+  return report;
 }
 
 }  // namespace
@@ -254,7 +412,7 @@ bool CalibrationJob::validate() const {
   }
   const CalibrationOptions& o = options;
   if (!positive_finite(o.offset_translation_rms_m) || !positive_finite(o.offset_rotation_rms_rad) ||
-      !positive_finite(o.fallback_scale) || !std::isfinite(o.known_scale) || o.known_scale < 0.0f ||
+      !positive_finite(o.fallback_scale) || !positive_finite(o.pivot_rms_m) || !std::isfinite(o.known_scale) || o.known_scale < 0.0f ||
       !std::isfinite(o.floor_height_m)) {
     return false;
   }
@@ -306,6 +464,8 @@ Result CalibrationJob::run() const {
   d.inv_sigma_r_sq = 1.0 / (double{options.offset_rotation_rms_rad} * options.offset_rotation_rms_rad);
   d.known_scale = options.known_scale;
   d.fallback_scale = options.fallback_scale;
+  const PivotReport pivots =
+      arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
 
   FrameFit frame;
   if (fixed_frame != nullptr) {
@@ -346,7 +506,14 @@ Result CalibrationJob::run() const {
     q.position_spread_m = std::max(q.position_spread_m, tpose->position_spread_m[k]);
     q.rotation_spread_rad = std::max(q.rotation_spread_rad, tpose->rotation_spread_rad[k]);
   }
-  q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq);
+  q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq +
+                                     pivot_cost(d, yaw(frame.psi), frame.translation, frame.scale));
+  q.arm_pivots = d.pivot_count;
+  q.arms_down_note = pivots.note;
+  if (d.pivot_count > 0) {
+    q.min_arm_swing_rad = pivots.min_swing_rad;
+    q.pivot_axis_residual_m = pivots.max_axis_residual_m;
+  }
   q.rms_offset_translation_m = static_cast<float>(std::sqrt(translation_sq / n));
   q.rms_offset_rotation_rad = static_cast<float>(std::sqrt(rotation_sq / n));
 

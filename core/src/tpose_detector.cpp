@@ -27,6 +27,7 @@ const char* describe(TPoseRejection rejection) {
     case TPoseRejection::kPelvisOffCentre: return "the pelvis is not between the hands";
     case TPoseRejection::kNotStanding: return "the performer is not standing";
     case TPoseRejection::kCalibrationFailed: return "the calibration of the hold failed its quality checks";
+    case TPoseRejection::kArmsDown: return "the arms are down (an arms-down hold, remembered for the calibration)";
   }
   return "unknown";
 }
@@ -45,7 +46,9 @@ Result TPoseDetector::init(const Skeleton* skeleton, const Pose* calibration_pos
   const TPoseDetectorOptions& o = options;
   if (!positive_finite(o.hold_s) || !positive_finite(o.max_position_spread_m) || !positive_finite(o.max_rotation_spread_rad) ||
       !positive_finite(o.max_hand_level_difference) || !positive_finite(o.span_ratio_tolerance) ||
-      !positive_finite(o.hand_height_tolerance) || !positive_finite(o.max_pelvis_off_centre)) {
+      !positive_finite(o.hand_height_tolerance) || !positive_finite(o.max_pelvis_off_centre) ||
+      !positive_finite(o.max_arms_down_hand_height) || !positive_finite(o.max_arms_down_span) ||
+      !positive_finite(o.max_arms_down_age_s)) {
     return Result::invalid_argument;
   }
 
@@ -81,6 +84,7 @@ Result TPoseDetector::init(const Skeleton* skeleton, const Pose* calibration_pos
     const float base = feet > 0 ? feet_h : pelvis_h;
     if (!(hands_h - base > 0.0f) || !(span > 0.0f)) return Result::invalid_argument;  // not a T-pose
     span_ratio_ = span / (hands_h - base);
+    pelvis_to_hands_ = hands_h - pelvis_h;
     if (feet > 0) {
       if (!(pelvis_height_ > 0.0f)) return Result::invalid_argument;
       hand_height_ratio_ = (hands_h - feet_h) / pelvis_height_;
@@ -115,6 +119,8 @@ void TPoseDetector::reset() {
   rejection_ = TPoseRejection::kNone;
   progress_ = 0.0f;
   samples_ = TPoseSamples{};
+  arms_down_ = TPoseSamples{};
+  has_arms_down_ = false;
   calibration_ = Calibration{};
   quality_ = CalibrationQuality{};
 }
@@ -163,6 +169,27 @@ TPoseRejection TPoseDetector::check_geometry(const TPoseSamples& w) const {
   const Eigen::Vector2f middle = 0.5f * (horizontal(l) + horizontal(r));
   if ((horizontal(pelvis) - middle).norm() > options_.max_pelvis_off_centre * span) return TPoseRejection::kPelvisOffCentre;
   return TPoseRejection::kNone;
+}
+
+bool TPoseDetector::is_arms_down(const TPoseSamples& w) const {
+  if (lhand_ < 0 || rhand_ < 0) return false;
+  const Vec3& l = w.mean[static_cast<std::size_t>(lhand_)].position;
+  const Vec3& r = w.mean[static_cast<std::size_t>(rhand_)].position;
+  const float span = (horizontal(l) - horizontal(r)).norm();
+  const float hands_h = 0.5f * (height(l) + height(r));
+  const float pelvis_h = height(w.mean[0].position);
+  float feet_h = 0.0f;
+  int feet = 0;
+  for (const int a : {lankle_, rankle_}) {
+    if (a < 0) continue;
+    feet_h += height(w.mean[static_cast<std::size_t>(a)].position);
+    ++feet;
+  }
+  if (feet == 0) return hands_h <= pelvis_h && span <= pelvis_to_hands_;
+  feet_h /= static_cast<float>(feet);
+  const float leg = pelvis_h - feet_h;
+  return leg > 0.0f && (hands_h - feet_h) / leg <= options_.max_arms_down_hand_height &&
+         span / leg <= options_.max_arms_down_span;
 }
 
 Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples) {
@@ -215,10 +242,18 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
                          check_geometry(window) == TPoseRejection::kNone;
     return wait(TPoseRejection::kMoving, pose_ok ? 1 : 0);
   }
-  const TPoseRejection geometry = check_geometry(window);
-  if (geometry != TPoseRejection::kNone) return wait(geometry, 0);
-
   const double held = window.end_time_s - window.start_time_s;
+  const TPoseRejection geometry = check_geometry(window);
+  if (geometry != TPoseRejection::kNone) {
+    if (!options_.use_arms_down_hold || !is_arms_down(window)) return wait(geometry, 0);
+    // Still with the arms down: the window keeps growing; remember it once it is long enough.
+    if (held >= options_.hold_s || hold_ >= kTPoseMaxFrames) {
+      arms_down_ = window;
+      has_arms_down_ = true;
+    }
+    return wait(TPoseRejection::kArmsDown, hold_);
+  }
+
   state_ = TPoseState::kHolding;
   rejection_ = TPoseRejection::kNone;
   progress_ = static_cast<float>(std::min(1.0, held / options_.hold_s));
@@ -227,13 +262,15 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   // The hold is complete: calibrate from it.
   samples_ = window;
   const CalibrationFrame* mark = options_.use_mark ? &options_.mark : nullptr;
+  const TPoseSamples* arms_down =
+      has_arms_down_ && samples_.start_time_s - arms_down_.end_time_s <= options_.max_arms_down_age_s ? &arms_down_ : nullptr;
   bool found = false;
   for (int i = 0; i <= static_cast<int>(alternatives_.size()); ++i) {
     const Pose* candidate = i == 0 ? calibration_pose_ : &alternatives_[static_cast<std::size_t>(i - 1)];
     Calibration c;
     CalibrationQuality q;
     const CalibrationJob job{skeleton_, candidate, sensor_set_, &samples_, options_.calibration, options_.thresholds,
-                             mark, &c, &q};
+                             mark, &c, &q, arms_down};
     if (job.run() != Result::ok) continue;
     // A passing calibration beats a failing one; among equals the smaller offsets win.
     const bool better = !found || (q.passed && !quality_.passed) ||

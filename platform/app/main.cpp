@@ -9,6 +9,7 @@
 
 #include "cmd_run.h"
 #include "sparsecap/core/reconstructor.h"
+#include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/replay/bvh_take.h"
 #include "sparsecap/replay/recording.h"
@@ -110,6 +111,9 @@ int replay(const ReplayArgs& a) {
   std::printf("replayed %s: %zu steps at %.2f Hz, calibrated at %.2f s (scale %.3f), method %s -> %s\n",
               a.sensors.c_str(), steps.size(), 1.0 / frame_time, session->calibrated_at_s, session->calibration.scale,
               method_name(config.method), a.out.c_str());
+  if (const std::string pivots = platform::describe_arms_down_hold(session->quality); !pivots.empty()) {
+    std::printf("replay: %s\n", pivots.c_str());
+  }
   return 0;
 }
 

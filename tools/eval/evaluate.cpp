@@ -188,6 +188,7 @@ EvalTake perfect_sensor_take(const Skeleton& skeleton, const SensorSet& set, con
 #include <stdexcept>
 
 #include "../bake/motion_ops.h"
+#include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/replay/session.h"
 
 namespace sparsecap::eval {
@@ -251,6 +252,9 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
   std::printf("eval: %s: calibrated at %.2f s against T-pose %d: body scale %.4f (simulated %.4f)\n", name.c_str(),
               session->calibrated_at_s, session->calibration_pose_index, double{cal.scale},
               double{simulation.truth.body_scale});
+  if (const std::string pivots = platform::describe_arms_down_hold(session->quality); !pivots.empty()) {
+    std::printf("eval: %s: %s\n", name.c_str(), pivots.c_str());
+  }
   const Transform cal_from_model = cal.model_from_tracker * simulation.truth.tracker_from_model;
   const float inv_scale = 1.0f / cal.scale;
 

@@ -15,6 +15,7 @@
 
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/hal/is900_source.h"
 #include "sparsecap/hal/serial_transport.h"
 #include "sparsecap/live/board.h"
@@ -246,6 +247,9 @@ int run_capture_daemon(const RunConfig& config) {
           status.clear();
           std::printf("sparsecap run: calibrated at %.2f s (scale %.3f, offsets %.1f cm rms)\n", f.time_s - start_s, cal.scale,
                       100.0 * p.detector->quality().rms_offset_translation_m);
+          if (const std::string pivots = platform::describe_arms_down_hold(p.detector->quality()); !pivots.empty()) {
+            std::printf("sparsecap run: %s\n", pivots.c_str());
+          }
           if (!config.record.empty()) {
             // The take's frame time is the tracker rate measured over the calibration.
             const double span = f.time_s - first_calibration_frame_s;

@@ -18,6 +18,14 @@
 // true offset after that choice is a calibration error no single T-pose can remove; it is of
 // the order of (typical offset) / sqrt(sensor count).
 //
+// An optional second hold fixes the scale: the performer first stands with the arms down, then
+// raises them rigidly into the T-pose. Each hand sensor's turn between the two holds, with its
+// two positions, gives the centre of the swing, the shoulder joint, up to a line along the swing
+// axis (no mounting offset enters it). The shoulders then enter the fit as two more points of
+// known joint and no offset, measured to about 1 cm instead of a sensor's 3-6 cm, which pins the
+// scale (chiefly by the shoulders' height above the mark, or their width when the frame is
+// fitted). docs/conventions.md ("The arms-down hold") gives the equations.
+//
 // Everything here is allocation-free, never throws, and returns Result.
 #pragma once
 
@@ -125,6 +133,11 @@ struct CalibrationOptions {
   /// Shift the database T-pose horizontally so that its root lies above the model origin (the
   /// mark of a CalibrationFrame). Changes nothing when the frame is fitted.
   bool center_tpose_horizontally = false;
+  /// Typical error of a shoulder pivot measured from the arms-down hold (CalibrationJob::
+  /// arms_down), metres: weighs the pivots against the sensors (whose weight is
+  /// offset_translation_rms_m). It covers what a real performer adds to a rigid swing: a
+  /// shrug, a bent elbow.
+  float pivot_rms_m = 0.01f;
 };
 
 /// Pass/fail limits of CalibrationQuality.
@@ -141,6 +154,16 @@ struct CalibrationThresholds {
   /// T-pose (or a tracker sits on the wrong joint).
   float max_offset_translation_m = 0.15f;
   float max_offset_rotation_rad = degrees_to_radians(35.0f);
+  /// The arms-down hold is used only when each arm swung at least this far between the holds,
+  /// the hand's displacement along the swing axis (zero for a rigid swing about a fixed
+  /// shoulder) stays within max_pivot_axis_residual_m, and every other sensor (the torso and
+  /// legs) moved at most max_torso_motion_m and turned at most max_torso_turn_rad. Otherwise
+  /// the calibration goes on from the T-pose alone and CalibrationQuality::arms_down_note says
+  /// why.
+  float min_arm_swing_rad = degrees_to_radians(40.0f);
+  float max_pivot_axis_residual_m = 0.03f;
+  float max_torso_motion_m = 0.03f;
+  float max_torso_turn_rad = degrees_to_radians(4.0f);
 };
 
 /// How good a calibration is. The fitted offsets double as the residual of the T-pose
@@ -163,6 +186,17 @@ struct CalibrationQuality {
   /// CalibrationOptions priors: how well the database T-pose explains the hold (smaller is
   /// better; compares calibrations against different candidate T-poses).
   float offset_cost = 0.0f;
+  /// Shoulder pivots measured from the arms-down hold and used in the fit: 0 (no usable hold,
+  /// see arms_down_note), 1 or 2. With pivots, offset_cost also holds their residuals
+  /// (r^T (I - a a^T) r / pivot_rms_m^2, a the swing axis).
+  int arm_pivots = 0;
+  /// Of the pivots used: the smallest swing angle and the largest displacement of a hand along
+  /// its swing axis (how far the swing was from a rigid turn about the shoulder).
+  float min_arm_swing_rad = 0.0f;
+  float pivot_axis_residual_m = 0.0f;
+  /// Why an arms-down hold that was passed is not used, as a static string ("" when it is used
+  /// or none was passed); never null. Not a failure: the T-pose alone still calibrates.
+  const char* arms_down_note = "";
   /// True when every value is within CalibrationThresholds.
   bool passed = false;
   /// The first failed check as a static string ("" when passed); never null.
@@ -183,14 +217,17 @@ struct CalibrationFrame {
   float scale = 1.0f;
 };
 
-/// Calibrates from T-pose samples.
+/// Calibrates from T-pose samples (and, optionally, an arms-down hold before them).
 ///
 /// With P_i, Q_i the position and orientation of sensor i's joint in the database T-pose
 /// (forward kinematics of calibration_pose, optionally placed on the floor), p_i, q_i the
 /// mean tracker readings, A = is900_from_model_axes() and y_i(psi) = R_y(psi) A^T p_i, the
 /// job minimises over psi, b and s
 ///   J = sum_i |y_i + b - s P_i|^2 / sigma_t^2 + angle(R_y(psi) A^T q_i, Q_i)^2 / sigma_r^2
-/// (b and s in closed form for each psi, psi by a 1-degree scan refined by golden section),
+///     + sum_k (c_k + b - s S_k)^T (I - a_k a_k^T) (c_k + b - s S_k) / sigma_p^2
+/// (the last sum over the shoulder pivots c_k = R_y(psi) A^T (tracker pivot), S_k the database
+/// shoulder, a_k the swing axis in the model frame; empty without an arms-down hold; b and s
+/// in closed form for each psi, psi by a 1-degree scan refined by golden section),
 /// then sets sensor_from_joint[i] = (T_model_tracker * T_tracker_sensor_i)^-1 * (Q_i, s P_i).
 struct CalibrationJob {
   const Skeleton* skeleton = nullptr;
@@ -206,6 +243,12 @@ struct CalibrationJob {
   Calibration* out_calibration = nullptr;
   /// Optional.
   CalibrationQuality* out_quality = nullptr;
+  /// Optional: the same sensors averaged over a still hold with the arms down, before the
+  /// T-pose (the hands are the sensors named "lhand" and "rhand"; each one's shoulder is its
+  /// joint's grandparent, lHand -> lForeArm -> lShldr). When its checks (CalibrationThresholds)
+  /// pass, the shoulder pivots join the fit; when they fail, it is ignored and
+  /// CalibrationQuality::arms_down_note says why. Its sensor count must match tpose's.
+  const TPoseSamples* arms_down = nullptr;
 
   /// True when every input is set, the skeleton and pose agree, the set has 1..kMaxSensors
   /// sensors on existing joints, tpose has one tracked, finite mean per sensor, the options are

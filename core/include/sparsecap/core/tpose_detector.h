@@ -21,6 +21,15 @@
 // Once the hold lasts hold_s the window is averaged and calibrated; a calibration whose quality
 // fails starts a new hold.
 //
+// The arms-down hold (optional, calibration.h): a still window of at least hold_s in which
+// both hands hang low and close to the body, with ankle sensors
+//   (h(hands) - h(feet)) / (h(pelvis) - h(feet)) <= max_arms_down_hand_height and
+//   span / (h(pelvis) - h(feet)) <= max_arms_down_span,
+// without them h(hands) <= h(pelvis) and span <= the database T-pose's pelvis-to-hand height,
+// is remembered (the newest such window, up to the ring buffer's length). When the T-pose hold
+// completes, a remembered window that ended at most max_arms_down_age_s before it began is
+// passed to the calibration, which measures the shoulders from it.
+//
 // The detector keeps the last kTPoseMaxFrames steps in a fixed ring buffer (2 s at 240 Hz); a
 // hold that fills the whole buffer before hold_s counts as complete. It is about 100 KB: create
 // it once at start-up (static storage or one allocation), never per frame. feed() neither
@@ -62,6 +71,7 @@ enum class TPoseRejection : std::uint8_t {
   kPelvisOffCentre,
   kNotStanding,
   kCalibrationFailed,    ///< the hold completed but quality().passed was false
+  kArmsDown,             ///< a still arms-down hold, remembered for the calibration
 };
 
 /// A short static English description; never null.
@@ -76,6 +86,11 @@ struct TPoseDetectorOptions {
   float span_ratio_tolerance = 0.3f;
   float hand_height_tolerance = 0.2f;
   float max_pelvis_off_centre = 0.25f;
+  /// Remember an arms-down hold and pass it to the calibration (see above).
+  bool use_arms_down_hold = true;
+  float max_arms_down_hand_height = 1.15f;
+  float max_arms_down_span = 1.0f;
+  double max_arms_down_age_s = 10.0;
   /// Passed to the CalibrationJob run when a hold completes.
   CalibrationOptions calibration{};
   CalibrationThresholds thresholds{};
@@ -120,10 +135,16 @@ class TPoseDetector {
   /// the calibration is in use only in kCalibrated).
   const Calibration& calibration() const { return calibration_; }
   const CalibrationQuality& quality() const { return quality_; }
+  /// True when an arms-down hold is remembered; arms_down_samples() is then its window.
+  /// quality().arm_pivots tells whether the calibration used it.
+  bool has_arms_down() const { return has_arms_down_; }
+  const TPoseSamples& arms_down_samples() const { return arms_down_; }
 
  private:
   /// Mean-based checks of the hold window; kNone when it looks like the database T-pose.
   TPoseRejection check_geometry(const TPoseSamples& window) const;
+  /// True when the hold window shows both hands hanging low and close to the body.
+  bool is_arms_down(const TPoseSamples& window) const;
   /// The frames of the current hold as one or two contiguous spans of the ring buffer.
   void hold_spans(std::span<const TrackerFrame>* first, std::span<const TrackerFrame>* second) const;
 
@@ -139,6 +160,7 @@ class TPoseDetector {
   float span_ratio_ = 0.0f;
   float hand_height_ratio_ = 0.0f;
   float pelvis_height_ = 0.0f;
+  float pelvis_to_hands_ = 0.0f;  // database T-pose: h(hands) - h(pelvis)
 
   std::array<TrackerFrame, kTPoseMaxFrames> ring_{};
   int head_ = 0;   // index of the next slot to write
@@ -151,6 +173,8 @@ class TPoseDetector {
   TPoseRejection rejection_ = TPoseRejection::kNone;
   float progress_ = 0.0f;
   TPoseSamples samples_{};
+  TPoseSamples arms_down_{};
+  bool has_arms_down_ = false;
   Calibration calibration_{};
   CalibrationQuality quality_{};
 };
