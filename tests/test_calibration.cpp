@@ -17,13 +17,18 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "../tools/bake/bake.h"
+#include "../tools/bake/motion_ops.h"
 #include "calibration_test_support.h"
+#include "evaluate.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/forward_kinematics.h"
@@ -146,7 +151,7 @@ Trial run_trial(const sim::SimulationOptions& options, const Database& db = data
   t.quality = detector.quality();
   t.offsets = test::offset_error(t.calibration, s.truth);
   t.scale_error_percent = 100.0f * std::abs(t.calibration.scale / s.truth.body_scale - 1.0f);
-  const auto motion_start = static_cast<std::size_t>(s.truth.hold_steps + s.truth.transition_steps);
+  const auto motion_start = static_cast<std::size_t>(s.truth.motion_start_step());
   t.joints = test::joint_error(t.calibration, s, frames, motion_start);
 
   float mismatch = 0.0f;
@@ -221,7 +226,7 @@ TEST_CASE("the simulator: hold, truth, seeds, dropouts") {
       const auto s = static_cast<std::size_t>(i);
       if (!frames[k].samples[s].tracked) {
         ++hidden;
-        CHECK(k >= static_cast<std::size_t>(t.hold_steps + t.transition_steps));
+        CHECK(k >= static_cast<std::size_t>(t.motion_start_step()));
         if (run[s] == 0) {
           ++bursts;
           CHECK(frames[k].samples[s].position == frames[k - 1].samples[s].position);
@@ -237,6 +242,130 @@ TEST_CASE("the simulator: hold, truth, seeds, dropouts") {
   }
   CHECK(bursts >= 2);
   MESSAGE(bursts << " dropout bursts");
+}
+
+TEST_CASE("the simulator: an arms-down hold before the T-pose") {
+  // At 60 Hz, as eval plays the clips: 1 s arms down, 0.5 s raise, 1.5 s T-pose, 0.5 s blend.
+  const Database& db = database();
+  const sim::SimulationSource& source = performer();
+  constexpr double kRateHz = 60.0;
+  const std::vector<Pose> motion = bake::resample(source.motion, source.rate_hz, kRateHz);
+  const auto simulate_at_rate = [&](const sim::SimulationOptions& options) {
+    return sim::simulate(source.skeleton, &*source.tpose, motion, kRateHz, db.set, options);
+  };
+  sim::SimulationOptions o;
+  o.seed = 31;
+  o.arms_down_hold_s = 1.0;
+  o.dropouts_per_minute = 60.0;
+  MESSAGE("seed " << o.seed);
+  const sim::Simulation s = simulate_at_rate(o);
+  const sim::SimulationTruth& t = s.truth;
+  CHECK(t.arms_down_steps == 60);
+  CHECK(t.arms_down_transition_steps == 30);
+  CHECK(t.hold_steps == 90);
+  CHECK(t.transition_steps == 30);
+  CHECK(t.tpose_hold_start_step() == 90);
+  REQUIRE(t.motion_start_step() == 210);
+  REQUIRE(s.recording.steps.size() == 210 + motion.size());
+
+  // The arms-down steps against the first T-pose step: the hands at least 0.4 m lower, the
+  // pelvis where it was, each arm swung rigidly (hand to shoulder unchanged; only the two
+  // shoulders' local rotations differ).
+  const Skeleton& skeleton = t.performer_skeleton;
+  const int pelvis = db.set.find("pelvis");
+  const std::array<int, 2> hands{db.set.find("lhand"), db.set.find("rhand")};
+  REQUIRE(pelvis >= 0);
+  REQUIRE(hands[0] >= 0);
+  REQUIRE(hands[1] >= 0);
+  const auto hand_joint = [&](int sensor) { return db.set.sensors[static_cast<std::size_t>(sensor)].joint; };
+  const auto shoulder_of = [&](int sensor) { return skeleton.parent(skeleton.parent(hand_joint(sensor))); };
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  const auto hand_to_shoulder_m = [&](std::size_t step, int sensor) {
+    REQUIRE(ForwardKinematicsJob{&skeleton, &t.poses[step], world}.run() == Result::ok);
+    const Vec3 shoulder = world[static_cast<std::size_t>(shoulder_of(sensor))].translation;
+    return (t.sensor_joints[step][static_cast<std::size_t>(sensor)].translation - shoulder).norm();
+  };
+  const auto held = static_cast<std::size_t>(t.tpose_hold_start_step());
+  const auto at = [](int sensor) { return static_cast<std::size_t>(sensor); };
+  float smallest_drop_m = 1e9f, worst_length_change_m = 0.0f;
+  for (std::size_t k = 0; k < static_cast<std::size_t>(t.arms_down_steps); ++k) {
+    CHECK(t.sensor_joints[k][at(pelvis)].translation == t.sensor_joints[held][at(pelvis)].translation);
+    CHECK(t.sensor_joints[k][at(pelvis)].rotation.coeffs() == t.sensor_joints[held][at(pelvis)].rotation.coeffs());
+    for (const int hand : hands) {
+      smallest_drop_m = std::min(smallest_drop_m, t.sensor_joints[held][at(hand)].translation.y() -
+                                                      t.sensor_joints[k][at(hand)].translation.y());
+      worst_length_change_m = std::max(worst_length_change_m, std::abs(hand_to_shoulder_m(k, hand) - hand_to_shoulder_m(held, hand)));
+    }
+    for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
+      if (j == shoulder_of(hands[0]) || j == shoulder_of(hands[1])) continue;
+      const auto i = static_cast<std::size_t>(j);
+      CHECK(t.poses[k].local_rotations[i].coeffs() == t.poses[held].local_rotations[i].coeffs());
+    }
+  }
+  MESSAGE("hands lowered by at least " << smallest_drop_m << " m; hand to shoulder changed by at most "
+                                       << worst_length_change_m << " m");
+  CHECK(smallest_drop_m >= 0.4f);
+  CHECK(worst_length_change_m < 1e-4f);
+
+  // Dropouts start with the motion, after all four leading phases.
+  const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, db.set);
+  int hidden_samples = 0;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    for (int i = 0; i < db.set.count; ++i) {
+      if (frames[k].samples[at(i)].tracked) continue;
+      ++hidden_samples;
+      CHECK(k >= static_cast<std::size_t>(t.motion_start_step()));
+    }
+  }
+  CHECK(hidden_samples > 0);
+
+  // eval scores from the motion's first step, and still calibrates on the T-pose hold.
+  const eval::EvalTake take =
+      eval::simulated_take(db.view, source, kRateHz, o, "martial_04", "t", nullptr, eval::CalibrationProtocol::kMark);
+  CHECK(take.first_scored == 210);
+
+  // Without the hold the other two options change nothing: the same steps and samples.
+  sim::SimulationOptions off = o;
+  off.arms_down_hold_s = 0.0;
+  off.arms_down_transition_s = 0.8;
+  off.arms_down_angle_rad = degrees_to_radians(60.0f);
+  sim::SimulationOptions plain;
+  plain.seed = o.seed;
+  plain.dropouts_per_minute = o.dropouts_per_minute;
+  const sim::Simulation a = simulate_at_rate(off);
+  const sim::Simulation b = simulate_at_rate(plain);
+  CHECK(a.truth.arms_down_steps == 0);
+  CHECK(a.truth.arms_down_transition_steps == 0);
+  CHECK(a.truth.motion_start_step() == b.truth.hold_steps + b.truth.transition_steps);
+  CHECK(a.recording.steps.size() == b.recording.steps.size());
+  std::string ta, tb;
+  REQUIRE_FALSE(sim::write_recording(a.recording, ta).has_value());
+  REQUIRE_FALSE(sim::write_recording(b.recording, tb).has_value());
+  CHECK(ta == tb);
+
+  // From the T-pose hold on, the readings are those of the run without the arms-down hold.
+  REQUIRE(s.recording.steps.size() == held + b.recording.steps.size());
+  std::size_t differing_steps = 0;
+  for (std::size_t k = 0; k < b.recording.steps.size(); ++k) {
+    const std::vector<sim::RecordingSample>& with = s.recording.steps[held + k].samples;
+    const std::vector<sim::RecordingSample>& without = b.recording.steps[k].samples;
+    REQUIRE(with.size() == without.size());
+    bool same = true;
+    for (std::size_t i = 0; i < with.size(); ++i) {
+      same = same && with[i].position == without[i].position &&
+             with[i].orientation.coeffs() == without[i].orientation.coeffs() && with[i].tracked == without[i].tracked;
+    }
+    if (!same) ++differing_steps;
+  }
+  CHECK(differing_steps == 0);
+
+  // Out of range.
+  for (const float angle : {0.0f, -0.1f, 3.2f, std::numeric_limits<float>::quiet_NaN()}) {
+    sim::SimulationOptions bad = o;
+    bad.arms_down_angle_rad = angle;
+    CAPTURE(angle);
+    CHECK_THROWS_AS(simulate_at_rate(bad), std::invalid_argument);
+  }
 }
 
 TEST_CASE("calibration recovers offsets and scale: body scale 0.9, 1.0 and 1.1, random rooms") {

@@ -33,6 +33,7 @@ struct EvalArgs {
   float body_scale = 1.0f;
   double dropouts_per_minute = 0.0;
   bool no_offsets = false, no_noise = false, no_filter = false, no_ik = false;
+  bool arms_down = false;
   int k = 8;
   std::string calibration = "mark";
   bool input_filter = false;
@@ -206,14 +207,16 @@ int run_eval(const EvalArgs& a) {
   sim_options.mounting_offsets = !a.no_offsets;
   if (a.no_noise) sim_options.position_noise_m = sim_options.rotation_noise_rad = 0.0f;
   sim_options.dropouts_per_minute = a.dropouts_per_minute;
+  if (a.arms_down) sim_options.arms_down_hold_s = 1.0;
   eval::CalibrationProtocol protocol{};
   if (!eval::parse_calibration_protocol(a.calibration, &protocol)) {
     std::fprintf(stderr, "sparsecap-tool eval: unknown calibration '%s' (free, mark, mark-known-scale)\n", a.calibration.c_str());
     return 1;
   }
-  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d, calibration %s\n",
+  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d, calibration %s%s\n",
               static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
-              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol));
+              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol),
+              a.arms_down ? ", arms-down hold on" : "");
   if (a.input_filter) {
     const SensorFilterOptions& f = options.base.input_filter_options;
     if (f.kind == SensorFilterKind::kOneEuro) {
@@ -339,6 +342,8 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->delimiter(',');
   cmd->add_option("--far-blend", a->far_start, "Blend toward IK only from this nearest squared feature distance...");
   cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");
+  cmd->add_flag("--arms-down", a->arms_down,
+                "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that measures the shoulders)");
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");

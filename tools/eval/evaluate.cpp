@@ -259,7 +259,7 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
   take.set_name = std::move(set_name);
   take.rate_hz = rate_hz;
   take.frames = session->frames;
-  take.first_scored = static_cast<std::size_t>(simulation.truth.hold_steps + simulation.truth.transition_steps);
+  take.first_scored = static_cast<std::size_t>(simulation.truth.motion_start_step());
   take.truth.reserve(simulation.truth.poses.size());
   for (const Pose& p : simulation.truth.poses) {
     FrameJoints joints = frame_joints(simulation.truth.performer_skeleton, p);

@@ -21,7 +21,8 @@ struct EvalTake {
   double rate_hz = 60.0;
   std::vector<SensorFrame> frames;
   std::vector<FrameJoints> truth;
-  /// Steps before this one are the T-pose hold: reconstructed, not scored.
+  /// Steps before this one are the holds and blends before the motion (the arms-down hold, when
+  /// simulated, and the T-pose hold): reconstructed, not scored.
   std::size_t first_scored = 0;
 };
 

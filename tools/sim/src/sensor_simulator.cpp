@@ -16,7 +16,15 @@ namespace sparsecap::sim {
 namespace {
 
 // Independent random streams (derive_seed), so that one feature does not shift another's numbers.
-enum Stream : std::uint64_t { kRoomStream = 1, kOffsetStream = 2, kNoiseStream = 3, kDropoutStream = 4 };
+// The arms-down steps draw their noise from their own stream: every later reading is then the
+// same with and without the arms-down hold.
+enum Stream : std::uint64_t {
+  kRoomStream = 1,
+  kOffsetStream = 2,
+  kNoiseStream = 3,
+  kDropoutStream = 4,
+  kArmsDownNoiseStream = 5
+};
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -38,6 +46,40 @@ Pose blend(const Pose& a, const Pose& b, float alpha) {
     p.local_translations[k] = (1.0f - alpha) * a.local_translations[k] + alpha * b.local_translations[k];
   }
   return p;
+}
+
+/// Steps of a hold of seconds at rate_hz: at least one for any hold, none for 0 s.
+int hold_step_count(double seconds, double rate_hz) {
+  return seconds > 0.0 ? std::max(1, static_cast<int>(std::ceil(seconds * rate_hz - 1e-9))) : 0;
+}
+
+/// held with the arm of each hand sensor of set ("lhand", "rhand"; an absent one is skipped)
+/// lowered by angle_rad: the shoulder (the hand joint's grandparent) turned about the model-frame
+/// axis +Y x (hand - shoulder), which moves the hand down, so upper arm, forearm and hand swing
+/// rigidly. Throws std::invalid_argument when held is not a valid pose of skeleton, or a hand
+/// joint has no grandparent or lies straight above or below it.
+Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& held, float angle_rad) {
+  const auto at = [](JointIndex j) { return static_cast<std::size_t>(j); };
+  std::vector<Transform> world(at(skeleton.joint_count()));
+  check(ForwardKinematicsJob{&skeleton, &held, world}.run() == Result::ok, "the held pose is not valid");
+  Pose lowered = held;
+  for (const char* hand_sensor : {"lhand", "rhand"}) {
+    const int sensor = set.find(hand_sensor);
+    if (sensor < 0) continue;
+    const JointIndex hand = set.sensors[static_cast<std::size_t>(sensor)].joint;
+    const JointIndex forearm = skeleton.parent(hand);
+    const JointIndex shoulder = forearm == kNoJoint ? kNoJoint : skeleton.parent(forearm);
+    check(shoulder != kNoJoint, "a hand sensor's joint has no shoulder (grandparent) to lower the arm about");
+    const Vec3 shoulder_to_hand = world[at(hand)].translation - world[at(shoulder)].translation;
+    const Vec3 axis = Vec3::UnitY().cross(shoulder_to_hand);
+    check(axis.norm() > 1e-3f * shoulder_to_hand.norm(), "a hand lies straight above or below its shoulder in the held pose");
+    const Quat world_turn(Eigen::AngleAxisf(angle_rad, axis.normalized()));
+    const JointIndex above_shoulder = skeleton.parent(shoulder);
+    const Quat parent_world = above_shoulder == kNoJoint ? Quat::Identity() : world[at(above_shoulder)].rotation;
+    Quat& local = lowered.local_rotations[at(shoulder)];
+    local = (parent_world.conjugate() * world_turn * parent_world * local).normalized();
+  }
+  return lowered;
 }
 
 Vec3 gaussian_vector(Random& rng, double sigma) {
@@ -76,7 +118,10 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
   check(o.offset_min_rad >= 0.0f && o.offset_min_rad <= o.offset_max_rad, "offset_min_rad must lie in [0, offset_max_rad]");
   check(o.position_noise_m >= 0.0f && o.rotation_noise_rad >= 0.0f, "noise must not be negative");
   check(o.room_half_extent_m >= 0.0f, "room_half_extent_m must not be negative");
-  check(o.tpose_hold_s >= 0.0 && o.transition_s >= 0.0, "durations must not be negative");
+  check(o.tpose_hold_s >= 0.0 && o.transition_s >= 0.0 && o.arms_down_hold_s >= 0.0 && o.arms_down_transition_s >= 0.0,
+        "durations must not be negative");
+  check(std::isfinite(o.arms_down_angle_rad) && o.arms_down_angle_rad > 0.0f && o.arms_down_angle_rad < static_cast<float>(kPi),
+        "arms_down_angle_rad must lie in (0, pi)");
   check(o.dropouts_per_minute >= 0.0 && o.dropout_min_s > 0.0 && o.dropout_min_s <= o.dropout_max_s,
         "dropout rate must not be negative and 0 < dropout_min_s <= dropout_max_s");
 
@@ -115,7 +160,7 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     }
   }
 
-  // The performer's poses: hold, blend, motion; all scaled.
+  // The performer's poses: arms-down hold, raise, T-pose hold, blend, motion; all scaled.
   const Pose hold_pose = [&] {
     if (tpose != nullptr) return *tpose;
     Pose rest = Pose::rest(skeleton);
@@ -141,23 +186,35 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     return scaled(p, o.body_scale);
   };
   const bool hold = o.tpose_hold_s > 0.0;
-  truth.hold_steps = hold ? std::max(1, static_cast<int>(std::ceil(o.tpose_hold_s * rate_hz - 1e-9))) : 0;
+  const bool arms_down_hold = hold && o.arms_down_hold_s > 0.0;
+  truth.arms_down_steps = arms_down_hold ? hold_step_count(o.arms_down_hold_s, rate_hz) : 0;
+  truth.arms_down_transition_steps = arms_down_hold ? static_cast<int>(std::lround(o.arms_down_transition_s * rate_hz)) : 0;
+  truth.hold_steps = hold_step_count(o.tpose_hold_s, rate_hz);
   truth.transition_steps = hold ? static_cast<int>(std::lround(o.transition_s * rate_hz)) : 0;
-  const std::size_t steps = static_cast<std::size_t>(truth.hold_steps + truth.transition_steps) + motion.size();
+  const std::size_t steps = static_cast<std::size_t>(truth.motion_start_step()) + motion.size();
   truth.poses.reserve(steps);
-  for (int k = 0; k < truth.hold_steps; ++k) truth.poses.push_back(placed(hold_pose));
-  for (int k = 0; k < truth.transition_steps; ++k) {
-    const float a = static_cast<float>(k + 1) / static_cast<float>(truth.transition_steps + 1);
-    truth.poses.push_back(placed(blend(hold_pose, motion.front(), a * a * (3.0f - 2.0f * a))));
+  // Appends count poses strictly between from and to, smoothstep-spaced.
+  const auto append_blend = [&](const Pose& from, const Pose& to, int count) {
+    for (int k = 0; k < count; ++k) {
+      const float a = static_cast<float>(k + 1) / static_cast<float>(count + 1);
+      truth.poses.push_back(placed(blend(from, to, a * a * (3.0f - 2.0f * a))));
+    }
+  };
+  if (arms_down_hold) {
+    const Pose lowered = arms_lowered(skeleton, sensor_set, hold_pose, o.arms_down_angle_rad);
+    truth.poses.insert(truth.poses.end(), static_cast<std::size_t>(truth.arms_down_steps), placed(lowered));
+    append_blend(lowered, hold_pose, truth.arms_down_transition_steps);
   }
+  truth.poses.insert(truth.poses.end(), static_cast<std::size_t>(truth.hold_steps), placed(hold_pose));
+  append_blend(hold_pose, motion.front(), truth.transition_steps);
   for (const Pose& p : motion) truth.poses.push_back(placed(p));
 
-  // Dropout schedule: per step, the hidden sensor or -1.
+  // Dropout schedule: per step, the hidden sensor or -1; none before the motion.
   std::vector<int> hidden(steps, -1);
   if (o.dropouts_per_minute > 0.0) {
     Random rng(derive_seed(o.seed, kDropoutStream));
     const double mean_gap = 60.0 / o.dropouts_per_minute;
-    const double start = static_cast<double>(truth.hold_steps + truth.transition_steps) / rate_hz;
+    const double start = static_cast<double>(truth.motion_start_step()) / rate_hz;
     const double end = static_cast<double>(steps) / rate_hz;
     double t = start + rng.exponential(mean_gap);
     while (t < end) {
@@ -171,6 +228,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
 
   // Readings.
   Random noise(derive_seed(o.seed, kNoiseStream));
+  Random arms_down_noise(derive_seed(o.seed, kArmsDownNoiseStream));
+  const auto arms_down_end = static_cast<std::size_t>(truth.tpose_hold_start_step());
   const double position_sigma = o.position_noise_m / std::sqrt(3.0);
   const double rotation_sigma = o.rotation_noise_rad / std::sqrt(3.0);
   Recording& rec = sim.recording;
@@ -184,14 +243,15 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     if (fk.run() != Result::ok) throw std::invalid_argument("simulate: forward kinematics failed");
     RecordingStep step;
     step.time_s = static_cast<double>(k) / rate_hz;
+    Random& step_noise = k < arms_down_end ? arms_down_noise : noise;
     for (int i = 0; i < n; ++i) {
       const auto s = static_cast<std::size_t>(i);
       const Transform& joint = world[static_cast<std::size_t>(sensor_set.sensors[s].joint)];
       truth.sensor_joints[k][s] = joint;
       const Transform reading = truth.tracker_from_model * joint * truth.joint_from_sensor[s];
       // Noise is drawn for every sample, hidden or not, so dropouts leave the others' noise unchanged.
-      const Vec3 dp = gaussian_vector(noise, position_sigma);
-      const Vec3 dq = gaussian_vector(noise, rotation_sigma);
+      const Vec3 dp = gaussian_vector(step_noise, position_sigma);
+      const Vec3 dq = gaussian_vector(step_noise, rotation_sigma);
       RecordingSample sample;
       sample.sensor = i;
       sample.position = reading.translation + dp;

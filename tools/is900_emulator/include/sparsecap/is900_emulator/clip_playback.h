@@ -35,7 +35,11 @@ struct ClipPlayback {
   double clip_fps = 0.0;
   bool frame0_is_tpose = false;
   bool from_manifest = false;
-  /// Frames of the T-pose hold and of its blend into the motion.
+  /// Frames of the arms-down hold and of the raise into the T-pose (0 without an arms-down
+  /// hold); they come first.
+  int arms_down_frames = 0;
+  int arms_down_transition_frames = 0;
+  /// Frames of the T-pose hold and of its blend into the motion, after the arms-down frames.
   int hold_frames = 0;
   int transition_frames = 0;
 };

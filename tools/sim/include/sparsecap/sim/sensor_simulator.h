@@ -4,7 +4,8 @@
 //
 // Per sensor: the joint's pose by forward kinematics of the (scaled) clip, composed with a
 // mounting offset fixed for the clip, mapped into the tracker frame, with white noise per
-// sample and optional dropouts. The performer first holds a T-pose, then blends into the motion.
+// sample and optional dropouts. The performer first holds a T-pose, then blends into the motion;
+// optionally the T-pose hold is preceded by a hold with both arms lowered and the raise from it.
 // Every random number comes from SimulationOptions::seed (random.h: reproducible across
 // standard libraries and targets); callers print the seed so a run can be repeated.
 //
@@ -77,10 +78,23 @@ struct SimulationOptions {
   /// After the hold, a smoothstep blend of every local rotation and translation from the T-pose
   /// into the first motion frame, seconds.
   double transition_s = 0.5;
-  /// Dropout bursts per minute after the hold (0: none). Bursts do not overlap; each hides one
-  /// uniformly chosen sensor for a uniform duration in [dropout_min_s, dropout_max_s]; gaps
-  /// between bursts are exponential. A hidden sensor's rows carry tracked = 0 and its last
-  /// tracked reading.
+  /// Arms-down hold before the T-pose hold, seconds; 0: none (the recording is then exactly what
+  /// it is without these three options); ignored when tpose_hold_s is 0. The pose held is the
+  /// T-pose with each arm whose hand sensor the set has ("lhand", "rhand") turned rigidly about
+  /// its shoulder (the hand joint's grandparent) by arms_down_angle_rad so that the hand goes
+  /// down: only the shoulder's local rotation changes, elbow and wrist keep theirs. With the
+  /// hold, the readings from the T-pose hold on are those of the run without it (same noise,
+  /// dropouts at the same times in the motion), only later by the arms-down steps.
+  double arms_down_hold_s = 0.0;
+  /// After the arms-down hold, the raise into the T-pose: a smoothstep blend like transition_s,
+  /// seconds.
+  double arms_down_transition_s = 0.5;
+  /// How far each arm is lowered from the held T-pose, radians; must be finite and in (0, pi).
+  float arms_down_angle_rad = degrees_to_radians(75.0f);
+  /// Dropout bursts per minute in the motion, after the holds and blends (0: none). Bursts do
+  /// not overlap; each hides one uniformly chosen sensor for a uniform duration in
+  /// [dropout_min_s, dropout_max_s]; gaps between bursts are exponential. A hidden sensor's
+  /// rows carry tracked = 0 and its last tracked reading.
   double dropouts_per_minute = 0.0;
   double dropout_min_s = 0.1;
   double dropout_max_s = 2.0;
@@ -97,10 +111,17 @@ struct SimulationTruth {
   Transform tracker_from_model{};
   /// Per sensor of the set, the mounting offset T_joint_sensor (metres at performer size).
   std::vector<Transform> joint_from_sensor;
-  /// Steps of the T-pose hold and of the blend; the motion's first frame is at step
-  /// hold_steps + transition_steps.
+  /// Steps of the arms-down hold and of the raise into the T-pose (both 0 without an arms-down
+  /// hold); they come first, before hold_steps.
+  int arms_down_steps = 0;
+  int arms_down_transition_steps = 0;
+  /// Steps of the T-pose hold and of the blend into the motion, after the arms-down steps.
   int hold_steps = 0;
   int transition_steps = 0;
+  /// The T-pose hold's first step: after the arms-down hold and the raise.
+  int tpose_hold_start_step() const { return arms_down_steps + arms_down_transition_steps; }
+  /// The motion's first step: after the arms-down hold, the raise, the T-pose hold and the blend.
+  int motion_start_step() const { return tpose_hold_start_step() + hold_steps + transition_steps; }
   /// Per step: the performer's pose (performer skeleton, model frame) and, per sensor, its
   /// joint's pose T_model_joint (performer size).
   std::vector<Pose> poses;
@@ -118,7 +139,9 @@ struct Simulation {
 /// pose with the first motion frame's root translation. Throws std::invalid_argument for no
 /// motion, a non-positive rate, a pose whose joint count differs from the skeleton's, a set
 /// that is empty or names a missing joint, or options out of range (scale not positive, noise
-/// or durations negative, min above max).
+/// or durations negative, min above max, arms_down_angle_rad outside (0, pi)); with an arms-down
+/// hold also for a hand sensor's joint without a shoulder (grandparent) or a hand straight above
+/// or below its shoulder in the held pose.
 Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const Pose> motion, double rate_hz,
                     const SensorSet& sensor_set, const SimulationOptions& options);
 
