@@ -34,6 +34,7 @@ struct EvalArgs {
   double dropouts_per_minute = 0.0;
   bool no_offsets = false, no_noise = false, no_filter = false, no_ik = false;
   bool arms_down = false;
+  float arms_down_wobble_deg = 0.0f;
   int k = 8;
   std::string calibration = "mark";
   bool input_filter = false;
@@ -208,6 +209,7 @@ int run_eval(const EvalArgs& a) {
   if (a.no_noise) sim_options.position_noise_m = sim_options.rotation_noise_rad = 0.0f;
   sim_options.dropouts_per_minute = a.dropouts_per_minute;
   if (a.arms_down) sim_options.arms_down_hold_s = 1.0;
+  sim_options.arms_down_wobble_rad = degrees_to_radians(a.arms_down_wobble_deg);
   eval::CalibrationProtocol protocol{};
   if (!eval::parse_calibration_protocol(a.calibration, &protocol)) {
     std::fprintf(stderr, "sparsecap-tool eval: unknown calibration '%s' (free, mark, mark-known-scale)\n", a.calibration.c_str());
@@ -217,6 +219,9 @@ int run_eval(const EvalArgs& a) {
               static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
               a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol),
               a.arms_down ? ", arms-down hold on" : "");
+  if (a.arms_down && a.arms_down_wobble_deg > 0.0f) {
+    std::printf("eval: arms-down hold: collars and elbows wobble by up to %.1f deg\n", double{a.arms_down_wobble_deg});
+  }
   if (a.input_filter) {
     const SensorFilterOptions& f = options.base.input_filter_options;
     if (f.kind == SensorFilterKind::kOneEuro) {
@@ -344,6 +349,10 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");
   cmd->add_flag("--arms-down", a->arms_down,
                 "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that measures the shoulders)");
+  cmd->add_option("--arms-down-wobble", a->arms_down_wobble_deg,
+                  "With --arms-down: the collars and elbows also turn by up to this many degrees in the arms-down hold "
+                  "(a swing that is not quite rigid; default 0)")
+      ->check(CLI::Range(0.0f, 45.0f));
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");

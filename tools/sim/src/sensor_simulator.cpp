@@ -23,7 +23,8 @@ enum Stream : std::uint64_t {
   kOffsetStream = 2,
   kNoiseStream = 3,
   kDropoutStream = 4,
-  kArmsDownNoiseStream = 5
+  kArmsDownNoiseStream = 5,
+  kArmsDownWobbleStream = 6
 };
 
 constexpr double kPi = 3.14159265358979323846;
@@ -56,9 +57,13 @@ int hold_step_count(double seconds, double rate_hz) {
 /// held with the arm of each hand sensor of set ("lhand", "rhand"; an absent one is skipped)
 /// lowered by angle_rad: the shoulder (the hand joint's grandparent) turned about the model-frame
 /// axis +Y x (hand - shoulder), which moves the hand down, so upper arm, forearm and hand swing
-/// rigidly. Throws std::invalid_argument when held is not a valid pose of skeleton, or a hand
-/// joint has no grandparent or lies straight above or below it.
-Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& held, float angle_rad) {
+/// rigidly. With wobble_rad > 0 each lowered arm's collar (the shoulder's parent) and elbow (the
+/// hand joint's parent) also turn by a uniform angle in [0, wobble_rad] about a uniform axis
+/// (drawn from rng): what a real performer adds to a rigid swing. Throws std::invalid_argument
+/// when held is not a valid pose of skeleton, or a hand joint has no grandparent or lies
+/// straight above or below it.
+Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& held, float angle_rad, float wobble_rad,
+                  Random& rng) {
   const auto at = [](JointIndex j) { return static_cast<std::size_t>(j); };
   std::vector<Transform> world(at(skeleton.joint_count()));
   check(ForwardKinematicsJob{&skeleton, &held, world}.run() == Result::ok, "the held pose is not valid");
@@ -78,6 +83,15 @@ Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& he
     const Quat parent_world = above_shoulder == kNoJoint ? Quat::Identity() : world[at(above_shoulder)].rotation;
     Quat& local = lowered.local_rotations[at(shoulder)];
     local = (parent_world.conjugate() * world_turn * parent_world * local).normalized();
+    if (wobble_rad > 0.0f) {
+      for (const JointIndex j : {above_shoulder, forearm}) {
+        if (j == kNoJoint) continue;
+        const Vec3 wobble_axis = rng.unit_vector();
+        const auto wobble = static_cast<float>(rng.uniform(0.0, wobble_rad));
+        Quat& q = lowered.local_rotations[at(j)];
+        q = (q * Quat(Eigen::AngleAxisf(wobble, wobble_axis))).normalized();
+      }
+    }
   }
   return lowered;
 }
@@ -122,6 +136,7 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
         "durations must not be negative");
   check(std::isfinite(o.arms_down_angle_rad) && o.arms_down_angle_rad > 0.0f && o.arms_down_angle_rad < static_cast<float>(kPi),
         "arms_down_angle_rad must lie in (0, pi)");
+  check(std::isfinite(o.arms_down_wobble_rad) && o.arms_down_wobble_rad >= 0.0f, "arms_down_wobble_rad must not be negative");
   check(o.dropouts_per_minute >= 0.0 && o.dropout_min_s > 0.0 && o.dropout_min_s <= o.dropout_max_s,
         "dropout rate must not be negative and 0 < dropout_min_s <= dropout_max_s");
 
@@ -201,7 +216,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     }
   };
   if (arms_down_hold) {
-    const Pose lowered = arms_lowered(skeleton, sensor_set, hold_pose, o.arms_down_angle_rad);
+    Random wobble_rng(derive_seed(o.seed, kArmsDownWobbleStream));
+    const Pose lowered = arms_lowered(skeleton, sensor_set, hold_pose, o.arms_down_angle_rad, o.arms_down_wobble_rad, wobble_rng);
     truth.poses.insert(truth.poses.end(), static_cast<std::size_t>(truth.arms_down_steps), placed(lowered));
     append_blend(lowered, hold_pose, truth.arms_down_transition_steps);
   }

@@ -91,6 +91,10 @@ struct SimulationOptions {
   double arms_down_transition_s = 0.5;
   /// How far each arm is lowered from the held T-pose, radians; must be finite and in (0, pi).
   float arms_down_angle_rad = degrees_to_radians(75.0f);
+  /// A swing that is not quite rigid: in the arms-down pose each arm's collar (the shoulder's
+  /// parent) and elbow (the hand joint's parent) are also turned by a uniform angle in
+  /// [0, arms_down_wobble_rad] about a uniform random axis (its own random stream). 0: rigid.
+  float arms_down_wobble_rad = 0.0f;
   /// Dropout bursts per minute in the motion, after the holds and blends (0: none). Bursts do
   /// not overlap; each hides one uniformly chosen sensor for a uniform duration in
   /// [dropout_min_s, dropout_max_s]; gaps between bursts are exponential. A hidden sensor's
