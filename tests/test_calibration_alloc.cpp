@@ -288,6 +288,7 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   sim::SimulationOptions o;
   o.seed = 10;
   o.dropouts_per_minute = 30.0;
+  o.arms_down_hold_s = 1.0;  // the arms-down hold and the shoulder pivots too
   const sim::Simulation s = simulate_humanoid(o);
   const std::vector<TrackerFrame> frames = sim::to_tracker_frames(s.recording, h.set);
   const auto detector = std::make_unique<TPoseDetector>();
@@ -313,10 +314,16 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   CalibrationQuality q;
   const CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &again, &q};
   ok = ok && job.run() == Result::ok;
+  CalibrationQuality with_pivots;
+  const CalibrationJob pivots{&h.skeleton, &h.tpose, &h.set, &detector->tpose_samples(), {}, {}, nullptr, &again, &with_pivots,
+                              &detector->arms_down_samples()};
+  ok = ok && pivots.run() == Result::ok;
   const long allocations = test::stop_counting_allocations();
   Eigen::internal::set_is_malloc_allowed(true);
 
   CHECK(ok);
+  CHECK(detector->quality().arm_pivots == 2);
+  CHECK(with_pivots.arm_pivots == 2);
   CHECK(allocations == 0);
   // The counter does count: an operator new and a malloc while counting are seen.
   CHECK(test::count_probe_allocations() == 2);

@@ -118,41 +118,46 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
   SmallDatabase& db = database();
   const sim::SimulationSource source = sim::load_simulation_source(test::mocap_dir() / "cmu-daz/088/88_10.bvh", 0.01f,
                                                                    60.0, true);
-  sim::SimulationOptions options;
-  options.seed = 5;
-  sim::Recording recording;
-  const eval::EvalTake take = eval::simulated_take(db.view, source, 60.0, options, "88_10", "t", &recording);
-  // Through the CSV text, as `sparsecap-tool eval --sensors-out` and `sparsecap replay` do.
-  std::string csv;
-  REQUIRE_FALSE(sim::write_recording(recording, csv).has_value());
-  const sim::RecordingReadResult read = sim::read_recording(csv);
-  REQUIRE(read.ok());
-  SensorSet set;
-  REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
-  std::string why;
-  const auto session = replay::calibrate_session(db.view, sim::to_tracker_frames(read.recording, set), &why);
-  REQUIRE_MESSAGE(session.has_value(), why);
-  REQUIRE(session->frames.size() == take.frames.size());
-  Reconstructor a, b;
-  REQUIRE(a.init(db.view, {}) == Result::ok);
-  REQUIRE(b.init(db.view, {}) == Result::ok);
-  ReconstructedFrame fa, fb;
-  float worst = 0.0f;
-  for (std::size_t f = 0; f < take.frames.size(); ++f) {
-    REQUIRE(a.step(take.frames[f], &fa) == Result::ok);
-    REQUIRE(b.step(session->frames[f], &fb) == Result::ok);
-    for (int j = 0; j < fa.pose.joint_count; ++j) {
-      // Bit-identical coefficients, not an angle: the angle of equal quaternions can come out
-      // at 1e-16 rad where the compiler fuses multiply-adds (GCC on aarch64).
-      const auto i = static_cast<std::size_t>(j);
-      if (fa.pose.local_rotations[i].coeffs() != fb.pose.local_rotations[i].coeffs()) {
-        worst = std::max(worst, std::max(rotation_angle_between(fa.pose.local_rotations[i], fb.pose.local_rotations[i]),
-                                         std::numeric_limits<float>::min()));
+  for (const bool arms_down : {false, true}) {
+    CAPTURE(arms_down);
+    sim::SimulationOptions options;
+    options.seed = 5;
+    options.arms_down_hold_s = arms_down ? 1.0 : 0.0;
+    sim::Recording recording;
+    const eval::EvalTake take = eval::simulated_take(db.view, source, 60.0, options, "88_10", "t", &recording);
+    // Through the CSV text, as `sparsecap-tool eval --sensors-out` and `sparsecap replay` do.
+    std::string csv;
+    REQUIRE_FALSE(sim::write_recording(recording, csv).has_value());
+    const sim::RecordingReadResult read = sim::read_recording(csv);
+    REQUIRE(read.ok());
+    SensorSet set;
+    REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
+    std::string why;
+    const auto session = replay::calibrate_session(db.view, sim::to_tracker_frames(read.recording, set), &why);
+    REQUIRE_MESSAGE(session.has_value(), why);
+    CHECK(session->quality.arm_pivots == (arms_down ? 2 : 0));
+    REQUIRE(session->frames.size() == take.frames.size());
+    Reconstructor a, b;
+    REQUIRE(a.init(db.view, {}) == Result::ok);
+    REQUIRE(b.init(db.view, {}) == Result::ok);
+    ReconstructedFrame fa, fb;
+    float worst = 0.0f;
+    for (std::size_t f = 0; f < take.frames.size(); ++f) {
+      REQUIRE(a.step(take.frames[f], &fa) == Result::ok);
+      REQUIRE(b.step(session->frames[f], &fb) == Result::ok);
+      for (int j = 0; j < fa.pose.joint_count; ++j) {
+        // Bit-identical coefficients, not an angle: the angle of equal quaternions can come out
+        // at 1e-16 rad where the compiler fuses multiply-adds (GCC on aarch64).
+        const auto i = static_cast<std::size_t>(j);
+        if (fa.pose.local_rotations[i].coeffs() != fb.pose.local_rotations[i].coeffs()) {
+          worst = std::max(worst, std::max(rotation_angle_between(fa.pose.local_rotations[i], fb.pose.local_rotations[i]),
+                                           std::numeric_limits<float>::min()));
+        }
       }
+      worst = std::max(worst, (fa.pose.local_translations[0] - fb.pose.local_translations[0]).norm());
     }
-    worst = std::max(worst, (fa.pose.local_translations[0] - fb.pose.local_translations[0]).norm());
+    CHECK(worst == 0.0f);
   }
-  CHECK(worst == 0.0f);
 }
 
 TEST_CASE("confidence: the nearest-pose distance is reported, and far from the database the pose blends to IK only") {
