@@ -27,7 +27,7 @@ struct SimIs900Args {
   double tpose_hold_s = 1.5;
   bool once = false;
   bool no_offsets = false, no_noise = false;
-  bool arms_down = false;
+  double arms_down_hold_s = 0.0;
 };
 
 int run_sim_is900(const SimIs900Args& a) {
@@ -35,7 +35,7 @@ int run_sim_is900(const SimIs900Args& a) {
   playback_options.rate_hz = a.rate_hz;
   playback_options.simulation.seed = a.seed;
   playback_options.simulation.tpose_hold_s = a.tpose_hold_s;
-  if (a.arms_down) playback_options.simulation.arms_down_hold_s = 1.0;
+  playback_options.simulation.arms_down_hold_s = a.arms_down_hold_s;
   playback_options.simulation.mounting_offsets = !a.no_offsets;
   if (a.no_noise) playback_options.simulation.position_noise_m = playback_options.simulation.rotation_noise_rad = 0.0f;
   const emu::ClipPlayback playback = emu::simulate_clip_playback(a.clip, playback_options);
@@ -102,8 +102,10 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--once", a->once, "Play the clip once and exit (default: loop)");
-  cmd->add_flag("--arms-down", a->arms_down,
-                "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that measures the shoulders)");
+  cmd->add_option("--arms-down-hold", a->arms_down_hold_s,
+                  "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
+                  "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
   cmd->callback([a, &exit_status] {

@@ -209,7 +209,7 @@ int run_capture_daemon(const RunConfig& config) {
   std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n", config.db.c_str(),
               p.set.count, config.port.c_str(), config.baud, config.stations.c_str(), method_name(p.reconstructor.config().method),
               config.vmc.empty() ? "off" : config.vmc.c_str(), config.record.empty() ? "off" : config.record.c_str());
-  std::printf("sparsecap run: hold the T-pose still to calibrate\n");
+  std::printf("sparsecap run: hold the T-pose still to calibrate (arms down for a second before it: the shoulders and the body scale are measured too)\n");
   std::fflush(stdout);
 
   RunCounters c;
