@@ -707,6 +707,22 @@ TEST_CASE("an arms-down hold that is not a rigid swing is left out, and the T-po
   CHECK(q.arm_pivots == 0);
   CHECK(std::string(q.arms_down_note).find("swing axis") != std::string::npos);
 
+  // Bent elbows: both hands turned 20 degrees further about their swing axes than a rigid
+  // swing, in place. The pivots move and the scale they give disagrees with the T-pose's.
+  TPoseSamples bent = detector.arms_down_samples();
+  for (const char* name : {"lhand", "rhand"}) {
+    const auto k = static_cast<std::size_t>(db.set.find(name));
+    const Quat swing = (bent.mean[k].orientation * detector.tpose_samples().mean[k].orientation.conjugate()).normalized();
+    bent.mean[k].orientation = (Quat(Eigen::AngleAxisf(degrees_to_radians(20.0f), swing.vec().normalized())) *
+                                bent.mean[k].orientation).normalized();
+  }
+  c = calibrate(bent, &q);
+  MESSAGE("bent elbows: " << q.arm_pivots << " pivots, scale " << c.scale << " against " << plain.scale << ": "
+                          << std::string(q.arms_down_note));
+  CHECK(q.arm_pivots == 0);
+  CHECK(std::string(q.arms_down_note).find("disagree") != std::string::npos);
+  CHECK(c.scale == plain.scale);
+
   // A hand untracked through the hold.
   TPoseSamples lost = detector.arms_down_samples();
   lost.mean[static_cast<std::size_t>(hand)].tracked = false;

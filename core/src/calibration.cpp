@@ -464,21 +464,41 @@ Result CalibrationJob::run() const {
   d.inv_sigma_r_sq = 1.0 / (double{options.offset_rotation_rms_rad} * options.offset_rotation_rms_rad);
   d.known_scale = options.known_scale;
   d.fallback_scale = options.fallback_scale;
-  const PivotReport pivots =
+  const PivotReport measured_pivots =
       arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
 
-  FrameFit frame;
-  if (fixed_frame != nullptr) {
-    frame.psi = fixed_frame->facing_yaw_rad;
-    frame.scale = fixed_frame->scale;
-    frame.translation = fixed_frame->translation.cast<double>();
-    if (!(frame.scale > 0.0)) {
-      frame.scale = fit_scale_at_mark(d, frame.psi, frame.translation);
-      if (!(frame.scale > 0.0) || !std::isfinite(frame.scale)) return Result::invalid_argument;
+  // The shared frame from d: given by the mark (s fitted unless known) or fitted; false when the
+  // fit gives no finite, positive scale.
+  const auto fit = [&](const FitData& data, FrameFit* out) {
+    FrameFit f;
+    if (fixed_frame != nullptr) {
+      f.psi = fixed_frame->facing_yaw_rad;
+      f.scale = fixed_frame->scale;
+      f.translation = fixed_frame->translation.cast<double>();
+      if (!(f.scale > 0.0)) f.scale = fit_scale_at_mark(data, f.psi, f.translation);
+    } else {
+      f = fit_frame(data);
+      if (!std::isfinite(f.cost)) return false;
     }
-  } else {
-    frame = fit_frame(d);
-    if (!std::isfinite(frame.cost) || !(frame.scale > 0.0) || !std::isfinite(frame.scale)) return Result::invalid_argument;
+    *out = f;
+    return f.scale > 0.0 && std::isfinite(f.scale);
+  };
+  FrameFit frame;
+  if (!fit(d, &frame)) return Result::invalid_argument;
+  PivotReport pivots = measured_pivots;
+  if (d.pivot_count > 0 && d.known_scale <= 0.0 && !(fixed_frame != nullptr && fixed_frame->scale > 0.0)) {
+    // The shoulders must tell the same size as the T-pose alone, within what its offsets allow:
+    // a swing with bent elbows or a shrug moves the pivots and says otherwise.
+    FitData alone = d;
+    alone.pivot_count = 0;
+    FrameFit plain;
+    if (!fit(alone, &plain)) return Result::invalid_argument;
+    if (!(std::abs(frame.scale / plain.scale - 1.0) <= thresholds.max_pivot_scale_disagreement)) {
+      frame = plain;
+      d.pivot_count = 0;
+      pivots = PivotReport{};
+      pivots.note = "the shoulders from the swing disagree with the T-pose on the body scale (bent elbows or a shrug?)";
+    }
   }
 
   Calibration c;

@@ -164,6 +164,10 @@ struct CalibrationThresholds {
   float max_pivot_axis_residual_m = 0.03f;
   float max_torso_motion_m = 0.03f;
   float max_torso_turn_rad = degrees_to_radians(4.0f);
+  /// ...and, when the scale is fitted, the scale with the pivots lies within this share of the
+  /// scale from the T-pose alone (which is good to about 1.5 %, 3.5 % at worst with 3-6 cm
+  /// offsets): bent elbows or a shrug in the swing move the pivots and show here.
+  float max_pivot_scale_disagreement = 0.03f;
 };
 
 /// How good a calibration is. The fitted offsets double as the residual of the T-pose
