@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <fstream>
 #include <numeric>
@@ -185,6 +186,29 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
     for (std::size_t j = 0; j < vmc[i].size(); ++j) worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
   }
   CHECK(worst < 0.001);
+}
+
+TEST_CASE("an arms-down hold before the T-pose: the live calibration measures the shoulders and the body scale") {
+  Scene scene("arms-down");
+  // 2 s with the arms down (the daemon's bring-up takes the first part), then the 3 s T-pose.
+  const auto [daemon, emulator] = scene.start_both(6.0, {"--arms-down-hold", "2"});
+  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  std::ifstream in(scene.daemon_log);
+  std::string line, pivots;
+  double scale = 0.0;
+  while (std::getline(in, line)) {
+    if (line.find("arms-down hold:") != std::string::npos) pivots = line;
+    if (const std::size_t at = line.find("(scale "); at != std::string::npos && line.find("calibrated at") != std::string::npos) {
+      scale = std::stod(line.substr(at + 7));
+    }
+  }
+  CHECK(pivots.find("2 shoulder pivots") != std::string::npos);
+  CHECK(std::abs(scale - 1.0) < 0.005);  // the emulated performer is of the database's size
+  CHECK(test::summary_value(scene.daemon_log, "reconstructed") > 60);
 }
 
 TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and brought back; SIGTERM ends cleanly") {
