@@ -607,7 +607,7 @@ TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
   // mark. The swing of each hand sensor about its shoulder locates the shoulder free of the
   // mounting offsets, so the fitted scale no longer carries the offsets' error.
   const Database& db = database();
-  float worst_with = 0.0f, sum_with = 0.0f, sum_without = 0.0f, worst_offsets_with = 0.0f;
+  float worst_with = 0.0f, sum_with = 0.0f, sum_without = 0.0f, worst_offsets_with = 0.0f, worst_degrees_with = 0.0f;
   int trials = 0;
   for (const float scale : {0.9f, 1.0f, 1.1f}) {
     for (const std::uint64_t seed : {11ull, 22ull, 33ull, 44ull}) {
@@ -641,6 +641,7 @@ TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
           CHECK(q.pivot_axis_residual_m < 0.005f);
           worst_with = std::max(worst_with, error);
           worst_offsets_with = std::max(worst_offsets_with, offsets.cm);
+          worst_degrees_with = std::max(worst_degrees_with, offsets.deg);
           sum_with += error;
           ++trials;
         } else {
@@ -650,10 +651,13 @@ TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
     }
   }
   MESSAGE("scale error over " << trials << " trials: mean " << sum_with / trials << " % with the arms-down hold (worst "
-                              << worst_with << " %, offsets within " << worst_offsets_with << " cm), "
+                              << worst_with << " %, offsets within " << worst_offsets_with << " cm and "
+                              << worst_degrees_with << " deg), "
                               << sum_without / trials << " % from the T-pose alone");
   CHECK(worst_with < 0.5f);
-  CHECK(worst_offsets_with < 1.5f);
+  // The reconstruction issue's bar, now with the scale fitted: within 1 cm, 1 degree and 1 %.
+  CHECK(worst_offsets_with < 1.0f);
+  CHECK(worst_degrees_with < 1.0f);
   CHECK(sum_with < 0.5f * sum_without);
 }
 
