@@ -85,6 +85,19 @@ struct SensorHistory {
   }
 };
 
+// The swivel model's input: 1, then the end joint's rotation matrix (column-major) and position
+// in the reference joint's frame (the root sensor's joint: the pelvis), database size.
+constexpr int kSwivelFeatures = 13;
+Eigen::Matrix<float, kSwivelFeatures, 1> swivel_features(const Transform& reference, const Transform& end) {
+  const Eigen::Matrix3f r = (reference.rotation.conjugate() * end.rotation).normalized().toRotationMatrix();
+  const Vec3 p = reference.rotation.conjugate() * (end.translation - reference.translation);
+  Eigen::Matrix<float, kSwivelFeatures, 1> phi;
+  phi[0] = 1.0f;
+  for (int i = 0; i < 9; ++i) phi[1 + i] = r(i % 3, i / 3);
+  phi.tail<3>() = p;
+  return phi;
+}
+
 }  // namespace
 
 const char* method_name(ReconstructionMethod method) {
@@ -143,9 +156,13 @@ struct Reconstructor::State {
   int output_joint_count = 0;
   std::array<LimbChain, kMaxSensors> limbs{};
   std::array<bool, kMaxSensors> has_limb{};
-  // Per limb: LimbSwivel of its kind, and the learnt mid-joint side in the end joint's frame.
+  // Per limb: LimbSwivel of its kind, and the learnt mid-joint side in the end joint's frame:
+  // the database's mean side, and (with a root sensor) a linear model of the side from the end
+  // joint's pose in the root sensor's joint frame (swivel_features).
   std::array<LimbSwivel, kMaxSensors> limb_swivel{};
   std::array<Vec3, kMaxSensors> swivel_in_end{};
+  std::array<Eigen::Matrix<float, kSwivelFeatures, 3>, kMaxSensors> swivel_model{};
+  std::array<bool, kMaxSensors> has_swivel_model{};
   std::array<float, kMaxSensors> swivel_weight{};
   // Sensors in IK order: limbs whose root is nearer the skeleton's root first, so a spine chain
   // (a head tracker's chest-neck-head) is solved before the arms hanging off it.
@@ -222,6 +239,14 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
   constexpr std::uint32_t kSamples = 4000;
   std::array<Vec3, kMaxSensors> sum{};
   sum.fill(Vec3::Zero());
+  // The side model's normal equations (start-up only; about 10 KB).
+  using Normal = Eigen::Matrix<double, kSwivelFeatures, kSwivelFeatures>;
+  using Moment = Eigen::Matrix<double, kSwivelFeatures, 3>;
+  std::array<Normal, kMaxSensors> normal;
+  std::array<Moment, kMaxSensors> moment;
+  normal.fill(Normal::Zero());
+  moment.fill(Moment::Zero());
+  const bool fit_model = reference_on_root;
   const std::uint32_t n = database.pose_count();
   const std::uint32_t samples = std::min(n, kSamples);
   Pose pose;
@@ -240,7 +265,14 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
       const Vec3 u = axis / length;
       const Vec3 side = (b - a) - u * u.dot(b - a);
       if (side.norm() < 0.02f * length) continue;
-      sum[k] += end.rotation.conjugate() * side.normalized();
+      const Vec3 side_in_end = end.rotation.conjugate() * side.normalized();
+      sum[k] += side_in_end;
+      if (fit_model) {
+        const Transform& reference = joints[static_cast<std::size_t>(sensor_set.sensors[0].joint)];
+        const Eigen::Matrix<double, kSwivelFeatures, 1> phi = swivel_features(reference, end).cast<double>();
+        normal[k] += phi * phi.transpose();
+        moment[k] += phi * side_in_end.cast<double>().transpose();
+      }
     }
   }
   for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
@@ -248,6 +280,14 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
     if (limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
     if (sum[k].norm() > 1e-3f) {
       swivel_in_end[k] = sum[k].normalized();
+      if (fit_model) {
+        // Ridge-regularised least squares (1e-3 of the mean diagonal), so that a feature the
+        // database never varies cannot blow up.
+        Normal a = normal[k];
+        a.diagonal().array() += 1e-3 * a.trace() / kSwivelFeatures;
+        swivel_model[k] = a.ldlt().solve(moment[k]).cast<float>();
+        has_swivel_model[k] = swivel_model[k].allFinite();
+      }
     } else {
       limb_swivel[k] = LimbSwivel::kKeepPose;  // no bent pose to learn from
     }
@@ -647,6 +687,12 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
         options.pole = now[kk].orientation * s.swivel_in_end[kk];
+        if (s.has_swivel_model[kk]) {
+          const Transform reference{now[0].orientation, now[0].position};
+          const Transform end{now[kk].orientation, now[kk].position};
+          const Vec3 side = s.swivel_model[kk].transpose() * swivel_features(reference, end);
+          if (side.norm() > 1e-3f) options.pole = now[kk].orientation * side.normalized();
+        }
         if (s.swivel_weight[kk] < 1.0f) {
           // Blend with the side the pose before IK has, both perpendicular to root -> target.
           if (!world_current) {
