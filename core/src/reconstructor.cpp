@@ -128,8 +128,8 @@ bool ReconstructorConfig::validate() const {
 MethodSwivelWeight method_swivel_weight(ReconstructionMethod method) {
   switch (method) {
     case ReconstructionMethod::kIkOnly: return {1.0f, 1.0f};
-    case ReconstructionMethod::kGlobalKernelRidge: return {0.0f, 0.0f};
-    default: return {1.0f, 0.25f};
+    case ReconstructionMethod::kGlobalKernelRidge: return {0.5f, 0.5f};
+    default: return {1.0f, 1.0f};
   }
 }
 

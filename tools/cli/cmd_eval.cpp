@@ -318,10 +318,10 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
   cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
   cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight,
-                  "With --arm-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 0.25; krr 0)")
+                  "With --arm-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0.5)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--leg-swivel-weight", a->leg_swivel_weight,
-                  "With --leg-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0)")
+                  "With --leg-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0.5)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--kcca-bases", a->regression.kcca_bases, "Kernel CCA: canonical bases l (default 5)")
       ->check(CLI::Range(1, 64));

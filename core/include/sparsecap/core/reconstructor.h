@@ -61,16 +61,18 @@ bool parse_method(const char* name, ReconstructionMethod* out_method);
 enum class LimbSwivel : std::uint8_t {
   /// Where the pose before IK has it (the model's prediction; the T-pose for kIkOnly).
   kKeepPose = 0,
-  /// On the side the database typically has it relative to the end joint's orientation, taken
-  /// from the tracker: the knee goes where the foot points. Learnt at init() from the blob's
-  /// poses (the mean mid-joint side expressed in the end joint's frame).
+  /// On the side the database typically has it for the end sensor's pose: the knee goes where
+  /// the foot points. Learnt at init() from the blob's poses: with a pelvis sensor, a linear
+  /// model (ridge least squares) of the mid joint's side in the end joint's frame from the end
+  /// joint's rotation and position in the pelvis's frame; without one, the mean side in the end
+  /// joint's frame.
   kFromEndSensor = 1,
 };
 
 /// A method's limb swivel weights when the config leaves them negative.
 struct MethodSwivelWeight {
   float leg = 1.0f;
-  float arm = 0.25f;
+  float arm = 1.0f;
 };
 MethodSwivelWeight method_swivel_weight(ReconstructionMethod method);
 
@@ -101,10 +103,11 @@ struct ReconstructorConfig {
   /// it toward the sensor's side, in [0, 1] (1: the sensor's side; the two sides are blended
   /// as unit directions perpendicular to the root-target axis), or negative for the method's
   /// own default (method_swivel_weight()). kIkOnly always uses 1 (its pose before IK is the T-pose,
-  /// which knows nothing). The defaults were chosen on a validation split cut from the database
-  /// (docs/results.md): local methods, arms 0.25 (KCCA 9.5 -> 7.5 degrees there), legs 1 (0.5
-  /// was within noise); krr, 0 for both (its own knees and elbows: 2.39 cm / 7.0 degrees -> 2.23 /
-  /// 6.0 there).
+  /// which knows nothing). The defaults were chosen on both validation splits cut from the
+  /// database (docs/results.md, within- and cross-subject): local methods 1 for both (KCCA
+  /// 1.77 cm / 5.9 degrees and 4.60 / 13.1 with arms at 0.25 -> 1.75 / 5.9 and 4.33 / 10.7); krr
+  /// 0.5 for both (its own knees and elbows: 1.59 / 5.7 and 3.65 / 12.9 -> 1.57 / 5.4 and
+  /// 3.54 / 11.5).
   float leg_swivel_weight = -1.0f;
   float arm_swivel_weight = -1.0f;
   /// Sensors of the blob's set this setup uses (bit i = sensor i); sensor 0 (the pelvis, or the
