@@ -106,7 +106,7 @@ struct ReconstructorConfig {
   /// which knows nothing). The defaults were chosen on both validation splits cut from the
   /// database (docs/results.md, within- and cross-subject): local methods 1 for both (KCCA
   /// 1.77 cm / 5.9 degrees and 4.60 / 13.1 with arms at 0.25 -> 1.75 / 5.9 and 4.33 / 10.7); krr
-  /// 0.5 for both (its own knees and elbows: 1.59 / 5.7 and 3.65 / 12.9 -> 1.57 / 5.4 and
+  /// 0.5 for both (from its own knees and elbows, 0: 1.59 / 5.7 and 3.65 / 12.9 -> 1.57 / 5.4 and
   /// 3.54 / 11.5).
   float leg_swivel_weight = -1.0f;
   float arm_swivel_weight = -1.0f;
