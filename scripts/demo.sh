@@ -23,7 +23,7 @@ echo "demo: $LIVE_MOTION"
 port=$(( 39539 + RANDOM % 1000 ))
 oscdump "$port" >"$work/osc.log" 2>&1 & pids+=($!)
 # The daemon first: it waits for the port to appear, as it would for a box being switched on.
-(sleep 0.3; exec "$build/tools/sparsecap-tool" sim-is900 --clip "$LIVE_CLIP" --link "$work/is900" --seed 11 --tpose-hold 3 \
+(sleep 0.3; exec "$build/tools/sparsecap-tool" sim-is900 --clip "$LIVE_CLIP" --link "$work/is900" --seed 11 --arms-down-hold 2 --tpose-hold 3 \
   >"$work/sim.log" 2>&1) & pids+=($!)
 "$build/sparsecap" run --db "$LIVE_DB" --port "$work/is900" --vmc "127.0.0.1:$port" --record "$take" \
   --seconds "$seconds" --no-mlock | tee "$work/run.log"
