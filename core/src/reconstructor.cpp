@@ -686,13 +686,16 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
       TwoBoneIkOptions options = cfg.ik_options;
       if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
         options.swivel = SwivelSource::kPoleDirection;
-        options.pole = now[kk].orientation * s.swivel_in_end[kk];
+        // The learnt side for this end pose, or the database's mean side (no model, or the model
+        // gives no direction).
+        Vec3 side = s.swivel_in_end[kk];
         if (s.has_swivel_model[kk]) {
           const Transform reference{now[0].orientation, now[0].position};
           const Transform end{now[kk].orientation, now[kk].position};
-          const Vec3 side = s.swivel_model[kk].transpose() * swivel_features(reference, end);
-          if (side.norm() > 1e-3f) options.pole = now[kk].orientation * side.normalized();
+          const Vec3 learnt = s.swivel_model[kk].transpose() * swivel_features(reference, end);
+          if (learnt.norm() > 1e-3f) side = learnt.normalized();
         }
+        options.pole = now[kk].orientation * side;
         if (s.swivel_weight[kk] < 1.0f) {
           // Blend with the side the pose before IK has, both perpendicular to root -> target.
           if (!world_current) {
