@@ -38,6 +38,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <span>
 
 #include "sparsecap/core/calibration.h"
@@ -72,7 +73,28 @@ enum class TPoseRejection : std::uint8_t {
   kNotStanding,
   kCalibrationFailed,    ///< the hold completed but quality().passed was false
   kArmsDown,             ///< a still arms-down hold, remembered for the calibration
+  kNoHoldAtRequest,      ///< an on-demand calibration found no still T-pose in its time
 };
+
+/// One check's verdict on a candidate window, for messages that tell the truth: which check
+/// failed, on which sensor, the value measured and the limit it broke.
+struct TPoseCheck {
+  TPoseRejection rejection = TPoseRejection::kNone;
+  /// Set index of the sensor the check measured; -1 for a check of the whole body.
+  int sensor = -1;
+  float value = 0.0f;
+  float limit = 0.0f;
+  /// Unit of value and limit: "cm", "deg", "s" or "" (a ratio); never null.
+  const char* unit = "";
+  /// How far the window got through the checks (higher is closer to a hold); orders windows
+  /// for TPoseDetector::best_check().
+  int stage = 0;
+};
+
+/// Writes e.g. "the hands are not level: lhand 12.0 cm above rhand (limit 8.0 cm)" (sensor names
+/// from set) into out, NUL-terminated and truncated to fit; returns the characters written
+/// (0 for an empty out). For a check without a sensor or value, the describe() text alone.
+int format_check(const TPoseCheck& check, const SensorSet& set, std::span<char> out);
 
 /// A short static English description; never null.
 const char* describe(TPoseRejection rejection);
@@ -80,6 +102,8 @@ const char* describe(TPoseRejection rejection);
 struct TPoseDetectorOptions {
   /// How long the performer must hold still, seconds.
   double hold_s = 0.75;
+  /// An on-demand calibration (request_calibration) waits this long past its time for a hold.
+  double on_demand_wait_s = 3.0;
   float max_position_spread_m = 0.01f;
   float max_rotation_spread_rad = degrees_to_radians(2.0f);
   float max_hand_level_difference = 0.15f;
@@ -125,8 +149,27 @@ class TPoseDetector {
   /// Forgets every step and the calibration; state() becomes kWaiting.
   void reset();
 
+  /// Calibrate on demand (a countdown, `replay --calibrate-at`): forgets every step and the
+  /// calibration, then ignores holds that end before at_time_s. The first still T-pose window
+  /// of at least hold_s that ends at or after at_time_s and no later than at_time_s +
+  /// on_demand_wait_s is calibrated, with every check of a hands-free hold. When
+  /// arms_down_at_s is finite, only an arms-down window that contains that time is passed to
+  /// the calibration. Past the wait without a calibration, the request ends with
+  /// last_rejection() == kNoHoldAtRequest (best_check() says why) and the detector watches for
+  /// hands-free holds again. invalid_argument before init() or for a non-finite at_time_s.
+  Result request_calibration(double at_time_s, double arms_down_at_s = std::numeric_limits<double>::quiet_NaN());
+  /// True from request_calibration() until the request calibrated or timed out.
+  bool calibration_requested() const { return requested_; }
+  double requested_time_s() const { return request_time_s_; }
+
   TPoseState state() const { return state_; }
   TPoseRejection last_rejection() const { return rejection_; }
+  /// The last step's failing check in full (rejection kNone while holding or calibrated).
+  const TPoseCheck& last_check() const { return last_check_; }
+  /// The failing check of the best candidate window since init(), reset() or
+  /// request_calibration(): the window that got furthest through the checks (ties: the one
+  /// closest to its limit). What a "no hold found" message reports.
+  const TPoseCheck& best_check() const { return best_check_; }
   /// Held time / hold_s, in [0, 1]; 1 once calibrated.
   float hold_progress() const { return progress_; }
   /// The averaged window of the last completed hold (valid once a hold completed).
@@ -172,6 +215,11 @@ class TPoseDetector {
   TPoseState state_ = TPoseState::kWaiting;
   TPoseRejection rejection_ = TPoseRejection::kNone;
   float progress_ = 0.0f;
+  TPoseCheck last_check_{};
+  TPoseCheck best_check_{};
+  bool requested_ = false;
+  double request_time_s_ = 0.0;
+  double request_arms_down_s_ = 0.0;
   TPoseSamples samples_{};
   TPoseSamples arms_down_{};
   bool has_arms_down_ = false;
