@@ -98,6 +98,7 @@ sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp count
 sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)
+sparsecap_add_test(test_hold_detection SOURCES test_hold_detection.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp counting_allocator.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)

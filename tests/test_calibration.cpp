@@ -138,11 +138,22 @@ struct Trial {
 
 /// One run: simulate, replay through the CSV, detect, calibrate, compare. max_mismatch_m bounds
 /// how far the performer's T-pose may lie from the database's (see true_frame).
-Trial run_trial(const sim::SimulationOptions& options, const Database& db = database(), float max_mismatch_m = 0.003f) {
+/// This simulator's performer holds the database's T-pose exactly (sim::SimulationOptions::
+/// own_tpose_rad = 0), and these trials tell the calibration so: no own-pose estimate
+/// (CalibrationOptions::own_tpose_rms_rad = 0), which is what makes the exactness below
+/// reachable. test_hold_detection runs the default, a real performer's own T-pose.
+TPoseDetectorOptions exact_tpose_options() {
+  TPoseDetectorOptions o;
+  o.calibration.own_tpose_rms_rad = 0.0f;
+  return o;
+}
+
+Trial run_trial(const sim::SimulationOptions& options, const Database& db = database(), float max_mismatch_m = 0.003f,
+                const TPoseDetectorOptions& detector_options = exact_tpose_options()) {
   const sim::Simulation s = simulate(options, performer(), db);
   const std::vector<TrackerFrame> frames = through_csv(s, db.set);
   static TPoseDetector detector;  // ~100 KB: not on the stack
-  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set, detector_options) == Result::ok);
   Trial t;
   t.calibrated_at = test::feed_until_calibrated(detector, frames);
   t.calibrated = detector.state() == TPoseState::kCalibrated;
@@ -158,7 +169,12 @@ Trial run_trial(const sim::SimulationOptions& options, const Database& db = data
   const CalibrationFrame frame = true_frame(s, db, &mismatch);
   CHECK(mismatch < max_mismatch_m);  // 14_04's and martial_04's T-poses agree to a few millimetres
   Calibration given;
-  const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, &frame, &given, nullptr};
+  // The performer holds the database's T-pose exactly here: with the true frame and no own-pose
+  // estimate, what is left is the noise (the own-pose estimate trades some of this exactness
+  // for performers who do not; test_hold_detection measures that side).
+  CalibrationOptions exact;
+  exact.own_tpose_rms_rad = 0.0f;
+  const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), exact, {}, &frame, &given, nullptr};
   REQUIRE(job.run() == Result::ok);
   t.gauge_offsets = test::offset_error(given, s.truth);
   t.gauge_joints = test::joint_error(given, s, frames, motion_start);
@@ -378,7 +394,10 @@ TEST_CASE("calibration recovers offsets and scale: body scale 0.9, 1.0 and 1.1, 
       CAPTURE(seed);
       CAPTURE(scale);
       REQUIRE(t.calibrated);
-      CHECK(t.calibrated_at < 180);  // found within the 1.5 s hold
+      // Found at the 1.5 s hold's end: the blend's first steps break the hold, which is then
+      // calibrated from its window before the break (TPoseDetectorOptions::preferred_hold_s).
+      CHECK(t.calibrated_at >= 90);
+      CHECK(t.calibrated_at <= 186);
       CHECK(t.quality.passed);
       char line[256];
       std::snprintf(line, sizeof line,
@@ -552,7 +571,7 @@ TEST_CASE("no T-pose, a still pose that is not a T-pose, and a walking start are
     walk_detector.reset();
     const int at = test::feed_until_calibrated(walk_detector, through_csv(held, set));
     CHECK(at >= 0);
-    CHECK(at < held.truth.hold_steps);
+    CHECK(at < held.truth.hold_steps + held.truth.transition_steps);  // the hold, or at its break
   }
 }
 
@@ -571,7 +590,7 @@ TEST_CASE("the mark protocol: a T-pose on a surveyed floor mark calibrates witho
       const std::vector<TrackerFrame> frames = through_csv(s, db.set);
       for (const bool known : {true, false}) {
         static TPoseDetector detector;
-        TPoseDetectorOptions options;
+        TPoseDetectorOptions options = exact_tpose_options();
         options.use_mark = true;
         options.mark = sim::mark_frame(s.truth.room, known ? scale : 0.0f);
         options.calibration.center_tpose_horizontally = true;
@@ -620,7 +639,7 @@ TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
         const sim::Simulation s = simulate(o);
         const std::vector<TrackerFrame> frames = through_csv(s, db.set);
         static TPoseDetector detector;
-        TPoseDetectorOptions options;
+        TPoseDetectorOptions options = exact_tpose_options();
         options.use_mark = true;
         options.mark = sim::mark_frame(s.truth.room, 0.0f);
         options.calibration.center_tpose_horizontally = true;

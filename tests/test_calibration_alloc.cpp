@@ -18,6 +18,7 @@
 #include "counting_allocator.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/sim/random.h"
 #include "sparsecap/sim/sensor_simulator.h"
 
 using namespace sparsecap;
@@ -270,17 +271,70 @@ TEST_CASE("the detector: waiting, holding, calibrated; reset; bad steps") {
     }
     if (detector.state() == TPoseState::kCalibrated) calibrated_at = static_cast<int>(k);
   }
-  // 0.75 s at 60 Hz: the 46th step of the hold.
-  CHECK(calibrated_at == 45);
+  // preferred_hold_s, 1.5 s at 60 Hz: the 91st step of the hold.
+  CHECK(calibrated_at == 90);
   CHECK(detector.hold_progress() == 1.0f);
   CHECK(detector.quality().passed);
-  CHECK(detector.tpose_samples().step_count == 46);
+  CHECK(detector.tpose_samples().step_count == 91);
   // Once calibrated, steps are ignored.
   REQUIRE(detector.feed(100.0, std::span<const TrackerSample>(frames.back().samples.data(), 5)) == Result::ok);
   CHECK(detector.state() == TPoseState::kCalibrated);
   detector.reset();
   CHECK(detector.state() == TPoseState::kWaiting);
   CHECK(detector.hold_progress() == 0.0f);
+
+  // A hold of 1 s (past hold_s, short of preferred_hold_s) is calibrated when it breaks, from
+  // its window before the break without the newest smoothing_s.
+  o.tpose_hold_s = 1.0;
+  const sim::Simulation short_hold = simulate_humanoid(o);
+  const std::vector<TrackerFrame> short_frames = sim::to_tracker_frames(short_hold.recording, h.set);
+  calibrated_at = -1;
+  for (std::size_t k = 0; k < short_frames.size() && calibrated_at < 0; ++k) {
+    REQUIRE(detector.feed(short_frames[k].time_s, std::span<const TrackerSample>(short_frames[k].samples.data(), 5)) == Result::ok);
+    if (detector.state() == TPoseState::kCalibrated) calibrated_at = static_cast<int>(k);
+  }
+  CHECK(calibrated_at >= 60);  // at the break, in the blend after the 60 hold steps
+  CHECK(calibrated_at < 60 + short_hold.truth.transition_steps);
+  const TPoseSamples& w = detector.tpose_samples();
+  CHECK(w.end_time_s - w.start_time_s >= TPoseDetectorOptions{}.hold_s);
+  CHECK(w.end_time_s <= short_frames[static_cast<std::size_t>(calibrated_at)].time_s - 0.2 + 1e-9);
+}
+
+TEST_CASE("stillness on the smoothed signal: noise and tremor average out, drift does not") {
+  // One sensor at 60 Hz for 1 s: white noise of 3 mm per axis plus a 9 Hz tremor of 2 mm, and
+  // separately a drift of 3 cm over the second.
+  sim::Random rng(42);
+  std::vector<TrackerFrame> noisy(60), drifting(60);
+  for (int k = 0; k < 60; ++k) {
+    const double t = k / 60.0;
+    for (auto* frames : {&noisy, &drifting}) {
+      TrackerFrame& f = (*frames)[static_cast<std::size_t>(k)];
+      f.time_s = t;
+      f.sensor_count = 1;
+    }
+    const Vec3 tremor = Vec3(0.002f * static_cast<float>(std::sin(2.0 * 3.14159265 * 9.0 * t)), 0.0f, 0.0f);
+    const Vec3 noise(static_cast<float>(0.003 * rng.normal()), static_cast<float>(0.003 * rng.normal()),
+                     static_cast<float>(0.003 * rng.normal()));
+    noisy[static_cast<std::size_t>(k)].samples[0] = {noise + tremor, Quat::Identity(), true};
+    drifting[static_cast<std::size_t>(k)].samples[0] = {Vec3(0.03f * static_cast<float>(t), 0.0f, 0.0f), Quat::Identity(), true};
+  }
+  TPoseSamples raw, smooth, drift;
+  REQUIRE(average_tpose_frames(noisy, {}, 1, &raw, 0.0) == Result::ok);
+  REQUIRE(average_tpose_frames(noisy, {}, 1, &smooth, 0.2) == Result::ok);
+  REQUIRE(average_tpose_frames(drifting, {}, 1, &drift, 0.2) == Result::ok);
+  // The raw extremes reach beyond 1 cm of spread; the smoothed signal stays within a few mm,
+  // and the noise estimate finds the 3 mm per axis (plus the tremor's share).
+  CHECK(raw.position_spread_m[0] > 0.008f);
+  CHECK(smooth.position_spread_m[0] < 0.004f);
+  CHECK(smooth.position_noise_m[0] > 0.0025f);
+  CHECK(smooth.position_noise_m[0] < 0.0045f);
+  CHECK(smooth.smoothing_samples > 10.0f);
+  const StillnessLimits limits;
+  CHECK(smooth.position_spread_m[0] <= position_spread_limit(limits, smooth, 0, false));
+  // A drift keeps its extent through the smoothing (1.5 cm from the mean at either end).
+  CHECK(drift.position_spread_m[0] > 0.012f);
+  CHECK(drift.position_noise_m[0] < 0.0005f);
+  CHECK(average_tpose_frames(noisy, {}, 1, &smooth, -1.0) == Result::invalid_argument);
 }
 
 TEST_CASE("calibration apply, the calibration job and the detector's feed allocate nothing") {

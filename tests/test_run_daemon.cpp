@@ -156,11 +156,14 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   }
   REQUIRE(vmc.size() > 120);
   const std::vector<double> vmc_errors = take_check::track_clip_errors(clip, vmc);
-  // The motion: after the emulator's T-pose hold (3 s from its start) and its 0.5 s blend.
-  std::vector<double> motion_errors;
+  // The motion: after the emulator's T-pose hold (3 s from its start) and its 0.5 s blend,
+  // tracked on its own (its first frame matched against the whole clip): a match carried over
+  // from the hold can drift into the clip's blend frames, which look like the T-pose too.
+  std::vector<take_check::PelvisFramePositions> motion;
   for (std::size_t i = 0; i < vmc.size(); ++i) {
-    if (vmc_times[i] > 4.0) motion_errors.push_back(vmc_errors[i]);
+    if (vmc_times[i] > 4.0) motion.push_back(vmc[i]);
   }
+  const std::vector<double> motion_errors = take_check::track_clip_errors(clip, motion);
   REQUIRE(motion_errors.size() > 80);
   MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
                         << "in motion: median " << 100 * median(motion_errors) << " cm, mean " << 100 * mean(motion_errors)
@@ -176,9 +179,13 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
   CHECK(take.clip.frame_count == recorded);
   const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
-  const std::vector<double> take_errors = take_check::track_clip_errors(clip, recorded_positions);
-  MESSAGE("BVH take: " << take.clip.frame_count << " frames, median " << 100 * median(take_errors) << " cm");
-  CHECK(median(take_errors) < 0.05);
+  // The take's motion frames, tracked on their own like the stream's (one take line per pose).
+  const std::size_t take_motion_start = std::min(recorded_positions.size(), vmc.size() - motion.size());
+  const std::vector<double> take_errors = take_check::track_clip_errors(
+      clip, std::vector<take_check::PelvisFramePositions>(recorded_positions.begin() + static_cast<std::ptrdiff_t>(take_motion_start),
+                                                          recorded_positions.end()));
+  MESSAGE("BVH take: " << take.clip.frame_count << " frames, motion median " << 100 * median(take_errors) << " cm");
+  CHECK(median(take_errors) < 0.07);
   // Frame by frame, the take and the stream agree (same pose, 1 mm: decimal text and floats).
   const std::size_t n = std::min(vmc.size(), recorded_positions.size());
   double worst = 0.0;

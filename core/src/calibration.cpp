@@ -48,12 +48,32 @@ struct FitData {
   std::array<Vec3d, 2> pivot_axis{};                    // A^T a_k, unit
   std::array<Vec3d, 2> pivot_joint{};                   // S_k, database size
   double inv_sigma_p_sq = 0.0;
+  // The swing's expected axis in the database T-pose (the arm lowered about the body's forward
+  // axis): up x (the arm's outward direction), horizontal, unit; its weight on the yaw.
+  std::array<Vec3d, 2> pivot_expected_axis{};
+  double inv_sigma_axis_sq = 0.0;
 };
 
 // The weight of pivot k at yaw r: (I - a a^T) / sigma_p^2, blind along the swing axis.
 Eigen::Matrix3d pivot_weight(const FitData& d, const Quatd& r, int k) {
   const Vec3d a = r * d.pivot_axis[static_cast<std::size_t>(k)];
   return (Eigen::Matrix3d::Identity() - a * a.transpose()) * d.inv_sigma_p_sq;
+}
+
+// sum_k (horizontal angle between R a_k and the expected swing axis)^2 / sigma_axis^2: the
+// facing the arms' swing shows.
+double swing_axis_cost(const FitData& d, const Quatd& r) {
+  double cost = 0.0;
+  for (int k = 0; k < d.pivot_count; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    const Vec3d a = r * d.pivot_axis[i];
+    const Vec3d& e = d.pivot_expected_axis[i];
+    const double h = std::hypot(a.x(), a.z());
+    if (!(h > 0.2)) continue;  // a swing about a near-vertical axis tells nothing about the yaw
+    const double angle = std::atan2(a.z() * e.x() - a.x() * e.z(), a.x() * e.x() + a.z() * e.z());
+    cost += angle * angle * d.inv_sigma_axis_sq;
+  }
+  return cost;
 }
 
 // sum_k r_k^T W_k r_k over the pivots, r_k = R c_k + b - s S_k.
@@ -150,7 +170,7 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
     if (!(f.scale > 0.0)) return f;  // a mirrored body: never the answer
   }
   if (d.pivot_count == 0) f.translation = f.scale * d.joint_centroid - y_mean;
-  double cost = pivot_cost(d, r, f.translation, f.scale);
+  double cost = pivot_cost(d, r, f.translation, f.scale) + swing_axis_cost(d, r);
   for (int i = 0; i < d.n; ++i) {
     const auto k = static_cast<std::size_t>(i);
     cost += (y[k] + f.translation - f.scale * d.joint_position[k]).squaredNorm() * d.inv_sigma_t_sq;
@@ -253,7 +273,8 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     if (!m.tracked || !finite(m.position) || !finite(m.orientation) || !(m.orientation.norm() > 0.5f)) {
       return fail("a sensor was not tracked through the arms-down hold");
     }
-    if (!(a.position_spread_m[k] <= th.max_position_spread_m) || !(a.rotation_spread_rad[k] <= th.max_rotation_spread_rad)) {
+    if (!(a.position_spread_m[k] <= position_spread_limit(th.stillness, a, i, is_hand(i))) ||
+        !(a.rotation_spread_rad[k] <= rotation_spread_limit(th.stillness, a, i))) {
       return fail("the sensors moved during the arms-down hold");
     }
     if (is_hand(i)) continue;
@@ -290,18 +311,105 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     d->pivot_position[slot] = model_axes_from_is900 * pivot;
     d->pivot_axis[slot] = model_axes_from_is900 * axis;
     d->pivot_joint[slot] = world[static_cast<std::size_t>(shoulder)].translation.cast<double>() + placement;
+    Vec3d outward = (world[static_cast<std::size_t>(set.sensors[k].joint)].translation - world[static_cast<std::size_t>(shoulder)].translation)
+                        .cast<double>();
+    outward.y() = 0.0;
+    d->pivot_expected_axis[slot] = outward.norm() > 1e-6 ? Vec3d::UnitY().cross(outward).normalized() : Vec3d::Zero();
     report.min_swing_rad = std::min(report.min_swing_rad, static_cast<float>(swing));
     report.max_axis_residual_m = std::max(report.max_axis_residual_m, static_cast<float>(along));
   }
   d->inv_sigma_p_sq = 1.0 / (double{job.options.pivot_rms_m} * job.options.pivot_rms_m);
+  d->inv_sigma_axis_sq = job.options.swing_axis_rms_rad > 0.0f
+                             ? 1.0 / (double{job.options.swing_axis_rms_rad} * job.options.swing_axis_rms_rad)
+                             : 0.0;
   return report;
+}
+
+// One arm of the performer's own T-pose (CalibrationOptions::own_tpose_rms_rad): the database
+// T-pose's shoulder, elbow and hand (database size, placed), and the estimate.
+struct ArmModel {
+  int sensor = -1;                 // set index of the hand sensor
+  int side = 0;                    // 0 left, 1 right
+  double sign = 1.0;               // +1 left, -1 right
+  Vec3d shoulder = Vec3d::Zero(), elbow = Vec3d::Zero(), hand = Vec3d::Zero();
+  Quatd hand_rotation = Quatd::Identity();
+  Vec3d forward = Vec3d::UnitZ();  // the body's forward axis, horizontal
+  Vec3d params = Vec3d::Zero();    // radians: upper arm lowered, elbow bent forward, hand turned
+};
+
+// The hand joint of the held pose: the upper arm turned down about the forward axis at the
+// shoulder, then the forearm turned forward about the vertical at the elbow, then the hand
+// turned about the forearm.
+void held_hand(const ArmModel& arm, const Vec3d& params, Vec3d* position, Quatd* rotation) {
+  const Quatd lower(Eigen::AngleAxisd(-arm.sign * params[0], arm.forward));
+  const Quatd bend(Eigen::AngleAxisd(-arm.sign * params[1], Vec3d::UnitY()));
+  const Vec3d elbow = arm.shoulder + lower * (arm.elbow - arm.shoulder);
+  const Quatd forearm = bend * lower;
+  *position = elbow + forearm * (arm.hand - arm.elbow);
+  const Vec3d along = (*position - elbow).normalized();
+  *rotation = (Quatd(Eigen::AngleAxisd(params[2], along)) * forearm * arm.hand_rotation).normalized();
+}
+
+// The arm's terms of J at a fixed frame, as a residual vector: the hand sensor's position and
+// orientation against the held hand joint, and the pose prior.
+Eigen::Matrix<double, 9, 1> arm_residual(const FitData& d, const ArmModel& arm, const FrameFit& frame, const Vec3d& params,
+                                         double inv_sigma_pose) {
+  Vec3d position;
+  Quatd rotation;
+  held_hand(arm, params, &position, &rotation);
+  const auto k = static_cast<std::size_t>(arm.sensor);
+  const Quatd r = yaw(frame.psi);
+  Eigen::Matrix<double, 9, 1> residual;
+  residual.head<3>() = (r * d.sensor_position[k] + frame.translation - frame.scale * position) * std::sqrt(d.inv_sigma_t_sq);
+  Quatd error = rotation.conjugate() * (r * d.sensor_rotation[k]);
+  if (error.w() < 0.0) error.coeffs() *= -1.0;
+  const Eigen::AngleAxisd turn(error);
+  residual.segment<3>(3) = turn.axis() * turn.angle() * std::sqrt(d.inv_sigma_r_sq);
+  residual.tail<3>() = params * inv_sigma_pose;
+  return residual;
+}
+
+// Gauss-Newton steps on one arm's pose at a fixed frame (numeric Jacobian), within +-40 degrees.
+void refine_arm(const FitData& d, const FrameFit& frame, double inv_sigma_pose, ArmModel* arm) {
+  constexpr double kStep = 1e-4;
+  constexpr double kLimit = 0.7;
+  for (int it = 0; it < 4; ++it) {
+    const Eigen::Matrix<double, 9, 1> r0 = arm_residual(d, *arm, frame, arm->params, inv_sigma_pose);
+    // The arm's lowering and elbow bend only: a hand turned about the forearm moves no sensor
+    // position, so the hold cannot tell it from the mounting rotation (params[2] stays 0).
+    Eigen::Matrix<double, 9, 2> jacobian;
+    for (int c = 0; c < 2; ++c) {
+      Vec3d plus = arm->params, minus = arm->params;
+      plus[c] += kStep;
+      minus[c] -= kStep;
+      jacobian.col(c) = (arm_residual(d, *arm, frame, plus, inv_sigma_pose) - arm_residual(d, *arm, frame, minus, inv_sigma_pose)) /
+                        (2.0 * kStep);
+    }
+    const Eigen::Vector2d step = (jacobian.transpose() * jacobian).ldlt().solve(-jacobian.transpose() * r0);
+    const Vec3d delta(step[0], step[1], 0.0);
+    if (!std::isfinite(delta.norm())) return;
+    arm->params = (arm->params + delta).cwiseMax(-kLimit).cwiseMin(kLimit);
+    if (delta.norm() < 1e-6) return;
+  }
 }
 
 }  // namespace
 
+float position_spread_limit(const StillnessLimits& limits, const TPoseSamples& w, int sensor, bool is_hand) {
+  const auto k = static_cast<std::size_t>(sensor);
+  const float sway = is_hand ? limits.hand_sway_m : limits.body_sway_m;
+  return sway + limits.noise_factor * w.position_noise_m[k] / std::sqrt(std::max(1.0f, w.smoothing_samples));
+}
+
+float rotation_spread_limit(const StillnessLimits& limits, const TPoseSamples& w, int sensor) {
+  const auto k = static_cast<std::size_t>(sensor);
+  return limits.sway_rad + limits.noise_factor * w.rotation_noise_rad[k] / std::sqrt(std::max(1.0f, w.smoothing_samples));
+}
+
 Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second,
-                            int sensor_count, TPoseSamples* out) {
-  if (out == nullptr || sensor_count < 1 || sensor_count > kMaxSensors || first.size() + second.size() == 0) {
+                            int sensor_count, TPoseSamples* out, double smoothing_s) {
+  if (out == nullptr || sensor_count < 1 || sensor_count > kMaxSensors || first.size() + second.size() == 0 ||
+      !std::isfinite(smoothing_s) || smoothing_s < 0.0) {
     return Result::invalid_argument;
   }
   for (const auto* part : {&first, &second}) {
@@ -309,28 +417,34 @@ Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const
       if (f.sensor_count != sensor_count) return Result::invalid_argument;
     }
   }
+  const std::size_t total = first.size() + second.size();
+  const auto frame = [&](std::size_t j) -> const TrackerFrame& { return j < first.size() ? first[j] : second[j - first.size()]; };
   TPoseSamples s;
   s.sensor_count = sensor_count;
-  s.step_count = static_cast<int>(first.size() + second.size());
-  s.start_time_s = first.empty() ? second.front().time_s : first.front().time_s;
-  s.end_time_s = second.empty() ? first.back().time_s : second.back().time_s;
+  s.step_count = static_cast<int>(total);
+  s.start_time_s = frame(0).time_s;
+  s.end_time_s = frame(total - 1).time_s;
+  const double half = 0.5 * smoothing_s;
+  double window_samples = 0.0;
+  int windows = 0;
   for (int i = 0; i < sensor_count; ++i) {
     const auto k = static_cast<std::size_t>(i);
+    // Pass 1: the mean, with every orientation flipped into the first sample's hemisphere.
     int count = 0;
     Vec3d position_sum = Vec3d::Zero();
     Quatd reference = Quatd::Identity();
     Eigen::Vector4d rotation_sum = Eigen::Vector4d::Zero();
-    for (const auto* part : {&first, &second}) {
-      for (const TrackerFrame& f : *part) {
-        const TrackerSample& t = f.samples[k];
-        if (!t.tracked) continue;
-        const Quatd q = normalised(t.orientation).cast<double>();
-        if (count == 0) reference = q;
-        const Quatd flipped = q.dot(reference) < 0.0 ? Quatd(-q.w(), -q.x(), -q.y(), -q.z()) : q;
-        rotation_sum += Eigen::Vector4d(flipped.w(), flipped.x(), flipped.y(), flipped.z());
-        position_sum += t.position.cast<double>();
-        ++count;
-      }
+    const auto aligned = [&](const TrackerSample& t) {
+      const Quatd q = normalised(t.orientation).cast<double>();
+      return q.dot(reference) < 0.0 ? Eigen::Vector4d(-q.w(), -q.x(), -q.y(), -q.z()) : Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
+    };
+    for (std::size_t j = 0; j < total; ++j) {
+      const TrackerSample& t = frame(j).samples[k];
+      if (!t.tracked) continue;
+      if (count == 0) reference = normalised(t.orientation).cast<double>();
+      rotation_sum += aligned(t);
+      position_sum += t.position.cast<double>();
+      ++count;
     }
     TrackerSample& mean = s.mean[k];
     if (count == 0) {
@@ -339,22 +453,64 @@ Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const
     }
     mean.tracked = count == s.step_count;
     mean.position = (position_sum / count).cast<float>();
-    const double norm = rotation_sum.norm();
-    mean.orientation = norm > 0.0 ? Quat(static_cast<float>(rotation_sum[0] / norm), static_cast<float>(rotation_sum[1] / norm),
-                                         static_cast<float>(rotation_sum[2] / norm), static_cast<float>(rotation_sum[3] / norm))
-                                  : Quat::Identity();
+    const auto to_quat = [](const Eigen::Vector4d& v) {
+      const double n = v.norm();
+      return n > 0.0 ? Quat(static_cast<float>(v[0] / n), static_cast<float>(v[1] / n), static_cast<float>(v[2] / n),
+                            static_cast<float>(v[3] / n))
+                     : Quat::Identity();
+    };
+    mean.orientation = to_quat(rotation_sum);
+    // Pass 2: the centred moving average at every tracked sample (running sums over the samples
+    // within half the smoothing time on either side), its spread about the mean, and the noise
+    // the average removed.
+    std::size_t lo = 0, hi = 0;  // window [lo, hi)
+    Vec3d window_position = Vec3d::Zero();
+    Eigen::Vector4d window_rotation = Eigen::Vector4d::Zero();
+    int window_count = 0;
     float position_spread = 0.0f, rotation_spread = 0.0f;
-    for (const auto* part : {&first, &second}) {
-      for (const TrackerFrame& f : *part) {
-        const TrackerSample& t = f.samples[k];
-        if (!t.tracked) continue;
-        position_spread = std::max(position_spread, (t.position - mean.position).norm());
-        rotation_spread = std::max(rotation_spread, rotation_angle_between(normalised(t.orientation), mean.orientation));
+    double noise_sq = 0.0, angle_sq = 0.0;
+    for (std::size_t j = 0; j < total; ++j) {
+      const TrackerSample& t = frame(j).samples[k];
+      if (!t.tracked) continue;
+      const double centre = frame(j).time_s;
+      while (hi < total && frame(hi).time_s <= centre + half) {
+        const TrackerSample& a = frame(hi).samples[k];
+        if (a.tracked) {
+          window_position += a.position.cast<double>();
+          window_rotation += aligned(a);
+          ++window_count;
+        }
+        ++hi;
       }
+      while (lo < hi && frame(lo).time_s < centre - half) {
+        const TrackerSample& a = frame(lo).samples[k];
+        if (a.tracked) {
+          window_position -= a.position.cast<double>();
+          window_rotation -= aligned(a);
+          --window_count;
+        }
+        ++lo;
+      }
+      if (window_count < 1) continue;
+      const Vec3 smoothed = (window_position / window_count).cast<float>();
+      const Quat smoothed_rotation = to_quat(window_rotation);
+      position_spread = std::max(position_spread, (smoothed - mean.position).norm());
+      rotation_spread = std::max(rotation_spread, rotation_angle_between(smoothed_rotation, mean.orientation));
+      noise_sq += (t.position - smoothed).squaredNorm();
+      const float a = rotation_angle_between(normalised(t.orientation), smoothed_rotation);
+      angle_sq += double{a} * a;
+      window_samples += window_count;
+      ++windows;
     }
     s.position_spread_m[k] = position_spread;
     s.rotation_spread_rad[k] = rotation_spread;
+    // The average over M samples leaves (M - 1) / M of the noise variance in the residuals.
+    const double m = windows > 0 ? window_samples / windows : 1.0;
+    const double keep = m > 1.0 ? (m - 1.0) / m : 1.0;
+    s.position_noise_m[k] = smoothing_s > 0.0 ? static_cast<float>(std::sqrt(noise_sq / (3.0 * count * keep))) : 0.0f;
+    s.rotation_noise_rad[k] = smoothing_s > 0.0 ? static_cast<float>(std::sqrt(angle_sq / (count * keep))) : 0.0f;
   }
+  s.smoothing_samples = windows > 0 ? static_cast<float>(window_samples / windows) : 1.0f;
   *out = s;
   return Result::ok;
 }
@@ -375,6 +531,10 @@ TrackerSample Calibration::tracker_sample_from_joint(int sensor, const SensorSam
 
 Transform Calibration::performer_from_database(const Transform& database_pose) const {
   return {database_pose.rotation, database_pose.translation * scale};
+}
+
+void Calibration::to_performer_size(Pose* pose) const {
+  for (int j = 0; j < pose->joint_count; ++j) pose->local_translations[static_cast<std::size_t>(j)] *= scale;
 }
 
 Transform Calibration::tracker_from_database(const Transform& database_pose) const {
@@ -483,19 +643,74 @@ Result CalibrationJob::run() const {
     *out = f;
     return f.scale > 0.0 && std::isfinite(f.scale);
   };
+  // The performer's own T-pose: per arm, alternate the frame fit with the arm's pose.
+  std::array<ArmModel, 2> arms{};
+  int arm_count = 0;
+  const double inv_sigma_pose = options.own_tpose_rms_rad > 0.0f ? 1.0 / options.own_tpose_rms_rad : 0.0;
+  if (inv_sigma_pose > 0.0) {
+    const int hands[2] = {sensor_set->find("lhand"), sensor_set->find("rhand")};
+    for (int side = 0; side < 2; ++side) {
+      if (hands[side] < 0) continue;
+      const JointIndex hand = sensor_set->sensors[static_cast<std::size_t>(hands[side])].joint;
+      const JointIndex elbow = skeleton->parent(hand);
+      const JointIndex shoulder = elbow == kNoJoint ? kNoJoint : skeleton->parent(elbow);
+      if (shoulder == kNoJoint) continue;
+      ArmModel& arm = arms[static_cast<std::size_t>(arm_count)];
+      arm.sensor = hands[side];
+      arm.side = side;
+      arm.sign = side == 0 ? 1.0 : -1.0;
+      arm.shoulder = world[static_cast<std::size_t>(shoulder)].translation.cast<double>() + placement;
+      arm.elbow = world[static_cast<std::size_t>(elbow)].translation.cast<double>() + placement;
+      arm.hand = d.joint_position[static_cast<std::size_t>(arm.sensor)];
+      arm.hand_rotation = d.joint_rotation[static_cast<std::size_t>(arm.sensor)];
+      Vec3d lateral = arm.hand - arm.shoulder;
+      lateral.y() = 0.0;
+      if (!(lateral.norm() > 0.05)) continue;  // the database pose's arm is not out: nothing to estimate
+      arm.forward = arm.sign * lateral.normalized().cross(Vec3d::UnitY());
+      ++arm_count;
+    }
+  }
+  const auto place_arms = [&](FitData* data) {
+    for (int a = 0; a < arm_count; ++a) {
+      const ArmModel& arm = arms[static_cast<std::size_t>(a)];
+      const auto k = static_cast<std::size_t>(arm.sensor);
+      held_hand(arm, arm.params, &data->joint_position[k], &data->joint_rotation[k]);
+    }
+    data->joint_centroid = Vec3d::Zero();
+    for (int i = 0; i < n; ++i) data->joint_centroid += data->joint_position[static_cast<std::size_t>(i)];
+    data->joint_centroid /= n;
+    data->joint_spread_sq = 0.0;
+    for (int i = 0; i < n; ++i) {
+      data->joint_spread_sq += (data->joint_position[static_cast<std::size_t>(i)] - data->joint_centroid).squaredNorm();
+    }
+  };
+  // The frame and the arms' pose together: from the database T-pose, alternating.
+  const auto fit_with_arms = [&](FitData* data, FrameFit* out) {
+    for (int a = 0; a < arm_count; ++a) arms[static_cast<std::size_t>(a)].params = Vec3d::Zero();
+    place_arms(data);
+    if (!fit(*data, out)) return false;
+    for (int round = 0; round < 4 && arm_count > 0; ++round) {
+      for (int a = 0; a < arm_count; ++a) refine_arm(*data, *out, inv_sigma_pose, &arms[static_cast<std::size_t>(a)]);
+      place_arms(data);
+      if (!fit(*data, out)) return false;
+    }
+    return true;
+  };
   FrameFit frame;
-  if (!fit(d, &frame)) return Result::invalid_argument;
+  if (!fit_with_arms(&d, &frame)) return Result::invalid_argument;
   PivotReport pivots = measured_pivots;
   if (d.pivot_count > 0 && d.known_scale <= 0.0 && !(fixed_frame != nullptr && fixed_frame->scale > 0.0)) {
     // The shoulders must tell the same size as the T-pose alone, within what its offsets allow:
     // a swing with bent elbows or a shrug moves the pivots and says otherwise.
+    // (Compared with the arms' pose as the fit with the pivots found it.)
     FitData alone = d;
     alone.pivot_count = 0;
     FrameFit plain;
     if (!fit(alone, &plain)) return Result::invalid_argument;
     if (!(std::abs(frame.scale / plain.scale - 1.0) <= thresholds.max_pivot_scale_disagreement)) {
-      frame = plain;
+      // The T-pose alone, arms and all, as if no arms-down hold had been passed.
       d.pivot_count = 0;
+      if (!fit_with_arms(&d, &frame)) return Result::invalid_argument;
       pivots = PivotReport{};
       pivots.note = "the shoulders from the swing disagree with the T-pose on the body scale (bent elbows or a shrug?)";
     }
@@ -508,6 +723,7 @@ Result CalibrationJob::run() const {
   c.model_from_tracker.rotation = normalised((yaw(frame.psi) * model_axes_from_is900).cast<float>());
   c.model_from_tracker.translation = frame.translation.cast<float>();
   CalibrationQuality q;
+  bool moved = false, turned = false;
   double translation_sq = 0.0, rotation_sq = 0.0;
   for (int i = 0; i < n; ++i) {
     const auto k = static_cast<std::size_t>(i);
@@ -525,9 +741,27 @@ Result CalibrationJob::run() const {
     q.max_offset_rotation_rad = std::max(q.max_offset_rotation_rad, a);
     q.position_spread_m = std::max(q.position_spread_m, tpose->position_spread_m[k]);
     q.rotation_spread_rad = std::max(q.rotation_spread_rad, tpose->rotation_spread_rad[k]);
+    const bool hand = i == sensor_set->find("lhand") || i == sensor_set->find("rhand");
+    if (!(tpose->position_spread_m[k] <= position_spread_limit(thresholds.stillness, *tpose, i, hand)) ||
+        !(tpose->position_noise_m[k] <= thresholds.stillness.max_position_noise_m)) {
+      moved = true;
+    }
+    if (!(tpose->rotation_spread_rad[k] <= rotation_spread_limit(thresholds.stillness, *tpose, i)) ||
+        !(tpose->rotation_noise_rad[k] <= thresholds.stillness.max_rotation_noise_rad)) {
+      turned = true;
+    }
+  }
+  double pose_cost = 0.0;
+  for (int a = 0; a < arm_count; ++a) {
+    const ArmModel& arm = arms[static_cast<std::size_t>(a)];
+    pose_cost += arm.params.squaredNorm() * inv_sigma_pose * inv_sigma_pose;
+    const auto side = static_cast<std::size_t>(arm.side);
+    q.arm_lowered_rad[side] = static_cast<float>(arm.params[0]);
+    q.elbow_bent_rad[side] = static_cast<float>(arm.params[1]);
   }
   q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq +
-                                     pivot_cost(d, yaw(frame.psi), frame.translation, frame.scale));
+                                     pivot_cost(d, yaw(frame.psi), frame.translation, frame.scale) +
+                                     swing_axis_cost(d, yaw(frame.psi)) + pose_cost);
   q.arm_pivots = d.pivot_count;
   q.arms_down_note = pivots.note;
   if (d.pivot_count > 0) {
@@ -553,9 +787,9 @@ Result CalibrationJob::run() const {
   q.scale_spread = q.scale_pairs >= 2 ? static_cast<float>((highest_pair - lowest_pair) / frame.scale) : 0.0f;
 
   const CalibrationThresholds& th = thresholds;
-  if (!(q.position_spread_m <= th.max_position_spread_m)) {
+  if (moved) {
     q.failure = "the sensors moved during the T-pose window (position spread)";
-  } else if (!(q.rotation_spread_rad <= th.max_rotation_spread_rad)) {
+  } else if (turned) {
     q.failure = "the sensors turned during the T-pose window (rotation spread)";
   } else if (!(c.scale >= th.min_scale && c.scale <= th.max_scale)) {
     q.failure = "the body scale is implausible";

@@ -3,7 +3,9 @@
 //   replay  offline reconstruction of a tracker recording (CSV) into a BVH take
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -23,6 +25,9 @@ struct ReplayArgs {
   bool no_filter = false, no_ik = false, input_filter = false, no_input_filter = false;
   /// The calibration mark: facing yaw (degrees), b (x, y, z metres) and optionally the scale.
   std::vector<float> mark;
+  /// On-demand calibration times (seconds of the recording); NaN: hands-free.
+  double calibrate_at = std::numeric_limits<double>::quiet_NaN();
+  double arms_down_at = std::numeric_limits<double>::quiet_NaN();
 };
 
 int replay(const ReplayArgs& a) {
@@ -67,7 +72,13 @@ int replay(const ReplayArgs& a) {
     detector.calibration.center_tpose_horizontally = true;
   }
   std::string why;
-  const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set), &why, detector);
+  if (std::isfinite(a.arms_down_at) && !std::isfinite(a.calibrate_at)) {
+    std::fprintf(stderr, "sparsecap replay: --arms-down-at needs --calibrate-at (the T-pose's time)\n");
+    return 1;
+  }
+  const replay::CalibrationTiming timing{a.calibrate_at, a.arms_down_at};
+  const auto session =
+      replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set), &why, detector, timing);
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
@@ -100,11 +111,15 @@ int replay(const ReplayArgs& a) {
       return 1;
     }
     poses.push_back(out.pose);
+    // Room-true: the database skeleton at the performer's size, the root where the trackers put it.
+    session->calibration.to_performer_size(&poses.back());
   }
+  Skeleton room_skeleton = skeleton;
+  room_skeleton.scale(session->calibration.scale);
   const auto& steps = read.recording.steps;
   const double duration = steps.back().time_s - steps.front().time_s;
   const double frame_time = steps.size() > 1 ? duration / static_cast<double>(steps.size() - 1) : 1.0 / 60.0;
-  if (const auto e = replay::write_bvh_take(a.out, skeleton, frame_time, poses)) {
+  if (const auto e = replay::write_bvh_take(a.out, room_skeleton, frame_time, poses)) {
     std::fprintf(stderr, "sparsecap replay: %s\n", e->format(a.out).c_str());
     return 1;
   }
@@ -140,6 +155,13 @@ int main(int argc, char** argv) {
                   "sparsecap-tool eval prints it); default: fit the frame from the T-pose alone")
       ->delimiter(',');
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
+  cmd->add_option("--calibrate-at", a->calibrate_at,
+                  "Calibrate on demand: from the still T-pose that ends at or after T seconds (default: the first T-pose "
+                  "hold the detector finds)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--arms-down-at", a->arms_down_at,
+                  "With --calibrate-at: use the arms-down hold that holds T seconds (default: the newest before the T-pose)")
+      ->check(CLI::Range(0.0, 1e9));
   cmd->callback([a, &exit_status] { exit_status = replay(*a); });
   try {
     app.parse(argc, argv);

@@ -16,4 +16,12 @@ std::string describe_arms_down_hold(const CalibrationQuality& quality) {
   return {};
 }
 
+std::string describe_own_tpose(const CalibrationQuality& quality) {
+  char line[160];
+  std::snprintf(line, sizeof line, "own T-pose: left arm %.1f deg low, elbow %.1f deg bent; right arm %.1f deg low, elbow %.1f deg bent",
+                double{radians_to_degrees(quality.arm_lowered_rad[0])}, double{radians_to_degrees(quality.elbow_bent_rad[0])},
+                double{radians_to_degrees(quality.arm_lowered_rad[1])}, double{radians_to_degrees(quality.elbow_bent_rad[1])});
+  return line;
+}
+
 }  // namespace sparsecap::platform

@@ -12,6 +12,7 @@
 
 #include "commands.h"
 #include "evaluate.h"
+#include "recordings.h"
 #include "report.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/sim/recording.h"
@@ -24,6 +25,7 @@ namespace {
 struct EvalArgs {
   std::string db;
   std::string manifest;
+  std::string recordings;
   std::vector<std::string> files, includes, excludes, sets;
   std::vector<std::string> methods{"ik", "nn", "blend", "linear", "kcca", "kcca-global", "krr"};
   std::vector<int> sensors{5, 3};
@@ -35,6 +37,12 @@ struct EvalArgs {
   bool no_offsets = false, no_noise = false, no_filter = false, no_ik = false;
   bool arms_down = false;
   float arms_down_wobble_deg = 0.0f;
+  // The realistic performer (sim::SimulationOptions); negative noise: the simulator's default.
+  float position_noise_mm = -1.0f, rotation_noise_deg = -1.0f;
+  bool noise_per_axis = false;
+  float sway_mm = 0.0f, tremor_mm = 0.0f, own_tpose_deg = 0.0f;
+  // The calibration's prior on the performer's own T-pose (CalibrationOptions), degrees; < 0: default.
+  float own_tpose_prior_deg = -1.0f;
   int k = 8;
   std::string calibration = "mark";
   bool input_filter = false;
@@ -206,6 +214,12 @@ int run_eval(const EvalArgs& a) {
   sim_options.seed = a.seed;
   sim_options.body_scale = a.body_scale;
   sim_options.mounting_offsets = !a.no_offsets;
+  if (a.position_noise_mm >= 0.0f) sim_options.position_noise_m = 1e-3f * a.position_noise_mm;
+  if (a.rotation_noise_deg >= 0.0f) sim_options.rotation_noise_rad = degrees_to_radians(a.rotation_noise_deg);
+  sim_options.noise_per_axis = a.noise_per_axis;
+  sim_options.sway_m = 1e-3f * a.sway_mm;
+  sim_options.tremor_m = 1e-3f * a.tremor_mm;
+  sim_options.own_tpose_rad = degrees_to_radians(a.own_tpose_deg);
   if (a.no_noise) sim_options.position_noise_m = sim_options.rotation_noise_rad = 0.0f;
   sim_options.dropouts_per_minute = a.dropouts_per_minute;
   if (a.arms_down) sim_options.arms_down_hold_s = 1.0;
@@ -219,6 +233,11 @@ int run_eval(const EvalArgs& a) {
               static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
               a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol),
               a.arms_down ? ", arms-down hold on" : "");
+  if (a.sway_mm > 0.0f || a.tremor_mm > 0.0f || a.own_tpose_deg > 0.0f || a.noise_per_axis) {
+    std::printf("eval: performer: position noise %.1f mm %s, sway %.1f mm, tremor %.1f mm, own T-pose %.1f deg\n",
+                1e3 * double{sim_options.position_noise_m}, a.noise_per_axis ? "per axis" : "RMS", double{a.sway_mm},
+                double{a.tremor_mm}, double{a.own_tpose_deg});
+  }
   if (a.arms_down && a.arms_down_wobble_deg > 0.0f) {
     std::printf("eval: arms-down hold: collars and elbows wobble by up to %.1f deg\n", double{a.arms_down_wobble_deg});
   }
@@ -238,6 +257,55 @@ int run_eval(const EvalArgs& a) {
                 double{a.far_end});
   }
 
+  if (!a.recordings.empty()) {
+    // The conformance recordings: the product's defaults (free protocol), scored in the room.
+    const std::vector<eval::ConformanceRecording> recordings = eval::read_conformance_recordings(a.recordings);
+    // Without --methods: the product's pipeline, as `sparsecap replay` runs it.
+    eval::EvalRunOptions product = options;
+    if (a.methods == EvalArgs{}.methods) {
+      product.base = product_config(db.view());
+      product.base.k = options.base.k;
+      product.methods = {product.base.method};
+      std::printf("eval: recordings: the product's pipeline (%s, input filter %s)\n", method_name(product.base.method),
+                  product.base.input_filter ? "on" : "off");
+    }
+    std::vector<eval::RecordingResult> results;
+    for (const eval::ConformanceRecording& r : recordings) {
+      TPoseDetectorOptions detector;
+      if (a.own_tpose_prior_deg >= 0.0f) detector.calibration.own_tpose_rms_rad = degrees_to_radians(a.own_tpose_prior_deg);
+      results.push_back(eval::evaluate_recording(db.view(), r, product, detector));
+      const eval::RecordingResult& last = results.back();
+      if (last.calibrated) {
+        std::printf("eval: %s: calibrated at %.2f s, scale %.4f, %d shoulder pivots, offsets %.1f cm rms, aligned by %s (yaw %.2f deg)\n",
+                    last.name.c_str(), last.calibrated_at_s, double{last.scale}, last.arm_pivots, double{last.rms_offset_cm},
+                    last.aligned_by_path ? "the root path" : "the pelvis heading", last.align_yaw_deg);
+      } else {
+        std::printf("eval: %s: not calibrated: %s\n", last.name.c_str(), last.error.c_str());
+      }
+    }
+    eval::print_recording_table(results, stdout);
+    if (a.per_joint) {
+      Skeleton skeleton;
+      SensorSet set;
+      if (db.view().load_skeleton(&skeleton) == Result::ok && db.view().load_sensor_set(&set) == Result::ok) {
+        std::vector<JointIndex> sensor_joints;
+        for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
+        std::vector<eval::EvalRow> rows;
+        for (const eval::RecordingResult& r : results) {
+          for (eval::EvalRow row : r.rows) {
+            row.test = r.name;  // one aggregate row per recording
+            row.clip = "all";
+            rows.push_back(std::move(row));
+          }
+        }
+        eval::print_per_joint_table(rows, skeleton, eval::default_metric_joints(skeleton, sensor_joints).body, stdout);
+      }
+    }
+    int calibrated = 0;
+    for (const eval::RecordingResult& r : results) calibrated += r.calibrated ? 1 : 0;
+    return calibrated == static_cast<int>(results.size()) ? 0 : 2;
+  }
+
   std::vector<eval::EvalTake> takes;
   const std::vector<TestClip> tests = select_tests(a);
   for (std::size_t i = 0; i < tests.size(); ++i) {
@@ -246,7 +314,10 @@ int run_eval(const EvalArgs& a) {
     sim::SimulationOptions clip_options = sim_options;
     clip_options.seed = sim_options.seed + i;  // one stream per clip, printed below
     sim::Recording recording;
-    takes.push_back(eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording, protocol));
+    CalibrationOptions calibration;
+    if (a.own_tpose_prior_deg >= 0.0f) calibration.own_tpose_rms_rad = degrees_to_radians(a.own_tpose_prior_deg);
+    takes.push_back(
+        eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording, protocol, calibration));
     std::printf("eval: %-40s set %s, %zu steps, seed %llu\n", t.name.c_str(), t.set.c_str(), takes.back().frames.size(),
                 static_cast<unsigned long long>(clip_options.seed));
     if (!a.sensors_out.empty()) {
@@ -296,6 +367,11 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   CLI::App* cmd = app.add_subcommand("eval", "Accuracy benchmark: simulated trackers on test clips, every method");
   cmd->add_option("--db", a->db, "Database blob")->required();
   auto* manifest = cmd->add_option("--test", a->manifest, "Test clips: a manifest in the clips.tsv format");
+  cmd->add_option("--recordings", a->recordings,
+                  "Conformance recordings: a recordings.tsv (shared/recordings/README.md); each is calibrated with the "
+                  "product's defaults (free protocol) and scored against its clip in the room frame; exit 2 when one does "
+                  "not calibrate")
+      ->excludes(manifest);
   cmd->add_option("files", a->files, "Test clips: BVH files (instead of --test)")->excludes(manifest);
   cmd->add_option("--set", a->sets, "Named test set NAME=GLOB[,GLOB...] on the manifest's path column; repeatable")
       ->needs(manifest);
@@ -355,10 +431,24 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->check(CLI::Range(0.0f, 45.0f));
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
+  cmd->add_option("--position-noise", a->position_noise_mm, "Position noise, mm RMS (per axis with --noise-per-axis); default 3")
+      ->check(CLI::Range(0.0f, 100.0f));
+  cmd->add_option("--rotation-noise", a->rotation_noise_deg, "Orientation noise, RMS angle in degrees; default 0.5")
+      ->check(CLI::Range(0.0f, 30.0f));
+  cmd->add_option("--own-tpose-prior", a->own_tpose_prior_deg,
+                  "The calibration's prior RMS on the performer's own T-pose, degrees (0: hold the database's exactly)")
+      ->check(CLI::Range(0.0f, 45.0f));
+  cmd->add_flag("--noise-per-axis", a->noise_per_axis, "--position-noise is each axis's sigma (the conformance recordings' way)");
+  cmd->add_option("--sway", a->sway_mm, "Postural sway in the holds, mm at the pelvis (x2 at the hands, x0.2 at the ankles)")
+      ->check(CLI::Range(0.0f, 100.0f));
+  cmd->add_option("--tremor", a->tremor_mm, "Hand tremor in the holds, mm amplitude at 9 Hz")->check(CLI::Range(0.0f, 50.0f));
+  cmd->add_option("--own-tpose", a->own_tpose_deg,
+                  "The performer's own T-pose: arms 0.5-1 x DEG low, elbows bent and hands turned as much")
+      ->check(CLI::Range(0.0f, 45.0f));
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
   cmd->callback([a, &exit_status] {
-    if (a->manifest.empty() && a->files.empty()) throw CLI::ValidationError("eval", "give --test MANIFEST or BVH files");
+    if (a->manifest.empty() && a->files.empty() && a->recordings.empty()) throw CLI::ValidationError("eval", "give --test MANIFEST, BVH files or --recordings TSV");
     exit_status = run_reporting_errors("eval", [&] { return run_eval(*a); });
   });
 }

@@ -214,7 +214,8 @@ const char* to_string(CalibrationProtocol protocol) {
 
 EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
                         const sim::SimulationOptions& options, std::string name, std::string set_name,
-                        sim::Recording* out_recording, CalibrationProtocol protocol) {
+                        sim::Recording* out_recording, CalibrationProtocol protocol,
+                        const CalibrationOptions& calibration) {
   SensorSet set;
   if (blob.load_sensor_set(&set) != Result::ok) throw std::runtime_error(name + ": the blob has no sensor set");
   const std::vector<Pose> motion = bake::resample(source.motion, source.rate_hz, rate_hz);
@@ -232,6 +233,7 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
   }
   const sim::Simulation simulation = sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, rate_hz, set, sim_options);
   TPoseDetectorOptions detector;
+  detector.calibration = calibration;
   if (on_mark) {
     detector.use_mark = true;
     detector.mark = sim::mark_frame(simulation.truth.room,
@@ -255,6 +257,7 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
   if (const std::string pivots = platform::describe_arms_down_hold(session->quality); !pivots.empty()) {
     std::printf("eval: %s: %s\n", name.c_str(), pivots.c_str());
   }
+  std::printf("eval: %s: %s\n", name.c_str(), platform::describe_own_tpose(session->quality).c_str());
   const Transform cal_from_model = cal.model_from_tracker * simulation.truth.tracker_from_model;
   const float inv_scale = 1.0f / cal.scale;
 

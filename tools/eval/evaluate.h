@@ -104,6 +104,7 @@ const char* to_string(CalibrationProtocol protocol);
 EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& source, double rate_hz,
                         const sim::SimulationOptions& options, std::string name, std::string set_name,
                         sim::Recording* out_recording = nullptr,
-                        CalibrationProtocol protocol = CalibrationProtocol::kFree);
+                        CalibrationProtocol protocol = CalibrationProtocol::kFree,
+                        const CalibrationOptions& calibration = {});
 
 }  // namespace sparsecap::eval

@@ -250,6 +250,7 @@ int run_capture_daemon(const RunConfig& config) {
           if (const std::string pivots = platform::describe_arms_down_hold(p.detector->quality()); !pivots.empty()) {
             std::printf("sparsecap run: %s\n", pivots.c_str());
           }
+          std::printf("sparsecap run: %s\n", platform::describe_own_tpose(p.detector->quality()).c_str());
           if (!config.record.empty()) {
             // The take's frame time is the tracker rate measured over the calibration.
             const double span = f.time_s - first_calibration_frame_s;

@@ -1,12 +1,16 @@
 #include "sparsecap/replay/session.h"
 
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
 #include <vector>
 
 namespace sparsecap::replay {
 
 std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const std::vector<TrackerFrame>& frames,
-                                                   std::string* out_error, const TPoseDetectorOptions& options) {
+                                                   std::string* out_error, const TPoseDetectorOptions& options,
+                                                   const CalibrationTiming& timing) {
   auto fail = [&](const std::string& why) -> std::optional<CalibratedSession> {
     if (out_error != nullptr) *out_error = why;
     return std::nullopt;
@@ -29,6 +33,10 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
     }
   }
   if (detector.set_alternative_poses(alternatives) != Result::ok) return fail("the T-pose detector rejected a calibration pose");
+  const bool on_demand = std::isfinite(timing.calibrate_at_s);
+  if (on_demand && detector.request_calibration(timing.calibrate_at_s, timing.arms_down_at_s) != Result::ok) {
+    return fail("the calibration time is not a finite number");
+  }
   CalibratedSession session;
   for (const TrackerFrame& frame : frames) {
     if (frame.sensor_count != set.count) return fail("a recording step does not hold one sample per sensor");
@@ -39,8 +47,15 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
     }
   }
   if (detector.state() != TPoseState::kCalibrated) {
-    return fail(std::string("no T-pose hold found in the recording (last rejection: ") +
-                describe(detector.last_rejection()) + ")");
+    std::array<char, 256> why{};
+    (void)format_check(detector.best_check(), set, why);
+    if (on_demand) {
+      char when[96];
+      std::snprintf(when, sizeof when, "no still T-pose between %.2f s and %.2f s (best window: ", timing.calibrate_at_s,
+                    timing.calibrate_at_s + options.on_demand_wait_s);
+      return fail(std::string(when) + why.data() + ")");
+    }
+    return fail(std::string("no T-pose hold found in the recording (best window: ") + why.data() + ")");
   }
   session.calibration = detector.calibration();
   session.calibration_pose_index = detector.calibration_pose_index();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string_view>
 #include <stdexcept>
 #include <string>
 
@@ -24,7 +25,8 @@ enum Stream : std::uint64_t {
   kNoiseStream = 3,
   kDropoutStream = 4,
   kArmsDownNoiseStream = 5,
-  kArmsDownWobbleStream = 6
+  kArmsDownWobbleStream = 6,
+  kPerformerStream = 7
 };
 
 constexpr double kPi = 3.14159265358979323846;
@@ -94,6 +96,54 @@ Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& he
     }
   }
   return lowered;
+}
+
+/// The performer's own T-pose (SimulationOptions::own_tpose_rad): each arm with a hand sensor
+/// lowered at the shoulder, bent forward at the elbow and turned about the forearm, in the world
+/// frame of held, by random fractions of angle_rad drawn from rng.
+Pose own_tpose(const Skeleton& skeleton, const SensorSet& set, const Pose& held, float angle_rad, Random& rng) {
+  const auto at = [](JointIndex j) { return static_cast<std::size_t>(j); };
+  Pose out = held;
+  for (const char* hand_sensor : {"lhand", "rhand"}) {
+    const int sensor = set.find(hand_sensor);
+    if (sensor < 0) continue;
+    const JointIndex hand = set.sensors[static_cast<std::size_t>(sensor)].joint;
+    const JointIndex elbow = skeleton.parent(hand);
+    const JointIndex shoulder = elbow == kNoJoint ? kNoJoint : skeleton.parent(elbow);
+    check(shoulder != kNoJoint, "a hand sensor's joint has no shoulder (grandparent) for the own T-pose");
+    const double lower = angle_rad * rng.uniform(0.5, 1.0);
+    const double bend = angle_rad * rng.uniform(0.5, 1.0);
+    const double turn = angle_rad * rng.uniform(0.5, 1.0) * (rng.uniform() < 0.5 ? -1.0 : 1.0);
+    // Turns the subtree of joint j about the world axis (through the joint) by angle.
+    const auto turn_world = [&](JointIndex j, const Vec3& axis, double angle) {
+      std::vector<Transform> world(at(skeleton.joint_count()));
+      check(ForwardKinematicsJob{&skeleton, &out, world}.run() == Result::ok, "the held pose is not valid");
+      const JointIndex parent = skeleton.parent(j);
+      const Quat parent_world = parent == kNoJoint ? Quat::Identity() : world[at(parent)].rotation;
+      Quat& local = out.local_rotations[at(j)];
+      local = (parent_world.conjugate() * Quat(Eigen::AngleAxisf(static_cast<float>(angle), axis)) * parent_world * local).normalized();
+    };
+    std::vector<Transform> world(at(skeleton.joint_count()));
+    check(ForwardKinematicsJob{&skeleton, &out, world}.run() == Result::ok, "the held pose is not valid");
+    Vec3 lateral = world[at(hand)].translation - world[at(shoulder)].translation;
+    lateral.y() = 0.0f;
+    check(lateral.norm() > 1e-3f, "a hand lies straight above or below its shoulder in the held pose");
+    // Each turn moves the arm toward a direction d: about lateral x d. Forward is left x up,
+    // with left from the left hand toward the right's opposite (the T-pose's own facing).
+    const Vec3 out_dir = lateral.normalized();
+    const Vec3 left_dir = std::string_view(hand_sensor) == "lhand" ? out_dir : Vec3(-out_dir);
+    const Vec3 forward = left_dir.cross(Vec3::UnitY()).normalized();
+    (void)turn_world(shoulder, out_dir.cross(-Vec3::UnitY()).normalized(), lower);
+    (void)turn_world(elbow, out_dir.cross(forward).normalized(), bend);
+    const std::vector<Transform> bent = [&] {
+      std::vector<Transform> w(at(skeleton.joint_count()));
+      check(ForwardKinematicsJob{&skeleton, &out, w}.run() == Result::ok, "the held pose is not valid");
+      return w;
+    }();
+    const Vec3 forearm = (bent[at(hand)].translation - bent[at(elbow)].translation).normalized();
+    (void)turn_world(hand, forearm, turn);
+  }
+  return out;
 }
 
 Vec3 gaussian_vector(Random& rng, double sigma) {
@@ -176,11 +226,12 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
   }
 
   // The performer's poses: arms-down hold, raise, T-pose hold, blend, motion; all scaled.
+  Random performer(derive_seed(o.seed, kPerformerStream));
   const Pose hold_pose = [&] {
-    if (tpose != nullptr) return *tpose;
-    Pose rest = Pose::rest(skeleton);
-    rest.local_translations[0] = motion.front().local_translations[0];
-    return rest;
+    Pose held = tpose != nullptr ? *tpose : Pose::rest(skeleton);
+    if (tpose == nullptr) held.local_translations[0] = motion.front().local_translations[0];
+    if (o.own_tpose_rad > 0.0f) held = own_tpose(skeleton, sensor_set, held, o.own_tpose_rad, performer);
+    return held;
   }();
   // On the mark: the whole clip moved so that the held pose's root stands above the model
   // origin with its lowest joint or End Site on the floor (y = 0).
@@ -246,7 +297,44 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
   Random noise(derive_seed(o.seed, kNoiseStream));
   Random arms_down_noise(derive_seed(o.seed, kArmsDownNoiseStream));
   const auto arms_down_end = static_cast<std::size_t>(truth.tpose_hold_start_step());
-  const double position_sigma = o.position_noise_m / std::sqrt(3.0);
+  const double position_sigma = o.noise_per_axis ? o.position_noise_m : o.position_noise_m / std::sqrt(3.0);
+  // Sway and tremor of the holds: per sensor, a weight, phases and a tremor axis.
+  const auto hold_end = static_cast<std::size_t>(truth.tpose_hold_start_step() + truth.hold_steps);
+  std::array<float, kMaxSensors> sway_weight{};
+  std::array<std::array<double, 3>, kMaxSensors> phase{};
+  std::array<Vec3, kMaxSensors> tremor_axis{};
+  {
+    const int hands[2] = {sensor_set.find("lhand"), sensor_set.find("rhand")};
+    const int ankles[2] = {sensor_set.find("lankle"), sensor_set.find("rankle")};
+    // One body sway (shared phases); per hand a tremor phase and axis.
+    const double phase_x = performer.uniform(0.0, 2.0 * kPi), phase_z = performer.uniform(0.0, 2.0 * kPi);
+    for (int i = 0; i < n; ++i) {
+      const auto s = static_cast<std::size_t>(i);
+      const bool hand = i == hands[0] || i == hands[1];
+      const bool ankle = i == ankles[0] || i == ankles[1];
+      sway_weight[s] = hand ? 2.0f : ankle ? 0.2f : 1.0f;
+      phase[s] = {phase_x, phase_z, performer.uniform(0.0, 2.0 * kPi)};
+      tremor_axis[s] = hand ? performer.unit_vector() : Vec3::Zero();
+    }
+  }
+  check(std::isfinite(o.sway_m) && o.sway_m >= 0.0f && std::isfinite(o.tremor_m) && o.tremor_m >= 0.0f &&
+            std::isfinite(o.own_tpose_rad) && o.own_tpose_rad >= 0.0f,
+        "sway, tremor and the own T-pose must not be negative");
+  const auto hold_drift = [&](std::size_t k, int i) -> Vec3 {
+    if (o.sway_m <= 0.0f && o.tremor_m <= 0.0f) return Vec3::Zero();
+    double fade = 1.0;
+    if (k >= hold_end) {
+      if (truth.transition_steps <= 0 || k >= hold_end + static_cast<std::size_t>(truth.transition_steps)) return Vec3::Zero();
+      fade = 1.0 - static_cast<double>(k - hold_end + 1) / static_cast<double>(truth.transition_steps + 1);
+    }
+    const auto s = static_cast<std::size_t>(i);
+    const double t = static_cast<double>(k) / rate_hz;
+    const double sway = o.sway_m * sway_weight[s];
+    const Vec3 model(static_cast<float>(sway * std::sin(2.0 * kPi * o.sway_hz[0] * t + phase[s][0])), 0.0f,
+                     static_cast<float>(sway * std::sin(2.0 * kPi * o.sway_hz[1] * t + phase[s][1])));
+    const Vec3 tremor = tremor_axis[s] * static_cast<float>(o.tremor_m * std::sin(2.0 * kPi * o.tremor_hz * t + phase[s][2]));
+    return static_cast<float>(fade) * (model + tremor);
+  };
   const double rotation_sigma = o.rotation_noise_rad / std::sqrt(3.0);
   Recording& rec = sim.recording;
   for (int i = 0; i < n; ++i) rec.sensors.emplace_back(sensor_set.sensors[static_cast<std::size_t>(i)].name_view());
@@ -270,7 +358,7 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
       const Vec3 dq = gaussian_vector(step_noise, rotation_sigma);
       RecordingSample sample;
       sample.sensor = i;
-      sample.position = reading.translation + dp;
+      sample.position = reading.translation + dp + truth.tracker_from_model.rotation * hold_drift(k, i);
       Quat q = (rotation_exp(dq) * reading.rotation).normalized();
       if (q.w() < 0.0f) q = Quat(-q.w(), -q.x(), -q.y(), -q.z());
       sample.orientation = q;

@@ -45,29 +45,68 @@ namespace sparsecap {
 
 /// The calibration's input: per sensor of the set, the mean tracker-frame pose over a window in
 /// which the performer held the T-pose still, and how still each sensor was.
+///
+/// Stillness is judged on the smoothed signal, not on raw samples: a centred moving average over
+/// smoothing_s (0.2 s by default) removes white noise and hand tremor (8-12 Hz) but keeps the
+/// slow drift of a body that moves. The spreads below are of that smoothed signal; the noise
+/// is what the average removed, and sets how much of the spread the noise alone explains
+/// (StillnessLimits).
 struct TPoseSamples {
   int sensor_count = 0;
   /// Mean position and sign-consistent mean orientation of each sensor; tracked is true when the
   /// sensor was tracked in every step of the window.
   std::array<TrackerSample, kMaxSensors> mean{};
-  /// Largest distance of one sample from the mean position, metres.
+  /// Largest distance of the smoothed position from the mean position, metres.
   std::array<float, kMaxSensors> position_spread_m{};
-  /// Largest angle of one sample from the mean orientation, radians.
+  /// Largest angle of the smoothed orientation from the mean orientation, radians.
   std::array<float, kMaxSensors> rotation_spread_rad{};
+  /// RMS per axis of the raw positions about the smoothed ones, metres, and RMS angle of the raw
+  /// orientations from the smoothed ones, radians (0 without smoothing).
+  std::array<float, kMaxSensors> position_noise_m{};
+  std::array<float, kMaxSensors> rotation_noise_rad{};
+  /// Mean number of samples in one smoothing window (1 without smoothing).
+  float smoothing_samples = 1.0f;
   int step_count = 0;
   double start_time_s = 0.0;
   double end_time_s = 0.0;
 };
 
+/// How still is still. A person holding a pose is never motionless: postural sway moves the
+/// pelvis by up to about 1.5 cm and the hands by up to 3 cm at 0.1-1 Hz, and a tracker adds
+/// white noise. A sensor is still over a window when its smoothed spread is within
+///   sway + noise_factor * noise / sqrt(smoothing_samples)
+/// (position: sway = hand_sway_m for the sensors named "lhand" and "rhand", body_sway_m for the
+/// others, noise = TPoseSamples::position_noise_m; rotation: sway_rad and rotation_noise_rad),
+/// and its noise itself is within max_position_noise_m and max_rotation_noise_rad (beyond them
+/// the sensor shakes or the tracker is failing). The sway limits are the sway a 1 Hz sway of
+/// the largest accepted amplitude gives over a window (smoothed: x 0.94), with a margin; motion
+/// that slow and that small in a T-pose is a hold for every purpose here.
+struct StillnessLimits {
+  float body_sway_m = 0.025f;
+  float hand_sway_m = 0.045f;
+  float sway_rad = degrees_to_radians(4.0f);
+  float noise_factor = 4.0f;
+  float max_position_noise_m = 0.02f;
+  float max_rotation_noise_rad = degrees_to_radians(6.0f);
+  /// Centred moving average of the smoothed signal, seconds; 0: raw samples.
+  double smoothing_s = 0.2;
+};
+
+/// The limits of StillnessLimits for sensor `sensor` of window w, metres and radians.
+float position_spread_limit(const StillnessLimits& limits, const TPoseSamples& w, int sensor, bool is_hand);
+float rotation_spread_limit(const StillnessLimits& limits, const TPoseSamples& w, int sensor);
+
 /// Averages the frames first then second (two spans so that a ring buffer's two halves can be
 /// passed without copying; either may be empty) into *out: mean positions, orientations
 /// averaged after flipping each into the hemisphere of the sensor's first sample, then
-/// normalised, and the spreads. Every frame must hold sensor_count samples.
+/// normalised, and the spreads and noise of TPoseSamples with a centred moving average over
+/// smoothing_s seconds (0: spreads of the raw samples, noise 0). Every frame must hold
+/// sensor_count samples, in time order.
 /// invalid_argument for sensor_count outside [1, kMaxSensors], no frames, a frame with a
-/// different sensor_count, or a null out; ok otherwise (untracked samples make that sensor's
-/// mean untracked; they are left out of its mean).
+/// different sensor_count, a negative or non-finite smoothing_s, or a null out; ok otherwise
+/// (untracked samples make that sensor's mean untracked; they are left out of its mean).
 Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second,
-                            int sensor_count, TPoseSamples* out);
+                            int sensor_count, TPoseSamples* out, double smoothing_s = 0.0);
 
 /// The result of a calibration: the shared map, the shared scale and the mounting offsets.
 struct Calibration {
@@ -93,6 +132,10 @@ struct Calibration {
   /// A database-size model pose as the performer would hold it: the same frame (Y up, origin
   /// on the floor), positions times s, rotations unchanged. For output in performer size.
   Transform performer_from_database(const Transform& database_pose) const;
+  /// A whole database-size pose as the performer holds it, in the room's metres: every local
+  /// translation (the root's path and the bone offsets) times s, rotations unchanged. With a
+  /// skeleton scaled by s (Skeleton::scale) this is the room-true output of takes and streams.
+  void to_performer_size(Pose* pose) const;
   /// A database-size model pose in the tracker's reference frame at performer size:
   /// T_tracker_model * performer_from_database(database_pose).
   Transform tracker_from_database(const Transform& database_pose) const;
@@ -138,13 +181,26 @@ struct CalibrationOptions {
   /// offset_translation_rms_m). It covers what a real performer adds to a rigid swing: a
   /// shrug, a bent elbow.
   float pivot_rms_m = 0.01f;
+  /// The arms-down swing also shows which way the body faces: each arm rises sideways, about
+  /// the body's forward axis. The horizontal angle between a swing's measured axis and the
+  /// database T-pose's forward axis enters J with this RMS (radians: how far a performer's
+  /// swing strays from the frontal plane); 0 leaves the axes out.
+  float swing_axis_rms_rad = degrees_to_radians(4.0f);
+  /// The performer's own T-pose: nobody holds the database's exactly. Per arm, the fit
+  /// estimates how far the upper arm hangs below the database T-pose (about the body's forward
+  /// axis, at the shoulder) and how far the elbow bends forward (about the vertical, at the
+  /// elbow), each with this prior RMS (radians), together with the shared map. (A hand turned
+  /// about the forearm moves no sensor position: the hold cannot tell it from the mounting
+  /// rotation, which takes it.) The arm's joints are found from the hand sensors
+  /// ("lhand", "rhand": the joint, its parent the elbow, its grandparent the shoulder). 0 holds
+  /// the database T-pose exactly.
+  float own_tpose_rms_rad = degrees_to_radians(5.0f);
 };
 
 /// Pass/fail limits of CalibrationQuality.
 struct CalibrationThresholds {
-  /// Stillness over the averaged window (worst sensor).
-  float max_position_spread_m = 0.01f;
-  float max_rotation_spread_rad = degrees_to_radians(2.0f);
+  /// Stillness over the averaged window, every sensor (and the arms-down hold's).
+  StillnessLimits stillness{};
   /// Plausible body scales.
   float min_scale = 0.6f;
   float max_scale = 1.6f;
@@ -198,6 +254,11 @@ struct CalibrationQuality {
   /// its swing axis (how far the swing was from a rigid turn about the shoulder).
   float min_arm_swing_rad = 0.0f;
   float pivot_axis_residual_m = 0.0f;
+  /// The performer's own T-pose as the fit estimated it (CalibrationOptions::
+  /// own_tpose_rms_rad), per side (0 left, 1 right): the upper arm below the database T-pose,
+  /// and the elbow bent forward, radians (0 without a hand sensor).
+  std::array<float, 2> arm_lowered_rad{};
+  std::array<float, 2> elbow_bent_rad{};
   /// Why an arms-down hold that was passed is not used, as a static string ("" when it is used
   /// or none was passed); never null. Not a failure: the T-pose alone still calibrates.
   const char* arms_down_note = "";

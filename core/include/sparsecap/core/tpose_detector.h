@@ -3,9 +3,10 @@
 // (calibration.h). No keyboard needed: the UI shows state() and hold_progress().
 //
 // A step counts towards a hold when every sensor is tracked and, over the steps since the
-// hold began, every sensor stayed within max_position_spread_m of its mean position and
-// max_rotation_spread_rad of its mean orientation, and the mean readings look like the
-// database T-pose (tracker frame, Z down, so height = -z):
+// hold began, every sensor was still by the rule of StillnessLimits (calibration.h:
+// options.thresholds.stillness; judged on a smoothed signal against the noise the smoothing
+// removed, so that sway, tremor and tracker noise do not break a hold), and the mean readings
+// look like a T-pose (tracker frame, Z down, so height = -z):
 //   - hands level:        |h(lhand) - h(rhand)| <= max_hand_level_difference * span
 //   - arms spread:        span / (h(hands) - h(feet)) within span_ratio_tolerance (relative)
 //                         of the database T-pose's value (with no ankle sensors: span /
@@ -15,9 +16,11 @@
 //   - pelvis between the hands: horizontal distance from the hands' midpoint
 //                         <= max_pelvis_off_centre * span
 //   - standing: each ankle sensor below the pelvis by at least half the database's pelvis height
-// where span is the horizontal distance between the hand sensors. Hands and ankles are found
-// by sensor name ("lhand", "rhand", "lankle", "rankle", the preset names); checks whose sensors
-// the set lacks are skipped (a set without both hands is judged on stillness alone).
+// where span is the horizontal distance between the hand sensors. The tolerances admit a
+// performer's own T-pose (arms up to 15 degrees low, elbows bent, hands turned); the
+// calibration estimates that pose (calibration.h). Hands and ankles are found by sensor name
+// ("lhand", "rhand", "lankle", "rankle", the preset names); checks whose sensors the set lacks
+// are skipped (a set without both hands is judged on stillness alone).
 // Once the hold lasts hold_s the window is averaged and calibrated; a calibration whose quality
 // fails starts a new hold.
 //
@@ -86,6 +89,8 @@ struct TPoseCheck {
   float limit = 0.0f;
   /// Unit of value and limit: "cm", "deg", "s" or "" (a ratio); never null.
   const char* unit = "";
+  /// A static text that says more (the calibration's failed check), "" when none; never null.
+  const char* detail = "";
   /// How far the window got through the checks (higher is closer to a hold); orders windows
   /// for TPoseDetector::best_check().
   int stage = 0;
@@ -102,10 +107,14 @@ const char* describe(TPoseRejection rejection);
 struct TPoseDetectorOptions {
   /// How long the performer must hold still, seconds.
   double hold_s = 0.75;
+  /// A hands-free hold is calibrated as soon as it lasts this long, or when it breaks after at
+  /// least hold_s (from the window before the break): the longer window averages more of the
+  /// sway. hold_progress() counts toward it.
+  double preferred_hold_s = 1.5;
   /// An on-demand calibration (request_calibration) waits this long past its time for a hold.
   double on_demand_wait_s = 3.0;
-  float max_position_spread_m = 0.01f;
-  float max_rotation_spread_rad = degrees_to_radians(2.0f);
+  /// The longest window a hold averages: a longer hold keeps its newest max_window_s.
+  double max_window_s = 2.0;
   float max_hand_level_difference = 0.15f;
   float span_ratio_tolerance = 0.3f;
   float hand_height_tolerance = 0.2f;
@@ -170,7 +179,7 @@ class TPoseDetector {
   /// request_calibration(): the window that got furthest through the checks (ties: the one
   /// closest to its limit). What a "no hold found" message reports.
   const TPoseCheck& best_check() const { return best_check_; }
-  /// Held time / hold_s, in [0, 1]; 1 once calibrated.
+  /// Held time / preferred_hold_s, in [0, 1]; 1 once calibrated.
   float hold_progress() const { return progress_; }
   /// The averaged window of the last completed hold (valid once a hold completed).
   const TPoseSamples& tpose_samples() const { return samples_; }
@@ -184,12 +193,22 @@ class TPoseDetector {
   const TPoseSamples& arms_down_samples() const { return arms_down_; }
 
  private:
-  /// Mean-based checks of the hold window; kNone when it looks like the database T-pose.
-  TPoseRejection check_geometry(const TPoseSamples& window) const;
+  /// Mean-based checks of the hold window; rejection kNone when it looks like a T-pose.
+  TPoseCheck check_geometry(const TPoseSamples& window) const;
+  /// StillnessLimits on every sensor: the sensor furthest beyond its limit, or kNone.
+  TPoseCheck check_stillness(const TPoseSamples& window) const;
+  /// Sets last_check_ and keeps best_check_.
+  void note_check(const TPoseCheck& check);
   /// True when the hold window shows both hands hanging low and close to the body.
   bool is_arms_down(const TPoseSamples& window) const;
   /// The frames of the current hold as one or two contiguous spans of the ring buffer.
   void hold_spans(std::span<const TrackerFrame>* first, std::span<const TrackerFrame>* second) const;
+  /// The count frames that end skip_newest frames before the newest, as one or two spans.
+  void window_spans(int skip_newest, int count, std::span<const TrackerFrame>* first,
+                    std::span<const TrackerFrame>* second) const;
+  /// Calibrates from a complete hold window (every candidate T-pose); kCalibrated, or waiting
+  /// with kCalibrationFailed.
+  Result calibrate_from(const TPoseSamples& window, double time_s);
 
   const Skeleton* skeleton_ = nullptr;
   const Pose* calibration_pose_ = nullptr;

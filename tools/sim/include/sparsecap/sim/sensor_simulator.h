@@ -59,6 +59,26 @@ struct SimulationOptions {
   /// vector with per-axis sigma rotation_noise_rad / sqrt(3), applied in the tracker frame).
   float position_noise_m = 0.003f;
   float rotation_noise_rad = degrees_to_radians(0.5f);
+  /// true: position_noise_m is the sigma of each axis (the conformance recordings' convention,
+  /// sqrt(3) times more in total) rather than the RMS length.
+  bool noise_per_axis = false;
+  /// The realistic performer (a person who holds still is never motionless). In the holds
+  /// (the arms-down hold, the raise and the T-pose hold; faded out over the blend into the
+  /// motion):
+  /// - postural sway: a smooth horizontal drift of the readings, sway_m at sway_hz[0] along the
+  ///   model's x and at sway_hz[1] along its z (random phases), x 1 at the pelvis and every
+  ///   sensor that is neither a hand nor an ankle, x 2 at the hands ("lhand", "rhand"), x 0.2
+  ///   at the ankles ("lankle", "rankle");
+  /// - hand tremor: a sinusoid of amplitude tremor_m at tremor_hz along a random axis per hand.
+  float sway_m = 0.0f;
+  std::array<double, 2> sway_hz{0.31, 0.23};
+  float tremor_m = 0.0f;
+  double tremor_hz = 9.0;
+  /// The performer's own T-pose: in the T-pose hold (and the arms-down hold, which is lowered
+  /// from it) each upper arm hangs a uniform 0.5-1 x own_tpose_rad below the held T-pose (about
+  /// the body's forward axis at the shoulder), each elbow bends forward by 0.5-1 x as much and
+  /// each hand turns about the forearm by +-(0.5-1) x as much, per side. 0: the T-pose as given.
+  float own_tpose_rad = 0.0f;
   /// The performer is a scaled copy of the clip: every skeleton offset and every local
   /// translation of the poses (the root's included) times body_scale (evaluation: 0.9 or 1.1).
   float body_scale = 1.0f;
