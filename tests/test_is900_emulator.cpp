@@ -4,7 +4,10 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
+#include <cctype>
 #include <cmath>
+#include <stdexcept>
 #include <string_view>
 
 #include "bake.h"
@@ -498,6 +501,163 @@ TEST_CASE("fault lists") {
     CAPTURE(bad);
     CHECK_THROWS_AS(emu::parse_faults(bad), std::invalid_argument);
   }
+}
+
+}  // namespace sparsecap
+
+namespace sparsecap {
+namespace {
+
+/// Frames a stream the way VRPN's vrpn_Tracker_Fastrak (IS-900 mode, timestamps on) does: sync
+/// on `0`, a station `1`..num_stations, then a 36-byte report (header, position, quaternion,
+/// timestamp, space) whose third byte is a blank or a letter and whose last byte is a blank.
+/// A bad report drops it and syncs again. Returns the good reports per station.
+struct VrpnFramer {
+  int num_stations = 4;
+  std::array<int, 4> reports{};
+  int resyncs = 0;
+  void feed(const std::vector<std::uint8_t>& bytes) {
+    for (const std::uint8_t b : bytes) {
+      buffer.push_back(b);
+      if (buffer.size() == 1 && b != '0') {
+        buffer.clear();
+        ++resyncs;
+      } else if (buffer.size() == 2 && (b < '1' || b >= '1' + num_stations)) {
+        buffer.clear();
+        ++resyncs;
+      } else if (buffer.size() == 36) {
+        const bool ok = (buffer[2] == ' ' || std::isalpha(buffer[2]) != 0) && buffer[35] == ' ';
+        if (ok) {
+          ++reports[static_cast<std::size_t>(buffer[1] - '1')];
+        } else {
+          ++resyncs;
+        }
+        buffer.clear();
+      }
+    }
+  }
+  std::vector<std::uint8_t> buffer;
+};
+
+}  // namespace
+
+TEST_CASE("VRPN's driver, byte for byte: 4 stations, list 2,11,21,0 (a space last, no CR LF), records framed") {
+  Is900EmulatorOptions options;
+  options.stations = 4;
+  Bench b(options);
+  CHECK(b.emulator.station_count() == 4);
+  std::vector<std::uint8_t> wire;  // everything after VRPN's C, as VRPN reads it
+  bool streaming = false;
+  const auto run = [&](double seconds) {
+    const auto ticks = static_cast<int>(std::lround(seconds / Bench::kTick));
+    for (int i = 0; i < ticks; ++i) {
+      b.t = ++b.tick * Bench::kTick;
+      b.out.clear();
+      b.emulator.advance(b.t, &b.out);
+      if (streaming) wire.insert(wire.end(), b.out.begin(), b.out.end());
+      b.sink.now_s = b.t;
+      b.parser.feed(b.out, b.sink);
+    }
+  };
+  // The sequence of ../shared/docs/is900.md "What VRPN's driver sends": c, about 4 s (VRPN
+  // sleeps 2 s, flushes, sleeps 2 s), S and 1 s for the reply, the lists 50 ms apart, the
+  // filters 1 s apart, f, C, then MT and MZ in one write.
+  run(0.5);
+  b.send("c");
+  run(4.0);
+  b.sink = {};
+  b.send("S");
+  run(1.0);
+  REQUIRE(b.sink.status.size() == 1);  // VRPN checks the first byte ('2') and the last (LF)
+  for (int station = 1; station <= 4; ++station) {
+    b.send("O" + std::to_string(station) + ",2,11,21,0\r");
+    run(0.05);
+  }
+  b.send("x0.2,0.2,0.8,0.8\r");
+  run(1.0);
+  b.send("v0.2,0.2,0.8,0.8\r");
+  run(1.0);
+  b.send("f");
+  streaming = true;
+  b.send("C");
+  b.send("MT\rMZ\r");
+  b.t_mz = b.t;
+  for (int slot = 0; slot < 4; ++slot) {
+    const auto codes = b.emulator.config().output_lists[static_cast<std::size_t>(slot)].codes();
+    CHECK(std::vector<int>(codes.begin(), codes.end()) == std::vector<int>{2, 11, 21, 0});
+  }
+  CHECK(b.emulator.config().format.mode == hal::Is900Mode::binary);
+  CHECK(b.emulator.config().format.units == hal::Is900Units::inches);  // VRPN never sets them
+  // The product's parser, configured as VRPN configured the box.
+  hal::Is900Config config;
+  config.format.units = hal::Is900Units::inches;
+  hal::Is900OutputList vrpn_list;
+  const int codes[] = {2, 11, 21, 0};
+  REQUIRE(vrpn_list.set(codes) == Result::ok);
+  CHECK(vrpn_list.record_bytes(config.format) == 36);
+  for (int i = 0; i < 4; ++i) REQUIRE(config.add_station(hal::is900_station_id(i), vrpn_list, i) == Result::ok);
+  b.parser.reset();
+  REQUIRE(b.parser.configure(config) == Result::ok);
+  b.sink = {};
+  run(2.0);
+  // VRPN's own framing: every report good, every station reporting at the emulator's rate.
+  VrpnFramer vrpn;
+  vrpn.feed(wire);
+  MESSAGE("VRPN framing: reports per station " << vrpn.reports[0] << " " << vrpn.reports[1] << " " << vrpn.reports[2] << " "
+                                               << vrpn.reports[3] << ", resyncs " << vrpn.resyncs);
+  CHECK(vrpn.resyncs == 0);
+  for (const int n : vrpn.reports) CHECK(n >= 115);  // 60 Hz for 2 s
+  // The product's parser frames the same records, no CR LF in them.
+  const hal::Is900Counters& c = b.parser.counters();
+  CHECK(c.rejected_total() == 0);
+  CHECK(c.resyncs == 0);
+  CHECK(c.unknown_station_records == 0);
+  std::array<int, 4> per_sensor{};
+  for (const CollectingSink::Data& d : b.sink.data) {
+    CHECK(test::is900_data_event_sane(d.event, b.parser.config()));
+    CHECK(d.event.has_timestamp);
+    ++per_sensor[static_cast<std::size_t>(d.event.sensor_index)];
+  }
+  for (int i = 0; i < 4; ++i) CHECK(per_sensor[static_cast<std::size_t>(i)] == vrpn.reports[static_cast<std::size_t>(i)]);
+  CHECK(b.matching_records() == b.sink.data.size());
+}
+
+TEST_CASE("--stations limits the box: absent stations send nothing and read 0 in l*") {
+  Is900EmulatorOptions options;
+  options.stations = 3;
+  Bench b(options);
+  b.run(0.2);
+  b.send("c");
+  b.run(0.2);
+  b.sink = {};
+  b.send("l*\r");
+  b.send("l5,1\r");  // no sensor there: stays absent
+  b.send("l*\r");
+  b.run(0.05);
+  REQUIRE(b.sink.station_states.size() == 2);
+  for (const hal::Is900StationStateEvent& s : b.sink.station_states) {
+    CHECK(s.enabled_mask == 0x7u);
+    CHECK(std::string(s.flags.data(), static_cast<std::size_t>(s.flag_count)) == "111" + std::string(29, '0'));
+  }
+  hal::Is900Config config = test::is900_recommended_config();
+  for (const char id : {'4', '5'}) REQUIRE(config.remove_station(id) == Result::ok);
+  b.parser.reset();
+  REQUIRE(b.parser.configure(config) == Result::ok);
+  for (int i = 1; i <= 5; ++i) b.send("O" + std::to_string(i) + ",2,11,21,40,1\r");
+  b.send("u");
+  b.send("f");
+  b.send("C");
+  b.sink = {};
+  b.run(1.0);
+  CHECK(b.sink.data.size() > 150);
+  for (const CollectingSink::Data& d : b.sink.data) CHECK(d.event.sensor_index < 3);
+  CHECK(b.parser.counters().unknown_station_records == 0);
+  CHECK_THROWS_AS(Is900Emulator(test::is900_emulator_playback().frames, [] {
+                    Is900EmulatorOptions o;
+                    o.stations = 6;
+                    return o;
+                  }()),
+                  std::invalid_argument);
 }
 
 }  // namespace sparsecap

@@ -164,11 +164,9 @@ TEST_CASE("item sizes and record lengths follow the protocol table and the docum
   CHECK(make_list({18, 20, 1}).record_bytes(asc) == 0);
 }
 
-TEST_CASE("output lists must end with exactly one CR LF item and use known codes") {
+TEST_CASE("output lists take any known codes in any order, CR LF last, elsewhere or nowhere") {
   Is900OutputList list;
   CHECK(list.set(std::vector<int>{}) == Result::invalid_argument);
-  CHECK(list.set(std::vector<int>{2, 11}) == Result::invalid_argument);
-  CHECK(list.set(std::vector<int>{2, 1, 11, 1}) == Result::invalid_argument);
   CHECK(list.set(std::vector<int>{2, 3, 1}) == Result::invalid_argument);
   CHECK(list.set(std::vector<int>(17, 0)) == Result::capacity_exceeded);
   CHECK(list.size() == 0);
@@ -176,6 +174,87 @@ TEST_CASE("output lists must end with exactly one CR LF item and use known codes
   CHECK(list.size() == 3);
   CHECK(list.contains(Is900Item::position));
   CHECK_FALSE(list.contains(Is900Item::quaternion));
+  CHECK(list.ends_with_crlf());
+  // VRPN's list ends in a space; the box takes lists without CR LF, or with it in the middle.
+  CHECK(list.set(std::vector<int>{2, 11, 21, 0}) == Result::ok);
+  CHECK_FALSE(list.ends_with_crlf());
+  CHECK(list.has_marks());
+  CHECK(list.record_bytes(Is900Format{}) == 36);
+  CHECK(list.set(std::vector<int>{2, 1, 11, 1}) == Result::ok);
+  CHECK(list.set(std::vector<int>{2, 11}) == Result::ok);
+  CHECK_FALSE(list.has_marks());
+}
+
+TEST_CASE("records whose last item is a space, not CR LF, are framed by length and their marks") {
+  const Is900OutputList vrpn = make_list({2, 11, 21, 0});
+  Is900Config config;
+  config.format.units = Is900Units::inches;
+  for (int i = 0; i < 4; ++i) REQUIRE(config.add_station(is900_station_id(i), vrpn, i) == Result::ok);
+  Bytes stream;
+  Bytes torn;
+  for (int k = 0; k < 10; ++k) {
+    for (int i = 0; i < 4; ++i) {
+      Is900RecordValues v;
+      v.station = is900_station_id(i);
+      v.position_m = Vec3(0.1f * i, -0.2f, 1.0f + 0.01f * k);
+      v.orientation = is900_quat_from_euler_deg(10.0f * k, 5.0f * i, 0.0f);
+      v.timestamp = 16.5f * static_cast<float>(k);
+      const Bytes rec = encode(v, vrpn, config.format);
+      REQUIRE(rec.size() == 36);
+      CHECK(rec.back() == ' ');
+      if (k == 3 && i == 1) {
+        torn.assign(rec.begin(), rec.begin() + 20);  // a record cut short before a good one
+        append(stream, torn);
+      }
+      append(stream, rec);
+    }
+  }
+  for (const std::vector<std::size_t>& chunks : {std::vector<std::size_t>{1}, std::vector<std::size_t>{7, 3, 36},
+                                                 std::vector<std::size_t>{stream.size()}}) {
+    Is900Parser parser;
+    REQUIRE(parser.configure(config) == Result::ok);
+    const Recorder r = feed_chunked(parser, stream, chunks);
+    REQUIRE(r.data.size() == 40);
+    for (int n = 0; n < 40; ++n) {
+      const Is900DataEvent& e = r.data[static_cast<std::size_t>(n)];
+      CHECK(e.sensor_index == n % 4);
+      CHECK(e.has_timestamp);
+      CHECK(e.timestamp == 16.5f * static_cast<float>(n / 4));
+      CHECK(e.sample.position.z() == doctest::Approx(1.0 + 0.01 * (n / 4)).epsilon(1e-5));
+    }
+    CHECK(parser.counters().bytes_skipped == torn.size());
+  }
+  // A record whose space item holds another byte is rejected as a bad mark.
+  Bytes bad = encode(Is900RecordValues{}, vrpn, config.format);
+  bad.back() = 'x';
+  Is900Parser parser;
+  const Recorder r = feed_all(config, bad, &parser);
+  CHECK(r.data.empty());
+  CHECK(parser.counters().rejected_for(Is900Reject::bad_terminator) == 1);
+  // Records of a station nobody configured are skipped by the same marks.
+  Is900RecordValues other;
+  other.station = '7';
+  Bytes mixed = encode(other, vrpn, config.format);
+  append(mixed, encode(Is900RecordValues{}, vrpn, config.format));
+  Is900Parser parser2;
+  const Recorder r2 = feed_all(config, mixed, &parser2);
+  CHECK(r2.data.size() == 1);
+  CHECK(parser2.counters().unknown_station_records == 1);
+  CHECK(parser2.counters().rejected_total() == 0);
+}
+
+TEST_CASE("a CR LF item in the middle of a list is checked where it sits") {
+  const Is900OutputList list = make_list({2, 1, 11, 1});
+  const Is900Config config = one_station(list);
+  Is900RecordValues v;
+  v.position_m = Vec3(0.5f, 0.25f, -1.0f);
+  Bytes rec = encode(v, list, config.format);
+  REQUIRE(rec.size() == 3 + 12 + 2 + 16 + 2);
+  CHECK(rec[15] == 0x0D);
+  CHECK(rec[16] == 0x0A);
+  CHECK(feed_all(config, rec).data.size() == 1);
+  rec[16] = 'z';
+  CHECK(feed_all(config, rec).data.empty());
 }
 
 TEST_CASE("configuration refuses bad stations, sensors, widths and oversized records") {

@@ -147,9 +147,7 @@ bool decode_items(const std::uint8_t* record, const Is900OutputList& list, const
     float v[4] = {0, 0, 0, 0};
     *reason = Is900Reject::bad_value;
     switch (static_cast<Is900Item>(code)) {
-      case Is900Item::space:
-        if (ascii && *p != ' ') return false;
-        break;
+      case Is900Item::space: break;  // checked by Is900OutputList::marks_match
       case Is900Item::crlf: break;
       case Is900Item::position:
         if (!read_floats(p, 3, ascii, kIs900AsciiVectorWidth, v)) return false;
@@ -275,13 +273,41 @@ Is900OutputList Is900OutputList::recommended() {
 Result Is900OutputList::set(std::span<const int> codes) {
   if (codes.empty()) return Result::invalid_argument;
   if (codes.size() > static_cast<std::size_t>(kIs900MaxOutputItems)) return Result::capacity_exceeded;
-  for (std::size_t i = 0; i < codes.size(); ++i) {
-    if (!is900_item_known(codes[i])) return Result::invalid_argument;
-    if ((codes[i] == 1) != (i + 1 == codes.size())) return Result::invalid_argument;
+  for (const int code : codes) {
+    if (!is900_item_known(code)) return Result::invalid_argument;
   }
   for (std::size_t i = 0; i < codes.size(); ++i) codes_[i] = static_cast<std::uint8_t>(codes[i]);
   count_ = static_cast<int>(codes.size());
   return Result::ok;
+}
+
+bool Is900OutputList::ends_with_crlf() const {
+  return count_ > 0 && codes_[static_cast<std::size_t>(count_ - 1)] == static_cast<std::uint8_t>(Is900Item::crlf);
+}
+
+bool Is900OutputList::has_marks() const {
+  return contains(Is900Item::crlf) || contains(Is900Item::space);
+}
+
+bool Is900OutputList::marks_match(std::span<const std::uint8_t> record, const Is900Format& format) const {
+  const int length = record_bytes(format);
+  if (length == 0 || record.size() < static_cast<std::size_t>(length)) return false;
+  const bool ascii = format.mode == Is900Mode::ascii;
+  std::size_t at = 3;
+  for (const std::uint8_t code : codes()) {
+    const auto n = static_cast<std::size_t>(is900_item_bytes(code, format));
+    if (code == static_cast<std::uint8_t>(Is900Item::crlf)) {
+      if (record[at] != kCr || record[at + 1] != kLf) return false;
+    } else if (code == static_cast<std::uint8_t>(Is900Item::space)) {
+      if (record[at] != ' ') return false;
+    } else if (ascii) {
+      for (std::size_t i = at; i < at + n; ++i) {
+        if (!printable(record[i])) return false;
+      }
+    }
+    at += n;
+  }
+  return true;
 }
 
 bool Is900OutputList::contains(Is900Item item) const {
@@ -366,7 +392,7 @@ void Is900EventSink::on_text(const Is900TextEvent&) {}
 const char* describe(Is900Reject reason) {
   switch (reason) {
     case Is900Reject::bad_station: return "no station character after the record type";
-    case Is900Reject::bad_terminator: return "no CR LF where the output list ends";
+    case Is900Reject::bad_terminator: return "no CR LF or space where the output list puts one";
     case Is900Reject::bad_value: return "value not finite, unparsable or out of range";
     case Is900Reject::bad_quaternion: return "quaternion norm too far from 1";
     case Is900Reject::bad_sync_bit: return "16-bit item without its sync bit";
@@ -465,12 +491,31 @@ Is900Parser::Step Is900Parser::data_record(int slot, Is900EventSink& sink) {
   const std::uint8_t* r = buffer_.data() + begin_;
   const int avail = end_ - begin_;
   if (!config_.configured(slot)) {
-    // Unconfigured station: its length is unknown. ASCII records end at the first CR LF; a
-    // binary one is taken to have the length of one of the configured lists (the shortest
-    // whose terminator matches).
+    // Unconfigured station: its length is unknown. It is taken to have the length of one of
+    // the configured lists: the shortest whose marks (CR LF and space items) sit where that
+    // list puts them. An ASCII record no list frames ends at its first CR LF.
     constexpr Is900Reject kUnframed = Is900Reject::unframed_station;
     int length = 0;
-    if (config_.format.mode == Is900Mode::ascii) {
+    int previous = 0;
+    for (;;) {  // candidate lengths in ascending order
+      int candidate = 0;
+      for (int s = 0; s < kIs900MaxStations; ++s) {
+        const int n = config_.record_bytes(s);
+        if (n > previous && (candidate == 0 || n < candidate)) candidate = n;
+      }
+      if (candidate == 0) break;
+      if (avail < candidate) return Step::need_more;
+      const std::span<const std::uint8_t> record(r, static_cast<std::size_t>(candidate));
+      for (int s = 0; s < kIs900MaxStations && length == 0; ++s) {
+        const Is900OutputList& list = config_.output_list(s);
+        if (config_.record_bytes(s) == candidate && list.has_marks() && list.marks_match(record, config_.format)) {
+          length = candidate;
+        }
+      }
+      if (length != 0) break;
+      previous = candidate;
+    }
+    if (length == 0 && config_.format.mode == Is900Mode::ascii) {
       const int limit = std::min(avail, kIs900MaxDataRecordBytes);
       for (int i = 3; i < limit && length == 0; ++i) {
         const bool cr_before_lf = r[i] == kCr && (i + 1 >= avail || r[i + 1] == kLf);
@@ -481,30 +526,16 @@ Is900Parser::Step Is900Parser::data_record(int slot, Is900EventSink& sink) {
         }
       }
       if (length == 0) return avail < kIs900MaxDataRecordBytes ? Step::need_more : reject(kUnframed);
-    } else {
-      int previous = 0;
-      for (;;) {  // candidate lengths in ascending order
-        int candidate = 0;
-        for (int s = 0; s < kIs900MaxStations; ++s) {
-          const int n = config_.record_bytes(s);
-          if (n > previous && (candidate == 0 || n < candidate)) candidate = n;
-        }
-        if (candidate == 0) break;
-        if (avail < candidate) return Step::need_more;
-        if (r[candidate - 2] == kCr && r[candidate - 1] == kLf) {
-          length = candidate;
-          break;
-        }
-        previous = candidate;
-      }
-      if (length == 0) return reject(kUnframed);
     }
+    if (length == 0) return reject(kUnframed);
     return skip_unknown_station(length);
   }
 
   const int length = config_.record_bytes(slot);
   if (avail < length) return Step::need_more;
-  if (r[length - 2] != kCr || r[length - 1] != kLf) return reject(Is900Reject::bad_terminator);
+  if (!config_.output_list(slot).marks_match({r, static_cast<std::size_t>(length)}, config_.format)) {
+    return reject(Is900Reject::bad_terminator);
+  }
   Is900DataEvent ev;
   ev.station = is900_station_id(slot);
   ev.sensor_index = config_.sensor_index(slot);

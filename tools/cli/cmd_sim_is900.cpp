@@ -28,6 +28,7 @@ struct SimIs900Args {
   bool once = false;
   bool no_offsets = false, no_noise = false;
   double arms_down_hold_s = 0.0;
+  int stations = 0;
 };
 
 int run_sim_is900(const SimIs900Args& a) {
@@ -47,6 +48,7 @@ int run_sim_is900(const SimIs900Args& a) {
   options.reboot_s = a.reboot_s;
   options.seed = a.seed;
   options.faults = emu::parse_faults(a.faults);
+  options.stations = a.stations;
   emu::Is900Emulator emulator(playback.frames, options);
 
   // Handlers before the link exists, so that a signal always ends in the link's removal.
@@ -63,7 +65,7 @@ int run_sim_is900(const SimIs900Args& a) {
               playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0" : "rest pose",
               a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
   std::printf("sim-is900: stations");
-  for (std::size_t i = 0; i < playback.sensor_names.size(); ++i) {
+  for (std::size_t i = 0; i < static_cast<std::size_t>(emulator.station_count()); ++i) {
     std::printf(" %zu=%s", i + 1, playback.sensor_names[i].c_str());
   }
   std::printf("; %d baud (%d bytes/s); reboot %.1f s; power-up: continuous ASCII, inches, list 2,4,1\n", a.baud,
@@ -106,6 +108,10 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
                   "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
                   "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--stations", a->stations,
+                  "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as stations 1-N; "
+                  "the others send nothing and read 0 in the l* reply (default: all 5; VRPN's driver handles 4)")
+      ->check(CLI::Range(1, 5));
   cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
   cmd->callback([a, &exit_status] {

@@ -43,6 +43,11 @@ Is900Emulator::Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOpti
     throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(kMaxSensors) + " sensors, not " +
                                 std::to_string(station_count_));
   }
+  if (options_.stations < 0 || options_.stations > station_count_) {
+    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(station_count_) + " stations (the clip's sensors), not " +
+                                std::to_string(options_.stations));
+  }
+  if (options_.stations > 0) station_count_ = options_.stations;
   if (options_.baud < 300) throw std::invalid_argument("IS-900 emulator: baud below 300");
   if (!(options_.update_rate_hz > 0.0) || !std::isfinite(options_.update_rate_hz)) {
     throw std::invalid_argument("IS-900 emulator: the update rate must be positive");

@@ -76,7 +76,7 @@ constexpr char is900_station_id(int slot) {
 /// Item codes of an output list (`O{n},i1,i2,...`) this implementation knows.
 enum class Is900Item : std::uint8_t {
   space = 0,             ///< one space character
-  crlf = 1,              ///< CR LF: must end every list, allowed nowhere else
+  crlf = 1,              ///< CR LF: usually last (a framing mark), allowed anywhere
   position = 2,          ///< x, y, z in the configured units
   euler = 4,             ///< yaw, pitch, roll in degrees, R = Rz(yaw) Ry(pitch) Rx(roll)
   quaternion = 11,       ///< w, x, y, z
@@ -127,7 +127,10 @@ struct Is900Format {
 /// this mode (16-bit items in ASCII).
 int is900_item_bytes(int code, const Is900Format& format);
 
-/// One station's output list: item codes in record order, ending with 1 (CR LF).
+/// One station's output list: item codes in record order. The box takes any list of items; the
+/// recommended lists end with 1 (CR LF), VRPN's driver ends its list with 0 (a space) instead.
+/// Records are framed by the list's length; its CR LF and space items are the marks a framer
+/// checks (a list with neither is checked by its values only).
 class Is900OutputList {
  public:
   /// The list `2,11,1` (position, quaternion, CR LF): the example of the protocol notes.
@@ -135,15 +138,24 @@ class Is900OutputList {
   /// The recommended list `2,11,21,40,1`: position, quaternion, timestamp, tracking status.
   static Is900OutputList recommended();
 
-  /// Sets the codes. Fails with invalid_argument (list unchanged) when a code is unknown, the
-  /// list is empty, does not end with 1, or has 1 elsewhere; capacity_exceeded beyond
-  /// kIs900MaxOutputItems codes.
+  /// Sets the codes, in any order, CR LF (1) and space (0) anywhere or nowhere. Fails with
+  /// invalid_argument (list unchanged) when a code is unknown or the list is empty;
+  /// capacity_exceeded beyond kIs900MaxOutputItems codes.
   [[nodiscard]] Result set(std::span<const int> codes);
 
   int size() const { return count_; }
   std::span<const std::uint8_t> codes() const { return {codes_.data(), static_cast<std::size_t>(count_)}; }
   /// True when the list contains code.
   bool contains(Is900Item item) const;
+  /// True when the last item is 1 (CR LF).
+  bool ends_with_crlf() const;
+  /// True when the list has a CR LF or a space item: something a framer can check.
+  bool has_marks() const;
+  /// True when record (at least record_bytes(format) bytes, from the leading `0`) holds CR LF
+  /// at every CR LF item, a blank at every space item (binary too: the box sends 0x20) and, in
+  /// ASCII, printable characters in every other item. False for a shorter record or a list
+  /// with no form in the mode.
+  bool marks_match(std::span<const std::uint8_t> record, const Is900Format& format) const;
 
   /// Record length in bytes (3 header bytes and every item); 0 when empty or when an item has
   /// no form in this mode.
@@ -294,7 +306,7 @@ class Is900EventSink {
 /// slides the parser forward one byte.
 enum class Is900Reject : std::uint8_t {
   bad_station,        ///< second byte is no station character
-  bad_terminator,     ///< no CR LF at the offset the output list gives
+  bad_terminator,     ///< no CR LF (or space) at an offset where the output list puts one
   bad_value,          ///< a float not finite, an ASCII field that does not parse, a value out of range
   bad_quaternion,     ///< quaternion norm not within the tolerance of 1
   bad_sync_bit,       ///< a 16-bit item's first byte lacks bit 7

@@ -86,6 +86,9 @@ struct Is900EmulatorOptions {
   std::vector<FaultSpec> faults;
   /// Tracking status item (40) of a tracked sample; 0 is sent for lost ones.
   std::uint8_t tracked_status = 255;
+  /// Stations the box has: the first `stations` sensors of the frames become stations 1, 2, ...
+  /// (0: one station per sensor). The others are absent: no records, `0` in the `l*` reply.
+  int stations = 0;
 };
 
 /// What the emulator did since construction.
@@ -112,8 +115,9 @@ struct Is900EmulatorStats {
 /// order as stations 1, 2, ... (at most kMaxSensors).
 class Is900Emulator {
  public:
-  /// Throws std::invalid_argument for no frames, a sensor count outside 1..kMaxSensors, a baud
-  /// below 300, a rate or reboot time not positive.
+  /// Throws std::invalid_argument for no frames, a sensor count outside 1..kMaxSensors, a
+  /// station count outside 0..sensor count, a baud below 300, a rate or reboot time not
+  /// positive.
   Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOptions options);
 
   /// Host bytes received at now_s (>= every earlier time). Commands take effect at now_s;
@@ -131,6 +135,7 @@ class Is900Emulator {
   const Is900BoxConfig& saved_config() const { return saved_; }
   const Is900EmulatorStats& stats() const { return stats_; }
   const Is900EmulatorOptions& options() const { return options_; }
+  /// Stations with a sensor (options.stations, or every sensor of the frames).
   int station_count() const { return station_count_; }
   std::size_t frame_count() const { return frames_.size(); }
   /// The clip frame update cycle k plays (k modulo the length when looping, the last one past
