@@ -106,7 +106,7 @@ sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS spar
 # here; the emulator is a host tool, so that test runs in the host builds only.
 sparsecap_add_test(test_is900_emulator SOURCES test_is900_emulator.cpp LIBS sparsecap_is900_emulator sparsecap_bake NEEDS_SHARED)
 if(NOT CMAKE_CROSSCOMPILING)
-  sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator NEEDS_SHARED)
+  sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator sparsecap::hal_is900 NEEDS_SHARED)
 endif()
 # The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends.
 sparsecap_add_test(test_hal_sources SOURCES test_hal_sources.cpp
@@ -124,9 +124,11 @@ if(NOT CMAKE_CROSSCOMPILING)
                              SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
   add_dependencies(test_run_daemon sparsecap sparsecap-tool)
   # One ctest test per case, so that ctest -j runs them side by side.
-  foreach(case accuracy arms_down faults kill)
+  foreach(case accuracy timing arms_down faults kill)
     if(case STREQUAL accuracy)
       set(filter "emulator -> sparsecap run*")
+    elseif(case STREQUAL timing)
+      set(filter "a take lasts as long as the stream*")
     elseif(case STREQUAL arms_down)
       set(filter "an arms-down hold before the T-pose*")
     elseif(case STREQUAL faults)
@@ -142,3 +144,5 @@ endif()
 sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
+# VMC as receivers apply it (EVMC4U: local rotations onto a +Z-facing T-pose humanoid).
+sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparsecap::live sparsecap_bvh NEEDS_SHARED)

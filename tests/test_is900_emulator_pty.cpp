@@ -16,6 +16,8 @@
 
 #include "is900_emulator_test_support.h"
 #include "is900_test_support.h"
+#include "sparsecap/hal/is900_source.h"
+#include "sparsecap/hal/serial_transport.h"
 #include "sparsecap/is900_emulator/pty_link.h"
 
 namespace sparsecap {
@@ -121,6 +123,52 @@ TEST_CASE("a driver on the pty link gets the configured stream at the expected r
     for (int n : per_station) CHECK(n >= static_cast<int>(50.0 * seconds * 0.9));
   }
   CHECK_FALSE(std::filesystem::exists(std::filesystem::symlink_status(link)));
+}
+
+TEST_CASE("the product's driver with VRPN's output list 2,11,21,0 (no CR LF) on 4 stations: frames, no resync") {
+  const std::filesystem::path link =
+      std::filesystem::temp_directory_path() / ("sparsecap-is900-vrpn-" + std::to_string(::getpid()));
+  emu::Is900EmulatorOptions options;
+  options.update_rate_hz = 60.0;
+  options.stations = 4;
+  emu::Is900Emulator emulator(test::is900_emulator_playback().frames, options);
+  std::atomic<bool> stop{false};
+  {
+    emu::PtyLink pty(link);
+    std::thread loop([&] { (void)emu::run_emulator_loop(emulator, pty, stop); });
+    hal::Is900SerialSourceConfig config;
+    const char stations[] = {'1', '2', '3', '4'};
+    REQUIRE(config.link.stations.set(stations) == Result::ok);
+    const int codes[] = {2, 11, 21, 0};
+    REQUIRE(config.link.output_list.set(codes) == Result::ok);
+    REQUIRE(config.serial.set_path(link.string()) == Result::ok);
+    hal::PosixTtyTransport transport;
+    hal::SteadyClock clock;
+    hal::Is900SerialSource source(config, transport, clock);
+    REQUIRE(source.open() == Result::ok);
+    REQUIRE(source.start() == Result::ok);
+    hal::SourceFrame frame;
+    int frames = 0, complete = 0;
+    const double end = clock.now_s() + 4.0;
+    while (clock.now_s() < end) {
+      if (source.read_frame(0.1, &frame) != Result::ok) continue;
+      ++frames;
+      bool all = frame.frame.sensor_count == 4;
+      for (int i = 0; i < frame.frame.sensor_count; ++i) all = all && frame.updated[static_cast<std::size_t>(i)];
+      complete += all ? 1 : 0;
+    }
+    const hal::SourceStats stats = source.stats();
+    source.close();
+    stop = true;
+    loop.join();
+    MESSAGE("driver, VRPN's list: " << frames << " frames (" << complete << " with all 4 stations), " << stats.records
+                                    << " records, resyncs " << stats.resyncs << ", rejected " << stats.rejected);
+    CHECK(source.state() == hal::SourceState::closed);
+    CHECK(frames > 60);
+    CHECK(complete >= frames - 1);
+    CHECK(stats.rejected == 0);
+    CHECK(stats.output_list_mismatches == 0);
+  }
 }
 
 }  // namespace sparsecap
