@@ -34,6 +34,6 @@ echo "demo: rate $(live_summary "$work/run.log" rate_hz) Hz (frame sets received
   "latency (receive -> VMC sent and recorded) mean $(live_summary "$work/run.log" latency_mean_ms) ms," \
   "max $(live_summary "$work/run.log" latency_max_ms) ms"
 echo "demo: VMC receiver (oscdump on UDP $port) got $(grep -c '/VMC/Ext/T' "$work/osc.log" || true) bundles," \
-  "$(grep -c '"Hips"' "$work/osc.log" || true) with a pose"
+  "$(grep -c '"Hips"' "$work/osc.log" || true) poses (a pose takes 2 bundles of at most 1,400 bytes)"
 "$build/tools/sparsecap-tool" take-accuracy --clip "$LIVE_CLIP" --take "$take"
 echo "demo: the take is $take ($(live_summary "$work/run.log" recorded) frames; open it in Blender or: $build/tools/sparsecap-tool bvh-info $take)"

@@ -86,15 +86,20 @@ std::int32_t arg_int(const lo_arg* a) {
 }
 
 int on_time(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
+  auto& frames = as_receiver(data)->frames;
+  const float t = arg_float(argv[0]);
+  ++as_receiver(data)->bundles;
+  if (!frames.empty() && frames.back().time_s == t) return 0;  // another bundle of the same frame
   VmcFrame f;
   f.received_s = now_s();
-  f.time_s = arg_float(argv[0]);
-  as_receiver(data)->frames.push_back(f);
+  f.time_s = t;
+  frames.push_back(f);
   return 0;
 }
 int on_ok(const char*, const char*, lo_arg** argv, int, lo_message, void* data) {
   auto& frames = as_receiver(data)->frames;
   if (!frames.empty()) {
+    frames.back().loaded = arg_int(argv[0]);
     frames.back().calibration_state = arg_int(argv[1]);
     frames.back().tracking = arg_int(argv[3]);
   }

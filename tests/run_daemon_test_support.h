@@ -32,13 +32,15 @@ double summary_value(const std::filesystem::path& log, const std::string& key);
 struct VmcFrame {
   double received_s = 0.0;  ///< now_s() at arrival
   float time_s = 0.0f;
+  int loaded = -1;  ///< /VMC/Ext/OK's first argument (of the frame's last bundle)
   int calibration_state = -1;
   int tracking = -1;
   /// Bone name -> parent-relative transform, converted back to our axes.
   std::map<std::string, Transform> bones;
 };
 
-/// A liblo server on a free UDP port collecting /VMC/Ext/* bundles.
+/// A liblo server on a free UDP port collecting /VMC/Ext/* bundles; bundles with the same T
+/// (a frame split over several datagrams) make one frame.
 class VmcReceiver {
  public:
   VmcReceiver();
@@ -49,6 +51,7 @@ class VmcReceiver {
   /// Receives until process pid exits (its wait status) or timeout_s passes (-1; then killed).
   int pump_until_exit(pid_t pid, double timeout_s);
   std::vector<VmcFrame> frames;
+  long bundles = 0;  ///< datagrams received
 
  private:
   void* server_ = nullptr;

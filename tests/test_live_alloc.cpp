@@ -190,7 +190,7 @@ TEST_CASE("the serial driver's read loop allocates nothing while streaming") {
 TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   const Skeleton skeleton = daz_skeleton();
   live::VmcSender vmc;
-  REQUIRE(vmc.init(skeleton, {}, "127.0.0.1", 39539 + (::getpid() % 1000) + 1) == "");
+  REQUIRE(vmc.init(skeleton, Pose::rest(skeleton), {}, "127.0.0.1", 39539 + (::getpid() % 1000) + 1) == "");
   CHECK(vmc.bone_count() == 5);  // hip, abdomen, chest, lThigh, lShin; lButtock folds in
   const std::string path =
       (std::filesystem::temp_directory_path() / ("sparsecap_live_alloc_" + std::to_string(::getpid()) + ".bvh")).string();

@@ -188,7 +188,7 @@ int run_capture_daemon(const RunConfig& config) {
     std::string host;
     int port = 0;
     (void)parse_host_port(config.vmc, &host, &port);
-    if (const std::string why = vmc.init(p.skeleton, config.vmc_bones, host, port); !why.empty()) return fail(why);
+    if (const std::string why = vmc.init(p.skeleton, p.tpose, config.vmc_bones, host, port); !why.empty()) return fail(why);
   }
   BvhRecorder recorder;
 
@@ -247,18 +247,17 @@ int run_capture_daemon(const RunConfig& config) {
           status.clear();
           std::printf("sparsecap run: calibrated at %.2f s (scale %.3f, offsets %.1f cm rms)\n", f.time_s - start_s, cal.scale,
                       100.0 * p.detector->quality().rms_offset_translation_m);
-          if (const std::string pivots = platform::describe_arms_down_hold(p.detector->quality()); !pivots.empty()) {
-            std::printf("sparsecap run: %s\n", pivots.c_str());
-          }
+          std::printf("sparsecap run: %s\n", platform::describe_arms_down_hold(p.detector->quality()).c_str());
           if (!config.record.empty()) {
-            // The take's frame time is the tracker rate measured over the calibration.
+            // The take's frame time starts as the tracker period measured over the calibration,
+            // unrounded; the recorder then keeps it at the period its own lines measure.
             const double span = f.time_s - first_calibration_frame_s;
             const double frames = static_cast<double>(frame.sequence - first_sequence);
-            const double rate = span > 0.0 && frames > 0.0 ? std::round(frames / span) : 60.0;
+            const double rate = span > 0.0 && frames > 0.0 ? frames / span : 60.0;
             if (const std::string why = recorder.open(config.record, p.skeleton, 1.0 / rate, config.record_sync_s); !why.empty()) {
               std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
             } else {
-              std::printf("sparsecap run: recording %s at %.0f Hz\n", config.record.c_str(), rate);
+              std::printf("sparsecap run: recording %s at %.2f Hz\n", config.record.c_str(), rate);
             }
           }
           std::fflush(stdout);
