@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "sparsecap/live/run_config.h"
+#include "sparsecap/platform/calibration_report.h"
 
 using namespace sparsecap;
 
@@ -113,4 +114,15 @@ TEST_CASE("the daemon's settings are checked before it starts") {
   CHECK_FALSE(live::parse_host_port("h:0", &host, &port));
   CHECK_FALSE(live::parse_host_port("h:70000", &host, &port));
   CHECK_FALSE(live::parse_host_port(":5", &host, &port));
+}
+
+TEST_CASE("the arms-down line the daemon prints at calibration: used, not used and why, or none seen") {
+  CalibrationQuality quality;
+  // No arms-down hold at all: still a line saying so (docs/run.md promises the why).
+  const std::string none = platform::describe_arms_down_hold(quality);
+  CHECK(none.rfind("arms-down hold not used: none was seen before the T-pose", 0) == 0);
+  quality.arms_down_note = "the left arm swung 12 deg (40 needed)";
+  CHECK(platform::describe_arms_down_hold(quality) == "arms-down hold not used: the left arm swung 12 deg (40 needed)");
+  quality.arm_pivots = 2;
+  CHECK(platform::describe_arms_down_hold(quality).rfind("arms-down hold: 2 shoulder pivots", 0) == 0);
 }

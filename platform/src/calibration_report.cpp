@@ -13,7 +13,8 @@ std::string describe_arms_down_hold(const CalibrationQuality& quality) {
     return line;
   }
   if (quality.arms_down_note[0] != '\0') return std::string("arms-down hold not used: ") + quality.arms_down_note;
-  return {};
+  return "arms-down hold not used: none was seen before the T-pose (stand still with the arms hanging for a second "
+         "first: the shoulders and the body scale are then measured)";
 }
 
 }  // namespace sparsecap::platform

@@ -9,7 +9,8 @@
 namespace sparsecap::platform {
 
 /// "arms-down hold: 2 shoulder pivots, swing 75.0 deg, off-axis 0.12 cm", or
-/// "arms-down hold not used: <why>", or "" when the calibration saw no arms-down hold.
+/// "arms-down hold not used: <why>", the why being "none was seen before the T-pose ..." when
+/// the calibration had no arms-down hold. Never empty.
 std::string describe_arms_down_hold(const CalibrationQuality& quality);
 
 }  // namespace sparsecap::platform
