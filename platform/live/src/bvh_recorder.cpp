@@ -50,12 +50,20 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
   close();
   mode_ = mode;
   if (skeleton.joint_count() < 1) return "the skeleton has no joints";
-  if (!(frame_time_s > 0.0) || !(sync_interval_s > 0.0)) return "frame time and sync interval must be positive";
+  if (!(frame_time_s > 0.0 && frame_time_s < 10.0) || !(sync_interval_s > 0.0)) {
+    return "the frame time must lie in (0, 10) s and the sync interval be positive";
+  }
   skeleton_ = &skeleton;
   sync_interval_s_ = sync_interval_s;
   frames_ = write_errors_ = syncs_ = 0;
   synced_frames_ = ~0ull;
   last_sync_s_ = -1.0;
+  initial_frame_time_s_ = frame_time_s;
+  {
+    std::lock_guard lock(timing_mutex_);
+    first_frame_s_ = last_frame_s_ = 0.0;
+    timed_frames_ = 0;
+  }
 
   // Depth-first order, children in index order (the skeleton's own order when it came from BVH).
   std::string header = "HIERARCHY\n";
@@ -87,8 +95,11 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
   header += "MOTION\nFrames: ";
   frames_field_offset_ = header.size();
   header += std::string(kFramesFieldWidth - 1, ' ') + "0\n";
+  // Fixed width (%.9f of a value below 10 s: 11 characters), rewritten in place by sync().
+  header += "Frame Time: ";
+  frame_time_field_offset_ = header.size();
   char frame_time[64];
-  std::snprintf(frame_time, sizeof frame_time, "Frame Time: %.9g\n", frame_time_s);
+  std::snprintf(frame_time, sizeof frame_time, "%.9f\n", frame_time_s);
   header += frame_time;
   // 16 bytes per value is more than the longest float to_chars writes plus the separator.
   line_.assign((order_.size() * 3 + 3) * 16 + 2, 0);
@@ -130,6 +141,12 @@ Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
     ++write_errors_;
     return Result::io_error;
   }
+  {
+    std::lock_guard lock(timing_mutex_);
+    if (timed_frames_ == 0) first_frame_s_ = now_s;
+    last_frame_s_ = now_s;
+    ++timed_frames_;
+  }
   ++frames_;
   if (mode_ == SyncMode::background) return Result::ok;
   if (last_sync_s_ < 0.0) last_sync_s_ = now_s;
@@ -149,7 +166,11 @@ Result BvhRecorder::sync() {
   if (synced_frames_ == frames) return Result::ok;
   char field[kFramesFieldWidth + 1];
   std::snprintf(field, sizeof field, "%*llu", kFramesFieldWidth, static_cast<unsigned long long>(frames));
+  char frame_time[32];
+  const int frame_time_width = std::snprintf(frame_time, sizeof frame_time, "%.9f", current_frame_time_s());
   if (::fdatasync(fd_) != 0 ||
+      ::pwrite(fd_, frame_time, static_cast<std::size_t>(frame_time_width), static_cast<off_t>(frame_time_field_offset_)) !=
+          frame_time_width ||
       ::pwrite(fd_, field, kFramesFieldWidth, static_cast<off_t>(frames_field_offset_)) != kFramesFieldWidth) {
     ++write_errors_;
     return Result::io_error;
@@ -157,6 +178,16 @@ Result BvhRecorder::sync() {
   synced_frames_ = frames;
   ++syncs_;
   return Result::ok;
+}
+
+double BvhRecorder::current_frame_time_s() const {
+  std::lock_guard lock(timing_mutex_);
+  const double span = last_frame_s_ - first_frame_s_;
+  // Within the field's width (below 10 s); the opening value until two frames measure one.
+  if (timed_frames_ < 2 || !(span > 0.0) || !(span / static_cast<double>(timed_frames_ - 1) < 10.0)) {
+    return initial_frame_time_s_;
+  }
+  return span / static_cast<double>(timed_frames_ - 1);
 }
 
 void BvhRecorder::close() {

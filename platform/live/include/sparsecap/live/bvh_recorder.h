@@ -6,7 +6,9 @@
 //     one write(): once write_frame() returns, the line survives the process being killed
 //     (kill -9, a crash);
 //   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
-//     in place with the count so far and the file is fdatasync'ed: a power cut loses at most the
+//     in place with the count so far, and the `Frame Time:` field (fixed width, %.9f) with the
+//     period the lines measure ((time of the last - time of the first) / (lines - 1), so that
+//     lines x frame time is the stream's duration), and the file is fdatasync'ed: a power cut loses at most the
 //     frames of the last interval, and leaves at most one incomplete last line. With
 //     SyncMode::background a thread of the recorder does this (an fdatasync can take hundreds of
 //     milliseconds on a busy SD card; the frame loop must not wait for it); with
@@ -45,12 +47,13 @@ class BvhRecorder {
   BvhRecorder& operator=(const BvhRecorder&) = delete;
 
   /// Creates (replaces) the file and writes the header of skeleton (which must outlive the
-  /// recorder) with the given frame time. Returns "" or why it failed (the file cannot be
-  /// created or written, frame time or interval not positive, no joints).
+  /// recorder) with the given frame time (replaced by the measured one from the second frame
+  /// on). Returns "" or why it failed (the file cannot be created or written, frame time not in
+  /// (0, 10) s, interval not positive, no joints).
   std::string open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s,
                    SyncMode mode = SyncMode::background);
-  /// Appends one frame (a pose of the skeleton) at monotonic time now_s, and syncs when the
-  /// interval has passed. io_error when the write failed (the frame is not counted; the take
+  /// Appends one frame (a pose of the skeleton) captured at monotonic time now_s (the times
+  /// give the frame time), and syncs when the interval has passed. io_error when the write failed (the frame is not counted; the take
   /// stays readable up to the previous frame), invalid_argument when not open.
   [[nodiscard]] Result write_frame(const Pose& pose, double now_s);
   /// Writes the count and syncs now. io_error when that failed.
@@ -62,6 +65,8 @@ class BvhRecorder {
   std::uint64_t frames_written() const { return frames_.load(); }
   std::uint64_t write_errors() const { return write_errors_.load(); }
   std::uint64_t syncs() const { return syncs_.load(); }
+  /// The frame time the header holds after the next sync: measured once two frames are written.
+  double current_frame_time_s() const;
 
  private:
   const Skeleton* skeleton_ = nullptr;
@@ -69,6 +74,11 @@ class BvhRecorder {
   std::vector<char> line_;         ///< one frame line
   int fd_ = -1;
   std::uint64_t frames_field_offset_ = 0;
+  std::uint64_t frame_time_field_offset_ = 0;
+  double initial_frame_time_s_ = 0.0;
+  mutable std::mutex timing_mutex_;  ///< the three below, written by write_frame, read by sync
+  double first_frame_s_ = 0.0, last_frame_s_ = 0.0;
+  std::uint64_t timed_frames_ = 0;
   double sync_interval_s_ = 0.5;
   double last_sync_s_ = -1.0;
   SyncMode mode_ = SyncMode::background;
