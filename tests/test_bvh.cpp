@@ -25,6 +25,7 @@
 #include "sparsecap/replay/bvh_take.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
+#include "sparsecap/tools/bvh_repair.h"
 #include "sparsecap/tools/clip_manifest.h"
 
 using namespace sparsecap;
@@ -654,6 +655,55 @@ TEST_CASE("a recording cut by power loss: strict by default, trusted lines on re
   // A bad value is an error even when trusting the lines.
   lines = replaced(19, "1 2 3 4 x 6 7 8 9");
   CHECK_FALSE(read_bvh(join(lines), trust).ok());
+}
+
+TEST_CASE("repair_bvh_take: the count of a cut take becomes its complete lines, in place or through a copy") {
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("sparsecap_repair_" + std::to_string(::getpid()) + ".bvh");
+  const auto write = [&](const std::string& text) { std::ofstream(path, std::ios::binary) << text; };
+  const auto contents = [&] {
+    std::ifstream in(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  std::vector<std::string> lines = kBaseLines;
+  // A recorder's take after kill -9 and a power cut: a fixed-width count lagging the lines,
+  // an incomplete last line.
+  lines[16] = "Frames:          1";
+  const std::string complete = join(lines) + "1 1 1 1 1 1 1 1 1\n";
+  write(complete + "2 2 2 2");
+  BvhRepairReport report;
+  REQUIRE_FALSE(repair_bvh_take(path, &report));
+  CHECK(report.changed);
+  CHECK(report.in_place);
+  CHECK(report.header_frame_count == 1);
+  CHECK(report.frame_lines == 3);
+  CHECK(report.dropped_tail_bytes == 7);
+  lines[16] = "Frames:          3";
+  CHECK(contents() == join(lines) + "1 1 1 1 1 1 1 1 1\n");
+  const BvhReadResult strict = read_bvh(contents());  // any reader now: the count is exact
+  REQUIRE_MESSAGE(strict.ok(), error_text(strict.error, "repaired"));
+  CHECK(strict.clip.frame_count == 3);
+  CHECK(strict.warnings.empty());
+  // Again: nothing to do.
+  REQUIRE_FALSE(repair_bvh_take(path, &report));
+  CHECK_FALSE(report.changed);
+  // A count too narrow for the lines (9 -> 10 frames): a copy renamed over the file, CRLF kept.
+  lines = kBaseLines;
+  lines[16] = "Frames: 9";
+  for (int i = 0; i < 8; ++i) lines.push_back("0 0 0 0 0 0 0 0 " + std::to_string(i));
+  write(join(lines, "\r\n"));
+  REQUIRE_FALSE(repair_bvh_take(path, &report));
+  CHECK_FALSE(report.in_place);
+  CHECK(report.frame_lines == 10);
+  lines[16] = "Frames: 10";
+  CHECK(contents() == join(lines, "\r\n"));
+  CHECK_FALSE(std::filesystem::exists(path.string() + ".repair-" + std::to_string(::getpid())));
+  // Not a BVH file: an error, the file untouched.
+  write("MOTION\nFrames: 1\n");
+  CHECK(repair_bvh_take(path, &report).has_value());
+  CHECK(contents() == "MOTION\nFrames: 1\n");
+  std::filesystem::remove(path);
+  CHECK(repair_bvh_take(path, &report).has_value());  // missing
 }
 
 TEST_CASE("frame options: rate override, dropping the T-pose, skipping leading frames") {

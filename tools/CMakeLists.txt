@@ -13,6 +13,7 @@ add_subdirectory(take_check)
 add_executable(sparsecap-tool
   cli/main.cpp
   cli/cmd_bvh_info.cpp
+  cli/cmd_repair_take.cpp
   cli/cmd_bake.cpp
   cli/cmd_eval.cpp
 )

@@ -272,8 +272,10 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     hasher.add(source.name, std::as_bytes(std::span<const char>(text.data(), text.size())));
     tools::BvhReadOptions read_options;
     read_options.fps_override = source.fps;
+    read_options.trust_frame_lines = true;  // a take cut by a crash reads by its complete lines
     const tools::BvhReadResult read = tools::read_bvh(text, read_options);
     if (!read.ok()) throw BakeError(read.error->format(source.name));
+    for (const std::string& warning : read.warnings) report.warnings.push_back(source.name + ": " + warning);
     const tools::BvhClip& clip = read.clip;
 
     Skeleton skeleton;

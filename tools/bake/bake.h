@@ -103,6 +103,9 @@ struct BakeReport {
   blob::GlobalModelRecord global_model{};
   double seconds_global_model = 0.0;
   tools::BlobBuildReport build{};
+  /// "CLIP: note" for every clip read with a note (a take whose Frames: count disagrees with
+  /// its complete frame lines is read by its lines, docs/run.md).
+  std::vector<std::string> warnings;
 };
 
 /// Bakes the sources into blob bytes; BakeError naming the clip on an unreadable or malformed

@@ -8,6 +8,7 @@ add_library(sparsecap_bvh STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_reader.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_writer.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_pose.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/bvh_repair.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/clip_manifest.cpp
 )
 target_include_directories(sparsecap_bvh PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

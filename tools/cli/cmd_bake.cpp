@@ -107,6 +107,7 @@ int run_bake(const BakeArgs& a) {
   const tools::BlobBytes bytes = bake::bake_database(sources, options, &report);
   tools::write_blob_file(a.output, bytes);
   const double total_s = std::chrono::duration<double>(Clock::now() - start).count();
+  for (const std::string& warning : report.warnings) std::fprintf(stderr, "bake: warning: %s\n", warning.c_str());
   if (!a.quiet) {
     for (const bake::BakeClipReport& c : report.clips) {
       if (c.dropped_head_frames > 0) {

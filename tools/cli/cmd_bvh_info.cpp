@@ -20,7 +20,8 @@ struct BvhInfoOptions {
   double fps = 0.0;
   std::string units;
   bool drop_tpose = false;
-  bool trust_frame_lines = false;
+  bool trust_frame_lines = true;
+  bool strict = false;
 };
 
 /// "Xp Yp Zp Zr Xr Yr": the channels, two letters each.
@@ -78,7 +79,7 @@ bool describe_file(const std::string& file, const BvhInfoOptions& options) {
   tools::BvhReadOptions read_options;
   read_options.fps_override = options.fps;
   read_options.drop_first_frame = options.drop_tpose;
-  read_options.trust_frame_lines = options.trust_frame_lines;
+  read_options.trust_frame_lines = options.trust_frame_lines && !options.strict;
   const tools::BvhReadResult read = tools::read_bvh_file(file, read_options);
   if (!read.ok()) {
     std::fprintf(stderr, "%s\n", read.error->format(file).c_str());
@@ -101,7 +102,14 @@ bool describe_file(const std::string& file, const BvhInfoOptions& options) {
   std::printf("  rate        %.6g fps (header %.6g fps), duration %.3f s\n", fps, header_fps,
               clip.frame_count * clip.frame_time_s);
   std::printf("  units       %.6g m per unit\n", static_cast<double>(metres_per_unit));
-  for (const std::string& warning : read.warnings) std::printf("  warning     %s\n", warning.c_str());
+  for (const std::string& warning : read.warnings) {
+    std::printf("  warning     %s\n", warning.c_str());
+    std::fprintf(stderr, "%s: warning: %s\n", file.c_str(), warning.c_str());
+  }
+  if (read.header_frame_count != clip.frame_count + clip.first_file_frame) {
+    std::fprintf(stderr, "%s: `sparsecap-tool repair-take %s` rewrites the count for other BVH readers\n", file.c_str(),
+                 file.c_str());
+  }
   if (!print_bounds(clip, metres_per_unit)) {
     std::fprintf(stderr, "%s: the hierarchy does not convert to a skeleton\n", file.c_str());
     return false;
@@ -133,7 +141,9 @@ void add_bvh_info_command(CLI::App& app, int& exit_status) {
       });
   command->add_flag("--drop-tpose", options->drop_tpose, "Drop file frame 0 (a T-pose added by the converter)");
   command->add_flag("--trust-frame-lines", options->trust_frame_lines,
-                    "Read the complete frame lines even when they disagree with Frames: (a cut recording)");
+                    "Read the complete frame lines even when they disagree with Frames: (a cut recording), with a "
+                    "warning; the default");
+  command->add_flag("--strict", options->strict, "Fail when the frame lines disagree with Frames: instead");
   command->callback([options, &exit_status] { exit_status = run_bvh_info(*options); });
 }
 

@@ -17,6 +17,7 @@ void add_sim_is900_command(CLI::App& app, int& exit_status);
 void add_bench_command(CLI::App& app, int& exit_status);
 void add_take_accuracy_command(CLI::App& app, int& exit_status);
 void add_synth_clip_command(CLI::App& app, int& exit_status);
+void add_repair_take_command(CLI::App& app, int& exit_status);
 
 /// Runs a subcommand's body: its exit status, or 1 after printing "sparsecap-tool NAME: what"
 /// when it throws.

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   sparsecap::cli::add_bench_command(app, exit_status);
   sparsecap::cli::add_take_accuracy_command(app, exit_status);
   sparsecap::cli::add_synth_clip_command(app, exit_status);
+  sparsecap::cli::add_repair_take_command(app, exit_status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
