@@ -145,9 +145,13 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(joints.bones.size() == 19);
   std::vector<take_check::PelvisFramePositions> vmc;
   std::vector<double> vmc_times;
+  double first_pose_s = -1.0, last_pose_s = -1.0;
   for (const test::VmcFrame& f : scene.receiver.frames) {
     take_check::PelvisFramePositions p;
+    CHECK(f.loaded == (f.bones.empty() ? 0 : 1));  // loaded: bones are being sent
     if (!f.bones.empty()) {
+      if (first_pose_s < 0.0) first_pose_s = f.received_s;
+      last_pose_s = f.received_s;
       CHECK(f.calibration_state == 3);
       REQUIRE(test::positions_of_vmc(joints, f, &p));
       vmc.push_back(p);
@@ -175,6 +179,12 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(take.ok());
   CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
   CHECK(take.clip.frame_count == recorded);
+  // The take lasts as long as the stream (the link-limited rate: "a take lasts as long ...").
+  const double stream_s = (last_pose_s - first_pose_s) * vmc.size() / (vmc.size() - 1.0);
+  const double take_s = take.clip.frame_count * take.clip.frame_time_s;
+  CHECK(std::abs(take_s / stream_s - 1.0) < 0.001);
+  // No "arms-down hold: ..." without a hold: the daemon says why it was not used.
+  CHECK(scene.logs().find("arms-down hold not used: none was seen") != std::string::npos);
   const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
   const std::vector<double> take_errors = take_check::track_clip_errors(clip, recorded_positions);
   MESSAGE("BVH take: " << take.clip.frame_count << " frames, median " << 100 * median(take_errors) << " cm");
@@ -186,6 +196,39 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
     for (std::size_t j = 0; j < vmc[i].size(); ++j) worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
   }
   CHECK(worst < 0.001);
+}
+
+TEST_CASE("a take lasts as long as the stream: the frame time is the measured period, not 1 / a whole rate") {
+  Scene scene("timing");
+  // A 120 Hz tracker on a saturated link: 5 records of 38 bytes a cycle, 11,520 bytes/s, so
+  // 60.63 Hz, which 1/round(rate) would write as 1/61 s (-0.6 %).
+  const auto [daemon, emulator] = scene.start_both(7.0, {"--rate", "120"});
+  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  std::vector<double> received;
+  for (const test::VmcFrame& f : scene.receiver.frames) {
+    if (!f.bones.empty()) received.push_back(f.received_s);
+  }
+  REQUIRE(received.size() > 120);
+  tools::BvhReadOptions options;
+  options.trust_frame_lines = true;
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take, options);
+  REQUIRE(take.ok());
+  CHECK(take.header_frame_count == take.clip.frame_count);
+  CHECK(static_cast<double>(received.size()) == doctest::Approx(take.clip.frame_count).epsilon(0.01));
+  // The stream as this test received it: n poses span (n - 1) periods.
+  const double n = static_cast<double>(received.size());
+  const double stream_s = (received.back() - received.front()) * n / (n - 1.0);
+  const double take_s = take.clip.frame_count * take.clip.frame_time_s;
+  MESSAGE("take " << take.clip.frame_count << " frames x " << take.clip.frame_time_s << " s (" << 1.0 / take.clip.frame_time_s
+                  << " Hz) = " << take_s << " s; stream " << received.size() << " poses in " << stream_s << " s ("
+                  << (n - 1.0) / (received.back() - received.front()) << " Hz): " << 100.0 * (take_s * n / take.clip.frame_count / stream_s - 1.0)
+                  << " % per frame");
+  // Per frame (the count may differ by a datagram the test missed): the period itself.
+  CHECK(std::abs(take.clip.frame_time_s * (n - 1.0) / (received.back() - received.front()) - 1.0) < 0.001);
 }
 
 TEST_CASE("an arms-down hold before the T-pose: the live calibration measures the shoulders and the body scale") {
@@ -283,6 +326,36 @@ TEST_CASE("kill -9 while recording: the BVH reader reads every frame written bef
   const tools::BvhReadResult cut_take = tools::read_bvh(cut, options);
   REQUIRE(cut_take.ok());
   CHECK(cut_take.clip.frame_count == complete_lines - 1);
+
+  // The tools read the cut take by its lines, with a warning (docs/run.md): bvh-info, bake.
+  const std::filesystem::path info_log = scene.dir / "bvh-info.log";
+  CHECK(test::wait_program(test::spawn_program({SPARSECAP_TOOL_PROGRAM, "bvh-info", scene.take.string()}, info_log), 30.0) == 0);
+  std::ifstream info_in(info_log);
+  const std::string info((std::istreambuf_iterator<char>(info_in)), std::istreambuf_iterator<char>());
+  INFO(info);
+  CHECK(info.find("frames      " + std::to_string(complete_lines) + " ") != std::string::npos);
+  CHECK(info.find("warning") != std::string::npos);
+  bake::BakeSource source;
+  source.name = "take";
+  source.file = scene.take;
+  source.metres_per_unit = 0.01f;
+  bake::BakeReport bake_report;
+  (void)bake::bake_database({source}, {}, &bake_report);
+  REQUIRE(bake_report.clips.size() == 1);
+  CHECK(bake_report.clips[0].source_frames == complete_lines);
+  REQUIRE_FALSE(bake_report.warnings.empty());
+  CHECK(bake_report.warnings[0].find("take: Frames: declares") != std::string::npos);
+  // repair-take rewrites the count in place: any BVH reader then reads every line.
+  if (take.header_frame_count != complete_lines) {
+    const std::filesystem::path repair_log = scene.dir / "repair.log";
+    CHECK(test::wait_program(test::spawn_program({SPARSECAP_TOOL_PROGRAM, "repair-take", scene.take.string()}, repair_log),
+                             30.0) == 0);
+    const tools::BvhReadResult strict = tools::read_bvh_file(scene.take);
+    REQUIRE(strict.ok());
+    CHECK(strict.clip.frame_count == complete_lines);
+    CHECK(strict.warnings.empty());
+    CHECK(std::filesystem::file_size(scene.take) == text.size());  // in place, nothing dropped (kill -9 cuts no line)
+  }
 }
 
 }  // namespace sparsecap
