@@ -102,6 +102,7 @@ Is900Config make_config(std::uint8_t selector) {
   require(config.add_station('1', Is900OutputList::recommended(), 0) == Result::ok);
   require(config.add_station('3', Is900OutputList::position_quaternion(), 1) == Result::ok);
   require(config.add_station('5', list_of({2, 1}), Is900Config::kNotMapped) == Result::ok);
+  require(config.add_station('2', list_of({2, 11, 21, 0}), 3) == Result::ok);  // VRPN's list: a space last, no CR LF
   if (config.format.mode == Is900Mode::binary) {
     require(config.add_station('B', list_of({18, 20, 22, 23, 1}), 2) == Result::ok);
   } else {

@@ -111,7 +111,7 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--stations", a->stations,
                   "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as stations 1-N; "
                   "the others send nothing and read 0 in the l* reply (default: all 5; VRPN's driver handles 4)")
-      ->check(CLI::Range(1, 5));
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
   cmd->callback([a, &exit_status] {
