@@ -144,5 +144,6 @@ endif()
 sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
+sparsecap_add_test(test_bvh_recorder SOURCES test_bvh_recorder.cpp LIBS sparsecap::live)
 # VMC as receivers apply it (EVMC4U: local rotations onto a +Z-facing T-pose humanoid).
 sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparsecap::live sparsecap_bvh NEEDS_SHARED)

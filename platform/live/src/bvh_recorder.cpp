@@ -61,8 +61,9 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
   initial_frame_time_s_ = frame_time_s;
   {
     std::lock_guard lock(timing_mutex_);
-    first_frame_s_ = last_frame_s_ = 0.0;
-    timed_frames_ = 0;
+    last_frame_s_ = -1.0;
+    interval_sum_s_ = 0.0;
+    intervals_ = 0;
   }
 
   // Depth-first order, children in index order (the skeleton's own order when it came from BVH).
@@ -143,9 +144,12 @@ Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
   }
   {
     std::lock_guard lock(timing_mutex_);
-    if (timed_frames_ == 0) first_frame_s_ = now_s;
+    const double dt = now_s - last_frame_s_;
+    if (last_frame_s_ >= 0.0 && dt > 0.0 && dt <= kMaxFrameGapS) {
+      interval_sum_s_ += dt;
+      ++intervals_;
+    }
     last_frame_s_ = now_s;
-    ++timed_frames_;
   }
   ++frames_;
   if (mode_ == SyncMode::background) return Result::ok;
@@ -182,12 +186,8 @@ Result BvhRecorder::sync() {
 
 double BvhRecorder::current_frame_time_s() const {
   std::lock_guard lock(timing_mutex_);
-  const double span = last_frame_s_ - first_frame_s_;
-  // Within the field's width (below 10 s); the opening value until two frames measure one.
-  if (timed_frames_ < 2 || !(span > 0.0) || !(span / static_cast<double>(timed_frames_ - 1) < 10.0)) {
-    return initial_frame_time_s_;
-  }
-  return span / static_cast<double>(timed_frames_ - 1);
+  // The opening value until two lines measure one.
+  return intervals_ > 0 ? interval_sum_s_ / static_cast<double>(intervals_) : initial_frame_time_s_;
 }
 
 void BvhRecorder::close() {

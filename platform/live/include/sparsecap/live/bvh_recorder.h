@@ -7,8 +7,9 @@
 //     (kill -9, a crash);
 //   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
 //     in place with the count so far, and the `Frame Time:` field (fixed width, %.9f) with the
-//     period the lines measure ((time of the last - time of the first) / (lines - 1), so that
-//     lines x frame time is the stream's duration), and the file is fdatasync'ed: a power cut loses at most the
+//     period the lines measure (the mean time between consecutive lines, gaps longer than
+//     kMaxFrameGapS left out: lines x frame time is the stream's duration without its link
+//     losses), and the file is fdatasync'ed: a power cut loses at most the
 //     frames of the last interval, and leaves at most one incomplete last line. With
 //     SyncMode::background a thread of the recorder does this (an fdatasync can take hundreds of
 //     milliseconds on a busy SD card; the frame loop must not wait for it); with
@@ -40,6 +41,9 @@ class BvhRecorder {
 
   /// Digits of the Frames: field: room for 10^10 - 1 frames (over a year at 240 Hz).
   static constexpr int kFramesFieldWidth = 10;
+  /// Longest time between two lines that counts towards the frame time; a longer one is a gap
+  /// (link loss, box reboot), which a BVH take cannot hold.
+  static constexpr double kMaxFrameGapS = 0.25;
 
   BvhRecorder() = default;
   ~BvhRecorder();
@@ -77,8 +81,9 @@ class BvhRecorder {
   std::uint64_t frame_time_field_offset_ = 0;
   double initial_frame_time_s_ = 0.0;
   mutable std::mutex timing_mutex_;  ///< the three below, written by write_frame, read by sync
-  double first_frame_s_ = 0.0, last_frame_s_ = 0.0;
-  std::uint64_t timed_frames_ = 0;
+  double last_frame_s_ = -1.0;       ///< time of the last line, < 0 before the first
+  double interval_sum_s_ = 0.0;      ///< sum of the times between lines, gaps left out
+  std::uint64_t intervals_ = 0;
   double sync_interval_s_ = 0.5;
   double last_sync_s_ = -1.0;
   SyncMode mode_ = SyncMode::background;
