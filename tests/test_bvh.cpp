@@ -644,6 +644,14 @@ TEST_CASE("a recording cut by power loss: strict by default, trusted lines on re
   REQUIRE(trusted.warnings.size() == 2);
   CHECK(trusted.warnings[0].find("line 22") != std::string::npos);
 
+  // A power cut inside a value ("-" of "-2"): the unterminated last line is dropped too.
+  const BvhReadResult mid_value = read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -", trust);
+  REQUIRE_MESSAGE(mid_value.ok(), error_text(mid_value.error, "cut mid-value"));
+  CHECK(mid_value.clip.frame_count == 3);
+  CHECK(mid_value.warnings[0].find("line 22") != std::string::npos);
+  CHECK_FALSE(read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -").ok());
+  CHECK_FALSE(read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -\n", trust).ok());  // a whole line with a bad value is not a cut
+
   // A count never updated (0) with frames after it.
   lines[16] = "Frames: 0";
   const BvhReadResult stale = read_bvh(join(lines), trust);

@@ -324,38 +324,51 @@ TEST_CASE("kill -9 while recording: the BVH reader reads every frame written bef
   // A cut in the middle of the last line (a power cut) loses that line only.
   const std::string cut = text.substr(0, text.size() - 17);
   const tools::BvhReadResult cut_take = tools::read_bvh(cut, options);
-  REQUIRE(cut_take.ok());
+  REQUIRE_MESSAGE(cut_take.ok(), (cut_take.ok() ? std::string() : cut_take.error->format("power cut")));
   CHECK(cut_take.clip.frame_count == complete_lines - 1);
 
-  // The tools read the cut take by its lines, with a warning (docs/run.md): bvh-info, bake.
-  const std::filesystem::path info_log = scene.dir / "bvh-info.log";
-  CHECK(test::wait_program(test::spawn_program({SPARSECAP_TOOL_PROGRAM, "bvh-info", scene.take.string()}, info_log), 30.0) == 0);
-  std::ifstream info_in(info_log);
-  const std::string info((std::istreambuf_iterator<char>(info_in)), std::istreambuf_iterator<char>());
+  // The tools read a cut take by its lines, with a warning (docs/run.md): bvh-info, bake. The
+  // power-cut copy always needs it (an incomplete last line); the killed take when its count
+  // lags (unless the kill fell right after a sync).
+  const std::filesystem::path power_cut = scene.dir / "power-cut.bvh";
+  std::ofstream(power_cut, std::ios::binary) << cut;
+  const auto tool_log = [&](const std::vector<std::string>& args, const std::string& name) {
+    const std::filesystem::path log = scene.dir / name;
+    std::vector<std::string> argv = {SPARSECAP_TOOL_PROGRAM};
+    argv.insert(argv.end(), args.begin(), args.end());
+    CHECK(test::wait_program(test::spawn_program(argv, log), 30.0) == 0);
+    std::ifstream log_in(log);
+    return std::string((std::istreambuf_iterator<char>(log_in)), std::istreambuf_iterator<char>());
+  };
+  const std::string info = tool_log({"bvh-info", scene.take.string()}, "bvh-info.log");
   INFO(info);
   CHECK(info.find("frames      " + std::to_string(complete_lines) + " ") != std::string::npos);
-  CHECK(info.find("warning") != std::string::npos);
+  CHECK((info.find("warning") != std::string::npos) == (take.header_frame_count != complete_lines));
+  const std::string cut_info = tool_log({"bvh-info", power_cut.string()}, "bvh-info-cut.log");
+  INFO(cut_info);
+  CHECK(cut_info.find("frames      " + std::to_string(complete_lines - 1) + " ") != std::string::npos);
+  CHECK(cut_info.find("warning") != std::string::npos);
   bake::BakeSource source;
   source.name = "take";
-  source.file = scene.take;
+  source.file = power_cut;
   source.metres_per_unit = 0.01f;
   bake::BakeReport bake_report;
   (void)bake::bake_database({source}, {}, &bake_report);
   REQUIRE(bake_report.clips.size() == 1);
-  CHECK(bake_report.clips[0].source_frames == complete_lines);
+  CHECK(bake_report.clips[0].source_frames == complete_lines - 1);
   REQUIRE_FALSE(bake_report.warnings.empty());
-  CHECK(bake_report.warnings[0].find("take: Frames: declares") != std::string::npos);
-  // repair-take rewrites the count in place: any BVH reader then reads every line.
-  if (take.header_frame_count != complete_lines) {
-    const std::filesystem::path repair_log = scene.dir / "repair.log";
-    CHECK(test::wait_program(test::spawn_program({SPARSECAP_TOOL_PROGRAM, "repair-take", scene.take.string()}, repair_log),
-                             30.0) == 0);
-    const tools::BvhReadResult strict = tools::read_bvh_file(scene.take);
+  CHECK(bake_report.warnings[0].find("take: dropped the incomplete last frame line") != std::string::npos);
+  // repair-take rewrites the count in place (and drops the incomplete line): any BVH reader
+  // then reads every complete line.
+  for (const std::filesystem::path& file : {scene.take, power_cut}) {
+    const std::string repair = tool_log({"repair-take", file.string()}, "repair.log");
+    INFO(repair);
+    const tools::BvhReadResult strict = tools::read_bvh_file(file);
     REQUIRE(strict.ok());
-    CHECK(strict.clip.frame_count == complete_lines);
     CHECK(strict.warnings.empty());
-    CHECK(std::filesystem::file_size(scene.take) == text.size());  // in place, nothing dropped (kill -9 cuts no line)
+    CHECK(strict.clip.frame_count == (file == power_cut ? complete_lines - 1 : complete_lines));
   }
+  CHECK(std::filesystem::file_size(scene.take) == text.size());  // in place, nothing dropped: kill -9 cuts no line
 }
 
 }  // namespace sparsecap

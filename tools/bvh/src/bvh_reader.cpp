@@ -379,6 +379,12 @@ class BvhParser {
       const bool terminated = end != std::string_view::npos;
       if (!terminated) end = text_.size();
       const std::string_view row = text_.substr(pos, end - pos);
+      if (options_.trust_frame_lines && !terminated && !row_is_complete_frame(row)) {
+        // A power cut can end the file inside a value ("-" of "-1.5"): the last line, without
+        // its LF, is dropped like any incomplete one.
+        result_.warnings.push_back("dropped the incomplete last frame line " + std::to_string(line) + " (cut short)");
+        break;
+      }
       const std::size_t before = clip_.motion.size();
       std::size_t values = 0;
       if (!parse_frame_line(row, line, frames, values)) return false;
@@ -423,6 +429,22 @@ class BvhParser {
 
   /// Appends the values of one line to the motion; out_values is how many it held. Fails on a
   /// word that is not a finite float or on more values than channels.
+  /// True when row is blank or holds exactly one frame of values that all parse.
+  bool row_is_complete_frame(std::string_view row) const {
+    std::size_t values = 0;
+    for (std::size_t i = 0;;) {
+      while (i < row.size() && is_blank(row[i])) ++i;
+      if (i == row.size()) break;
+      std::size_t end = i;
+      while (end < row.size() && !is_blank(row[end])) ++end;
+      float value = 0.0f;
+      if (detail::parse_float(row.substr(i, end - i), value) != NumberStatus::ok) return false;
+      ++values;
+      i = end;
+    }
+    return values == 0 || values == static_cast<std::size_t>(channel_count_);
+  }
+
   bool parse_frame_line(std::string_view row, int line, std::int64_t frame, std::size_t& out_values) {
     const auto columns = static_cast<std::size_t>(channel_count_);
     std::size_t values = 0;
