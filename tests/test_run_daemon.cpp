@@ -145,9 +145,13 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(joints.bones.size() == 19);
   std::vector<take_check::PelvisFramePositions> vmc;
   std::vector<double> vmc_times;
+  double first_pose_s = -1.0, last_pose_s = -1.0;
   for (const test::VmcFrame& f : scene.receiver.frames) {
     take_check::PelvisFramePositions p;
+    CHECK(f.loaded == (f.bones.empty() ? 0 : 1));  // loaded: bones are being sent
     if (!f.bones.empty()) {
+      if (first_pose_s < 0.0) first_pose_s = f.received_s;
+      last_pose_s = f.received_s;
       CHECK(f.calibration_state == 3);
       REQUIRE(test::positions_of_vmc(joints, f, &p));
       vmc.push_back(p);
@@ -178,6 +182,12 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(take.ok());
   CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
   CHECK(take.clip.frame_count == recorded);
+  // The take lasts as long as the stream (the link-limited rate: "a take lasts as long ...").
+  const double stream_s = (last_pose_s - first_pose_s) * vmc.size() / (vmc.size() - 1.0);
+  const double take_s = take.clip.frame_count * take.clip.frame_time_s;
+  CHECK(std::abs(take_s / stream_s - 1.0) < 0.001);
+  // No "arms-down hold: ..." without a hold: the daemon says why it was not used.
+  CHECK(scene.logs().find("arms-down hold not used: none was seen") != std::string::npos);
   const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
   // The take's motion frames, tracked on their own like the stream's (one take line per pose).
   const std::size_t take_motion_start = std::min(recorded_positions.size(), vmc.size() - motion.size());
@@ -193,6 +203,39 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
     for (std::size_t j = 0; j < vmc[i].size(); ++j) worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
   }
   CHECK(worst < 0.001);
+}
+
+TEST_CASE("a take lasts as long as the stream: the frame time is the measured period, not 1 / a whole rate") {
+  Scene scene("timing");
+  // A 120 Hz tracker on a saturated link: 5 records of 38 bytes a cycle, 11,520 bytes/s, so
+  // 60.63 Hz, which 1/round(rate) would write as 1/61 s (-0.6 %).
+  const auto [daemon, emulator] = scene.start_both(7.0, {"--rate", "120"});
+  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  std::vector<double> received;
+  for (const test::VmcFrame& f : scene.receiver.frames) {
+    if (!f.bones.empty()) received.push_back(f.received_s);
+  }
+  REQUIRE(received.size() > 120);
+  tools::BvhReadOptions options;
+  options.trust_frame_lines = true;
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take, options);
+  REQUIRE(take.ok());
+  CHECK(take.header_frame_count == take.clip.frame_count);
+  CHECK(static_cast<double>(received.size()) == doctest::Approx(take.clip.frame_count).epsilon(0.01));
+  // The stream as this test received it: n poses span (n - 1) periods.
+  const double n = static_cast<double>(received.size());
+  const double stream_s = (received.back() - received.front()) * n / (n - 1.0);
+  const double take_s = take.clip.frame_count * take.clip.frame_time_s;
+  MESSAGE("take " << take.clip.frame_count << " frames x " << take.clip.frame_time_s << " s (" << 1.0 / take.clip.frame_time_s
+                  << " Hz) = " << take_s << " s; stream " << received.size() << " poses in " << stream_s << " s ("
+                  << (n - 1.0) / (received.back() - received.front()) << " Hz): " << 100.0 * (take_s * n / take.clip.frame_count / stream_s - 1.0)
+                  << " % per frame");
+  // Per frame (the count may differ by a datagram the test missed): the period itself.
+  CHECK(std::abs(take.clip.frame_time_s * (n - 1.0) / (received.back() - received.front()) - 1.0) < 0.001);
 }
 
 TEST_CASE("an arms-down hold before the T-pose: the live calibration measures the shoulders and the body scale") {
@@ -288,8 +331,51 @@ TEST_CASE("kill -9 while recording: the BVH reader reads every frame written bef
   // A cut in the middle of the last line (a power cut) loses that line only.
   const std::string cut = text.substr(0, text.size() - 17);
   const tools::BvhReadResult cut_take = tools::read_bvh(cut, options);
-  REQUIRE(cut_take.ok());
+  REQUIRE_MESSAGE(cut_take.ok(), (cut_take.ok() ? std::string() : cut_take.error->format("power cut")));
   CHECK(cut_take.clip.frame_count == complete_lines - 1);
+
+  // The tools read a cut take by its lines, with a warning (docs/run.md): bvh-info, bake. The
+  // power-cut copy always needs it (an incomplete last line); the killed take when its count
+  // lags (unless the kill fell right after a sync).
+  const std::filesystem::path power_cut = scene.dir / "power-cut.bvh";
+  std::ofstream(power_cut, std::ios::binary) << cut;
+  const auto tool_log = [&](const std::vector<std::string>& args, const std::string& name) {
+    const std::filesystem::path log = scene.dir / name;
+    std::vector<std::string> argv = {SPARSECAP_TOOL_PROGRAM};
+    argv.insert(argv.end(), args.begin(), args.end());
+    CHECK(test::wait_program(test::spawn_program(argv, log), 30.0) == 0);
+    std::ifstream log_in(log);
+    return std::string((std::istreambuf_iterator<char>(log_in)), std::istreambuf_iterator<char>());
+  };
+  const std::string info = tool_log({"bvh-info", scene.take.string()}, "bvh-info.log");
+  INFO(info);
+  CHECK(info.find("frames      " + std::to_string(complete_lines) + " ") != std::string::npos);
+  CHECK((info.find("warning") != std::string::npos) == (take.header_frame_count != complete_lines));
+  const std::string cut_info = tool_log({"bvh-info", power_cut.string()}, "bvh-info-cut.log");
+  INFO(cut_info);
+  CHECK(cut_info.find("frames      " + std::to_string(complete_lines - 1) + " ") != std::string::npos);
+  CHECK(cut_info.find("warning") != std::string::npos);
+  bake::BakeSource source;
+  source.name = "take";
+  source.file = power_cut;
+  source.metres_per_unit = 0.01f;
+  bake::BakeReport bake_report;
+  (void)bake::bake_database({source}, {}, &bake_report);
+  REQUIRE(bake_report.clips.size() == 1);
+  CHECK(bake_report.clips[0].source_frames == complete_lines - 1);
+  REQUIRE_FALSE(bake_report.warnings.empty());
+  CHECK(bake_report.warnings[0].find("take: dropped the incomplete last frame line") != std::string::npos);
+  // repair-take rewrites the count in place (and drops the incomplete line): any BVH reader
+  // then reads every complete line.
+  for (const std::filesystem::path& file : {scene.take, power_cut}) {
+    const std::string repair = tool_log({"repair-take", file.string()}, "repair.log");
+    INFO(repair);
+    const tools::BvhReadResult strict = tools::read_bvh_file(file);
+    REQUIRE(strict.ok());
+    CHECK(strict.warnings.empty());
+    CHECK(strict.clip.frame_count == (file == power_cut ? complete_lines - 1 : complete_lines));
+  }
+  CHECK(std::filesystem::file_size(scene.take) == text.size());  // in place, nothing dropped: kill -9 cuts no line
 }
 
 }  // namespace sparsecap
