@@ -9,6 +9,7 @@ add_library(sparsecap_core STATIC
   src/sensor_set.cpp
   src/sensor_features.cpp
   src/sensor_filter.cpp
+  src/sample_gate.cpp
   src/reconstructor.cpp
   src/blob_hash.cpp
   src/blob_verify.cpp

@@ -9,15 +9,15 @@
 #            platform and the `sparsecap` program
 #   fuzz     clang libFuzzer targets, each run for a bounded time from the committed corpus
 # Usage: scripts/test.sh [CONFIG...]   (default: all of them, in that order)
-# Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 60) is
-# the time each fuzz target runs; BUILD_ROOT (default build/) holds the build trees.
+# Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 36: five
+# targets, the 3 minutes three targets had at 60 s) is the time each fuzz target runs; BUILD_ROOT (default build/) holds the build trees.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 configs=("$@")
 [ ${#configs[@]} -gt 0 ] || configs=(release asan aarch64 armhf fuzz)
 build_root=${BUILD_ROOT:-build}
-fuzz_seconds=${FUZZ_SECONDS:-60}
+fuzz_seconds=${FUZZ_SECONDS:-36}
 # One more job than cores: the compiles are memory-light and some time goes to I/O.
 jobs=$(( $(nproc) + 1 ))
 

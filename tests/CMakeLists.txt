@@ -89,8 +89,25 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_is900_parser_corpus COMMAND fuzz_is900_parser -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/is900)
+  #   build/tests/fuzz_recording_reader -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/recording
+  # The tracker recording reader (CSV) of `sparsecap replay`, and the conversion to frames.
+  add_executable(fuzz_recording_reader fuzz/fuzz_recording_reader.cpp ${PROJECT_SOURCE_DIR}/platform/replay/src/recording.cpp)
+  target_include_directories(fuzz_recording_reader PRIVATE ${PROJECT_SOURCE_DIR}/platform/replay/include)
+  target_link_libraries(fuzz_recording_reader PRIVATE sparsecap::core sparsecap::platform sparsecap_warnings)
+  target_compile_options(fuzz_recording_reader PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_recording_reader PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_recording_reader_corpus COMMAND fuzz_recording_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/recording)
+  #   build/tests/fuzz_toml_config -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/toml
+  # The show config (TOML) of `sparsecap run`.
+  add_executable(fuzz_toml_config fuzz/fuzz_toml_config.cpp ${PROJECT_SOURCE_DIR}/platform/live/src/run_config.cpp)
+  target_include_directories(fuzz_toml_config PRIVATE ${PROJECT_SOURCE_DIR}/platform/live/include)
+  target_link_libraries(fuzz_toml_config PRIVATE sparsecap::core sparsecap::platform tomlplusplus::tomlplusplus sparsecap_warnings)
+  target_compile_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_toml_config_corpus COMMAND fuzz_toml_config -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/toml)
   # Everything the fuzz step of scripts/test.sh builds.
-  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser)
+  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
+                                                   fuzz_toml_config)
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
@@ -124,21 +141,36 @@ if(NOT CMAKE_CROSSCOMPILING)
                              SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
   add_dependencies(test_run_daemon sparsecap sparsecap-tool)
   # One ctest test per case, so that ctest -j runs them side by side.
-  foreach(case accuracy arms_down faults kill)
+  foreach(case accuracy arms_down faults kill ulimit lost)
     if(case STREQUAL accuracy)
       set(filter "emulator -> sparsecap run*")
     elseif(case STREQUAL arms_down)
       set(filter "an arms-down hold before the T-pose*")
     elseif(case STREQUAL faults)
       set(filter "an emulator reboot*")
+    elseif(case STREQUAL ulimit)
+      set(filter "ulimit -f 100*")
+    elseif(case STREQUAL lost)
+      set(filter "a sensor lost before the T-pose*")
     else()
       set(filter "kill -9*")
     endif()
     add_test(NAME test_run_daemon_${case} COMMAND test_run_daemon "--test-case=${filter}")
     set_tests_properties(test_run_daemon_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
   endforeach()
+  # Both programs on bad input files and paths (no shared data needed: the golden blob).
+  add_executable(test_program_inputs test_program_inputs.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_program_inputs PRIVATE sparsecap_test_main sparsecap_take_check sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_program_inputs PRIVATE
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_program_inputs sparsecap sparsecap-tool)
+  add_test(NAME test_program_inputs COMMAND test_program_inputs)
+  set_tests_properties(test_program_inputs PROPERTIES TIMEOUT 120)
 endif()
 # The daemon's streaming path allocates nothing: parser, driver read loop, VMC send, BVH write.
 sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
+# Special and oversized input files, impossible samples, replay's step timing, and the recorder
+# on a full disk and at the file size limit (a tmpfs when run as root).
+sparsecap_add_test(test_file_faults SOURCES test_file_faults.cpp LIBS sparsecap_bvh sparsecap::replay sparsecap::live)

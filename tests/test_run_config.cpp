@@ -2,10 +2,12 @@
 // settings, and every kind of mistake reported with the file and line.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "sparsecap/live/run_config.h"
@@ -113,4 +115,64 @@ TEST_CASE("the daemon's settings are checked before it starts") {
   CHECK_FALSE(live::parse_host_port("h:0", &host, &port));
   CHECK_FALSE(live::parse_host_port("h:70000", &host, &port));
   CHECK_FALSE(live::parse_host_port(":5", &host, &port));
+}
+
+TEST_CASE("out-of-range values in a config file are reported with FILE:LINE") {
+  CHECK(load_error("baud", "[tracker]\nbaud = 12345\n") == ":2: baud 12345 is not an IS-900 rate (9600, 19200, 38400, 57600, 115200)");
+  CHECK(load_error("stations", "[tracker]\n\nstations = \"1,22,3\"\n").rfind(":3: stations '1,22,3'", 0) == 0);
+  CHECK(load_error("stations0", "[tracker]\nstations = \"1,0,3\"\n").rfind(":2: stations", 0) == 0);
+  CHECK(load_error("transport", "[tracker]\ntransport = \"usb\"\n") == ":2: transport must be auto, termios or libserialport, not 'usb'");
+  CHECK(load_error("method", "[reconstruction]\nmethod = \"magic\"\n").rfind(":2: unknown method 'magic'", 0) == 0);
+  CHECK(load_error("target", "[vmc]\ntarget = \"host\"\n").rfind(":2: the VMC target 'host' is not HOST:PORT", 0) == 0);
+  CHECK(load_error("vmcport", "[vmc]\ntarget = \"host:70000\"\n").rfind(":2: the VMC target", 0) == 0);
+  CHECK(load_error("emptytarget", "[vmc]\ntarget = \"\"\n").rfind(":2: 'target' must not be empty", 0) == 0);
+  CHECK(load_error("emptyport", "[tracker]\nport = \"\"\n") == ":2: 'port' must not be empty");
+  CHECK(load_error("emptydb", "\ndb = \"\"\n") == ":2: 'db' must not be empty");
+  CHECK(load_error("nanmark", "[reconstruction]\nmark = [nan, 0, 0, 0]\n").rfind(":2: 'mark' must be", 0) == 0);
+  CHECK(load_error("negscale", "[reconstruction]\nmark = [0, 0, 0, 0, -1]\n") == ":2: the mark's SCALE must be positive");
+  CHECK(load_error("bone", "[vmc.bones]\nhip = \"Hips\"\nlToe = \"LeftToez\"\n").rfind(":3: 'LeftToez' is not a Unity HumanBodyBones name", 0) == 0);
+  CHECK(load_error("dropbone", "[vmc.bones]\nlToe = \"\"\n") == "");
+}
+
+TEST_CASE("the bones' lines are kept for the daemon's check against the skeleton") {
+  const std::string path = write_config("bones", "[vmc.bones]\n\nnoSuchJoint = \"Hips\"\n");
+  live::RunConfig c;
+  REQUIRE(live::load_run_config(path, &c) == "");
+  REQUIRE(c.vmc_bone_sources.size() == 1);
+  CHECK(c.vmc_bone_sources[0] == path + ":3");
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("--config on a directory, /dev/zero or a FIFO is refused, not read as an empty table") {
+  live::RunConfig c;
+  const std::string dir = std::filesystem::temp_directory_path().string();
+  CHECK(live::load_run_config(dir, &c) == dir + ": is a directory: not read");
+  CHECK(live::load_run_config("/dev/zero", &c) == "/dev/zero: is a character device: not read");
+  const std::string fifo = dir + "/sparsecap_config_fifo_" + std::to_string(::getpid());
+  REQUIRE(::mkfifo(fifo.c_str(), 0644) == 0);
+  CHECK(live::load_run_config(fifo, &c) == fifo + ": is a FIFO: not read");
+  std::filesystem::remove(fifo);
+  const std::string big = write_config("big", std::string(2 << 20, '#'));
+  CHECK(live::load_run_config(big, &c).find("more than the limit of 1048576") != std::string::npos);
+  std::filesystem::remove(big);
+}
+
+TEST_CASE("command-line values get the same checks: a NaN mark, a negative scale, a bad baud") {
+  live::RunConfig c;
+  c.db = "db.blob";
+  c.port = "/dev/ttyUSB0";
+  c.mark = {std::nanf(""), 0, 0, 0};
+  CHECK(live::check_run_config(c) == "the mark's values must be finite numbers");
+  c.mark = {0, 0, 0, 0, -0.5f};
+  CHECK(live::check_run_config(c) == "the mark's SCALE must be positive");
+  c.mark = {0, 0, 0, 0, 1.1f};
+  CHECK(live::check_run_config(c) == "");
+  c.baud = 1200;
+  CHECK(live::check_run_config(c).rfind("baud 1200", 0) == 0);
+  c.baud = 115200;
+  c.stations = "1,2,,3";
+  CHECK(live::check_run_config(c).rfind("stations", 0) == 0);
+  c.stations = "1,2,3,4,5";
+  c.method = "nope";
+  CHECK(live::check_run_config(c).rfind("unknown method", 0) == 0);
 }

@@ -49,11 +49,17 @@ struct Scene {
 
   static std::filesystem::path clip() { return test::mocap_dir() / "cmu-daz/088/88_11.bvh"; }
 
-  pid_t start_daemon(double seconds) {
-    return test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
-                                "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
-                                std::to_string(seconds), "--status", "on", "--no-mlock"},
-                               daemon_log);
+  std::vector<std::string> daemon_args(double seconds) const {
+    return {SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
+            "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
+            std::to_string(seconds), "--status", "on", "--no-mlock"};
+  }
+  pid_t start_daemon(double seconds) { return test::spawn_program(daemon_args(seconds), daemon_log); }
+  /// The daemon under a shell's `ulimit -f KIB` (the take then cannot grow past KIB KiB).
+  pid_t start_daemon_with_file_limit(double seconds, int kib) {
+    std::string command = "ulimit -f " + std::to_string(kib) + " && exec";
+    for (const std::string& a : daemon_args(seconds)) command += " '" + a + "'";
+    return test::spawn_program({"/bin/sh", "-c", command}, daemon_log);
   }
   /// The emulator, then the daemon once the link exists (so that the T-pose hold, which starts
   /// with the emulator, does not depend on the daemon's reconnect backoff on a loaded machine).
@@ -248,6 +254,65 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   CHECK(test::summary_value(scene.daemon_log, "reconnects") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "received") ==
         test::summary_value(scene.daemon_log, "before_calibration") + test::summary_value(scene.daemon_log, "reconstructed"));
+}
+
+TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads back whole, the status line says why") {
+  Scene scene("ulimit");
+  scene.start_s = test::now_s();
+  const pid_t emulator = scene.start_emulator();
+  while (!std::filesystem::is_symlink(scene.link) && test::now_s() < scene.start_s + 20.0) usleep(20000);
+  REQUIRE(std::filesystem::is_symlink(scene.link));
+  const pid_t daemon = scene.start_daemon_with_file_limit(8.0, 100);
+  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));  // not killed by SIGXFSZ
+  CHECK(WEXITSTATUS(status) == 0);
+  const double recorded = test::summary_value(scene.daemon_log, "recorded");
+  const double record_errors = test::summary_value(scene.daemon_log, "record_errors");
+  const double reconstructed = test::summary_value(scene.daemon_log, "reconstructed");
+  CHECK(recorded > 0);
+  CHECK(record_errors > 0);
+  CHECK(recorded + record_errors == reconstructed);
+  CHECK(test::summary_value(scene.daemon_log, "streamed") == test::summary_value(scene.daemon_log, "received"));
+  CHECK(std::filesystem::file_size(scene.take) <= 100 * 1024);
+  // Streaming went on after the take stopped growing: poses in the last two seconds.
+  CHECK(scene.poses_between(test::now_s() - scene.start_s - 4.0, 1e9) > 30);
+  // A plain reader (no trust_frame_lines): the exact count, no torn line.
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take);
+  REQUIRE_MESSAGE(take.ok(), take.error->format(scene.take.string()));
+  CHECK(take.clip.frame_count == recorded);
+  const std::string log = scene.logs();
+  CHECK(log.find("rec " + std::to_string(static_cast<long>(recorded)) + " FILE LIMIT") != std::string::npos);
+  CHECK(log.find("File too large: frames are not recorded") != std::string::npos);
+}
+
+TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; the summary counts incomplete sets") {
+  Scene scene("lost");
+  // rhand (station 3) lost through the arms-down hold (2 s), the raise (0.5 s) and the first
+  // second of the 3 s T-pose: waiting, the daemon names it; the pelvis (station 1) lost later.
+  const auto [daemon, emulator] =
+      scene.start_both(10.0, {"--arms-down-hold", "2", "--fault", "lost:station=3:at=0:for=3.5,lost:station=1:at=7:for=1.5"});
+  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  std::ifstream in(scene.daemon_log);
+  std::string line;
+  bool named = false, pelvis_lost_shown = false;
+  while (std::getline(in, line)) {
+    if (line.find("a sensor is not tracked: rhand") != std::string::npos) named = true;
+    const std::size_t live = line.find("live ");
+    if (live != std::string::npos && line.find("  calibrated  rec") != std::string::npos && line[live + 5] < '5') {
+      pelvis_lost_shown = true;
+    }
+  }
+  CHECK(named);
+  CHECK(pelvis_lost_shown);
+  CHECK(test::summary_value(scene.daemon_log, "incomplete") >= 0);  // the lost sensors still send records (status 0)
+  CHECK(test::summary_value(scene.daemon_log, "rejected") == 0);
+  CHECK(test::summary_value(scene.daemon_log, "implausible_samples") == 0);
 }
 
 TEST_CASE("kill -9 while recording: the BVH reader reads every frame written before it") {

@@ -4,10 +4,12 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <exception>
 #include <string>
 #include <vector>
 
 #include "cmd_run.h"
+#include "sparsecap/live/run_config.h"
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
@@ -27,6 +29,10 @@ struct ReplayArgs {
 
 int replay(const ReplayArgs& a) {
   using namespace sparsecap;
+  if (const std::string why = live::check_mark(a.mark); !why.empty()) {
+    std::fprintf(stderr, "sparsecap replay: --mark: %s\n", why.c_str());
+    return 1;
+  }
   platform::Database db;
   BlobErrorDetail error;
   if (Result r = db.open(a.db.c_str(), {}, &error); failed(r)) {
@@ -49,6 +55,22 @@ int replay(const ReplayArgs& a) {
   const std::vector<int> mapping = replay::map_sensors(read.recording, set);
   std::uint32_t present = 0;
   for (std::size_t i = 0; i < mapping.size(); ++i) present |= mapping[i] >= 0 ? 1u << i : 0u;
+  // Name what does not match: a recording sensor the set lacks (a typo such as 'rhnd') and a
+  // set sensor the recording lacks (untracked throughout).
+  std::string set_names;
+  for (int i = 0; i < set.count; ++i) set_names += std::string(i > 0 ? ", " : "") + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
+  for (const std::string& name : read.recording.sensors) {
+    if (set.find(name) < 0) {
+      std::fprintf(stderr, "sparsecap replay: %s: warning: sensor '%s' is not in the database's set (%s); its rows are ignored\n",
+                   a.sensors.c_str(), name.c_str(), set_names.c_str());
+    }
+  }
+  for (std::size_t i = 0; i < mapping.size(); ++i) {
+    if (mapping[i] < 0 && i > 0) {
+      std::fprintf(stderr, "sparsecap replay: %s: warning: no rows for sensor '%s': it is not tracked in any step\n",
+                   a.sensors.c_str(), set.sensors[i].name_view().data());
+    }
+  }
   if ((present & 1u) == 0) {
     std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n", a.sensors.c_str(),
                  set.sensors[0].name_view().data());
@@ -56,10 +78,6 @@ int replay(const ReplayArgs& a) {
   }
   TPoseDetectorOptions detector;
   if (!a.mark.empty()) {
-    if (a.mark.size() != 4 && a.mark.size() != 5) {
-      std::fprintf(stderr, "sparsecap replay: --mark takes YAW_DEG,X,Y,Z[,SCALE]\n");
-      return 1;
-    }
     detector.use_mark = true;
     detector.mark.facing_yaw_rad = degrees_to_radians(a.mark[0]);
     detector.mark.translation = Vec3(a.mark[1], a.mark[2], a.mark[3]);
@@ -67,7 +85,8 @@ int replay(const ReplayArgs& a) {
     detector.calibration.center_tpose_horizontally = true;
   }
   std::string why;
-  const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set), &why, detector);
+  std::uint64_t rejected = 0;
+  const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set, &rejected), &why, detector);
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
@@ -94,16 +113,24 @@ int replay(const ReplayArgs& a) {
   std::vector<Pose> poses;
   poses.reserve(session->frames.size());
   ReconstructedFrame out;
+  std::uint64_t failures = 0;
   for (const SensorFrame& frame : session->frames) {
     if (reconstructor.step(frame, &out) != Result::ok) {
-      std::fprintf(stderr, "sparsecap replay: reconstruction failed at t = %.4f s\n", frame.time_s);
-      return 1;
+      // The take stays whole: the step holds the previous pose, and is counted.
+      if (poses.empty()) {
+        std::fprintf(stderr, "sparsecap replay: %s: reconstruction failed at t = %.4f s\n", a.sensors.c_str(), frame.time_s);
+        return 1;
+      }
+      ++failures;
+      poses.push_back(poses.back());
+      continue;
     }
     poses.push_back(out.pose);
   }
   const auto& steps = read.recording.steps;
-  const double duration = steps.back().time_s - steps.front().time_s;
-  const double frame_time = steps.size() > 1 ? duration / static_cast<double>(steps.size() - 1) : 1.0 / 60.0;
+  // The frame time is the median step: a pause in the recording (a gap) does not change it.
+  const replay::StepTiming timing = replay::step_timing(read.recording);
+  const double frame_time = timing.median_step_s > 0.0 ? timing.median_step_s : 1.0 / 60.0;
   if (const auto e = replay::write_bvh_take(a.out, skeleton, frame_time, poses)) {
     std::fprintf(stderr, "sparsecap replay: %s\n", e->format(a.out).c_str());
     return 1;
@@ -114,6 +141,15 @@ int replay(const ReplayArgs& a) {
   if (const std::string pivots = platform::describe_arms_down_hold(session->quality); !pivots.empty()) {
     std::printf("replay: %s\n", pivots.c_str());
   }
+  if (timing.gaps > 0) {
+    std::printf("replay: %d gaps (steps longer than %.0fx the median %.4f s), the longest %.3f s ending at t = %.3f s; "
+                "the take plays them at the frame time\n",
+                timing.gaps, replay::StepTiming::kGapFactor, timing.median_step_s, timing.longest_step_s, timing.longest_step_end_s);
+  }
+  std::printf("replay: summary: steps=%zu frame_time_s=%.9g gaps=%d longest_step_s=%.6g rejected_samples=%llu "
+              "reconstruct_failures=%llu\n",
+              steps.size(), frame_time, timing.gaps, timing.longest_step_s, static_cast<unsigned long long>(rejected),
+              static_cast<unsigned long long>(failures));
   return 0;
 }
 
@@ -141,10 +177,18 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
   cmd->callback([a, &exit_status] { exit_status = replay(*a); });
+  // No exception leaves main: the readers report FILE: reason themselves; anything else is
+  // reported here, never an abort.
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "sparsecap: %s\n", e.what());
+    return 1;
+  } catch (...) {
+    std::fprintf(stderr, "sparsecap: unexpected error\n");
+    return 1;
   }
   return exit_status;
 }

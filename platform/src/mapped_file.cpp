@@ -1,5 +1,7 @@
 #include "sparsecap/platform/mapped_file.h"
 
+#include "sparsecap/platform/text_file.h"
+
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -64,28 +66,23 @@ Result MappedFile::open(const char* path, const MapOptions& options) {
   close();
   set_error(0);
   if (path == nullptr) return Result::invalid_argument;
-  const int fd = ::open(path, O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
-    set_error(errno);
+  // The shared input check (text_file.h): a regular file, never a FIFO, a device or a folder.
+  const InputFile input = open_input_file(path, std::numeric_limits<std::uint64_t>::max());
+  if (input.fd < 0) {
+    set_error(input.error_number != 0 ? input.error_number : EINVAL);
+    if (input.refusal != nullptr) {
+      std::strncpy(message_.data(), input.refusal, message_.size() - 1);
+      message_[message_.size() - 1] = '\0';
+    }
     return Result::io_error;
   }
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) {
-    set_error(errno);
-    ::close(fd);
-    return Result::io_error;
-  }
-  if (!S_ISREG(st.st_mode)) {
-    set_error(EINVAL);
-    ::close(fd);
-    return Result::io_error;
-  }
-  if (static_cast<std::uintmax_t>(st.st_size) > std::numeric_limits<std::size_t>::max()) {
+  const int fd = input.fd;
+  if (input.size > std::numeric_limits<std::size_t>::max()) {
     set_error(EFBIG);
     ::close(fd);
     return Result::capacity_exceeded;
   }
-  const auto size = static_cast<std::size_t>(st.st_size);
+  const auto size = static_cast<std::size_t>(input.size);
   if (size == 0) {
     ::close(fd);
     open_ = true;

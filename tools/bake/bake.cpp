@@ -1,5 +1,7 @@
 #include "bake.h"
 
+#include "sparsecap/platform/text_file.h"
+
 #include <fnmatch.h>
 
 #include <algorithm>
@@ -266,9 +268,10 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   for (std::size_t source_index = 0; source_index < sources.size(); ++source_index) {
     const BakeSource& source = sources[source_index];
     const auto t0 = Clock::now();
-    std::ifstream in(source.file, std::ios::binary);
-    if (!in) throw BakeError(source.name + ": cannot open " + source.file.string());
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string text;
+    if (const std::optional<tools::TextError> e = platform::read_text_file(source.file, text)) {
+      throw BakeError(source.file.string() + ": " + e->message);
+    }
     hasher.add(source.name, std::as_bytes(std::span<const char>(text.data(), text.size())));
     tools::BvhReadOptions read_options;
     read_options.fps_override = source.fps;

@@ -102,7 +102,7 @@ int run_inspect(const InspectArgs& a) {
   platform::MappedFile file;
   const Result mapped = file.open(a.path.c_str());
   if (failed(mapped)) {
-    std::fprintf(stderr, "sparsecap-tool inspect: %s: %s (%s)\n", a.path.c_str(), describe(mapped), file.error_message());
+    std::fprintf(stderr, "sparsecap-tool inspect: %s: %s\n", a.path.c_str(), file.error_message());
     return 1;
   }
   const std::span<const std::byte> bytes = file.bytes();

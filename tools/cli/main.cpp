@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "sparsecap-tool: %s\n", e.what());
     return 1;
+  } catch (...) {
+    std::fprintf(stderr, "sparsecap-tool: unexpected error\n");
+    return 1;
   }
   return exit_status;
 }

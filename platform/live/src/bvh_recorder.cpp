@@ -9,6 +9,7 @@
 #include <functional>
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace sparsecap::live {
@@ -25,6 +26,21 @@ bool write_all(int fd, const char* data, std::size_t size) {
     size -= static_cast<std::size_t>(n);
   }
   return true;
+}
+
+/// Writes all of data at offset; 0, or the errno of the failure (ENOSPC when the kernel wrote
+/// nothing and said nothing).
+int write_all_at(int fd, const char* data, std::size_t size, std::uint64_t offset) {
+  while (size > 0) {
+    const ssize_t n = ::pwrite(fd, data, size, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return errno != 0 ? errno : EIO;
+    if (n == 0) return ENOSPC;
+    data += n;
+    size -= static_cast<std::size_t>(n);
+    offset += static_cast<std::uint64_t>(n);
+  }
+  return 0;
 }
 
 void append_vec(std::string& out, const Vec3& v) {
@@ -53,7 +69,9 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
   if (!(frame_time_s > 0.0) || !(sync_interval_s > 0.0)) return "frame time and sync interval must be positive";
   skeleton_ = &skeleton;
   sync_interval_s_ = sync_interval_s;
-  frames_ = write_errors_ = syncs_ = 0;
+  frames_ = write_errors_ = syncs_ = frames_lost_ = 0;
+  failing_ = false;
+  last_errno_ = 0;
   synced_frames_ = ~0ull;
   last_sync_s_ = -1.0;
 
@@ -101,6 +119,7 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
     fd_ = -1;
     return why;
   }
+  end_ = header.size();
   if (mode_ == SyncMode::background) {
     stop_ = false;
     sync_thread_ = std::thread([this] {
@@ -126,10 +145,19 @@ Result BvhRecorder::write_frame(const Pose& pose, double now_s) {
     for (int a = 0; a < 3; ++a) at = put_value(at, end, std::isfinite(angles[a]) ? angles[a] : 0.0f, ' ');
   }
   at[-1] = '\n';
-  if (!write_all(fd_, line_.data(), static_cast<std::size_t>(at - line_.data()))) {
+  const auto size = static_cast<std::size_t>(at - line_.data());
+  if (const int error = write_all_at(fd_, line_.data(), size, end_); error != 0) {
+    // Never a torn line: cut the file back to the last whole one (shrinking needs no space).
+    // Should that fail too, the next write at end_ covers the part, and close() cuts again.
+    (void)::ftruncate(fd_, static_cast<off_t>(end_));
+    last_errno_.store(error, std::memory_order_relaxed);
+    failing_.store(true, std::memory_order_relaxed);
+    ++frames_lost_;
     ++write_errors_;
     return Result::io_error;
   }
+  end_ += size;
+  failing_.store(false, std::memory_order_relaxed);
   ++frames_;
   if (mode_ == SyncMode::background) return Result::ok;
   if (last_sync_s_ < 0.0) last_sync_s_ = now_s;
@@ -169,10 +197,35 @@ void BvhRecorder::close() {
     sync_thread_.join();
   }
   if (fd_ < 0) return;
+  (void)::ftruncate(fd_, static_cast<off_t>(end_));  // no partial line, whatever happened
   (void)sync();
   (void)::fdatasync(fd_);  // the final count
   ::close(fd_);
   fd_ = -1;
+}
+
+std::string BvhRecorder::check_path(const std::string& path) {
+  if (path.empty()) return "no take path";
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) {
+    if (!S_ISREG(st.st_mode)) {
+      const char* what = S_ISDIR(st.st_mode)    ? "is a directory"
+                         : S_ISCHR(st.st_mode)  ? "is a character device"
+                         : S_ISBLK(st.st_mode)  ? "is a block device"
+                         : S_ISFIFO(st.st_mode) ? "is a FIFO"
+                                                : "is not a regular file";
+      return path + ": " + what + " (a take must be a regular file)";
+    }
+    if (::access(path.c_str(), W_OK) != 0) return path + ": " + std::strerror(errno);
+    return "";
+  }
+  if (errno != ENOENT) return path + ": " + std::strerror(errno);
+  const std::size_t slash = path.rfind('/');
+  const std::string folder = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  if (::stat(folder.c_str(), &st) != 0) return path + ": folder " + folder + ": " + std::strerror(errno);
+  if (!S_ISDIR(st.st_mode)) return path + ": " + folder + " is not a directory";
+  if (::access(folder.c_str(), W_OK | X_OK) != 0) return path + ": folder " + folder + ": " + std::strerror(errno);
+  return "";
 }
 
 }  // namespace sparsecap::live

@@ -11,9 +11,12 @@
 #include <memory>
 #include <vector>
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "sparsecap/core/reconstructor.h"
+#include "sparsecap/core/sample_gate.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/hal/is900_source.h"
@@ -107,6 +110,29 @@ std::string start_pipeline(const RunConfig& config, const BlobView& blob, Pipeli
   return "";
 }
 
+/// Why the tracker port cannot be used, as far as the daemon can tell by looking at it: into out
+/// (empty when the device opens as a terminal). No allocation (the frame loop calls it when the
+/// source's error changes).
+void describe_port_problem(const char* port, char* out, std::size_t size) {
+  struct stat st {};
+  out[0] = '\0';
+  if (::stat(port, &st) != 0) {
+    std::snprintf(out, size, "%s", std::strerror(errno));
+    return;
+  }
+  if (!S_ISCHR(st.st_mode)) {
+    std::snprintf(out, size, "%s", "not a character device (a serial port or a pty)");
+    return;
+  }
+  const int fd = ::open(port, O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    std::snprintf(out, size, "%s", std::strerror(errno));
+    return;
+  }
+  if (::isatty(fd) == 0) std::snprintf(out, size, "%s", "not a terminal (a serial port or a pty)");
+  ::close(fd);
+}
+
 VmcCalibrationState vmc_state(TPoseState s) {
   switch (s) {
     case TPoseState::kWaiting: return VmcCalibrationState::waiting;
@@ -122,14 +148,15 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
   std::printf(
       "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
       "reconstruct_failures=%llu streamed=%llu streamed_poses=%llu stream_errors=%llu recorded=%llu record_errors=%llu "
-      "latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
+      "rejected=%llu incomplete=%llu implausible_samples=%llu latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
       seconds, c.received > 1 && span > 0.0 ? static_cast<double>(c.received - 1) / span : 0.0,
       static_cast<unsigned long long>(c.received), static_cast<unsigned long long>(c.superseded),
       static_cast<unsigned long long>(c.before_calibration), static_cast<unsigned long long>(c.reconstructed),
       static_cast<unsigned long long>(c.reconstruct_failures), static_cast<unsigned long long>(c.streamed),
       static_cast<unsigned long long>(c.streamed_poses), static_cast<unsigned long long>(c.stream_errors),
       static_cast<unsigned long long>(c.recorded), static_cast<unsigned long long>(c.record_errors),
-      processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0, 1e3 * c.latency_max_s,
+      static_cast<unsigned long long>(c.rejected), static_cast<unsigned long long>(c.incomplete),
+      static_cast<unsigned long long>(c.implausible_samples), processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0, 1e3 * c.latency_max_s,
       static_cast<unsigned long long>(c.bringups), static_cast<unsigned long long>(c.reconnects),
       static_cast<unsigned long long>(c.watchdog_resets), vmc ? "on" : "off", record ? "on" : "off");
   std::fflush(stdout);
@@ -145,6 +172,11 @@ int run_capture_daemon(const RunConfig& config) {
     return 1;
   };
   if (const std::string why = check_run_config(config); !why.empty()) return fail(why);
+  // The take's path before anything else: a missing folder, /dev/full or a directory is
+  // refused now, not found out at calibration.
+  if (!config.record.empty()) {
+    if (const std::string why = BvhRecorder::check_path(config.record); !why.empty()) return fail("--record " + why);
+  }
 
   // Signals first, so that a stop during start-up still ends cleanly.
   g_stop.store(false);
@@ -154,6 +186,9 @@ int run_capture_daemon(const RunConfig& config) {
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+  // A file size limit (ulimit -f) makes a write fail with EFBIG, which the recorder handles like
+  // a full disk, instead of killing the daemon.
+  std::signal(SIGXFSZ, SIG_IGN);
 
   platform::Database db;
   BlobErrorDetail blob_error;
@@ -184,6 +219,13 @@ int run_capture_daemon(const RunConfig& config) {
   if (source.open() != Result::ok || source.start() != Result::ok) return fail(std::string("tracker source: ") + source.last_error());
 
   VmcSender vmc;
+  for (std::size_t i = 0; i < config.vmc_bones.size(); ++i) {
+    const std::string& joint = config.vmc_bones[i].first;
+    if (p.skeleton.find(joint) == kNoJoint) {
+      const std::string where = i < config.vmc_bone_sources.size() ? config.vmc_bone_sources[i] + ": " : "";
+      return fail(where + "[vmc.bones]: joint '" + joint + "' is not in the database's skeleton (" + config.db + ")");
+    }
+  }
   if (!config.vmc.empty()) {
     std::string host;
     int port = 0;
@@ -206,6 +248,7 @@ int run_capture_daemon(const RunConfig& config) {
   const bool draw_status = config.status == StatusMode::always ||
                            (config.status == StatusMode::automatic && (::isatty(1) != 0 || ::isatty(2) != 0));
   StatusLine status(draw_status, ::isatty(2) != 0);
+  status.set_sensor_set(&p.set);
   std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n", config.db.c_str(),
               p.set.count, config.port.c_str(), config.baud, config.stations.c_str(), method_name(p.reconstructor.config().method),
               config.vmc.empty() ? "off" : config.vmc.c_str(), config.record.empty() ? "off" : config.record.c_str());
@@ -220,6 +263,10 @@ int run_capture_daemon(const RunConfig& config) {
   double first_calibration_frame_s = -1.0;
   std::uint64_t first_sequence = 0;
   bool calibrated = false;
+  SampleGate gate;                  // the plausibility check replay uses too
+  const char* port_error = "";      // the source's last error, reported once per change
+  std::array<char, 160> port_problem{};
+  bool record_failing = false;
   while (!g_stop.load(std::memory_order_relaxed)) {
     const double now = clock.now_s();
     if (config.seconds > 0.0 && now - start_s >= config.seconds) break;
@@ -229,7 +276,20 @@ int run_capture_daemon(const RunConfig& config) {
     c.reconnects = s.reconnects;
     c.watchdog_resets = s.watchdog_resets;
     c.bringups = s.bringups;
+    c.rejected = s.rejected;
+    c.incomplete = s.frames_incomplete;
+    if (source.state() == hal::SourceState::disconnected && source.last_error() != port_error && source.last_error()[0] != '\0') {
+      // Why the port is unusable, on stderr whatever the status line (--status off included).
+      port_error = source.last_error();
+      describe_port_problem(config.port.c_str(), port_problem.data(), port_problem.size());
+      status.clear();
+      std::fprintf(stderr, "sparsecap run: tracker %s: %s%s%s (retrying)\n", config.port.c_str(), port_error,
+                   port_problem[0] != '\0' ? ": " : "", port_problem.data());
+    } else if (source.state() == hal::SourceState::streaming) {
+      port_error = "";
+    }
     if (r == Result::ok) {
+      c.implausible_samples += static_cast<std::uint64_t>(gate.apply(&frame.frame));
       const TrackerFrame& f = frame.frame;
       if (c.received++ == 0) c.first_frame_s = f.time_s;
       c.last_frame_s = f.time_s;
@@ -287,14 +347,33 @@ int run_capture_daemon(const RunConfig& config) {
           ++c.stream_errors;
         }
       }
-      if (sent_pose && recorder.is_open()) {
-        if (recorder.write_frame(out.pose, f.time_s) == Result::ok) ++c.recorded;
+      if (sent_pose && !config.record.empty()) {
+        // Every reconstructed frame is recorded or counted as a record error (a take that did
+        // not open included): recorded + record_errors = reconstructed.
+        if (recorder.is_open() && recorder.write_frame(out.pose, f.time_s) == Result::ok) ++c.recorded;
         else ++c.record_errors;
+        c.record_failing = !recorder.is_open() || recorder.writing_failed();
+        c.record_errno = recorder.last_write_errno();
+        if (recorder.is_open() && c.record_failing != record_failing) {
+          status.clear();
+          if (c.record_failing) {
+            std::fprintf(stderr, "sparsecap run: recording %s: %s: frames are not recorded until it can write again (streaming goes on)\n",
+                         config.record.c_str(), std::strerror(c.record_errno));
+          } else {
+            std::fprintf(stderr, "sparsecap run: recording %s again, in the same take (%llu frames missing so far)\n",
+                         config.record.c_str(), static_cast<unsigned long long>(recorder.frames_lost()));
+          }
+        }
+        record_failing = c.record_failing;
       }
       const double latency = clock.now_s() - f.time_s;
       c.latency_sum_s += latency;
       if (latency > c.latency_max_s) c.latency_max_s = latency;
-      status.on_frame(f.time_s, latency, calibrated ? std::popcount(out.live) : 0, f.sensor_count);
+      std::uint32_t tracked = 0;
+      for (int i = 0; i < f.sensor_count; ++i) tracked |= f.samples[static_cast<std::size_t>(i)].tracked ? 1u << i : 0u;
+      // Live: used by the reconstruction and tracked now (a bridged or lost sensor, the pelvis
+      // included, is not live).
+      status.on_frame(f.time_s, latency, calibrated && sent_pose ? std::popcount(out.live & tracked) : 0, f.sensor_count, tracked);
     } else if (r != Result::timeout) {
       status.clear();
       std::fprintf(stderr, "sparsecap run: the tracker source failed: %s\n", source.last_error());

@@ -1,10 +1,11 @@
 #include "sparsecap/replay/recording.h"
 
+#include "sparsecap/platform/text_file.h"
+
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <fstream>
-#include <iterator>
 #include <sstream>
 #include <system_error>
 
@@ -156,16 +157,10 @@ RecordingReadResult read_recording(std::string_view text) {
 }
 
 RecordingReadResult read_recording_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  std::string text;
+  if (std::optional<platform::TextError> e = platform::read_text_file(path, text)) {
     RecordingReadResult r;
-    r.error = error_at(0, "cannot open " + path.string());
-    return r;
-  }
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) {
-    RecordingReadResult r;
-    r.error = error_at(0, "cannot read " + path.string());
+    r.error = std::move(e);
     return r;
   }
   return read_recording(text);
@@ -211,7 +206,8 @@ std::vector<int> map_sensors(const Recording& recording, const SensorSet& sensor
   return map;
 }
 
-std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set) {
+std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set, std::uint64_t* out_rejected) {
+  SampleGate gate;
   const std::vector<int> map = map_sensors(recording, sensor_set);
   std::vector<int> set_index(recording.sensors.size(), -1);
   for (std::size_t i = 0; i < map.size(); ++i) {
@@ -232,9 +228,34 @@ std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const Se
       t.orientation = s.orientation;
       t.tracked = s.tracked;
     }
+    (void)gate.apply(&current);  // a rejected sample holds the last accepted reading
     frames.push_back(current);
   }
+  if (out_rejected != nullptr) *out_rejected = gate.rejected();
   return frames;
+}
+
+StepTiming step_timing(const Recording& recording) {
+  StepTiming timing;
+  const std::vector<RecordingStep>& steps = recording.steps;
+  if (steps.size() < 2) return timing;
+  std::vector<double> dt(steps.size() - 1);
+  for (std::size_t i = 1; i < steps.size(); ++i) {
+    dt[i - 1] = steps[i].time_s - steps[i - 1].time_s;
+    if (dt[i - 1] > timing.longest_step_s) {
+      timing.longest_step_s = dt[i - 1];
+      timing.longest_step_end_s = steps[i].time_s;
+    }
+  }
+  std::vector<double> sorted = dt;
+  const auto middle = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
+  std::nth_element(sorted.begin(), middle, sorted.end());
+  timing.median_step_s = *middle;
+  if (sorted.size() % 2 == 0) {
+    timing.median_step_s = 0.5 * (timing.median_step_s + *std::max_element(sorted.begin(), middle));
+  }
+  for (const double d : dt) timing.gaps += d > StepTiming::kGapFactor * timing.median_step_s ? 1 : 0;
+  return timing;
 }
 
 }  // namespace sparsecap::replay

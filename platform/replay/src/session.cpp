@@ -30,17 +30,28 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
   }
   if (detector.set_alternative_poses(alternatives) != Result::ok) return fail("the T-pose detector rejected a calibration pose");
   CalibratedSession session;
+  std::uint32_t untracked = 0;  // the sensors not tracked when the detector last said so
   for (const TrackerFrame& frame : frames) {
     if (frame.sensor_count != set.count) return fail("a recording step does not hold one sample per sensor");
     (void)detector.feed(frame.time_s, {frame.samples.data(), static_cast<std::size_t>(frame.sensor_count)});
+    if (detector.last_rejection() == TPoseRejection::kNotTracked) {
+      untracked = 0;
+      for (int i = 0; i < frame.sensor_count; ++i) untracked |= frame.samples[static_cast<std::size_t>(i)].tracked ? 0u : 1u << i;
+    }
     if (detector.state() == TPoseState::kCalibrated) {
       session.calibrated_at_s = frame.time_s;
       break;
     }
   }
   if (detector.state() != TPoseState::kCalibrated) {
-    return fail(std::string("no T-pose hold found in the recording (last rejection: ") +
-                describe(detector.last_rejection()) + ")");
+    std::string why = describe(detector.last_rejection());
+    if (detector.last_rejection() == TPoseRejection::kNotTracked && untracked != 0) {
+      why += ":";
+      for (int i = 0; i < set.count; ++i) {
+        if ((untracked >> i) & 1u) why += " " + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
+      }
+    }
+    return fail("no T-pose hold found in the recording (last rejection: " + why + ")");
   }
   session.calibration = detector.calibration();
   session.calibration_pose_index = detector.calibration_pose_index();

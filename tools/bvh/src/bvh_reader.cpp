@@ -360,11 +360,18 @@ class BvhParser {
     int line = scanner_.line();
     std::int64_t frames = 0;
     if (columns == 0) {
-      // Frame lines carry nothing; the count cannot be checked against them.
+      // Frame lines carry nothing, but each is a line: a header may not promise more frames
+      // than the file has lines left (one more for a last line without LF).
+      const int first_line = line;
       for (; pos < text_.size(); ++pos) {
         if (!is_space(text_[pos]))
           return fail(line, "expected empty frame lines (the hierarchy has no channels), found values");
         if (text_[pos] == '\n') ++line;
+      }
+      const std::int64_t lines = line - first_line + 1;
+      if (declared > lines) {
+        return fail(line, "Frames: declares " + std::to_string(declared) + " frames but only " + std::to_string(lines) +
+                              " (empty) frame lines follow (the hierarchy has no channels)");
       }
       clip_.frame_count = static_cast<int>(declared);
       return true;

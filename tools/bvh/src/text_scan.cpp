@@ -1,5 +1,7 @@
 #include "text_scan.h"
 
+#include "sparsecap/platform/text_file.h"
+
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -61,19 +63,8 @@ bool iequals(std::string_view a, std::string_view b) {
 }
 
 std::optional<std::string> read_whole_file(const std::filesystem::path& path, std::string& out) {
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (file == nullptr) return "cannot open: " + std::string(std::strerror(errno));
-  out.clear();
-  std::error_code size_error;
-  const auto size = std::filesystem::file_size(path, size_error);
-  if (!size_error) out.reserve(static_cast<std::size_t>(size));
-  char buffer[1 << 16];
-  std::size_t n = 0;
-  while ((n = std::fread(buffer, 1, sizeof buffer, file)) > 0) out.append(buffer, n);
-  const bool failed = std::ferror(file) != 0;
-  const int saved_errno = errno;
-  std::fclose(file);
-  if (failed) return "cannot read: " + std::string(std::strerror(saved_errno));
+  // The shared input check: a regular file of at most platform::kMaxTextFileBytes.
+  if (const std::optional<platform::TextError> e = platform::read_text_file(path, out)) return e->message;
   return std::nullopt;
 }
 

@@ -41,7 +41,9 @@ inline std::string quote(std::string_view token) { return platform::quote_token(
 /// ASCII case-insensitive equality.
 bool iequals(std::string_view a, std::string_view b);
 
-/// Reads a whole file into out; on failure returns a message naming the file and the reason.
+/// Reads a whole file into out through platform::read_text_file (a regular file of at most
+/// platform::kMaxTextFileBytes; FIFOs, devices and folders refused unread); on failure returns
+/// the reason (the caller names the file).
 std::optional<std::string> read_whole_file(const std::filesystem::path& path, std::string& out);
 
 }  // namespace sparsecap::tools::detail

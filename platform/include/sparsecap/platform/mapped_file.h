@@ -28,7 +28,8 @@ class MappedFile {
 
   /// Maps the file at path read-only (MAP_PRIVATE), closing any previous mapping first. An
   /// empty file gives an empty (but open) mapping. io_error when the file cannot be opened,
-  /// measured or mapped (errno in error_number(), its text in error_message()),
+  /// measured or mapped (errno in error_number(), its text in error_message()) or is not a
+  /// regular file (open_input_file: error_message() says "is a directory", "is a FIFO", ...),
   /// capacity_exceeded when it is larger than the address space, invalid_argument for a null
   /// path.
   Result open(const char* path, const MapOptions& options = {});

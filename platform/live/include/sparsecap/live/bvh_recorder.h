@@ -13,7 +13,12 @@
 //     SyncMode::in_frame_loop write_frame() does it itself (no thread);
 //   - a reader must trust the frame lines over the count and drop an incomplete last line
 //     (tools/bvh BvhReadOptions::trust_frame_lines); close() writes the exact count, so a take
-//     that ended cleanly reads with any BVH reader.
+//     that ended cleanly reads with any BVH reader;
+//   - a write that fails (a full disk, ENOSPC; the file size limit, EFBIG, with SIGXFSZ
+//     ignored; any other error) never leaves part of a line: the file is truncated back to the
+//     last whole line, the frame is not counted, writing_failed() says so at once, and the
+//     next frame tries again at the same place: when space returns the take goes on in the
+//     same file, every line whole (the frames in between are missing, not torn).
 // Positions are written in centimetres (the cmu-daz unit). write_frame() never allocates.
 #pragma once
 
@@ -49,9 +54,16 @@ class BvhRecorder {
   /// created or written, frame time or interval not positive, no joints).
   std::string open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s,
                    SyncMode mode = SyncMode::background);
+  /// Checks, before anything is captured, that a take can be recorded at path: an existing path
+  /// must be a regular file (not a folder, a device such as /dev/full, a FIFO), a new one must
+  /// be in an existing folder this process may write. Returns "" or "PATH: why". Creates
+  /// nothing; a disk that fills later is handled by write_frame().
+  static std::string check_path(const std::string& path);
+
   /// Appends one frame (a pose of the skeleton) at monotonic time now_s, and syncs when the
-  /// interval has passed. io_error when the write failed (the frame is not counted; the take
-  /// stays readable up to the previous frame), invalid_argument when not open.
+  /// interval has passed. io_error when the write failed (the frame is not counted, the file is
+  /// cut back to the previous whole line, writing_failed() becomes true until a write
+  /// succeeds), invalid_argument when not open.
   [[nodiscard]] Result write_frame(const Pose& pose, double now_s);
   /// Writes the count and syncs now. io_error when that failed.
   [[nodiscard]] Result sync();
@@ -62,6 +74,13 @@ class BvhRecorder {
   std::uint64_t frames_written() const { return frames_.load(); }
   std::uint64_t write_errors() const { return write_errors_.load(); }
   std::uint64_t syncs() const { return syncs_.load(); }
+  /// True from a failed frame write until the next successful one: the take is not growing
+  /// (the status line and the VMC sender may read it from any thread).
+  bool writing_failed() const { return failing_.load(std::memory_order_relaxed); }
+  /// errno of the last failed frame write (ENOSPC, EFBIG, EDQUOT, EIO...), 0 before any.
+  int last_write_errno() const { return last_errno_.load(std::memory_order_relaxed); }
+  /// Frame writes that failed since open (each one frame missing from the take).
+  std::uint64_t frames_lost() const { return frames_lost_.load(); }
 
  private:
   const Skeleton* skeleton_ = nullptr;
@@ -72,7 +91,10 @@ class BvhRecorder {
   double sync_interval_s_ = 0.5;
   double last_sync_s_ = -1.0;
   SyncMode mode_ = SyncMode::background;
-  std::atomic<std::uint64_t> frames_{0}, write_errors_{0}, syncs_{0};
+  std::atomic<std::uint64_t> frames_{0}, write_errors_{0}, syncs_{0}, frames_lost_{0};
+  std::uint64_t end_ = 0;  ///< file size up to the last whole line (where the next line goes)
+  std::atomic<bool> failing_{false};
+  std::atomic<int> last_errno_{0};
   std::uint64_t synced_frames_ = ~0ull;
   std::mutex sync_mutex_;  ///< sync() from the thread and from close()
   std::mutex stop_mutex_;

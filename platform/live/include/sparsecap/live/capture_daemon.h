@@ -12,7 +12,8 @@ namespace sparsecap::live {
 
 /// Where every frame went. received = before_calibration + reconstructed + reconstruct_failures;
 /// with VMC on, streamed + stream_errors = received (status-only bundles before calibration);
-/// with recording on, recorded + record_errors = reconstructed.
+/// with recording on, recorded + record_errors = reconstructed (a take that could not be
+/// opened, a full disk, the file size limit: every frame not written is a record error).
 struct RunCounters {
   std::uint64_t received = 0;           ///< frames the tracker source delivered
   std::uint64_t superseded = 0;         ///< frames the source completed but never delivered
@@ -24,6 +25,13 @@ struct RunCounters {
   std::uint64_t stream_errors = 0;
   std::uint64_t recorded = 0;           ///< BVH frame lines written
   std::uint64_t record_errors = 0;
+  std::uint64_t rejected = 0;           ///< records the IS-900 parser refused (all reasons)
+  std::uint64_t incomplete = 0;         ///< frames completed with at least one sensor missing
+  std::uint64_t implausible_samples = 0;  ///< tracked samples no tracker or body can give (SampleGate), untracked instead
+  /// The take is not growing (the last frame write failed: a full disk, the file size limit):
+  /// the status line says so; a VMC sender may read it for its OK state. record_errno: why.
+  bool record_failing = false;
+  int record_errno = 0;
   double latency_sum_s = 0.0, latency_max_s = 0.0;  ///< receive -> sent and recorded
   double first_frame_s = 0.0, last_frame_s = 0.0;   ///< receive times (rate = received frames over them)
   std::uint64_t reconnects = 0, watchdog_resets = 0, bringups = 0;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -38,6 +39,9 @@ struct RunConfig {
   /// Overrides of the skeleton joint -> Unity HumanBodyBones map ({joint, bone}; bone "" drops
   /// the joint).
   std::vector<std::pair<std::string, std::string>> vmc_bones;
+  /// "FILE:LINE" of each vmc_bones entry read from a config file (parallel to vmc_bones; empty
+  /// for entries given otherwise), for the daemon's message on a joint the skeleton lacks.
+  std::vector<std::string> vmc_bone_sources;
 
   /// BVH take to record; empty: no recording.
   std::string record;
@@ -55,12 +59,23 @@ struct RunConfig {
 };
 
 /// Reads a TOML config file into *config (keys absent from the file keep their values).
-/// Returns "" on success, else one message "FILE:LINE: what" (LINE 0 when the file cannot be
-/// read); an unknown key or a value of the wrong type or range is an error.
+/// Returns "" on success, else one message "FILE:LINE: what", or "FILE: what" when the file
+/// cannot be read, is not a regular file (a folder, a device, a FIFO: refused unread) or is
+/// larger than platform::kMaxConfigFileBytes. An unknown key, a value of the wrong type or out
+/// of range (baud not an IS-900 rate, stations not 1-9/A-C characters, transport, method, VMC
+/// target not HOST:PORT, an empty db, port or target, a mark not finite or with a scale <= 0,
+/// a bone not a Unity HumanBodyBones name) is an error with its line.
 std::string load_run_config(const std::string& path, RunConfig* config);
+/// load_run_config on text already in memory; path names it in messages.
+std::string parse_run_config(std::string_view text, const std::string& path, RunConfig* config);
 
-/// Checks what the daemon needs (db, port, ranges). "" when fine, else a message.
+/// Checks what the daemon needs (db, port, and every range load_run_config checks, for values
+/// given on the command line). "" when fine, else a message.
 std::string check_run_config(const RunConfig& config);
+
+/// Checks a mark (YAW_DEG, X, Y, Z[, SCALE]): empty, or 4 or 5 finite values with SCALE > 0.
+/// "" when fine, else a message.
+std::string check_mark(const std::vector<float>& mark);
 
 /// Splits "HOST:PORT"; false when malformed or the port is outside 1..65535.
 bool parse_host_port(const std::string& text, std::string* out_host, int* out_port);

@@ -1,11 +1,14 @@
 // The daemon's one-line live status (docs/run.md): tracker state and rate, latency, live
-// sensors, calibration state and the frame counters, redrawn in place about twice a second on
+// sensors, calibration state (naming the sensors not tracked when that stops the T-pose), the
+// frame counters and, while the take cannot be written, why (DISK FULL, FILE LIMIT), redrawn in place about twice a second on
 // a terminal (carriage return, erase line), or printed as plain lines when asked for without
 // one. Formatting uses a fixed buffer: nothing is allocated.
 #pragma once
 
 #include <array>
+#include <cstdint>
 
+#include "sparsecap/core/sensor_set.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/hal/tracker_source.h"
 
@@ -17,8 +20,11 @@ class StatusLine {
  public:
   /// enabled: draw at all; in_place: stderr is a terminal (redraw one line), else one line each.
   StatusLine(bool enabled, bool in_place) : enabled_(enabled), in_place_(in_place) {}
-  /// Notes one processed frame: its receive time, its latency, sensors live of the total.
-  void on_frame(double time_s, double latency_s, int live, int sensors);
+  /// The set whose sensors the line names (must outlive this object); none: no names.
+  void set_sensor_set(const SensorSet* set) { set_ = set; }
+  /// Notes one processed frame: its receive time, its latency, sensors live of the total, and
+  /// which were tracked (bit i: sensor i of the set).
+  void on_frame(double time_s, double latency_s, int live, int sensors, std::uint32_t tracked = ~0u);
   /// Draws when 0.5 s passed since the last draw.
   void maybe_draw(double now_s, hal::SourceState state, const TPoseDetector& detector, const RunCounters& counters);
   /// Erases the line in place (before other output); nothing when not drawn in place.
@@ -33,7 +39,9 @@ class StatusLine {
   int frames_ = 0;
   double latency_sum_s_ = 0.0, latency_max_s_ = 0.0;
   int live_ = 0, sensors_ = 0;
-  std::array<char, 256> text_{};
+  std::uint32_t tracked_ = ~0u;
+  const SensorSet* set_ = nullptr;
+  std::array<char, 320> text_{};
 };
 
 }  // namespace sparsecap::live

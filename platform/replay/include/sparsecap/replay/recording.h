@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "sparsecap/core/math.h"
+#include "sparsecap/core/sample_gate.h"
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/core/tracker_sample.h"
 #include "sparsecap/platform/text_error.h"
@@ -75,7 +76,9 @@ struct [[nodiscard]] RecordingReadResult {
 /// kRecordingQuaternionTolerance, t smaller than the previous row's, a sensor twice in one
 /// step, or a tracked flag other than 0 or 1.
 RecordingReadResult read_recording(std::string_view text);
-/// Reads the file and parses it; fails also when it cannot be read (line 0).
+/// Reads the file and parses it; fails also (line 0) when it cannot be read, is not a regular
+/// file (a FIFO, a device, a folder: refused unread) or is larger than
+/// platform::kMaxTextFileBytes (platform::read_text_file).
 RecordingReadResult read_recording_file(const std::filesystem::path& path);
 
 /// Checks what the writer (tools/sim) needs: valid unique names, strictly increasing finite
@@ -89,7 +92,26 @@ std::vector<int> map_sensors(const Recording& recording, const SensorSet& sensor
 
 /// The recording as core tracker frames for a sensor set: one TrackerFrame per step, in set
 /// order. A sensor absent from a step (or missing from the recording) is untracked there and
-/// holds its last reading (identity at the origin before the first).
-std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set);
+/// holds its last reading (identity at the origin before the first). Every step goes through
+/// the shared plausibility check (core SampleGate, as live): an impossible sample (beyond the
+/// tracker's range, a jump no body makes) is untracked too and holds the last accepted
+/// reading; out_rejected, when given, receives how many were.
+std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set,
+                                            std::uint64_t* out_rejected = nullptr);
+
+/// The time steps of a recording.
+struct StepTiming {
+  /// Median time between consecutive steps (0 with fewer than two steps): the recording's
+  /// frame time, which a pause in the recording does not change.
+  double median_step_s = 0.0;
+  /// Steps longer than kGapFactor median steps (dropouts, a paused recorder), and the longest
+  /// step with the time it ended at.
+  int gaps = 0;
+  double longest_step_s = 0.0;
+  double longest_step_end_s = 0.0;
+  static constexpr double kGapFactor = 2.0;
+};
+/// Measures the steps of recording; never fails.
+StepTiming step_timing(const Recording& recording);
 
 }  // namespace sparsecap::replay

@@ -115,14 +115,16 @@ struct [[nodiscard]] BvhReadResult {
 
 /// Parses a whole BVH file held in memory; fails (error set) on the first malformed construct
 /// with its line number: missing brace, wrong channel count, unknown channel, non-numeric or
-/// non-finite value, truncated or overlong motion, frame count outside [0, kMaxBvhFrameCount],
+/// non-finite value, truncated or overlong motion, frame count outside [0, kMaxBvhFrameCount]
+/// or (a hierarchy without channels) more than the lines left in the text,
 /// non-positive frame time, duplicate joint name, more than kMaxJoints joints, a name longer
 /// than kMaxJointNameLength or holding a control character, unexpected end of file, or
 /// out-of-range options.
 BvhReadResult read_bvh(std::string_view text, const BvhReadOptions& options = {});
 
-/// Reads the file into memory and parses it with read_bvh; fails also when the file cannot be
-/// read (error line 0).
+/// Reads the file into memory and parses it with read_bvh; fails also (error line 0) when the
+/// file cannot be read, is not a regular file (a FIFO, a device, a folder: refused unread) or
+/// is larger than platform::kMaxTextFileBytes (platform::read_text_file).
 BvhReadResult read_bvh_file(const std::filesystem::path& path, const BvhReadOptions& options = {});
 
 /// Checks that the hierarchy can be written and read back: 1 to kMaxJoints joints in
