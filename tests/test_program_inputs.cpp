@@ -4,11 +4,14 @@
 // itself, exits non-zero (no signal) and names the file.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <sys/stat.h>
@@ -16,6 +19,8 @@
 #include <unistd.h>
 
 #include "run_daemon_test_support.h"
+#include "sparsecap/tools/bvh.h"
+#include "test_support.h"
 
 namespace sparsecap {
 namespace {
@@ -113,7 +118,9 @@ TEST_CASE("run refuses a NaN mark and a negative mark scale; replay too") {
 TEST_CASE("run on a missing port says why, with the status line off too, and stops cleanly with a summary") {
   Files f;
   const pid_t pid = test::spawn_program(
-      {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/nonexistent-port", "--status", "off", "--no-mlock"}, f.log);
+      {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--stations", "1,2,3", "--port", "/nonexistent-port", "--status", "off",
+       "--no-mlock"},
+      f.log);
   usleep(1500 * 1000);
   const int status = test::stop_program(pid, SIGTERM);
   const std::string text = f.text();
@@ -121,6 +128,104 @@ TEST_CASE("run on a missing port says why, with the status line off too, and sto
   CHECK(WIFEXITED(status));
   CHECK(text.find("tracker /nonexistent-port: cannot open the serial device: No such file or directory") != std::string::npos);
   CHECK(text.find("summary:") != std::string::npos);
+}
+
+}  // namespace sparsecap
+
+namespace sparsecap {
+
+TEST_CASE("replay: one 3.4e38 sample, a 1e30 pelvis, a 1000 s gap and an unknown sensor name ('rhnd')") {
+  if (!test::have_shared_mocap()) {
+    MESSAGE("skipped: needs ../shared/mocap and ../shared/recordings");
+    return;
+  }
+  Files f;
+  const std::filesystem::path db = f.dir / "db.blob";
+  // The cmu-daz subject 135 clips without the one the recording plays.
+  const pid_t bake = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "bake", "-o", db.string(), "--manifest",
+                                          (test::mocap_dir() / "clips.tsv").string(), "--include", "cmu-daz/135/*",
+                                          "--exclude", "cmu-daz/135/martial_03*"},
+                                         f.log);
+  const int baked = test::wait_program(bake, 300.0);
+  REQUIRE_MESSAGE((WIFEXITED(baked) && WEXITSTATUS(baked) == 0), f.text());
+  std::ifstream in(test::shared_dir() / "recordings/martial_03-quiet.csv");
+  std::vector<std::string> rows;
+  for (std::string row; std::getline(in, row);) rows.push_back(row);
+  REQUIRE(rows.size() > 3000);
+  // Field c of the first pelvis row from row 2500 on (about 8 s in: in the motion) set to value.
+  const auto edited = [&](const std::string& name, int c, const std::string& value) {
+    std::vector<std::string> out = rows;
+    for (std::size_t i = 2500; i < out.size(); ++i) {
+      if (out[i].find(",pelvis,") == std::string::npos) continue;
+      std::vector<std::string> fields;
+      std::stringstream s(out[i]);
+      for (std::string field; std::getline(s, field, ',');) fields.push_back(field);
+      fields[static_cast<std::size_t>(c)] = value;
+      out[i].clear();
+      for (std::size_t k = 0; k < fields.size(); ++k) out[i] += (k > 0 ? "," : "") + fields[k];
+      break;
+    }
+    const std::filesystem::path path = f.dir / name;
+    std::ofstream o(path);
+    for (const std::string& row : out) o << row << "\n";
+    return path.string();
+  };
+  const auto replay = [&](const std::string& csv, const std::filesystem::path& take) {
+    const pid_t pid = test::spawn_program({SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", csv, "--out", take.string()}, f.log);
+    const int status = test::wait_program(pid, 120.0);
+    INFO(f.text());
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+    return f.text();
+  };
+  const std::string steps = std::to_string(rows.size() - 1);  // rows of 5 sensors a step
+  for (const auto& [name, column, value] : {std::tuple<const char*, int, const char*>{"huge.csv", 2, "3.4e38"},
+                                           std::tuple<const char*, int, const char*>{"high.csv", 4, "1e30"}}) {
+    CAPTURE(name);
+    const std::filesystem::path take = f.dir / (std::string(name) + ".bvh");
+    const std::string out = replay(edited(name, column, value), take);
+    CHECK(out.find("rejected_samples=1 ") != std::string::npos);
+    CHECK(out.find("reconstruct_failures=0") != std::string::npos);
+    const tools::BvhReadResult read = tools::read_bvh_file(take);
+    REQUIRE(read.ok());
+    CHECK(read.clip.frame_count * 5 == static_cast<int>(rows.size() - 1));  // a full take: every step
+    float highest = 0.0f;
+    for (int k = 0; k < read.clip.frame_count; ++k) highest = std::max(highest, std::abs(read.clip.frame(k)[1]));
+    CHECK(highest < 300.0f);  // centimetres: the root stays in the room
+  }
+  // A 1000 s pause: the frame time is still the median step (1/60 s), and the gap is reported.
+  {
+    std::vector<std::string> out = rows;
+    double shift = 0.0;
+    std::string previous;
+    for (std::size_t i = 1; i < out.size(); ++i) {
+      const std::string t = out[i].substr(0, out[i].find(','));
+      if (i >= 3000 && shift == 0.0 && t != previous) shift = 1000.0;
+      previous = t;
+      out[i] = std::to_string(std::stod(t) + shift) + out[i].substr(out[i].find(','));
+    }
+    const std::filesystem::path path = f.dir / "gap.csv";
+    std::ofstream o(path);
+    for (const std::string& row : out) o << row << "\n";
+    o.close();
+    const std::string text = replay(path.string(), f.dir / "gap.bvh");
+    CHECK(text.find("at 60.00 Hz") != std::string::npos);
+    CHECK(text.find("gaps=1 ") != std::string::npos);
+    CHECK(text.find("1 gaps (steps longer than 2x the median") != std::string::npos);
+  }
+  // A typo in a sensor name: both the unknown name and the sensor left untracked are named.
+  {
+    const std::filesystem::path path = f.dir / "typo.csv";
+    std::ofstream o(path);
+    for (std::string row : rows) {
+      if (const std::size_t at = row.find(",rhand,"); at != std::string::npos) row.replace(at, 7, ",rhnd,");
+      o << row << "\n";
+    }
+    o.close();
+    refused(f, {SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", path.string(), "--out", (f.dir / "t.bvh").string()},
+            "a sensor is not tracked: rhand");
+    CHECK(f.text().find("sensor 'rhnd' is not in the database's set") != std::string::npos);
+  }
 }
 
 }  // namespace sparsecap
