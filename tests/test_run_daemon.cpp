@@ -212,8 +212,17 @@ TEST_CASE("an arms-down hold before the T-pose: the live calibration measures th
       scale = std::stod(line.substr(at + 7));
     }
   }
+  MESSAGE("live calibration: scale " << scale << "; " << pivots);
   CHECK(pivots.find("2 shoulder pivots") != std::string::npos);
-  CHECK(std::abs(scale - 1.0) < 0.005);  // the emulated performer is of the database's size
+  // The emulated performer is of the database's size. What the bound must hold whatever the
+  // scheduler does: the pivots are measured to about 1 cm (calibration.h) with the shoulders
+  // about 1.4 m up, so the fitted scale is good to about 0.7 % by itself (this stream gives
+  // 0.9955, printed with 3 decimals as 0.995 or 0.996: the old bound of 0.005 sat on that
+  // rounding); timing (how much of the arms-down hold the bring-up leaves, frames superseded
+  // under load) only changes which noisy frames (3 mm, 0.5 deg) are averaged, under 0.1 %
+  // (12 runs on a loaded machine: 0.995-0.996). 1 % covers both, and is still well inside what
+  // the T-pose alone gives (1.5 %, 3.5 % at worst): the pivots line above says they were used.
+  CHECK(std::abs(scale - 1.0) < 0.01);
   CHECK(test::summary_value(scene.daemon_log, "reconstructed") > 60);
 }
 
