@@ -1,7 +1,7 @@
 // The streaming path of the capture daemon allocates nothing once started: the IS-900 parser
 // fed a binary stream, the serial driver's read loop (bring-up first, then 3000 frames), the
-// VMC bundle send and the BVH frame write. Single-threaded; every heap allocation of the
-// process is counted (counting_allocator.h).
+// VMC bundle send, the plausibility check of each frame set and the BVH frame write.
+// Single-threaded; every heap allocation of the process is counted (counting_allocator.h).
 #include <doctest/doctest.h>
 
 #include <array>
@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "counting_allocator.h"
+#include "sparsecap/core/sample_gate.h"
 #include "sparsecap/hal/is900_encoder.h"
 #include "sparsecap/hal/is900_protocol.h"
 #include "sparsecap/hal/is900_source.h"
@@ -198,8 +199,17 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   REQUIRE(recorder.open(path, skeleton, 1.0 / 60.0, 0.5, live::BvhRecorder::SyncMode::in_frame_loop) == "");
   Pose pose = Pose::rest(skeleton);
   int sent = 0;
+  SampleGate gate;  // the daemon checks each frame set's samples first
+  TrackerFrame frame;
+  frame.sensor_count = 5;
   test::start_counting_allocations();
   for (int i = 0; i < 600; ++i) {
+    frame.time_s = i / 60.0;
+    for (int k = 0; k < 5; ++k) {
+      frame.samples[static_cast<std::size_t>(k)].position = Vec3(0.01f * static_cast<float>(i), 1, k == 2 && i == 300 ? 3.4e38f : 0);
+      frame.samples[static_cast<std::size_t>(k)].tracked = true;
+    }
+    (void)gate.apply(&frame);
     pose.local_rotations[4] = Quat(Eigen::AngleAxisf(0.01f * i, Vec3::UnitX()));
     if (vmc.send(i / 60.0, live::VmcCalibrationState::calibrated, true, &pose) == Result::ok) ++sent;
     if (recorder.write_frame(pose, i / 60.0) != Result::ok) break;
@@ -210,6 +220,7 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   CHECK(sent == 600);
   CHECK(recorder.frames_written() == 600);
   CHECK(recorder.syncs() >= 10);
+  CHECK(gate.rejected() == 1);
   CHECK(allocations == 0);
   // The counter itself works.
   test::start_counting_allocations();
