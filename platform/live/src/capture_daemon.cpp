@@ -148,7 +148,8 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
   std::printf(
       "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
       "reconstruct_failures=%llu streamed=%llu streamed_poses=%llu stream_errors=%llu recorded=%llu record_errors=%llu "
-      "rejected=%llu incomplete=%llu implausible_samples=%llu latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
+      "rejected=%llu incomplete=%llu implausible_samples=%llu latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu "
+      "reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
       seconds, c.received > 1 && span > 0.0 ? static_cast<double>(c.received - 1) / span : 0.0,
       static_cast<unsigned long long>(c.received), static_cast<unsigned long long>(c.superseded),
       static_cast<unsigned long long>(c.before_calibration), static_cast<unsigned long long>(c.reconstructed),
@@ -156,7 +157,8 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
       static_cast<unsigned long long>(c.streamed_poses), static_cast<unsigned long long>(c.stream_errors),
       static_cast<unsigned long long>(c.recorded), static_cast<unsigned long long>(c.record_errors),
       static_cast<unsigned long long>(c.rejected), static_cast<unsigned long long>(c.incomplete),
-      static_cast<unsigned long long>(c.implausible_samples), processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0, 1e3 * c.latency_max_s,
+      static_cast<unsigned long long>(c.implausible_samples), processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0,
+      1e3 * c.latency_max_s,
       static_cast<unsigned long long>(c.bringups), static_cast<unsigned long long>(c.reconnects),
       static_cast<unsigned long long>(c.watchdog_resets), vmc ? "on" : "off", record ? "on" : "off");
   std::fflush(stdout);
