@@ -3,8 +3,8 @@
 //   - the header (skeleton, root 6 channels Xposition Yposition Zposition Zrotation Xrotation
 //     Yrotation, joints Zrotation Xrotation Yrotation, End Sites) is written and synced at open;
 //   - every frame is one line formatted into a buffer sized at open and handed to the kernel by
-//     one write(): once write_frame() returns, the line survives the process being killed
-//     (kill -9, a crash);
+//     one pwrite() at the end of the last whole line: once write_frame() returns, the line
+//     survives the process being killed (kill -9, a crash);
 //   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
 //     in place with the count so far and the file is fdatasync'ed: a power cut loses at most the
 //     frames of the last interval, and leaves at most one incomplete last line. With
