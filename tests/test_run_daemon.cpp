@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <fstream>
+#include <functional>
 #include <numeric>
 #include <sstream>
 
@@ -86,6 +87,13 @@ struct Scene {
     }
     return n;
   }
+  /// Receives until enough() or timeout_s after start_s; returns enough(). The live cases stop
+  /// on what happened (poses received, lines written), not after a fixed time: on a loaded
+  /// machine the same events take longer, and the counts checked then still hold.
+  bool pump_until_enough(const std::function<bool()>& enough, double timeout_s) {
+    while (!enough() && test::now_s() < start_s + timeout_s) receiver.pump_until(test::now_s() + 0.1);
+    return enough();
+  }
   /// The longest time without a pose in [from, to) (seconds after start_s) and its end.
   std::pair<double, double> longest_gap(double from, double to) const {
     double previous = from, longest = 0.0, end = from;
@@ -118,8 +126,12 @@ double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumu
 
 TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
   Scene scene("accuracy");
-  const auto [daemon, emulator] = scene.start_both(7.0);
+  // Until 160 poses arrived after the emulator's T-pose hold and blend (3.5 s), then SIGTERM.
+  const auto [daemon, emulator] = scene.start_both(0.0);
+  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(4.5, 1e9) >= 160; }, 90.0);
+  ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  CHECK(enough);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
@@ -131,8 +143,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   const double before = test::summary_value(scene.daemon_log, "before_calibration");
   const double streamed_poses = test::summary_value(scene.daemon_log, "streamed_poses");
   const double recorded = test::summary_value(scene.daemon_log, "recorded");
-  CHECK(received > 200);
-  CHECK(reconstructed > 120);
+  CHECK(reconstructed >= 160);
+  CHECK(before > 0);  // the T-pose hold (fewer frames when a loaded machine supersedes some)
   CHECK(received == before + reconstructed);
   CHECK(test::summary_value(scene.daemon_log, "streamed") == received);
   CHECK(streamed_poses == reconstructed);
@@ -200,8 +212,11 @@ TEST_CASE("an arms-down hold before the T-pose: the live calibration measures th
   // the hold (the emulator's clock starts before the daemon): 2 s were too few on a loaded
   // machine, where the bring-up took 2 s and the hold was missed (a T-pose-only scale, 0.984);
   // 4 s leave the detector's 0.75 s still window with a bring-up of up to 3 s.
-  const auto [daemon, emulator] = scene.start_both(9.0, {"--arms-down-hold", "4"});
+  const auto [daemon, emulator] = scene.start_both(0.0, {"--arms-down-hold", "4"});
+  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(0.0, 1e9) >= 80; }, 60.0);
+  ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  CHECK(enough);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
@@ -311,10 +326,13 @@ TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads b
 
 TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; the summary counts incomplete sets") {
   Scene scene("lost");
-  // rhand (station 3) lost through the arms-down hold (2 s), the raise (0.5 s) and the first
-  // second of the 3 s T-pose: waiting, the daemon names it; the pelvis (station 1) lost later.
+  // rhand (station 3) lost through the arms-down hold (5 s), the raise (0.5 s) and the first
+  // second of the 3 s T-pose: waiting, the daemon names it (a bring-up of up to 5 s still sees
+  // it); the pelvis (station 1) lost for 2 s from 11 s, after the calibration (at 7.3 s).
   const auto [daemon, emulator] =
-      scene.start_both(10.0, {"--arms-down-hold", "2", "--fault", "lost:station=3:at=0:for=3.5,lost:station=1:at=7:for=1.5"});
+      scene.start_both(0.0, {"--arms-down-hold", "5", "--fault", "lost:station=3:at=0:for=6.5,lost:station=1:at=11:for=2"});
+  scene.receiver.pump_until(scene.start_s + 14.0);
+  ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 20.0);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
@@ -341,7 +359,14 @@ TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; 
 TEST_CASE("kill -9 while recording: the BVH reader reads every frame written before it") {
   Scene scene("kill");
   const auto [daemon, emulator] = scene.start_both(0.0);
-  scene.receiver.pump_until(scene.start_s + 6.0);
+  // Until the take holds at least 80 frame lines (whatever the load does to the rate).
+  const auto frame_lines = [&] {
+    std::ifstream take(scene.take, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(take)), std::istreambuf_iterator<char>());
+    const std::size_t motion = text.find("Frame Time:");
+    return motion == std::string::npos ? 0l : static_cast<long>(std::count(text.begin() + static_cast<long>(motion), text.end(), '\n')) - 1;
+  };
+  CHECK(scene.pump_until_enough([&] { return frame_lines() >= 80; }, 60.0));
   test::stop_program(daemon, SIGKILL);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
