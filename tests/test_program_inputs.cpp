@@ -115,6 +115,15 @@ TEST_CASE("run refuses a NaN mark and a negative mark scale; replay too") {
           "finite");
 }
 
+TEST_CASE("run refuses a [vmc.bones] joint the database's skeleton lacks, with the config's FILE:LINE") {
+  Files f;
+  const std::filesystem::path config = f.dir / "show.toml";
+  std::ofstream(config) << "[vmc]\ntarget = \"127.0.0.1:39539\"\n[vmc.bones]\nnoSuchJoint = \"Hips\"\n";
+  refused(f, {SPARSECAP_PROGRAM, "run", "--config", config.string(), "--db", golden_blob(), "--stations", "1,2,3", "--port",
+              "/nonexistent-port", "--status", "off", "--no-mlock"},
+          config.string() + ":4: [vmc.bones]: joint 'noSuchJoint' is not in the database's skeleton");
+}
+
 TEST_CASE("run on a missing port says why, with the status line off too, and stops cleanly with a summary") {
   Files f;
   const pid_t pid = test::spawn_program(
