@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <fstream>
+#include <functional>
 #include <numeric>
 #include <sstream>
 
@@ -49,11 +50,17 @@ struct Scene {
 
   static std::filesystem::path clip() { return test::mocap_dir() / "cmu-daz/088/88_11.bvh"; }
 
-  pid_t start_daemon(double seconds) {
-    return test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
-                                "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
-                                std::to_string(seconds), "--status", "on", "--no-mlock"},
-                               daemon_log);
+  std::vector<std::string> daemon_args(double seconds) const {
+    return {SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
+            "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
+            std::to_string(seconds), "--status", "on", "--no-mlock"};
+  }
+  pid_t start_daemon(double seconds) { return test::spawn_program(daemon_args(seconds), daemon_log); }
+  /// The daemon under a shell's `ulimit -f KIB` (the take then cannot grow past KIB KiB).
+  pid_t start_daemon_with_file_limit(double seconds, int kib) {
+    std::string command = "ulimit -f " + std::to_string(kib) + " && exec";
+    for (const std::string& a : daemon_args(seconds)) command += " '" + a + "'";
+    return test::spawn_program({"/bin/sh", "-c", command}, daemon_log);
   }
   /// The emulator, then the daemon once the link exists (so that the T-pose hold, which starts
   /// with the emulator, does not depend on the daemon's reconnect backoff on a loaded machine).
@@ -79,6 +86,13 @@ struct Scene {
       if (!f.bones.empty() && t >= from && t < to) ++n;
     }
     return n;
+  }
+  /// Receives until enough() or timeout_s after start_s; returns enough(). The live cases stop
+  /// on what happened (poses received, lines written), not after a fixed time: on a loaded
+  /// machine the same events take longer, and the counts checked then still hold.
+  bool pump_until_enough(const std::function<bool()>& enough, double timeout_s) {
+    while (!enough() && test::now_s() < start_s + timeout_s) receiver.pump_until(test::now_s() + 0.1);
+    return enough();
   }
   /// The longest time without a pose in [from, to) (seconds after start_s) and its end.
   std::pair<double, double> longest_gap(double from, double to) const {
@@ -112,8 +126,12 @@ double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumu
 
 TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
   Scene scene("accuracy");
-  const auto [daemon, emulator] = scene.start_both(7.0);
+  // Until 160 poses arrived after the emulator's T-pose hold and blend (3.5 s), then SIGTERM.
+  const auto [daemon, emulator] = scene.start_both(0.0);
+  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(4.5, 1e9) >= 160; }, 90.0);
+  ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  CHECK(enough);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
@@ -125,8 +143,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   const double before = test::summary_value(scene.daemon_log, "before_calibration");
   const double streamed_poses = test::summary_value(scene.daemon_log, "streamed_poses");
   const double recorded = test::summary_value(scene.daemon_log, "recorded");
-  CHECK(received > 200);
-  CHECK(reconstructed > 120);
+  CHECK(reconstructed >= 160);
+  CHECK(before > 0);  // the T-pose hold (fewer frames when a loaded machine supersedes some)
   CHECK(received == before + reconstructed);
   CHECK(test::summary_value(scene.daemon_log, "streamed") == received);
   CHECK(streamed_poses == reconstructed);
@@ -240,9 +258,15 @@ TEST_CASE("a take lasts as long as the stream: the frame time is the measured pe
 
 TEST_CASE("an arms-down hold before the T-pose: the live calibration measures the shoulders and the body scale") {
   Scene scene("arms-down");
-  // 2 s with the arms down (the daemon's bring-up takes the first part), then the 3 s T-pose.
-  const auto [daemon, emulator] = scene.start_both(6.0, {"--arms-down-hold", "2"});
+  // 4 s with the arms down, then the 3 s T-pose. The daemon's bring-up takes the first part of
+  // the hold (the emulator's clock starts before the daemon): 2 s were too few on a loaded
+  // machine, where the bring-up took 2 s and the hold was missed (a T-pose-only scale, 0.984);
+  // 4 s leave the detector's 0.75 s still window with a bring-up of up to 3 s.
+  const auto [daemon, emulator] = scene.start_both(0.0, {"--arms-down-hold", "4"});
+  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(0.0, 1e9) >= 80; }, 60.0);
+  ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 15.0);
+  CHECK(enough);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
@@ -256,8 +280,17 @@ TEST_CASE("an arms-down hold before the T-pose: the live calibration measures th
       scale = std::stod(line.substr(at + 7));
     }
   }
+  MESSAGE("live calibration: scale " << scale << "; " << pivots);
   CHECK(pivots.find("2 shoulder pivots") != std::string::npos);
-  CHECK(std::abs(scale - 1.0) < 0.005);  // the emulated performer is of the database's size
+  // The emulated performer is of the database's size. What the bound must hold whatever the
+  // scheduler does: the pivots are measured to about 1 cm (calibration.h) with the shoulders
+  // about 1.4 m up, so the fitted scale is good to about 0.7 % by itself (this stream gives
+  // 0.9955, printed with 3 decimals as 0.995 or 0.996: the old bound of 0.005 sat on that
+  // rounding); timing (how much of the arms-down hold the bring-up leaves, frames superseded
+  // under load) only changes which noisy frames (3 mm, 0.5 deg) are averaged, under 0.1 %
+  // (12 runs on a loaded machine: 0.995-0.996). 1 % covers both, and is still well inside what
+  // the T-pose alone gives (1.5 %, 3.5 % at worst): the pivots line above says they were used.
+  CHECK(std::abs(scale - 1.0) < 0.01);
   CHECK(test::summary_value(scene.daemon_log, "reconstructed") > 60);
 }
 
@@ -300,10 +333,90 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
         test::summary_value(scene.daemon_log, "before_calibration") + test::summary_value(scene.daemon_log, "reconstructed"));
 }
 
+TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads back whole, the status line says why") {
+  Scene scene("ulimit");
+  scene.start_s = test::now_s();
+  const pid_t emulator = scene.start_emulator();
+  while (!std::filesystem::is_symlink(scene.link) && test::now_s() < scene.start_s + 20.0) usleep(20000);
+  REQUIRE(std::filesystem::is_symlink(scene.link));
+  // Until the take reaches the limit (the daemon says so), then 2 s more: whatever the load
+  // does to the rate, the limit is reached and streaming is seen to go on after it.
+  const pid_t daemon = scene.start_daemon_with_file_limit(0.0, 100);
+  double limit_s = -1.0;
+  while (limit_s < 0.0 && test::now_s() < scene.start_s + 60.0) {
+    scene.receiver.pump_until(test::now_s() + 0.2);
+    if (scene.logs().find("File too large: frames are not recorded") != std::string::npos) limit_s = test::now_s() - scene.start_s;
+  }
+  REQUIRE(limit_s > 0.0);
+  scene.receiver.pump_until(scene.start_s + limit_s + 2.0);
+  ::kill(daemon, SIGTERM);
+  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));  // not killed by SIGXFSZ
+  CHECK(WEXITSTATUS(status) == 0);
+  const double recorded = test::summary_value(scene.daemon_log, "recorded");
+  const double record_errors = test::summary_value(scene.daemon_log, "record_errors");
+  const double reconstructed = test::summary_value(scene.daemon_log, "reconstructed");
+  CHECK(recorded > 0);
+  CHECK(record_errors > 0);
+  CHECK(recorded + record_errors == reconstructed);
+  CHECK(test::summary_value(scene.daemon_log, "streamed") == test::summary_value(scene.daemon_log, "received"));
+  CHECK(std::filesystem::file_size(scene.take) <= 100 * 1024);
+  // Streaming went on after the take stopped growing.
+  CHECK(scene.poses_between(limit_s + 0.5, 1e9) > 0);
+  // A plain reader (no trust_frame_lines): the exact count, no torn line.
+  const tools::BvhReadResult take = tools::read_bvh_file(scene.take);
+  REQUIRE_MESSAGE(take.ok(), take.error->format(scene.take.string()));
+  CHECK(take.clip.frame_count == recorded);
+  const std::string log = scene.logs();
+  CHECK(log.find("rec " + std::to_string(static_cast<long>(recorded)) + " FILE LIMIT") != std::string::npos);
+  CHECK(log.find("File too large: frames are not recorded") != std::string::npos);
+}
+
+TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; the summary counts incomplete sets") {
+  Scene scene("lost");
+  // rhand (station 3) lost through the arms-down hold (5 s), the raise (0.5 s) and the first
+  // second of the 3 s T-pose: waiting, the daemon names it (a bring-up of up to 5 s still sees
+  // it); the pelvis (station 1) lost for 2 s from 11 s, after the calibration (at 7.3 s).
+  const auto [daemon, emulator] =
+      scene.start_both(0.0, {"--arms-down-hold", "5", "--fault", "lost:station=3:at=0:for=6.5,lost:station=1:at=11:for=2"});
+  scene.receiver.pump_until(scene.start_s + 14.0);
+  ::kill(daemon, SIGTERM);
+  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO(scene.logs());
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  std::ifstream in(scene.daemon_log);
+  std::string line;
+  bool named = false, pelvis_lost_shown = false;
+  while (std::getline(in, line)) {
+    if (line.find("a sensor is not tracked: rhand") != std::string::npos) named = true;
+    const std::size_t live = line.find("live ");
+    if (live != std::string::npos && line.find("  calibrated  rec") != std::string::npos && line[live + 5] < '5') {
+      pelvis_lost_shown = true;
+    }
+  }
+  CHECK(named);
+  CHECK(pelvis_lost_shown);
+  CHECK(test::summary_value(scene.daemon_log, "incomplete") >= 0);  // the lost sensors still send records (status 0)
+  // Present (a loaded machine overruns the pty and garbles records: then they count).
+  CHECK(test::summary_value(scene.daemon_log, "rejected") >= 0);
+  CHECK(test::summary_value(scene.daemon_log, "implausible_samples") >= 0);
+}
+
 TEST_CASE("kill -9 while recording: the BVH reader reads every frame written before it") {
   Scene scene("kill");
   const auto [daemon, emulator] = scene.start_both(0.0);
-  scene.receiver.pump_until(scene.start_s + 6.0);
+  // Until the take holds at least 80 frame lines (whatever the load does to the rate).
+  const auto frame_lines = [&] {
+    std::ifstream take(scene.take, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(take)), std::istreambuf_iterator<char>());
+    const std::size_t motion = text.find("Frame Time:");
+    return motion == std::string::npos ? 0l : static_cast<long>(std::count(text.begin() + static_cast<long>(motion), text.end(), '\n')) - 1;
+  };
+  CHECK(scene.pump_until_enough([&] { return frame_lines() >= 80; }, 60.0));
   test::stop_program(daemon, SIGKILL);
   test::stop_program(emulator, SIGTERM);
   INFO(scene.logs());
