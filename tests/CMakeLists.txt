@@ -142,3 +142,20 @@ endif()
 sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocator.cpp
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
+# Calibration requests (the VMC control port, keys) and take names of the daemon.
+sparsecap_add_test(test_live_control SOURCES test_live_control.cpp LIBS sparsecap::live)
+# Calibration on demand in the daemon, end to end (docs/run.md): SIGUSR1 and the VMC control
+# request recalibrate mid-run; every conformance recording (../shared/recordings) calibrates
+# live through `sim-is900 --recording`. Host builds only (child processes and ptys).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_executable(test_run_recalibration test_run_recalibration.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_run_recalibration PRIVATE sparsecap_test_main sparsecap_bake sparsecap_take_check sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_run_recalibration PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_run_recalibration sparsecap sparsecap-tool)
+  add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 and the VMC*")
+  add_test(NAME test_run_recalibration_recordings COMMAND test_run_recalibration "--test-case=every conformance recording*")
+  set_tests_properties(test_run_recalibration_triggers test_run_recalibration_recordings PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()
+# `sim-is900 --recording`: a recording decodes through the hal to its own values.
+sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)

@@ -1,6 +1,7 @@
 // The streaming path of the capture daemon allocates nothing once started: the IS-900 parser
 // fed a binary stream, the serial driver's read loop (bring-up first, then 3000 frames), the
-// VMC bundle send and the BVH frame write. Single-threaded; every heap allocation of the
+// VMC bundle send and the BVH frame write, and the control port read while calibration
+// requests and garbage arrive. Single-threaded; every heap allocation of the
 // process is counted (counting_allocator.h).
 #include <doctest/doctest.h>
 
@@ -9,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include "counting_allocator.h"
@@ -16,6 +20,7 @@
 #include "sparsecap/hal/is900_protocol.h"
 #include "sparsecap/hal/is900_source.h"
 #include "sparsecap/live/bvh_recorder.h"
+#include "sparsecap/live/control_input.h"
 #include "sparsecap/live/vmc_sender.h"
 
 using namespace sparsecap;
@@ -216,4 +221,33 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   { std::vector<int> v(100, 1); CHECK(v.size() == 100); }
   CHECK(test::stop_counting_allocations() > 0);
   MESSAGE("heap allocations counted through " << std::string(test::allocation_counting_method()));
+}
+
+TEST_CASE("the control port allocates nothing while requests and garbage arrive") {
+  live::ControlPort port;
+  REQUIRE(port.open("127.0.0.1", 0) == "");
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(static_cast<std::uint16_t>(port.port()));
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  // /VMC/Ext/Set/Calib/Exec ,i 0 in a bundle, and bytes that are not OSC.
+  static constexpr char kExec[] = "#bundle\0\0\0\0\0\0\0\0\1\0\0\0\x20/VMC/Ext/Set/Calib/Exec\0,i\0\0\0\0\0\0";
+  static constexpr char kGarbage[] = "\xff\xfe not OSC at all";
+  live::TerminalKeys keys;  // not a terminal here: poll() reads nothing
+  int requests = 0;
+  test::start_counting_allocations();
+  for (int round = 0; round < 200; ++round) {
+    (void)::sendto(fd, kExec, sizeof kExec - 1, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+    (void)::sendto(fd, kGarbage, sizeof kGarbage - 1, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+    requests += port.poll() + keys.poll();
+  }
+  for (int i = 0; i < 20; ++i) requests += port.poll();
+  const long allocations = test::stop_counting_allocations();
+  ::close(fd);
+  CHECK(requests == 200);
+  CHECK(port.counters().exec == 200);
+  CHECK(port.counters().garbage == 200);
+  CHECK(allocations == 0);
 }

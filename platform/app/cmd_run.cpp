@@ -36,9 +36,16 @@ void add_run_command(CLI::App& app, int* exit_status) {
        [args](live::RunConfig& r) { r.stations = args->cli.stations; });
   over(cmd->add_option("--transport", c.transport, "auto (default), termios or libserialport"),
        [args](live::RunConfig& r) { r.transport = args->cli.transport; });
+  over(cmd->add_option("--calibration-countdown", c.calibration_countdown_s,
+                       "Seconds from a calibration request (SIGUSR1, --control, the 'c' key) to the T-pose window taken (default 3)")
+           ->check(CLI::Range(0.0, 60.0)),
+       [args](live::RunConfig& r) { r.calibration_countdown_s = args->cli.calibration_countdown_s; });
+  over(cmd->add_option("--control", c.control,
+                       "UDP port of the VMC calibration request (/VMC/Ext/Set/Calib/Exec), HOST:PORT or off (default 127.0.0.1:39540)"),
+       [args](live::RunConfig& r) { r.control = args->cli.control; });
   over(cmd->add_option("--vmc", c.vmc, "Stream VMC (OSC over UDP) to HOST:PORT (receivers listen on 39539)"),
        [args](live::RunConfig& r) { r.vmc = args->cli.vmc; });
-  over(cmd->add_option("--record", c.record, "Record the take as BVH (crash-safe, docs/run.md)"),
+  over(cmd->add_option("--record", c.record, "Record the take as BVH (crash-safe; a recalibration starts the next take: NAME-002.bvh, or FOLDER/take-NNN.bvh; docs/run.md)"),
        [args](live::RunConfig& r) { r.record = args->cli.record; });
   over(cmd->add_option("--record-sync", c.record_sync_s, "Longest seconds between syncs of the take (default 0.5)")
            ->check(CLI::Range(0.01, 60.0)),

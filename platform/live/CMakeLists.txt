@@ -7,6 +7,8 @@ add_library(sparsecap_live STATIC
   src/status_line.cpp
   src/board.cpp
   src/capture_daemon.cpp
+  src/control_input.cpp
+  src/live_calibration.cpp
 )
 add_library(sparsecap::live ALIAS sparsecap_live)
 target_include_directories(sparsecap_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

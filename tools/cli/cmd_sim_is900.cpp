@@ -1,15 +1,17 @@
 // sparsecap-tool sim-is900: an IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip
-// through the sensor simulator (docs/is900-emulator.md).
+// through the sensor simulator, or a tracker recording as it is (docs/is900-emulator.md).
 #include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "commands.h"
 #include "sparsecap/is900_emulator/clip_playback.h"
 #include "sparsecap/is900_emulator/is900_emulator.h"
 #include "sparsecap/is900_emulator/pty_link.h"
+#include "sparsecap/is900_emulator/recording_playback.h"
 
 namespace sparsecap::cli {
 namespace {
@@ -19,13 +21,13 @@ std::atomic<bool> g_stop{false};
 extern "C" void on_stop_signal(int) { g_stop.store(true); }
 
 struct SimIs900Args {
-  std::string clip, link, faults;
+  std::string clip, recording, link, faults;
   int baud = 115200;
   double rate_hz = 0.0;
   std::uint64_t seed = 1;
   double reboot_s = 2.0;
   double tpose_hold_s = 1.5;
-  bool once = false;
+  bool once = false, start_on_stream = false;
   bool no_offsets = false, no_noise = false;
   double arms_down_hold_s = 0.0;
 };
@@ -38,12 +40,15 @@ int run_sim_is900(const SimIs900Args& a) {
   playback_options.simulation.arms_down_hold_s = a.arms_down_hold_s;
   playback_options.simulation.mounting_offsets = !a.no_offsets;
   if (a.no_noise) playback_options.simulation.position_noise_m = playback_options.simulation.rotation_noise_rad = 0.0f;
-  const emu::ClipPlayback playback = emu::simulate_clip_playback(a.clip, playback_options);
+  if (a.clip.empty() == a.recording.empty()) throw std::invalid_argument("give --clip FILE.bvh or --recording FILE.csv, not both");
+  const emu::ClipPlayback playback =
+      a.recording.empty() ? emu::simulate_clip_playback(a.clip, playback_options) : emu::load_recording_playback(a.recording);
 
   emu::Is900EmulatorOptions options;
   options.baud = a.baud;
   options.update_rate_hz = playback.rate_hz;
   options.loop = !a.once;
+  options.start_on_stream = a.start_on_stream;
   options.reboot_s = a.reboot_s;
   options.seed = a.seed;
   options.faults = emu::parse_faults(a.faults);
@@ -58,10 +63,15 @@ int run_sim_is900(const SimIs900Args& a) {
   std::signal(SIGPIPE, SIG_IGN);
 
   emu::PtyLink link(a.link);
-  std::printf("sim-is900: %s, %zu frames at %.1f Hz (clip %.1f fps%s, T-pose %s), %s, seed %llu\n", a.clip.c_str(),
-              playback.frames.size(), playback.rate_hz, playback.clip_fps,
-              playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0" : "rest pose",
-              a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
+  if (a.recording.empty()) {
+    std::printf("sim-is900: %s, %zu frames at %.1f Hz (clip %.1f fps%s, T-pose %s), %s, seed %llu\n", a.clip.c_str(),
+                playback.frames.size(), playback.rate_hz, playback.clip_fps,
+                playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0" : "rest pose",
+                a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
+  } else {
+    std::printf("sim-is900: recording %s, %zu steps at %.2f Hz (its own time line), %s\n", a.recording.c_str(), playback.frames.size(),
+                playback.rate_hz, a.once ? "once" : "looping");
+  }
   std::printf("sim-is900: stations");
   for (std::size_t i = 0; i < playback.sensor_names.size(); ++i) {
     std::printf(" %zu=%s", i + 1, playback.sensor_names[i].c_str());
@@ -88,8 +98,12 @@ int run_sim_is900(const SimIs900Args& a) {
 
 void add_sim_is900_command(CLI::App& app, int& exit_status) {
   auto a = std::make_shared<SimIs900Args>();
-  CLI::App* cmd = app.add_subcommand("sim-is900", "IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip");
-  cmd->add_option("--clip", a->clip, "BVH clip played as the trackers (cmu-daz sensors)")->required()->check(CLI::ExistingFile);
+  CLI::App* cmd = app.add_subcommand("sim-is900", "IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip or a tracker recording");
+  cmd->add_option("--clip", a->clip, "BVH clip played as the trackers (cmu-daz sensors)")->check(CLI::ExistingFile);
+  cmd->add_option("--recording", a->recording,
+                  "Tracker recording (CSV, docs/recording-format.md) played as it is, at its own rate: sensors pelvis, lhand, "
+                  "rhand, lankle, rankle are stations 1-5 (instead of --clip; the simulation options do not apply)")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--link", a->link, "Path of the symlink to the pty's slave side (the 'serial port')")->required();
   cmd->add_option("--baud", a->baud, "Simulated link speed; bytes/s = baud / 10")->check(CLI::Range(300, 4000000));
   cmd->add_option("--rate", a->rate_hz, "Tracker update rate, Hz (default: the clip's true rate)")->check(CLI::PositiveNumber);
@@ -102,6 +116,8 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--once", a->once, "Play the clip once and exit (default: loop)");
+  cmd->add_flag("--start-on-stream", a->start_on_stream,
+                "Start the clip or recording when the host first turns continuous output on (C), not at power-up");
   cmd->add_option("--arms-down-hold", a->arms_down_hold_s,
                   "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
                   "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")

@@ -6,6 +6,7 @@ add_library(sparsecap_is900_emulator STATIC
   src/is900_emulator.cpp
   src/faults.cpp
   src/clip_playback.cpp
+  src/recording_playback.cpp
   src/pty_link.cpp
 )
 target_include_directories(sparsecap_is900_emulator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -20,6 +20,8 @@
 #include "sparsecap/hal/serial_transport.h"
 #include "sparsecap/live/board.h"
 #include "sparsecap/live/bvh_recorder.h"
+#include "sparsecap/live/control_input.h"
+#include "sparsecap/live/live_calibration.h"
 #include "sparsecap/live/status_line.h"
 #include "sparsecap/live/vmc_sender.h"
 #include "sparsecap/platform/database.h"
@@ -28,9 +30,11 @@ namespace sparsecap::live {
 namespace {
 
 std::atomic<bool> g_stop{false};
+std::atomic<bool> g_calibrate{false};
 static_assert(std::atomic<bool>::is_always_lock_free);
 
 extern "C" void on_stop_signal(int) { request_stop(); }
+extern "C" void on_calibrate_signal(int) { request_calibration(); }
 
 /// "1,2,3" -> station characters; false on an empty item or one longer than a character.
 bool parse_stations(const std::string& text, std::vector<char>* out) {
@@ -107,8 +111,12 @@ std::string start_pipeline(const RunConfig& config, const BlobView& blob, Pipeli
   return "";
 }
 
-VmcCalibrationState vmc_state(TPoseState s) {
-  switch (s) {
+/// Calibrating while a request is pending (its countdown included), else calibrated with a
+/// calibration in use, else the detector's hands-free state.
+VmcCalibrationState vmc_state(const LiveCalibration& cal) {
+  if (cal.pending()) return VmcCalibrationState::calibrating;
+  if (cal.active()) return VmcCalibrationState::calibrated;
+  switch (cal.detector().state()) {
     case TPoseState::kWaiting: return VmcCalibrationState::waiting;
     case TPoseState::kHolding: return VmcCalibrationState::calibrating;
     case TPoseState::kCalibrated: return VmcCalibrationState::calibrated;
@@ -122,7 +130,9 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
   std::printf(
       "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
       "reconstruct_failures=%llu streamed=%llu streamed_poses=%llu stream_errors=%llu recorded=%llu record_errors=%llu "
-      "latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s\n",
+      "latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s "
+      "calibrations=%llu calibration_requests=%llu calibration_failures=%llu takes=%llu control_datagrams=%llu "
+      "control_requests=%llu control_garbage=%llu\n",
       seconds, c.received > 1 && span > 0.0 ? static_cast<double>(c.received - 1) / span : 0.0,
       static_cast<unsigned long long>(c.received), static_cast<unsigned long long>(c.superseded),
       static_cast<unsigned long long>(c.before_calibration), static_cast<unsigned long long>(c.reconstructed),
@@ -131,13 +141,18 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
       static_cast<unsigned long long>(c.recorded), static_cast<unsigned long long>(c.record_errors),
       processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0, 1e3 * c.latency_max_s,
       static_cast<unsigned long long>(c.bringups), static_cast<unsigned long long>(c.reconnects),
-      static_cast<unsigned long long>(c.watchdog_resets), vmc ? "on" : "off", record ? "on" : "off");
+      static_cast<unsigned long long>(c.watchdog_resets), vmc ? "on" : "off", record ? "on" : "off",
+      static_cast<unsigned long long>(c.calibrations), static_cast<unsigned long long>(c.calibration_requests),
+      static_cast<unsigned long long>(c.calibration_failures), static_cast<unsigned long long>(c.takes),
+      static_cast<unsigned long long>(c.control_datagrams), static_cast<unsigned long long>(c.control_requests),
+      static_cast<unsigned long long>(c.control_garbage));
   std::fflush(stdout);
 }
 
 }  // namespace
 
 void request_stop() { g_stop.store(true, std::memory_order_relaxed); }
+void request_calibration() { g_calibrate.store(true, std::memory_order_relaxed); }
 
 int run_capture_daemon(const RunConfig& config) {
   auto fail = [](const std::string& why) {
@@ -148,11 +163,14 @@ int run_capture_daemon(const RunConfig& config) {
 
   // Signals first, so that a stop during start-up still ends cleanly.
   g_stop.store(false);
+  g_calibrate.store(false);
   struct sigaction action {};
   action.sa_handler = on_stop_signal;
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
+  action.sa_handler = on_calibrate_signal;
+  sigaction(SIGUSR1, &action, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
   platform::Database db;
@@ -191,6 +209,25 @@ int run_capture_daemon(const RunConfig& config) {
     if (const std::string why = vmc.init(p.skeleton, config.vmc_bones, host, port); !why.empty()) return fail(why);
   }
   BvhRecorder recorder;
+  TakeNames takes;
+  if (!config.record.empty()) {
+    if (const std::string why = takes.init(config.record); !why.empty()) return fail("record: " + why);
+  }
+  ControlPort control;
+  {
+    const bool by_default = config.control.empty();
+    const std::string address = by_default ? std::string(kDefaultControl) : config.control;
+    std::string host;
+    int port = 0;
+    if (address != "off" && parse_host_port(address, &host, &port)) {
+      if (const std::string why = control.open(host, port); !why.empty()) {
+        if (!by_default) return fail(why);
+        std::fprintf(stderr, "sparsecap run: warning: %s: no VMC calibration requests (--control HOST:PORT or off)\n", why.c_str());
+      }
+    }
+  }
+  LiveCalibration cal;
+  cal.init(p.detector.get(), &p.set, config.calibration_countdown_s);
 
   // Board settings last, after every start-up allocation: MCL_FUTURE then keeps them resident.
   if (config.lock_memory) {
@@ -206,10 +243,15 @@ int run_capture_daemon(const RunConfig& config) {
   const bool draw_status = config.status == StatusMode::always ||
                            (config.status == StatusMode::automatic && (::isatty(1) != 0 || ::isatty(2) != 0));
   StatusLine status(draw_status, ::isatty(2) != 0);
+  TerminalKeys keys;
+  const bool reading_keys = keys.open();
   std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n", config.db.c_str(),
               p.set.count, config.port.c_str(), config.baud, config.stations.c_str(), method_name(p.reconstructor.config().method),
               config.vmc.empty() ? "off" : config.vmc.c_str(), config.record.empty() ? "off" : config.record.c_str());
   std::printf("sparsecap run: hold the T-pose still to calibrate (arms down for a second before it: the shoulders and the body scale are measured too)\n");
+  std::printf("sparsecap run: calibrate again: %s, SIGUSR1 (kill -USR1 %d)%s (a %.1f s countdown, then hold the T-pose)\n",
+              control.is_open() ? ("VMC /VMC/Ext/Set/Calib/Exec on UDP port " + std::to_string(control.port())).c_str() : "no control port",
+              static_cast<int>(::getpid()), reading_keys ? ", the 'c' key" : "", config.calibration_countdown_s);
   std::fflush(stdout);
 
   RunCounters c;
@@ -219,10 +261,29 @@ int run_capture_daemon(const RunConfig& config) {
   const double start_s = clock.now_s();
   double first_calibration_frame_s = -1.0;
   std::uint64_t first_sequence = 0;
-  bool calibrated = false;
+  double take_rate_hz = 0.0;  // measured before the first calibration, kept for every take
+  int take_number = 0;
   while (!g_stop.load(std::memory_order_relaxed)) {
     const double now = clock.now_s();
     if (config.seconds > 0.0 && now - start_s >= config.seconds) break;
+    // Calibration requests: SIGUSR1, the control port, the key (fixed buffers, bounded reads).
+    const int from_control = control.poll();
+    const int from_keys = keys.poll();
+    const bool from_signal = g_calibrate.exchange(false, std::memory_order_relaxed);
+    c.control_datagrams = control.counters().datagrams;
+    c.control_requests = control.counters().exec;
+    c.control_garbage = control.counters().garbage;
+    if (from_control + from_keys > 0 || from_signal) {
+      const char* by = from_signal ? "SIGUSR1" : from_control > 0 ? "the control port" : "the 'c' key";
+      status.clear();
+      if (cal.request(now)) {
+        std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by, config.calibration_countdown_s);
+      } else {
+        std::printf("sparsecap run: calibration request by %s ignored: one is pending\n", by);
+      }
+      std::fflush(stdout);
+      c.calibration_requests = cal.requests();
+    }
     const Result r = source.read_frame(0.1, &frame);
     const hal::SourceStats& s = source.stats();
     c.superseded = s.frames_superseded;
@@ -234,41 +295,61 @@ int run_capture_daemon(const RunConfig& config) {
       if (c.received++ == 0) c.first_frame_s = f.time_s;
       c.last_frame_s = f.time_s;
       bool sent_pose = false;
-      if (!calibrated) {
-        ++c.before_calibration;
-        if (first_calibration_frame_s < 0.0) {
-          first_calibration_frame_s = f.time_s;
-          first_sequence = frame.sequence;
+      const bool was_active = cal.active();
+      if (!was_active && first_calibration_frame_s < 0.0) {
+        first_calibration_frame_s = f.time_s;
+        first_sequence = frame.sequence;
+      }
+      // Feeds the detector while uncalibrated or while a request is pending.
+      const LiveCalibration::Event event = cal.on_frame(f);
+      if (event == LiveCalibration::Event::calibrated) {
+        c.calibrations = static_cast<std::uint64_t>(cal.number());
+        const Calibration& k = cal.calibration();
+        status.clear();
+        // "calibrated at" for the first: the wording scripts and tests look for.
+        std::printf("sparsecap run: %s at %.2f s (scale %.3f, offsets %.1f cm rms): calibration #%d\n",
+                    cal.number() == 1 ? "calibrated" : "recalibrated", f.time_s - start_s, k.scale,
+                    100.0 * cal.detector().quality().rms_offset_translation_m, cal.number());
+        if (const std::string pivots = platform::describe_arms_down_hold(cal.detector().quality()); !pivots.empty()) {
+          std::printf("sparsecap run: %s\n", pivots.c_str());
         }
-        (void)p.detector->feed(f.time_s, {f.samples.data(), static_cast<std::size_t>(f.sensor_count)});
-        if (p.detector->state() == TPoseState::kCalibrated) {
-          calibrated = true;
-          const Calibration& cal = p.detector->calibration();
-          status.clear();
-          std::printf("sparsecap run: calibrated at %.2f s (scale %.3f, offsets %.1f cm rms)\n", f.time_s - start_s, cal.scale,
-                      100.0 * p.detector->quality().rms_offset_translation_m);
-          if (const std::string pivots = platform::describe_arms_down_hold(p.detector->quality()); !pivots.empty()) {
-            std::printf("sparsecap run: %s\n", pivots.c_str());
-          }
-          if (!config.record.empty()) {
-            // The take's frame time is the tracker rate measured over the calibration.
+        // The filters' history belongs to the old calibration's input.
+        if (was_active) p.reconstructor.reset();
+        if (!config.record.empty()) {
+          if (take_rate_hz <= 0.0) {
+            // The take's frame time is the tracker rate measured until the first calibration.
             const double span = f.time_s - first_calibration_frame_s;
             const double frames = static_cast<double>(frame.sequence - first_sequence);
-            const double rate = span > 0.0 && frames > 0.0 ? std::round(frames / span) : 60.0;
-            if (const std::string why = recorder.open(config.record, p.skeleton, 1.0 / rate, config.record_sync_s); !why.empty()) {
-              std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
-            } else {
-              std::printf("sparsecap run: recording %s at %.0f Hz\n", config.record.c_str(), rate);
-            }
+            take_rate_hz = span > 0.0 && frames > 0.0 ? std::round(frames / span) : 60.0;
           }
-          std::fflush(stdout);
+          // No take mixes two calibrations: the current one ends here, the next begins.
+          recorder.close();
+          const std::string path = takes.path(++take_number);
+          if (const std::string why = recorder.open(path, p.skeleton, 1.0 / take_rate_hz, config.record_sync_s); !why.empty()) {
+            std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
+          } else {
+            ++c.takes;
+            std::printf("sparsecap run: recording %s at %.0f Hz (calibration #%d)\n", path.c_str(), take_rate_hz, cal.number());
+          }
         }
+        std::fflush(stdout);
+      } else if (event == LiveCalibration::Event::request_failed) {
+        c.calibration_failures = cal.failures();
+        std::array<char, 160> why{};
+        (void)format_check(cal.failure(), p.set, why);
+        status.clear();
+        std::printf("sparsecap run: calibration request failed: %s; %s\n", why.data(),
+                    cal.active() ? "the active calibration stays" : "hold the T-pose to calibrate");
+        std::fflush(stdout);
+      }
+      if (!cal.active()) {
+        ++c.before_calibration;
       } else {
-        const Calibration& cal = p.detector->calibration();
+        const Calibration& k = cal.calibration();
         input.time_s = f.time_s;
         input.tracked = 0;
         for (int i = 0; i < f.sensor_count; ++i) {
-          input.samples[static_cast<std::size_t>(i)] = cal.apply(i, f.samples[static_cast<std::size_t>(i)]);
+          input.samples[static_cast<std::size_t>(i)] = k.apply(i, f.samples[static_cast<std::size_t>(i)]);
           if (f.samples[static_cast<std::size_t>(i)].tracked) input.tracked |= 1u << i;
         }
         if (p.reconstructor.step(input, &out) == Result::ok) {
@@ -280,7 +361,7 @@ int run_capture_daemon(const RunConfig& config) {
       }
       if (vmc.bone_count() > 0) {
         const bool tracking = sent_pose && out.lost == 0;
-        if (vmc.send(f.time_s - start_s, vmc_state(p.detector->state()), tracking, sent_pose ? &out.pose : nullptr) == Result::ok) {
+        if (vmc.send(f.time_s - start_s, vmc_state(cal), tracking, sent_pose ? &out.pose : nullptr) == Result::ok) {
           ++c.streamed;
           if (sent_pose) ++c.streamed_poses;
         } else {
@@ -294,15 +375,16 @@ int run_capture_daemon(const RunConfig& config) {
       const double latency = clock.now_s() - f.time_s;
       c.latency_sum_s += latency;
       if (latency > c.latency_max_s) c.latency_max_s = latency;
-      status.on_frame(f.time_s, latency, calibrated ? std::popcount(out.live) : 0, f.sensor_count);
+      status.on_frame(f.time_s, latency, cal.active() ? std::popcount(out.live) : 0, f.sensor_count);
     } else if (r != Result::timeout) {
       status.clear();
       std::fprintf(stderr, "sparsecap run: the tracker source failed: %s\n", source.last_error());
       break;
     }
-    status.maybe_draw(clock.now_s(), source.state(), *p.detector, c);
+    status.maybe_draw(clock.now_s(), source.state(), cal, c);
   }
   status.clear();
+  keys.close();
   recorder.close();
   source.close();
   print_summary(c, clock.now_s() - start_s, vmc.bone_count() > 0, !config.record.empty());

@@ -47,6 +47,10 @@ class ConfigReader {
         else if (name == "input_filter") bool_value(key, node, &config_->input_filter);
         else if (name == "mark") mark_value(key, node);
         else unknown(key, section);
+      } else if (section == "calibration") {
+        if (name == "countdown_s") double_value(key, node, 0.0, 60.0, &config_->calibration_countdown_s);
+        else if (name == "control") string_value(key, node, &config_->control);
+        else unknown(key, section);
       } else if (section == "vmc") {
         if (name == "target") string_value(key, node, &config_->vmc);
         else if (name == "bones") bones_value(key, node);
@@ -65,7 +69,7 @@ class ConfigReader {
         else if (name == "cpu") int_value(key, node, -1, 1023, &config_->cpu);
         else unknown(key, section);
       } else {
-        fail(section_key, "unknown section [" + std::string(section) + "] (tracker, reconstruction, vmc, record, run, board)");
+        fail(section_key, "unknown section [" + std::string(section) + "] (tracker, reconstruction, calibration, vmc, record, run, board)");
       }
     }
   }
@@ -161,6 +165,12 @@ std::string check_run_config(const RunConfig& config) {
   std::string host;
   int port = 0;
   if (!config.vmc.empty() && !parse_host_port(config.vmc, &host, &port)) return "the VMC target '" + config.vmc + "' is not HOST:PORT";
+  if (!config.control.empty() && config.control != "off" && !parse_host_port(config.control, &host, &port)) {
+    return "the control port '" + config.control + "' is not HOST:PORT or off";
+  }
+  if (!(config.calibration_countdown_s >= 0.0 && config.calibration_countdown_s <= 60.0)) {
+    return "the calibration countdown must lie in [0, 60] seconds";
+  }
   if (config.transport != "auto" && config.transport != "termios" && config.transport != "libserialport") {
     return "transport must be auto, termios or libserialport, not '" + config.transport + "'";
   }

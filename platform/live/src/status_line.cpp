@@ -1,10 +1,34 @@
 #include "sparsecap/live/status_line.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <ctime>
 
 #include "sparsecap/live/capture_daemon.h"
 
 namespace sparsecap::live {
+namespace {
+
+/// Appends printf-style text at *at in out, truncated to fit; *at stays within out.
+template <class... Args>
+void append(std::span<char> out, std::size_t* at, const char* format, Args... args) {
+  if (*at + 1 >= out.size()) return;
+  const int n = std::snprintf(out.data() + *at, out.size() - *at, format, args...);
+  if (n > 0) *at = std::min(out.size() - 1, *at + static_cast<std::size_t>(n));
+}
+
+/// Appends a check as format_check writes it.
+void append_check(std::span<char> out, std::size_t* at, const TPoseCheck& check, const SensorSet& set) {
+  if (*at + 1 >= out.size()) return;
+  const int n = format_check(check, set, out.subspan(*at));
+  if (n > 0) *at = std::min(out.size() - 1, *at + static_cast<std::size_t>(n));
+}
+
+}  // namespace
+
+StatusLine::StatusLine(bool enabled, bool in_place) : enabled_(enabled), in_place_(in_place) {
+  ::tzset();  // the time zone read now, not when the first calibration's time is formatted
+}
 
 void StatusLine::on_frame(double, double latency_s, int live, int sensors) {
   ++frames_;
@@ -14,27 +38,62 @@ void StatusLine::on_frame(double, double latency_s, int live, int sensors) {
   sensors_ = sensors;
 }
 
-void StatusLine::maybe_draw(double now_s, hal::SourceState state, const TPoseDetector& detector, const RunCounters& c) {
+void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, const char* made_at, std::span<char> out) {
+  if (out.empty()) return;
+  out[0] = '\0';
+  std::size_t at = 0;
+  const TPoseDetector& detector = cal.detector();
+  if (cal.active()) append(out, &at, "cal #%d %s", cal.number(), made_at);
+  if (cal.pending()) {
+    if (cal.active()) append(out, &at, ", ");
+    const double left = cal.countdown_left_s(now_s);
+    if (left > 0.0) {
+      append(out, &at, "calibrating in %.1f s", left);
+    } else if (detector.state() == TPoseState::kHolding) {
+      append(out, &at, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
+    } else {
+      append(out, &at, "calibrating: waiting for T-pose (");
+      const TPoseCheck& check = detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+      if (check.rejection != TPoseRejection::kNone) append_check(out, &at, check, cal.sensor_set());
+      else append(out, &at, "%s", describe(detector.last_rejection()));
+      append(out, &at, ")");
+    }
+  } else if (cal.active()) {
+    if (cal.failure().rejection != TPoseRejection::kNone) {
+      append(out, &at, ", request failed (");
+      append_check(out, &at, cal.failure(), cal.sensor_set());
+      append(out, &at, ")");
+    }
+  } else if (detector.state() == TPoseState::kHolding) {
+    append(out, &at, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
+  } else {
+    // The last step's failing check, or the best window's when the last step failed none.
+    append(out, &at, "waiting for T-pose (");
+    const TPoseCheck& check = detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+    if (check.rejection != TPoseRejection::kNone) append_check(out, &at, check, cal.sensor_set());
+    else append(out, &at, "%s", describe(detector.last_rejection()));
+    append(out, &at, ")");
+  }
+}
+
+void StatusLine::maybe_draw(double now_s, hal::SourceState state, const LiveCalibration& cal, const RunCounters& c) {
   if (!enabled_) return;
   if (last_draw_s_ < 0.0) last_draw_s_ = now_s;
   const double elapsed = now_s - last_draw_s_;
   if (elapsed < kPeriodS) return;
-  char calibration[64];
-  switch (detector.state()) {
-    case TPoseState::kWaiting:
-      std::snprintf(calibration, sizeof calibration, "waiting for T-pose (%s)", describe(detector.last_rejection()));
-      break;
-    case TPoseState::kHolding:
-      std::snprintf(calibration, sizeof calibration, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
-      break;
-    case TPoseState::kCalibrated:
-      std::snprintf(calibration, sizeof calibration, "calibrated");
-      break;
+  if (cal.number() != shown_number_) {  // once per calibration: its wall-clock time
+    shown_number_ = cal.number();
+    const std::time_t t = std::time(nullptr);
+    std::tm local{};
+    if (::localtime_r(&t, &local) == nullptr || std::strftime(made_at_.data(), made_at_.size(), "%H:%M:%S", &local) == 0) {
+      made_at_[0] = '\0';
+    }
   }
+  format_calibration(now_s, cal, made_at_.data(), calibration_);
   std::snprintf(text_.data(), text_.size(),
                 "%-12s %6.1f Hz  latency %5.2f ms (max %5.2f)  live %d/%d  %s  rec %llu  vmc %llu",
                 hal::describe(state), frames_ / elapsed, frames_ > 0 ? 1e3 * latency_sum_s_ / frames_ : 0.0,
-                1e3 * latency_max_s_, live_, sensors_, calibration, static_cast<unsigned long long>(c.recorded),
+                1e3 * latency_max_s_, live_, sensors_, calibration_.data(), static_cast<unsigned long long>(c.recorded),
                 static_cast<unsigned long long>(c.streamed));
   std::fprintf(stderr, in_place_ ? "\r\033[K%s" : "%s\n", text_.data());
   std::fflush(stderr);

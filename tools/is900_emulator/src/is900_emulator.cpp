@@ -67,6 +67,7 @@ const FaultSpec* Is900Emulator::fault(FaultKind kind) const {
 
 const TrackerFrame& Is900Emulator::frame_of_cycle(std::uint64_t k) const {
   const std::uint64_t n = frames_.size();
+  if (options_.start_on_stream) k = stream_started_ && k >= first_cycle_ ? k - first_cycle_ : 0;
   return frames_[options_.loop ? k % n : std::min(k, n - 1)];
 }
 
@@ -145,7 +146,7 @@ void Is900Emulator::run_until(double t) {
         }
       }
       ++next_cycle_;
-      if (!options_.loop && next_cycle_ >= frames_.size()) ended_ = true;
+      if (!options_.loop && next_cycle_ >= frames_.size() + first_cycle_ && (stream_started_ || !options_.start_on_stream)) ended_ = true;
     }
   }
   release(t);
@@ -331,7 +332,13 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
   ++stats_.commands;
   switch (c) {
     case 'c': config_.continuous = false; break;
-    case 'C': config_.continuous = true; break;
+    case 'C':
+      config_.continuous = true;
+      if (options_.start_on_stream && !stream_started_) {
+        stream_started_ = true;
+        first_cycle_ = next_cycle_;
+      }
+      break;
     case 'F': config_.format.mode = hal::Is900Mode::ascii; break;
     case 'f': config_.format.mode = hal::Is900Mode::binary; break;
     case 'U': config_.format.units = hal::Is900Units::inches; break;

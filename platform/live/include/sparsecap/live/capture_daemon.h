@@ -27,10 +27,20 @@ struct RunCounters {
   double latency_sum_s = 0.0, latency_max_s = 0.0;  ///< receive -> sent and recorded
   double first_frame_s = 0.0, last_frame_s = 0.0;   ///< receive times (rate = received frames over them)
   std::uint64_t reconnects = 0, watchdog_resets = 0, bringups = 0;
+  /// Calibrations made (the first one included), requests (countdowns started), requests that
+  /// ended without a calibration, takes opened.
+  std::uint64_t calibrations = 0, calibration_requests = 0, calibration_failures = 0, takes = 0;
+  /// Control port: datagrams received, calibration requests (Exec) among them, datagrams that
+  /// were not OSC (dropped).
+  std::uint64_t control_datagrams = 0, control_requests = 0, control_garbage = 0;
 };
 
 /// Asks a running daemon to finish (async-signal-safe: the SIGINT/SIGTERM handler calls it).
 void request_stop();
+
+/// Asks a running daemon to calibrate on demand (a countdown, docs/run.md; async-signal-safe:
+/// the SIGUSR1 handler calls it).
+void request_calibration();
 
 /// Runs the daemon until stopped (signal, config.seconds) and prints the summary. Returns the
 /// process exit status: 0 after a clean stop, 1 when start-up failed (message on stderr).

@@ -9,6 +9,9 @@
 
 namespace sparsecap::live {
 
+/// The VMC performer port on the loopback, where the control port listens by default.
+inline constexpr const char* kDefaultControl = "127.0.0.1:39540";
+
 /// When the one-line status is drawn.
 enum class StatusMode { automatic, always, never };
 
@@ -32,6 +35,13 @@ struct RunConfig {
   bool input_filter = true;
   /// The T-pose is held on a surveyed mark: YAW_DEG, X, Y, Z[, SCALE]; empty: fitted.
   std::vector<float> mark;
+
+  /// Calibrate on demand: seconds from the request (SIGUSR1, the control port, the 'c' key) to
+  /// the time of the still window taken.
+  double calibration_countdown_s = 3.0;
+  /// UDP control port HOST:PORT for the VMC calibration request; "off": none; empty: the
+  /// default kDefaultControl, with a warning (not an error) when it cannot be bound.
+  std::string control;
 
   /// VMC target HOST:PORT; empty: no streaming.
   std::string vmc;

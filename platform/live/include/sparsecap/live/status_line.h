@@ -1,12 +1,15 @@
 // The daemon's one-line live status (docs/run.md): tracker state and rate, latency, live
-// sensors, calibration state and the frame counters, redrawn in place about twice a second on
+// sensors, calibration state (the active calibration's number and time, a countdown, the failing
+// check of a hold or of a failed request) and the frame counters, redrawn in place about twice a second on
 // a terminal (carriage return, erase line), or printed as plain lines when asked for without
 // one. Formatting uses a fixed buffer: nothing is allocated.
 #pragma once
 
 #include <array>
+#include <span>
 
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/live/live_calibration.h"
 #include "sparsecap/hal/tracker_source.h"
 
 namespace sparsecap::live {
@@ -16,11 +19,14 @@ struct RunCounters;
 class StatusLine {
  public:
   /// enabled: draw at all; in_place: stderr is a terminal (redraw one line), else one line each.
-  StatusLine(bool enabled, bool in_place) : enabled_(enabled), in_place_(in_place) {}
+  StatusLine(bool enabled, bool in_place);
   /// Notes one processed frame: its receive time, its latency, sensors live of the total.
   void on_frame(double time_s, double latency_s, int live, int sensors);
   /// Draws when 0.5 s passed since the last draw.
-  void maybe_draw(double now_s, hal::SourceState state, const TPoseDetector& detector, const RunCounters& counters);
+  /// now_s is in the tracker frames' time base (the countdown's).
+  void maybe_draw(double now_s, hal::SourceState state, const LiveCalibration& calibration, const RunCounters& counters);
+  /// Formats the calibration part of the line into out (NUL-terminated, truncated to fit).
+  static void format_calibration(double now_s, const LiveCalibration& calibration, const char* made_at, std::span<char> out);
   /// Erases the line in place (before other output); nothing when not drawn in place.
   void clear();
 
@@ -33,7 +39,10 @@ class StatusLine {
   int frames_ = 0;
   double latency_sum_s_ = 0.0, latency_max_s_ = 0.0;
   int live_ = 0, sensors_ = 0;
-  std::array<char, 256> text_{};
+  int shown_number_ = 0;               ///< calibration whose wall-clock time made_at_ holds
+  std::array<char, 16> made_at_{};     ///< "HH:MM:SS", local time
+  std::array<char, 192> calibration_{};
+  std::array<char, 320> text_{};
 };
 
 }  // namespace sparsecap::live

@@ -84,6 +84,10 @@ struct Is900EmulatorOptions {
   double reboot_s = 2.0;         ///< silent time after ^Y (a real box: 15-20 s)
   std::uint64_t seed = 1;        ///< of the fault injection
   std::vector<FaultSpec> faults;
+  /// true: the clip starts with the host's first C (continuous output on): cycles before it
+  /// play frame 0, and cycle k after it plays frame k - (that cycle). A recording then plays on
+  /// its own time line from the moment the host streams, whatever its bring-up took.
+  bool start_on_stream = false;
   /// Tracking status item (40) of a tracked sample; 0 is sent for lost ones.
   std::uint8_t tracked_status = 255;
 };
@@ -165,6 +169,8 @@ class Is900Emulator {
 
   double now_ = 0.0;
   std::uint64_t next_cycle_ = 0;
+  std::uint64_t first_cycle_ = 0;    // start_on_stream: the cycle of the host's first C
+  bool stream_started_ = false;
   double timestamp_zero_s_ = 0.0;
   bool suspended_ = false;
   bool rebooting_ = false;

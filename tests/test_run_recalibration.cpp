@@ -1,0 +1,270 @@
+// `sparsecap run` calibrating on demand (docs/run.md, "Calibrate on demand"), end to end: the
+// IS-900 emulator on a pty, the daemon, VMC to a liblo server in this test, the takes.
+//   - SIGUSR1, then the VMC calibration request on the control port, each recalibrate mid-run:
+//     the take splits into take-001/002/003, each a readable BVH of its own calibration, every
+//     frame accounted for, the stream never stops;
+//   - every conformance recording of ../shared/recordings, played as it is by
+//     `sim-is900 --recording`, calibrates live with the defaults.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <csignal>
+#include <fstream>
+#include <sstream>
+
+#include <lo/lo.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "../tools/bake/bake.h"
+#include "run_daemon_test_support.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/clip_manifest.h"
+#include "test_support.h"
+
+namespace sparsecap {
+namespace {
+
+std::string read_text(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// A UDP port free a moment ago (the kernel's pick for port 0).
+int free_udp_port() {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0);
+  socklen_t length = sizeof a;
+  REQUIRE(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &length) == 0);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+/// The database of the daemon suites (cmu-daz 088/88_0*), baked once per process.
+const std::filesystem::path& database(const std::filesystem::path& dir) {
+  static const std::filesystem::path db = [&] {
+    const std::filesystem::path path = dir / "db.blob";
+    const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+    REQUIRE(m.ok());
+    const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), {});
+    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    return path;
+  }();
+  return db;
+}
+
+struct Folder {
+  std::filesystem::path dir;
+  explicit Folder(const std::string& name) {
+    dir = std::filesystem::temp_directory_path() / ("sparsecap-recal-" + name + "-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+  }
+  ~Folder() { std::filesystem::remove_all(dir); }
+};
+
+/// Waits for the emulator's link (so that the clip's time line, which starts with the emulator,
+/// does not depend on the daemon's reconnect backoff).
+void wait_for_link(const std::filesystem::path& link, double timeout_s) {
+  const double end = test::now_s() + timeout_s;
+  while (!std::filesystem::is_symlink(link) && test::now_s() < end) usleep(20000);
+  REQUIRE(std::filesystem::is_symlink(link));
+}
+
+/// "sim-is900: FILE, N frames at R Hz" -> N / R: the length of one pass of the loop.
+double loop_period_s(const std::filesystem::path& emulator_log) {
+  const std::string text = read_text(emulator_log);
+  const std::size_t comma = text.find(", ");
+  REQUIRE(comma != std::string::npos);
+  int frames = 0;
+  double rate = 0.0;
+  REQUIRE(std::sscanf(text.c_str() + comma, ", %d frames at %lf Hz", &frames, &rate) == 2);
+  REQUIRE(rate > 0.0);
+  return frames / rate;
+}
+
+}  // namespace
+
+TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001/002/003, no frame lost") {
+  Folder f("triggers");
+  const std::filesystem::path link = f.dir / "is900", takes = f.dir / "takes", run_log = f.dir / "run.log",
+                              sim_log = f.dir / "sim.log";
+  test::VmcReceiver receiver;
+  const int control_port = free_udp_port();
+  // A short clip (88_05, 2.5 s) after a 3 s T-pose hold, looping: a hold every pass.
+  const double start_s = test::now_s();
+  const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
+                                              (test::mocap_dir() / "cmu-daz/088/88_05.bvh").string(), "--link", link.string(),
+                                              "--seed", "5", "--tpose-hold", "3"},
+                                             sim_log);
+  wait_for_link(link, 20.0);
+  const pid_t daemon = test::spawn_program(
+      {SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
+       "127.0.0.1:" + std::to_string(receiver.port()), "--record", takes.string() + "/", "--control",
+       "127.0.0.1:" + std::to_string(control_port), "--calibration-countdown", "1", "--status", "on", "--no-mlock"},
+      run_log);
+  const double period = loop_period_s(sim_log);
+  INFO("loop period " << period << " s");
+  REQUIRE(period > 4.0);
+  // Each request half a second before a pass's hold starts: the countdown (1 s) ends inside it,
+  // with the rest of the 3 s hold to spare for a late signal on a loaded machine.
+  receiver.pump_until(start_s + period - 0.5);
+  ::kill(daemon, SIGUSR1);
+  receiver.pump_until(start_s + 2 * period - 0.5);
+  {
+    lo_address to = lo_address_new("127.0.0.1", std::to_string(control_port).c_str());
+    const char garbage[] = "not OSC";
+    lo_send(to, "/VMC/Ext/Set/Calib/Ready", "");
+    // Garbage first, through a plain socket (liblo sends only OSC).
+    const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(control_port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    (void)::sendto(fd, garbage, sizeof garbage, 0, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+    ::close(fd);
+    lo_send(to, "/VMC/Ext/Set/Calib/Exec", "i", 0);
+    lo_address_free(to);
+  }
+  receiver.pump_until(start_s + 2 * period + 3.5);
+  ::kill(daemon, SIGTERM);
+  const int status = receiver.pump_until_exit(daemon, 10.0);
+  test::stop_program(emulator, SIGTERM);
+  INFO("daemon:\n" << read_text(run_log) << "\nemulator:\n" << read_text(sim_log));
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+
+  auto value = [&](const char* key) { return test::summary_value(run_log, key); };
+  CHECK(value("calibrations") == 3);
+  CHECK(value("calibration_requests") == 2);
+  CHECK(value("calibration_failures") == 0);
+  CHECK(value("takes") == 3);
+  CHECK(value("control_requests") == 1);
+  CHECK(value("control_garbage") == 1);
+  CHECK(value("control_datagrams") == 3);
+  // Every frame accounted for; after the first calibration every frame is reconstructed (the
+  // old calibration maps them until the new one is made), streamed and recorded.
+  const double received = value("received"), before = value("before_calibration"), reconstructed = value("reconstructed");
+  CHECK(received == before + reconstructed);
+  CHECK(value("reconstruct_failures") == 0);
+  CHECK(value("streamed") == received);
+  CHECK(value("stream_errors") == 0);
+  CHECK(value("recorded") == reconstructed);
+  CHECK(value("record_errors") == 0);
+  MESSAGE("received " << received << ", before calibration " << before << ", superseded " << value("superseded"));
+  // Frames before the first calibration only: it was made within the first pass's hold.
+  CHECK(before < 3.0 * 60.0);
+
+  // The takes: three, each read whole, together every recorded frame.
+  double frames = 0.0;
+  for (const char* name : {"take-001.bvh", "take-002.bvh", "take-003.bvh"}) {
+    tools::BvhReadOptions options;
+    options.trust_frame_lines = true;
+    const tools::BvhReadResult take = tools::read_bvh_file(takes / name, options);
+    INFO(name);
+    REQUIRE(take.ok());
+    CHECK(take.header_frame_count == take.clip.frame_count);
+    CHECK(take.clip.frame_count > 60);  // at least a second each (every pass is 6 s)
+    frames += take.clip.frame_count;
+  }
+  CHECK_FALSE(std::filesystem::exists(takes / "take-004.bvh"));
+  CHECK(frames == value("recorded"));
+
+  // The stream: poses throughout, "calibrating" (2) during the requests, never a gap of the
+  // length of a restart (bring-up and a new hold: well over a second).
+  int calibrating_poses = 0;
+  double first_pose_s = -1.0, previous_s = -1.0, longest_gap_s = 0.0;
+  for (const test::VmcFrame& v : receiver.frames) {
+    if (v.bones.empty()) continue;
+    if (v.calibration_state == 2) ++calibrating_poses;
+    if (first_pose_s < 0.0) first_pose_s = v.received_s;
+    if (previous_s >= 0.0) longest_gap_s = std::max(longest_gap_s, v.received_s - previous_s);
+    previous_s = v.received_s;
+  }
+  MESSAGE("VMC: " << receiver.frames.size() << " bundles, " << calibrating_poses << " poses while calibrating, longest gap "
+                  << longest_gap_s << " s");
+  CHECK(calibrating_poses > 30);  // two countdowns of 1 s at 60 Hz, and the holds after them
+  CHECK(longest_gap_s < 1.0);
+  CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
+}
+
+TEST_CASE("every conformance recording, played by sim-is900 --recording, calibrates live") {
+  const std::filesystem::path recordings = test::shared_dir() / "recordings";
+  if (!std::filesystem::exists(recordings / "recordings.tsv")) {
+    MESSAGE("skipped: no " << (recordings / "recordings.tsv").string());
+    return;
+  }
+  struct Run {
+    std::string name;
+    double motion_start_s = 0.0;
+    std::filesystem::path link, run_log, sim_log;
+    pid_t emulator = -1, daemon = -1;
+  };
+  std::vector<Run> runs;
+  {
+    std::ifstream in(recordings / "recordings.tsv");
+    std::string line;
+    std::getline(in, line);  // the header
+    while (std::getline(in, line)) {
+      std::stringstream row(line);
+      std::vector<std::string> fields;
+      for (std::string field; std::getline(row, field, '\t');) fields.push_back(field);
+      if (fields.size() < 11) continue;
+      Run r;
+      r.name = fields[0];
+      r.motion_start_s = std::stod(fields[10]);
+      runs.push_back(r);
+    }
+  }
+  REQUIRE(runs.size() >= 8);
+  Folder f("recordings");
+  const std::filesystem::path& db = database(f.dir);
+  // All at once: each pair is light (60 Hz); the recording starts when its daemon streams.
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    Run& r = runs[i];
+    r.link = f.dir / ("is900-" + std::to_string(i));
+    r.run_log = f.dir / ("run-" + std::to_string(i) + ".log");
+    r.sim_log = f.dir / ("sim-" + std::to_string(i) + ".log");
+    r.emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--recording", (recordings / r.name).string(), "--link",
+                                      r.link.string(), "--start-on-stream"},
+                                     r.sim_log);
+  }
+  for (Run& r : runs) {
+    wait_for_link(r.link, 20.0);
+    // Until the motion starts and 2.5 s more: the hold ends by then (the bring-up takes about
+    // half a second before the recording starts).
+    r.daemon = test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", r.link.string(), "--control", "off",
+                                    "--seconds", std::to_string(r.motion_start_s + 2.5), "--status", "on", "--no-mlock"},
+                                   r.run_log);
+  }
+  int calibrated = 0;
+  std::string report;
+  for (Run& r : runs) {
+    const int status = test::wait_program(r.daemon, 60.0);
+    test::stop_program(r.emulator, SIGTERM);
+    const std::string log = read_text(r.run_log);
+    const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0 && test::summary_value(r.run_log, "calibrations") >= 1;
+    calibrated += ok ? 1 : 0;
+    // The last status line says why a recording did not calibrate.
+    std::string why;
+    if (!ok) {
+      const std::size_t at = log.rfind("waiting for T-pose");
+      why = at != std::string::npos ? log.substr(at, log.find('\n', at) - at) : log;
+    }
+    report += "  " + r.name + ": " + (ok ? "calibrated" : "NOT calibrated: " + why) + "\n";
+    INFO(r.name << ":\n" << log << "\nemulator:\n" << read_text(r.sim_log));
+    CHECK(ok);
+  }
+  MESSAGE(calibrated << " of " << runs.size() << " recordings calibrated live:\n" << report);
+}
+
+}  // namespace sparsecap
