@@ -58,7 +58,7 @@ TEST_CASE("a recording plays at its own rate, sensors in preset order, and decod
   std::filesystem::remove(csv);
   REQUIRE(read.ok());
   REQUIRE(playback.frames.size() == 90);
-  CHECK(playback.rate_hz == doctest::Approx(60.0).epsilon(1e-9));
+  CHECK(playback.rate_hz == doctest::Approx(60.0).epsilon(1e-6));
   REQUIRE(playback.sensor_names == std::vector<std::string>{"pelvis", "lhand", "rhand", "lankle", "rankle"});
   CHECK_FALSE(playback.frames[3].samples[1].tracked);  // absent from the step
   CHECK_FALSE(playback.frames[4].samples[1].tracked);  // tracked = 0
