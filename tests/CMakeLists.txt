@@ -154,8 +154,10 @@ if(NOT CMAKE_CROSSCOMPILING)
                              SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
   add_dependencies(test_run_recalibration sparsecap sparsecap-tool)
   add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 and the VMC*")
+  add_test(NAME test_run_recalibration_failed COMMAND test_run_recalibration "--test-case=a request that finds no hold*")
   add_test(NAME test_run_recalibration_recordings COMMAND test_run_recalibration "--test-case=every conformance recording*")
-  set_tests_properties(test_run_recalibration_triggers test_run_recalibration_recordings PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+  set_tests_properties(test_run_recalibration_triggers test_run_recalibration_failed test_run_recalibration_recordings
+                       PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
 # `sim-is900 --recording`: a recording decodes through the hal to its own values.
 sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)

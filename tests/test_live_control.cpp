@@ -16,6 +16,7 @@
 
 #include "sparsecap/live/control_input.h"
 #include "sparsecap/live/live_calibration.h"
+#include "sparsecap/live/run_config.h"
 
 namespace sparsecap {
 namespace {
@@ -153,6 +154,33 @@ TEST_CASE("take names: NAME.bvh then NAME-002.bvh; a folder gets take-NNN.bvh nu
   CHECK(std::filesystem::path(names.path(1)).filename() == "take-008.bvh");
   CHECK(std::filesystem::path(names.path(2)).filename() == "take-009.bvh");
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("the show config's [calibration]: countdown and control port, checked") {
+  const std::filesystem::path path = std::filesystem::temp_directory_path() / ("sparsecap-cal-" + std::to_string(::getpid()) + ".toml");
+  auto load = [&](const std::string& text, live::RunConfig* config) {
+    std::ofstream(path) << text;
+    const std::string e = live::load_run_config(path.string(), config);
+    return e.empty() ? e : e.substr(path.string().size());
+  };
+  live::RunConfig config;
+  CHECK(config.calibration_countdown_s == 3.0);
+  CHECK(config.control.empty());  // the default port, kDefaultControl
+  REQUIRE(load("[calibration]\ncountdown_s = 5.5\ncontrol = \"0.0.0.0:39541\"\n", &config) == "");
+  CHECK(config.calibration_countdown_s == 5.5);
+  CHECK(config.control == "0.0.0.0:39541");
+  config.db = "db";
+  config.port = "/dev/ttyUSB0";
+  CHECK(live::check_run_config(config) == "");
+  config.control = "off";
+  CHECK(live::check_run_config(config) == "");
+  config.control = "nowhere";
+  CHECK(live::check_run_config(config).find("control port") != std::string::npos);
+  live::RunConfig other;
+  CHECK(load("[calibration]\ncountdown_s = 61\n", &other).rfind(":2: 'countdown_s' must be a number in", 0) == 0);
+  CHECK(load("[calibration]\ncontrol = 39540\n", &other) == ":2: 'control' must be a string");
+  CHECK(load("[calibration]\nwait = 1\n", &other) == ":2: unknown key 'wait' in [calibration]");
+  std::filesystem::remove(path);
 }
 
 }  // namespace sparsecap

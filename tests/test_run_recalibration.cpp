@@ -197,6 +197,52 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
   CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
 }
 
+// Needs the detector's request timeout (TPoseDetector::on_demand_wait_s): may_fail until the
+// on-demand detector is on the branch; remove it then.
+TEST_CASE("a request that finds no hold keeps the active calibration and its take" * doctest::may_fail()) {
+  Folder f("failed");
+  const std::filesystem::path link = f.dir / "is900", take = f.dir / "take.bvh", run_log = f.dir / "run.log", sim_log = f.dir / "sim.log";
+  test::VmcReceiver receiver;
+  // 88_11: a 3 s hold, then over 30 s of motion.
+  const double start_s = test::now_s();
+  const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
+                                              (test::mocap_dir() / "cmu-daz/088/88_11.bvh").string(), "--link", link.string(),
+                                              "--seed", "11", "--tpose-hold", "3"},
+                                             sim_log);
+  wait_for_link(link, 20.0);
+  const pid_t daemon = test::spawn_program(
+      {SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
+       "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--control", "off", "--calibration-countdown", "0.5",
+       "--status", "on", "--no-mlock"},
+      run_log);
+  receiver.pump_until(start_s + 5.0);  // in the motion
+  ::kill(daemon, SIGUSR1);
+  // The countdown (0.5 s) and the detector's wait (3 s) pass in the motion.
+  receiver.pump_until(start_s + 10.0);
+  ::kill(daemon, SIGTERM);
+  const int status = receiver.pump_until_exit(daemon, 10.0);
+  test::stop_program(emulator, SIGTERM);
+  const std::string log = read_text(run_log);
+  INFO("daemon:\n" << log << "\nemulator:\n" << read_text(sim_log));
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  auto value = [&](const char* key) { return test::summary_value(run_log, key); };
+  CHECK(value("calibrations") == 1);
+  CHECK(value("calibration_requests") == 1);
+  CHECK(value("calibration_failures") == 1);
+  CHECK(value("takes") == 1);
+  CHECK(log.find("calibration request failed: ") != std::string::npos);
+  CHECK(log.find("request failed (") != std::string::npos);  // and the status line says why
+  // The old calibration kept mapping every frame, into the one take.
+  CHECK(value("received") == value("before_calibration") + value("reconstructed"));
+  CHECK(value("before_calibration") < 3.0 * 60.0);
+  CHECK(value("recorded") == value("reconstructed"));
+  CHECK_FALSE(std::filesystem::exists(f.dir / "take-002.bvh"));
+  // Back to "calibrated" (3) on the stream once the request ended.
+  REQUIRE_FALSE(receiver.frames.empty());
+  CHECK(receiver.frames.back().calibration_state == 3);
+}
+
 // The bar of issue 13: 8 of 8. may_fail until the T-pose detector's holds for real performers
 // (issue 13, item 1) are on the branch: remove it then.
 TEST_CASE("every conformance recording, played by sim-is900 --recording, calibrates live" * doctest::may_fail()) {
