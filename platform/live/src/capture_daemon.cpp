@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include <unistd.h>
@@ -208,7 +209,11 @@ int run_capture_daemon(const RunConfig& config) {
     (void)parse_host_port(config.vmc, &host, &port);
     if (const std::string why = vmc.init(p.skeleton, config.vmc_bones, host, port); !why.empty()) return fail(why);
   }
-  BvhRecorder recorder;
+  // Two recorders in turn: at a recalibration the next take opens on the other one while a
+  // thread closes the finished take (its last sync and fdatasync can take long on an SD card).
+  std::array<BvhRecorder, 2> recorders;
+  int current_recorder = 0;
+  std::thread take_closer;
   TakeNames takes;
   if (!config.record.empty()) {
     if (const std::string why = takes.init(config.record); !why.empty()) return fail("record: " + why);
@@ -323,7 +328,11 @@ int run_capture_daemon(const RunConfig& config) {
             take_rate_hz = span > 0.0 && frames > 0.0 ? std::round(frames / span) : 60.0;
           }
           // No take mixes two calibrations: the current one ends here, the next begins.
-          recorder.close();
+          if (take_closer.joinable()) take_closer.join();  // the take before (long closed by now)
+          BvhRecorder& finished = recorders[static_cast<std::size_t>(current_recorder)];
+          if (finished.is_open()) take_closer = std::thread([&finished] { finished.close(); });
+          current_recorder = 1 - current_recorder;
+          BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
           const std::string path = takes.path(++take_number);
           if (const std::string why = recorder.open(path, p.skeleton, 1.0 / take_rate_hz, config.record_sync_s); !why.empty()) {
             std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
@@ -368,6 +377,7 @@ int run_capture_daemon(const RunConfig& config) {
           ++c.stream_errors;
         }
       }
+      BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
       if (sent_pose && recorder.is_open()) {
         if (recorder.write_frame(out.pose, f.time_s) == Result::ok) ++c.recorded;
         else ++c.record_errors;
@@ -385,7 +395,8 @@ int run_capture_daemon(const RunConfig& config) {
   }
   status.clear();
   keys.close();
-  recorder.close();
+  if (take_closer.joinable()) take_closer.join();
+  for (BvhRecorder& r : recorders) r.close();
   source.close();
   print_summary(c, clock.now_s() - start_s, vmc.bone_count() > 0, !config.record.empty());
   return 0;
