@@ -144,8 +144,8 @@ sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocato
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
 # Calibration requests (the VMC control port, keys) and take names of the daemon.
 sparsecap_add_test(test_live_control SOURCES test_live_control.cpp LIBS sparsecap::live)
-# Calibration on demand in the daemon, end to end (docs/run.md): SIGUSR1 and the VMC control
-# request recalibrate mid-run; every conformance recording (../shared/recordings) calibrates
+# Calibration on demand in the daemon, end to end (docs/run.md): SIGUSR1, the VMC control
+# request and the 'c' key recalibrate mid-run; a request that finds no hold keeps the old one; every conformance recording (../shared/recordings) calibrates
 # live through `sim-is900 --recording`. Host builds only (child processes and ptys).
 if(NOT CMAKE_CROSSCOMPILING)
   add_executable(test_run_recalibration test_run_recalibration.cpp run_daemon_test_support.cpp suite_flags.cpp)
@@ -153,7 +153,7 @@ if(NOT CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_run_recalibration PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
                              SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
   add_dependencies(test_run_recalibration sparsecap sparsecap-tool)
-  add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 and the VMC*")
+  add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 then*")
   add_test(NAME test_run_recalibration_failed COMMAND test_run_recalibration "--test-case=a request that finds no hold*")
   add_test(NAME test_run_recalibration_recordings COMMAND test_run_recalibration "--test-case=every conformance recording*")
   set_tests_properties(test_run_recalibration_triggers test_run_recalibration_failed test_run_recalibration_recordings

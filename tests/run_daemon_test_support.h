@@ -19,8 +19,10 @@ namespace sparsecap::test {
 
 /// Monotonic seconds.
 double now_s();
-/// Starts program args[0] with stdout and stderr into log; returns its pid (REQUIREs success).
-pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log);
+/// Starts program args[0] with stdout and stderr into log and stdin from stdin_path (not the
+/// test's terminal); returns its pid (REQUIREs success).
+pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log,
+                    const std::filesystem::path& stdin_path = "/dev/null");
 /// Sends signal and waits; returns the wait status.
 int stop_program(pid_t pid, int signal);
 /// Waits up to timeout_s for the process to exit by itself; -1 on timeout (then killed).

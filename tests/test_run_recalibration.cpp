@@ -1,8 +1,9 @@
 // `sparsecap run` calibrating on demand (docs/run.md, "Calibrate on demand"), end to end: the
 // IS-900 emulator on a pty, the daemon, VMC to a liblo server in this test, the takes.
-//   - SIGUSR1, then the VMC calibration request on the control port, each recalibrate mid-run:
-//     the take splits into take-001/002/003, each a readable BVH of its own calibration, every
-//     frame accounted for, the stream never stops;
+//   - SIGUSR1, the VMC calibration request on the control port, then the 'c' key on the
+//     daemon's terminal each recalibrate mid-run: the take splits into take-001 to 004, each a
+//     readable BVH of its own calibration, every frame accounted for, the stream never stops;
+//   - a request that finds no hold keeps the active calibration and its take;
 //   - every conformance recording of ../shared/recordings, played as it is by
 //     `sim-is900 --recording`, calibrates live with the defaults.
 #include <doctest/doctest.h>
@@ -13,7 +14,9 @@
 #include <fstream>
 #include <sstream>
 
+#include <fcntl.h>
 #include <lo/lo.h>
+#include <termios.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -94,12 +97,18 @@ double loop_period_s(const std::filesystem::path& emulator_log) {
 
 }  // namespace
 
-TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001/002/003, no frame lost") {
+TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate mid-run: take-001 to 004, no frame lost") {
   Folder f("triggers");
   const std::filesystem::path link = f.dir / "is900", takes = f.dir / "takes", run_log = f.dir / "run.log",
                               sim_log = f.dir / "sim.log";
   test::VmcReceiver receiver;
   const int control_port = free_udp_port();
+  // The daemon's stdin: a terminal of this test's own (a pty), where it reads the 'c' key.
+  const int terminal = ::posix_openpt(O_RDWR | O_NOCTTY);
+  REQUIRE(terminal >= 0);
+  REQUIRE(::grantpt(terminal) == 0);
+  REQUIRE(::unlockpt(terminal) == 0);
+  const std::string terminal_path = ::ptsname(terminal);
   // A short clip (88_05, 2.5 s) after a 3 s T-pose hold, looping: a hold every pass.
   const double start_s = test::now_s();
   const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
@@ -111,7 +120,7 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
       {SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
        "127.0.0.1:" + std::to_string(receiver.port()), "--record", takes.string() + "/", "--control",
        "127.0.0.1:" + std::to_string(control_port), "--calibration-countdown", "1", "--status", "on", "--no-mlock"},
-      run_log);
+      run_log, terminal_path);
   const double period = loop_period_s(sim_log);
   INFO("loop period " << period << " s");
   REQUIRE(period > 4.0);
@@ -135,19 +144,32 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
     lo_send(to, "/VMC/Ext/Set/Calib/Exec", "i", 0);
     lo_address_free(to);
   }
-  receiver.pump_until(start_s + 2 * period + 3.5);
+  receiver.pump_until(start_s + 3 * period - 0.5);
+  REQUIRE(::write(terminal, "c", 1) == 1);
+  receiver.pump_until(start_s + 3 * period + 3.5);
   ::kill(daemon, SIGTERM);
   const int status = receiver.pump_until_exit(daemon, 10.0);
   test::stop_program(emulator, SIGTERM);
+  // The daemon gave the terminal back as it found it (canonical, echo).
+  {
+    const int slave = ::open(terminal_path.c_str(), O_RDWR | O_NOCTTY);
+    termios mode{};
+    REQUIRE(slave >= 0);
+    REQUIRE(::tcgetattr(slave, &mode) == 0);
+    CHECK((mode.c_lflag & ICANON) != 0);
+    CHECK((mode.c_lflag & ECHO) != 0);
+    ::close(slave);
+  }
+  ::close(terminal);
   INFO("daemon:\n" << read_text(run_log) << "\nemulator:\n" << read_text(sim_log));
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
 
   auto value = [&](const char* key) { return test::summary_value(run_log, key); };
-  CHECK(value("calibrations") == 3);
-  CHECK(value("calibration_requests") == 2);
+  CHECK(value("calibrations") == 4);
+  CHECK(value("calibration_requests") == 3);
   CHECK(value("calibration_failures") == 0);
-  CHECK(value("takes") == 3);
+  CHECK(value("takes") == 4);
   CHECK(value("control_requests") == 1);
   CHECK(value("control_garbage") == 1);
   CHECK(value("control_datagrams") == 3);
@@ -164,9 +186,9 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
   // Frames before the first calibration only: it was made within the first pass's hold.
   CHECK(before < 3.0 * 60.0);
 
-  // The takes: three, each read whole, together every recorded frame.
+  // The takes: four, each read whole, together every recorded frame.
   double frames = 0.0;
-  for (const char* name : {"take-001.bvh", "take-002.bvh", "take-003.bvh"}) {
+  for (const char* name : {"take-001.bvh", "take-002.bvh", "take-003.bvh", "take-004.bvh"}) {
     tools::BvhReadOptions options;
     options.trust_frame_lines = true;
     const tools::BvhReadResult take = tools::read_bvh_file(takes / name, options);
@@ -176,7 +198,7 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
     CHECK(take.clip.frame_count > 60);  // at least a second each (every pass is 6 s)
     frames += take.clip.frame_count;
   }
-  CHECK_FALSE(std::filesystem::exists(takes / "take-004.bvh"));
+  CHECK_FALSE(std::filesystem::exists(takes / "take-005.bvh"));
   CHECK(frames == value("recorded"));
 
   // The stream: poses throughout, "calibrating" (2) during the requests, never a gap of the
@@ -192,7 +214,7 @@ TEST_CASE("SIGUSR1 and the VMC calibration request recalibrate mid-run: take-001
   }
   MESSAGE("VMC: " << receiver.frames.size() << " bundles, " << calibrating_poses << " poses while calibrating, longest gap "
                   << longest_gap_s << " s");
-  CHECK(calibrating_poses > 30);  // two countdowns of 1 s at 60 Hz, and the holds after them
+  CHECK(calibrating_poses > 45);  // three countdowns of 1 s at 60 Hz, and the holds after them
   CHECK(longest_gap_s < 1.0);
   CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
 }
