@@ -16,6 +16,14 @@ constexpr std::string_view kReady = "/VMC/Ext/Set/Calib/Ready";
 constexpr std::string_view kExec = "/VMC/Ext/Set/Calib/Exec";
 constexpr int kMaxBundleDepth = 8;
 
+/// True when stdin is the controlling terminal and another process group is its foreground
+/// (the daemon runs as a background job). A terminal that is not the controlling one sends no
+/// SIGTTOU or SIGTTIN (tcgetpgrp fails on it).
+bool in_background() {
+  const pid_t foreground = ::tcgetpgrp(0);
+  return foreground >= 0 && foreground != ::getpgrp();
+}
+
 /// An OSC string at at: NUL-terminated within data, padded to 4 bytes. Returns the bytes it
 /// takes (a multiple of 4), 0 when malformed.
 std::size_t osc_string(std::span<const std::uint8_t> data, std::size_t at, std::string_view* out) {
@@ -150,7 +158,8 @@ int ControlPort::poll() {
 }
 
 bool TerminalKeys::open() {
-  if (open_ || ::isatty(0) == 0 || ::tcgetattr(0, &saved_) != 0) return false;
+  // Only in the terminal's foreground: a background job changing or reading it is stopped.
+  if (open_ || ::isatty(0) == 0 || in_background() || ::tcgetattr(0, &saved_) != 0) return false;
   termios raw = saved_;
   raw.c_lflag &= static_cast<tcflag_t>(~(ICANON | ECHO));
   raw.c_cc[VMIN] = 0;
@@ -162,12 +171,16 @@ bool TerminalKeys::open() {
 
 void TerminalKeys::close() {
   if (!open_) return;
+  if (in_background()) {  // in the background now: restoring would stop the daemon
+    open_ = false;
+    return;
+  }
   (void)::tcsetattr(0, TCSANOW, &saved_);
   open_ = false;
 }
 
 int TerminalKeys::poll() {
-  if (!open_) return 0;
+  if (!open_ || in_background()) return 0;  // sent to the background meanwhile
   std::array<char, 64> keys{};
   // VMIN = VTIME = 0: read() returns at once with what was typed (0 bytes: nothing).
   const ssize_t n = ::read(0, keys.data(), keys.size());

@@ -73,7 +73,9 @@ class ControlPort {
 };
 
 /// Keys of an interactive terminal: open() puts stdin in non-canonical mode without echo (the
-/// signals of Ctrl-C and Ctrl-\ stay); close() and the destructor restore it.
+/// signals of Ctrl-C and Ctrl-\ stay); close() and the destructor restore it. Only while the
+/// daemon is the terminal's foreground process group (a background job that touched the
+/// terminal would be stopped by SIGTTOU or SIGTTIN). After kill -9, `stty sane` restores it.
 class TerminalKeys {
  public:
   TerminalKeys() = default;
@@ -81,7 +83,8 @@ class TerminalKeys {
   TerminalKeys(const TerminalKeys&) = delete;
   TerminalKeys& operator=(const TerminalKeys&) = delete;
 
-  /// true when stdin is a terminal and now reads keys; false (nothing changed) otherwise.
+  /// true when stdin is a terminal whose foreground the daemon is, and now reads keys; false
+  /// (nothing changed) otherwise.
   bool open();
   void close();
   bool is_open() const { return open_; }
