@@ -161,3 +161,5 @@ if(NOT CMAKE_CROSSCOMPILING)
 endif()
 # `sim-is900 --recording`: a recording decodes through the hal to its own values.
 sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)
+# The daemon's calibration on demand on a synthetic humanoid, allocation-free.
+sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp counting_allocator.cpp LIBS sparsecap::live sparsecap_sim)
