@@ -125,6 +125,50 @@ TEST_CASE("a recording plays at its own rate, sensors in preset order, and decod
   CHECK(compared > 5 * 100);
 }
 
+TEST_CASE("start on stream: the recording begins with the host's first C, not at power-up") {
+  const std::filesystem::path csv = write_file("sparsecap-recording-start", recording_text());
+  const emu::ClipPlayback playback = emu::load_recording_playback(csv);
+  std::filesystem::remove(csv);
+  emu::Is900EmulatorOptions options;
+  options.update_rate_hz = playback.rate_hz;
+  options.start_on_stream = true;
+  emu::Is900Emulator emulator(playback.frames, options);
+  hal::Is900Parser parser;
+  REQUIRE(parser.configure(test::is900_recommended_config()) == Result::ok);
+  test::CollectingSink sink;
+  std::vector<std::uint8_t> out;
+  double t = 0.0;
+  auto send = [&](const std::string& text) { emulator.receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, t); };
+  auto run = [&](double seconds, bool parse) {
+    for (const double end = t + seconds; t < end;) {
+      t += 0.001;
+      out.clear();
+      emulator.advance(t, &out);
+      if (parse) parser.feed(out, sink);
+    }
+  };
+  // 2.5 s of the power-up stream (longer than the recording's 1.5 s), then the host's set-up.
+  run(2.5, false);
+  CHECK(emulator.frame_of_cycle(100).samples[0].position == playback.frames[0].samples[0].position);  // not started
+  send("c");
+  run(0.1, false);
+  send("u");
+  for (int i = 1; i <= 5; ++i) send("O" + std::to_string(i) + ",2,11,21,40,1\r");
+  send("f");
+  run(0.1, false);
+  send("C");
+  run(0.1, true);
+  REQUIRE(sink.data.size() >= 5);
+  // The first cycle after C is the recording's first step.
+  for (int i = 0; i < 5; ++i) {
+    const hal::Is900DataEvent& e = sink.data[static_cast<std::size_t>(i)].event;
+    const TrackerSample& first = playback.frames[0].samples[static_cast<std::size_t>(e.sensor_index)];
+    CHECK((e.sample.position - first.position).cwiseAbs().maxCoeff() < 2e-6f);
+  }
+  const TrackerSample& second = playback.frames[1].samples[0];
+  CHECK((sink.data[5].event.sample.position - second.position).cwiseAbs().maxCoeff() < 2e-6f);
+}
+
 TEST_CASE("a recording off its time line, or without a preset sensor, is refused") {
   std::string text = recording_text();
   // Step 50 half a step late.

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -330,7 +331,13 @@ int run_capture_daemon(const RunConfig& config) {
           // No take mixes two calibrations: the current one ends here, the next begins.
           if (take_closer.joinable()) take_closer.join();  // the take before (long closed by now)
           BvhRecorder& finished = recorders[static_cast<std::size_t>(current_recorder)];
-          if (finished.is_open()) take_closer = std::thread([&finished] { finished.close(); });
+          if (finished.is_open()) {
+            try {
+              take_closer = std::thread([&finished] { finished.close(); });
+            } catch (const std::system_error&) {  // no thread (locked memory exhausted): close it here
+              finished.close();
+            }
+          }
           current_recorder = 1 - current_recorder;
           BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
           const std::string path = takes.path(++take_number);
