@@ -165,6 +165,10 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
 
+  // The status line: the countdown, then which calibration is active.
+  const std::string log = read_text(run_log);
+  CHECK(log.find(", calibrating in ") != std::string::npos);
+  CHECK(log.find("  cal #4 ") != std::string::npos);
   auto value = [&](const char* key) { return test::summary_value(run_log, key); };
   CHECK(value("calibrations") == 4);
   CHECK(value("calibration_requests") == 3);
