@@ -319,6 +319,7 @@ int run_capture_daemon(const RunConfig& config) {
         if (const std::string pivots = platform::describe_arms_down_hold(cal.detector().quality()); !pivots.empty()) {
           std::printf("sparsecap run: %s\n", pivots.c_str());
         }
+        std::printf("sparsecap run: %s\n", platform::describe_own_tpose(cal.detector().quality()).c_str());
         // The filters' history belongs to the old calibration's input.
         if (was_active) p.reconstructor.reset();
         if (!config.record.empty()) {
