@@ -116,18 +116,20 @@ TEST_CASE("calibrate on demand: the old calibration stays in use until the new o
   CHECK(allocations == 0);
 
   const Flow& f = counted;
-  INFO("waiting: " << f.waiting.data() << "\ncalibrated: " << f.calibrated.data() << "\ncounting down: " << f.counting_down.data()
-                   << "\nafter: " << f.after.data());
-  CHECK(f.first_at >= 30);             // within the hands-free hold (1.5 s at 60 Hz)
-  CHECK(f.first_at < 90);
+  INFO("waiting: " << std::string(f.waiting.data()) << "\ncalibrated: " << std::string(f.calibrated.data())
+                   << "\ncounting down: " << std::string(f.counting_down.data()) << "\nafter: " << std::string(f.after.data()));
+  // Within the hands-free hold (1.5 s at 60 Hz; the detector may wait for the hold's end, the
+  // break into the motion).
+  CHECK(f.first_at >= 30);
+  CHECK(f.first_at <= 100);
   CHECK(f.fed_after_first == 0);       // then the detector is no longer fed: no further event
   CHECK(f.requested);
   CHECK(f.pending_after_request);
   CHECK(f.countdown_left == doctest::Approx(0.3));
   CHECK(f.active_while_pending);       // calibration #1 kept mapping the frames meanwhile
   CHECK(f.number_while_pending == 1);
-  CHECK(f.second_at >= 30);            // a hold after the request, within it
-  CHECK(f.second_at < 90);
+  CHECK(f.second_at >= 30);            // the hold after the request
+  CHECK(f.second_at <= 100);
   CHECK(f.final_number == 2);
   CHECK(std::string(f.waiting.data()).rfind("waiting for T-pose (", 0) == 0);
   CHECK(std::string(f.calibrated.data()) == "cal #1 12:00:00");

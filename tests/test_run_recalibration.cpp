@@ -223,9 +223,7 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
 }
 
-// Needs the detector's request timeout (TPoseDetector::on_demand_wait_s): may_fail until the
-// on-demand detector is on the branch; remove it then.
-TEST_CASE("a request that finds no hold keeps the active calibration and its take" * doctest::may_fail()) {
+TEST_CASE("a request that finds no hold keeps the active calibration and its take") {
   Folder f("failed");
   const std::filesystem::path link = f.dir / "is900", take = f.dir / "take.bvh", run_log = f.dir / "run.log", sim_log = f.dir / "sim.log";
   test::VmcReceiver receiver;
@@ -269,9 +267,8 @@ TEST_CASE("a request that finds no hold keeps the active calibration and its tak
   CHECK(receiver.frames.back().calibration_state == 3);
 }
 
-// The bar of issue 13: 8 of 8. may_fail until the T-pose detector's holds for real performers
-// (issue 13, item 1) are on the branch: remove it then.
-TEST_CASE("every conformance recording, played by sim-is900 --recording, calibrates live" * doctest::may_fail()) {
+// The bar of issue 13: 8 of 8, with the defaults.
+TEST_CASE("every conformance recording, played by sim-is900 --recording, calibrates live") {
   const std::filesystem::path recordings = test::shared_dir() / "recordings";
   if (!std::filesystem::exists(recordings / "recordings.tsv")) {
     MESSAGE("skipped: no " << (recordings / "recordings.tsv").string());
