@@ -180,3 +180,24 @@ sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparseca
 # Special and oversized input files, impossible samples, replay's step timing, and the recorder
 # on a full disk and at the file size limit (a tmpfs when run as root).
 sparsecap_add_test(test_file_faults SOURCES test_file_faults.cpp LIBS sparsecap_bvh sparsecap::replay sparsecap::live)
+# Calibration requests (the VMC control port, keys) and take names of the daemon.
+sparsecap_add_test(test_live_control SOURCES test_live_control.cpp LIBS sparsecap::live)
+# Calibration on demand in the daemon, end to end (docs/run.md): SIGUSR1, the VMC control
+# request and the 'c' key recalibrate mid-run; a request that finds no hold keeps the old one; every conformance recording (../shared/recordings) calibrates
+# live through `sim-is900 --recording`. Host builds only (child processes and ptys).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_executable(test_run_recalibration test_run_recalibration.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_run_recalibration PRIVATE sparsecap_test_main sparsecap_bake sparsecap_take_check sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_run_recalibration PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_run_recalibration sparsecap sparsecap-tool)
+  add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 then*")
+  add_test(NAME test_run_recalibration_failed COMMAND test_run_recalibration "--test-case=a request that finds no hold*")
+  add_test(NAME test_run_recalibration_recordings COMMAND test_run_recalibration "--test-case=every conformance recording*")
+  set_tests_properties(test_run_recalibration_triggers test_run_recalibration_failed test_run_recalibration_recordings
+                       PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()
+# `sim-is900 --recording`: a recording decodes through the hal to its own values.
+sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)
+# The daemon's calibration on demand on a synthetic humanoid, allocation-free.
+sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp counting_allocator.cpp LIBS sparsecap::live sparsecap_sim)

@@ -96,9 +96,12 @@ TEST_CASE("a BVH header promising 10000000 frames over a hierarchy without chann
   refused(f, {SPARSECAP_TOOL_PROGRAM, "bake", "-o", f.out.string(), bvh.string()}, "declares 10000000 frames but only");
 }
 
-TEST_CASE("run refuses an unusable take path at start: a missing folder, /dev/full, a directory") {
+TEST_CASE("run refuses an unusable take path at start: a missing folder, /dev/full, a file inside a file") {
+  // (A directory is a take folder: take-001.bvh, take-002.bvh, ... go into it; docs/run.md.)
   Files f;
-  for (const std::string& take : {std::string("/nonexistent-sparsecap/take.bvh"), std::string("/dev/full"), f.folder.string()}) {
+  const std::filesystem::path file = f.dir / "plain-file";
+  std::ofstream(file) << "x";
+  for (const std::string& take : {std::string("/nonexistent-sparsecap/take.bvh"), std::string("/dev/full"), (file / "take.bvh").string()}) {
     refused(f, {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/nonexistent-port", "--record", take, "--status", "off"},
             "--record " + take + ": ");
   }

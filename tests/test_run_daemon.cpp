@@ -394,7 +394,7 @@ TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; 
   while (std::getline(in, line)) {
     if (line.find("a sensor is not tracked: rhand") != std::string::npos) named = true;
     const std::size_t live = line.find("live ");
-    if (live != std::string::npos && line.find("  calibrated  rec") != std::string::npos && line[live + 5] < '5') {
+    if (live != std::string::npos && line.find("  cal #") != std::string::npos && line[live + 5] < '5') {
       pelvis_lost_shown = true;
     }
   }

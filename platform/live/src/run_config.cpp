@@ -112,6 +112,10 @@ class ConfigReader {
         else if (name == "input_filter") bool_value(key, node, &config_->input_filter);
         else if (name == "mark") mark_value(key, node);
         else unknown(key, section);
+      } else if (section == "calibration") {
+        if (name == "countdown_s") double_value(key, node, 0.0, 60.0, &config_->calibration_countdown_s);
+        else if (name == "control") string_value(key, node, &config_->control);
+        else unknown(key, section);
       } else if (section == "vmc") {
         if (name == "target") {
           string_value(key, node, &config_->vmc);
@@ -135,7 +139,7 @@ class ConfigReader {
         else if (name == "cpu") int_value(key, node, -1, 1023, &config_->cpu);
         else unknown(key, section);
       } else {
-        fail(section_key, "unknown section [" + std::string(section) + "] (tracker, reconstruction, vmc, record, run, board)");
+        fail(section_key, "unknown section [" + std::string(section) + "] (tracker, reconstruction, calibration, vmc, record, run, board)");
       }
     }
   }
@@ -257,6 +261,14 @@ std::string check_run_config(const RunConfig& config) {
   for (const std::string& why : {check_vmc_target(config.vmc), check_transport(config.transport), check_baud(config.baud),
                                  check_stations(config.stations), check_method(config.method), check_mark(config.mark)}) {
     if (!why.empty()) return why;
+  }
+  std::string host;
+  int port = 0;
+  if (!config.control.empty() && config.control != "off" && !parse_host_port(config.control, &host, &port)) {
+    return "the control port '" + config.control + "' is not HOST:PORT or off";
+  }
+  if (!(config.calibration_countdown_s >= 0.0 && config.calibration_countdown_s <= 60.0)) {
+    return "the calibration countdown must lie in [0, 60] seconds";
   }
   return "";
 }
