@@ -80,6 +80,17 @@ bool matches(const std::string& path, const std::string& globs) {
   return false;
 }
 
+/// The per-joint table of rows over the blob's body joints (nothing when the blob has no
+/// skeleton or sensor set).
+void print_per_joint(const BlobView& blob, const std::vector<eval::EvalRow>& rows) {
+  Skeleton skeleton;
+  SensorSet set;
+  if (blob.load_skeleton(&skeleton) != Result::ok || blob.load_sensor_set(&set) != Result::ok) return;
+  std::vector<JointIndex> sensor_joints;
+  for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
+  eval::print_per_joint_table(rows, skeleton, eval::default_metric_joints(skeleton, sensor_joints).body, stdout);
+}
+
 std::vector<TestClip> select_tests(const EvalArgs& a) {
   std::vector<TestClip> out;
   if (a.manifest.empty()) {
@@ -285,21 +296,15 @@ int run_eval(const EvalArgs& a) {
     }
     eval::print_recording_table(results, stdout);
     if (a.per_joint) {
-      Skeleton skeleton;
-      SensorSet set;
-      if (db.view().load_skeleton(&skeleton) == Result::ok && db.view().load_sensor_set(&set) == Result::ok) {
-        std::vector<JointIndex> sensor_joints;
-        for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
-        std::vector<eval::EvalRow> rows;
-        for (const eval::RecordingResult& r : results) {
-          for (eval::EvalRow row : r.rows) {
-            row.test = r.name;  // one aggregate row per recording
-            row.clip = "all";
-            rows.push_back(std::move(row));
-          }
+      std::vector<eval::EvalRow> rows;
+      for (const eval::RecordingResult& r : results) {
+        for (eval::EvalRow row : r.rows) {
+          row.test = r.name;  // one aggregate row per recording
+          row.clip = "all";
+          rows.push_back(std::move(row));
         }
-        eval::print_per_joint_table(rows, skeleton, eval::default_metric_joints(skeleton, sensor_joints).body, stdout);
       }
+      print_per_joint(db.view(), rows);
     }
     int calibrated = 0;
     for (const eval::RecordingResult& r : results) calibrated += r.calibrated ? 1 : 0;
@@ -339,15 +344,7 @@ int run_eval(const EvalArgs& a) {
     return 1;
   }
   eval::print_table(rows, stdout);
-  if (a.per_joint) {
-    Skeleton skeleton;
-    SensorSet set;
-    if (db.view().load_skeleton(&skeleton) == Result::ok && db.view().load_sensor_set(&set) == Result::ok) {
-      std::vector<JointIndex> sensor_joints;
-      for (int i = 0; i < set.count; ++i) sensor_joints.push_back(set.sensors[static_cast<std::size_t>(i)].joint);
-      eval::print_per_joint_table(rows, skeleton, eval::default_metric_joints(skeleton, sensor_joints).body, stdout);
-    }
-  }
+  if (a.per_joint) print_per_joint(db.view(), rows);
   if (!a.json.empty()) {
     std::ofstream(a.json) << eval::rows_to_json(rows);
   }
