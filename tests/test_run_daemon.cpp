@@ -9,6 +9,7 @@
 #include <csignal>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <numeric>
 #include <sstream>
 
@@ -17,6 +18,7 @@
 
 #include "../tools/bake/bake.h"
 #include "run_daemon_test_support.h"
+#include "sparsecap/live/bvh_recorder.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/take_check/take_accuracy.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -124,6 +126,60 @@ double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumu
 
 }  // namespace
 
+namespace {
+
+/// The stream's period as the take measures its own (BvhRecorder): the mean step between the
+/// stream's time stamps (/VMC/Ext/T, the daemon's receive times), steps longer than
+/// kMaxFrameGapS (a stall) left out. Exact when no datagram was missed here; each missed one
+/// makes one step of two periods, 1 / steps of the mean.
+double stream_period_s(const std::vector<double>& times) {
+  double sum = 0.0, count = 0.0;
+  for (std::size_t i = 1; i < times.size(); ++i) {
+    const double dt = times[i] - times[i - 1];
+    if (dt > 0.0 && dt <= sparsecap::live::BvhRecorder::kMaxFrameGapS) {
+      sum += dt;
+      count += 1.0;
+    }
+  }
+  return count > 0.0 ? sum / count : 0.0;
+}
+
+/// Errors of received frames against the clip they show, tracked from an anchor found by the
+/// first kAnchor frames together: the clip offset whose next kAnchor frames (at the stream's
+/// rate, frames dropped or not) fit them best. A single first frame can match a wrong part of
+/// the clip (a T-pose blend, a repeated move), and then the tracking follows the wrong part;
+/// a run of frames cannot. Then take_check::track_clip_errors from a window of the clip that
+/// starts just before the anchor.
+std::vector<double> track_from_anchor(const std::vector<take_check::PelvisFramePositions>& clip,
+                                      const std::vector<take_check::PelvisFramePositions>& received) {
+  constexpr std::size_t kAnchor = 30;
+  const std::size_t n = clip.size();
+  if (received.size() < kAnchor || n < kAnchor) return take_check::track_clip_errors(clip, received);
+  const auto frame_error = [](const take_check::PelvisFramePositions& a, const take_check::PelvisFramePositions& b) {
+    double sum = 0.0;
+    const std::size_t joints = std::min(a.size(), b.size());
+    for (std::size_t j = 0; j < joints; ++j) sum += static_cast<double>((a[j] - b[j]).norm());
+    return joints > 0 ? sum / static_cast<double>(joints) : 0.0;
+  };
+  std::size_t best = 0;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (std::size_t offset = 0; offset < n; ++offset) {
+    double cost = 0.0;
+    for (std::size_t k = 0; k < kAnchor && cost < best_cost; ++k) cost += frame_error(received[k], clip[(offset + k) % n]);
+    if (cost < best_cost) {
+      best_cost = cost;
+      best = offset;
+    }
+  }
+  // The clip from 3 frames before the anchor, long enough for the received frames (loops).
+  std::vector<take_check::PelvisFramePositions> window;
+  const std::size_t length = std::min(n, 2 * received.size() + 16);
+  for (std::size_t k = 0; k < length; ++k) window.push_back(clip[(best + n - 3 + k) % n]);
+  return take_check::track_clip_errors(window, received);
+}
+
+}  // namespace
+
 TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, poses match the clip") {
   Scene scene("accuracy");
   // Until 160 poses arrived after the emulator's T-pose hold and blend (3.5 s), then SIGTERM.
@@ -163,13 +219,14 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(joints.bones.size() == 19);
   std::vector<take_check::PelvisFramePositions> vmc;
   std::vector<double> vmc_times;
-  double first_pose_s = -1.0, last_pose_s = -1.0;
+  std::vector<double> pose_times;
   for (const test::VmcFrame& f : scene.receiver.frames) {
     take_check::PelvisFramePositions p;
     CHECK(f.loaded == (f.bones.empty() ? 0 : 1));  // loaded: bones are being sent
     if (!f.bones.empty()) {
-      if (first_pose_s < 0.0) first_pose_s = f.received_s;
-      last_pose_s = f.received_s;
+      // The stream's own time stamps (/VMC/Ext/T: the daemon's receive time of the frame), not
+      // this process's arrival times, which a loaded machine delays by tens of milliseconds.
+      pose_times.push_back(f.time_s);
       CHECK(f.calibration_state == 3);
       REQUIRE(test::positions_of_vmc(joints, f, &p));
       vmc.push_back(p);
@@ -185,7 +242,7 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   for (std::size_t i = 0; i < vmc.size(); ++i) {
     if (vmc_times[i] > 4.0) motion.push_back(vmc[i]);
   }
-  const std::vector<double> motion_errors = take_check::track_clip_errors(clip, motion);
+  const std::vector<double> motion_errors = track_from_anchor(clip, motion);
   REQUIRE(motion_errors.size() > 80);
   MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
                         << "in motion: median " << 100 * median(motion_errors) << " cm, mean " << 100 * mean(motion_errors)
@@ -200,16 +257,16 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   REQUIRE(take.ok());
   CHECK(take.header_frame_count == take.clip.frame_count);  // a clean stop writes the exact count
   CHECK(take.clip.frame_count == recorded);
-  // The take lasts as long as the stream (the link-limited rate: "a take lasts as long ...").
-  const double stream_s = (last_pose_s - first_pose_s) * vmc.size() / (vmc.size() - 1.0);
-  const double take_s = take.clip.frame_count * take.clip.frame_time_s;
-  CHECK(std::abs(take_s / stream_s - 1.0) < 0.001);
+  // The take's frame time is the stream's period (stalls left out on both sides; "a take lasts
+  // as long as the stream" has the figures).
+  const double missed = std::abs(static_cast<double>(take.clip.frame_count) - static_cast<double>(pose_times.size()));
+  CHECK(std::abs(take.clip.frame_time_s / stream_period_s(pose_times) - 1.0) < 0.001 + missed / static_cast<double>(pose_times.size()));
   // No "arms-down hold: ..." without a hold: the daemon says why it was not used.
   CHECK(scene.logs().find("arms-down hold not used: none was seen") != std::string::npos);
   const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
   // The take's motion frames, tracked on their own like the stream's (one take line per pose).
   const std::size_t take_motion_start = std::min(recorded_positions.size(), vmc.size() - motion.size());
-  const std::vector<double> take_errors = take_check::track_clip_errors(
+  const std::vector<double> take_errors = track_from_anchor(
       clip, std::vector<take_check::PelvisFramePositions>(recorded_positions.begin() + static_cast<std::ptrdiff_t>(take_motion_start),
                                                           recorded_positions.end()));
   MESSAGE("BVH take: " << take.clip.frame_count << " frames, motion median " << 100 * median(take_errors) << " cm");
@@ -233,9 +290,11 @@ TEST_CASE("a take lasts as long as the stream: the frame time is the measured pe
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
+  // The stream's own time stamps (/VMC/Ext/T, the daemon's receive time of each frame set): the
+  // arrival times here move with the scheduler by tens of milliseconds, 0.5 % of this stream.
   std::vector<double> received;
   for (const test::VmcFrame& f : scene.receiver.frames) {
-    if (!f.bones.empty()) received.push_back(f.received_s);
+    if (!f.bones.empty()) received.push_back(f.time_s);
   }
   REQUIRE(received.size() > 120);
   tools::BvhReadOptions options;
@@ -244,16 +303,18 @@ TEST_CASE("a take lasts as long as the stream: the frame time is the measured pe
   REQUIRE(take.ok());
   CHECK(take.header_frame_count == take.clip.frame_count);
   CHECK(static_cast<double>(received.size()) == doctest::Approx(take.clip.frame_count).epsilon(0.01));
-  // The stream as this test received it: n poses span (n - 1) periods.
+  // The stream as the daemon sent it: n poses span (n - 1) periods.
   const double n = static_cast<double>(received.size());
   const double stream_s = (received.back() - received.front()) * n / (n - 1.0);
   const double take_s = take.clip.frame_count * take.clip.frame_time_s;
   MESSAGE("take " << take.clip.frame_count << " frames x " << take.clip.frame_time_s << " s (" << 1.0 / take.clip.frame_time_s
-                  << " Hz) = " << take_s << " s; stream " << received.size() << " poses in " << stream_s << " s ("
-                  << (n - 1.0) / (received.back() - received.front()) << " Hz): " << 100.0 * (take_s * n / take.clip.frame_count / stream_s - 1.0)
+                  << " Hz) = " << take_s << " s; stream " << received.size() << " poses in " << stream_s << " s, period "
+                  << stream_period_s(received) << " s without stalls: " << 100.0 * (take.clip.frame_time_s / stream_period_s(received) - 1.0)
                   << " % per frame");
-  // Per frame (the count may differ by a datagram the test missed): the period itself.
-  CHECK(std::abs(take.clip.frame_time_s * (n - 1.0) / (received.back() - received.front()) - 1.0) < 0.001);
+  // Per frame: the period itself, stalls left out on both sides (a loaded machine can stall the
+  // daemon beyond kMaxFrameGapS); each datagram this test missed may add 1 / n.
+  const double missed = std::abs(static_cast<double>(take.clip.frame_count) - n);
+  CHECK(std::abs(take.clip.frame_time_s / stream_period_s(received) - 1.0) < 0.001 + missed / n);
 }
 
 TEST_CASE("an arms-down hold before the T-pose: the live calibration measures the shoulders and the body scale") {
