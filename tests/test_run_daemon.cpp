@@ -218,7 +218,6 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   }());
   REQUIRE(joints.bones.size() == 19);
   std::vector<take_check::PelvisFramePositions> vmc;
-  std::vector<double> vmc_times;
   std::vector<double> pose_times;
   for (const test::VmcFrame& f : scene.receiver.frames) {
     take_check::PelvisFramePositions p;
@@ -230,18 +229,24 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
       CHECK(f.calibration_state == 3);
       REQUIRE(test::positions_of_vmc(joints, f, &p));
       vmc.push_back(p);
-      vmc_times.push_back(f.received_s - scene.start_s);
     }
   }
   REQUIRE(vmc.size() > 120);
   const std::vector<double> vmc_errors = take_check::track_clip_errors(clip, vmc);
-  // The motion: after the emulator's T-pose hold (3 s from its start) and its 0.5 s blend,
-  // tracked on its own (its first frame matched against the whole clip): a match carried over
-  // from the hold can drift into the clip's blend frames, which look like the T-pose too.
-  std::vector<take_check::PelvisFramePositions> motion;
-  for (std::size_t i = 0; i < vmc.size(); ++i) {
-    if (vmc_times[i] > 4.0) motion.push_back(vmc[i]);
+  // The motion: after the emulator's T-pose hold and its 0.5 s blend, found in the stream itself
+  // (the first pose 3 cm from the first one, the end of the hold, then 30 frames of blend), not
+  // by the clock, which a loaded machine shifts (a slow start-up, a late calibration). Tracked
+  // on its own, from an anchor: a match carried over from the hold can drift into the clip's
+  // blend frames, which look like the T-pose too.
+  std::size_t hold_end = 0;
+  while (hold_end < vmc.size()) {
+    double sum = 0.0;
+    for (std::size_t j = 0; j < vmc[hold_end].size(); ++j) sum += static_cast<double>((vmc[hold_end][j] - vmc[0][j]).norm());
+    if (sum / static_cast<double>(vmc[0].size()) > 0.03) break;
+    ++hold_end;
   }
+  std::vector<take_check::PelvisFramePositions> motion;
+  for (std::size_t i = hold_end + 30; i < vmc.size(); ++i) motion.push_back(vmc[i]);
   const std::vector<double> motion_errors = track_from_anchor(clip, motion);
   REQUIRE(motion_errors.size() > 80);
   MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
