@@ -124,11 +124,18 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   const double period = loop_period_s(sim_log);
   INFO("loop period " << period << " s");
   REQUIRE(period > 4.0);
+  // The first calibration, hands-free, in the first pass's hold, or a later pass's when a loaded
+  // machine starts the daemon late (pass p's hold starts at start_s + p * period).
+  const double deadline_s = test::now_s() + 60.0;
+  while (test::now_s() < deadline_s && read_text(run_log).find("calibrated at") == std::string::npos) {
+    receiver.pump_until(test::now_s() + 0.1);
+  }
+  const double first_pass = std::floor((test::now_s() - start_s) / period) + 1.0;  // the next pass
   // Each request half a second before a pass's hold starts: the countdown (1 s) ends inside it,
   // with the rest of the 3 s hold to spare for a late signal on a loaded machine.
-  receiver.pump_until(start_s + period - 0.5);
+  receiver.pump_until(start_s + first_pass * period - 0.5);
   ::kill(daemon, SIGUSR1);
-  receiver.pump_until(start_s + 2 * period - 0.5);
+  receiver.pump_until(start_s + (first_pass + 1) * period - 0.5);
   {
     lo_address to = lo_address_new("127.0.0.1", std::to_string(control_port).c_str());
     const char garbage[] = "not OSC";
@@ -144,9 +151,9 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
     lo_send(to, "/VMC/Ext/Set/Calib/Exec", "i", 0);
     lo_address_free(to);
   }
-  receiver.pump_until(start_s + 3 * period - 0.5);
+  receiver.pump_until(start_s + (first_pass + 2) * period - 0.5);
   REQUIRE(::write(terminal, "c", 1) == 1);
-  receiver.pump_until(start_s + 3 * period + 3.5);
+  receiver.pump_until(start_s + (first_pass + 2) * period + 3.5);
   ::kill(daemon, SIGTERM);
   const int status = receiver.pump_until_exit(daemon, 10.0);
   test::stop_program(emulator, SIGTERM);
@@ -187,8 +194,9 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   CHECK(value("recorded") == reconstructed);
   CHECK(value("record_errors") == 0);
   MESSAGE("received " << received << ", before calibration " << before << ", superseded " << value("superseded"));
-  // Frames before the first calibration only: it was made within the first pass's hold.
-  CHECK(before < 3.0 * 60.0);
+  // Frames before the first calibration only: it was made within the hold of the pass before
+  // the first request.
+  CHECK(before < (first_pass - 1.0) * period * 60.0 + 3.0 * 60.0);
 
   // The takes: four, each read whole, together every recorded frame.
   double frames = 0.0;
@@ -227,11 +235,11 @@ TEST_CASE("a request that finds no hold keeps the active calibration and its tak
   Folder f("failed");
   const std::filesystem::path link = f.dir / "is900", take = f.dir / "take.bvh", run_log = f.dir / "run.log", sim_log = f.dir / "sim.log";
   test::VmcReceiver receiver;
-  // 88_11: a 3 s hold, then over 30 s of motion.
-  const double start_s = test::now_s();
+  // 88_11: a 3 s hold, then over 30 s of motion, from the daemon's first stream request (a slow
+  // start-up on a loaded machine must not eat the hold).
   const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
                                               (test::mocap_dir() / "cmu-daz/088/88_11.bvh").string(), "--link", link.string(),
-                                              "--seed", "11", "--tpose-hold", "3"},
+                                              "--seed", "11", "--tpose-hold", "3", "--start-on-stream"},
                                              sim_log);
   wait_for_link(link, 20.0);
   const pid_t daemon = test::spawn_program(
@@ -239,10 +247,16 @@ TEST_CASE("a request that finds no hold keeps the active calibration and its tak
        "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--control", "off", "--calibration-countdown", "0.5",
        "--status", "on", "--no-mlock"},
       run_log);
-  receiver.pump_until(start_s + 5.0);  // in the motion
+  // The first calibration, from the hold; then the rest of the hold (at most 1.5 s) and the
+  // blend (0.5 s) pass, and the request comes in the motion.
+  const double deadline_s = test::now_s() + 30.0;
+  while (test::now_s() < deadline_s && read_text(run_log).find("calibrated at") == std::string::npos) {
+    receiver.pump_until(test::now_s() + 0.1);
+  }
+  receiver.pump_until(test::now_s() + 3.0);
   ::kill(daemon, SIGUSR1);
   // The countdown (0.5 s) and the detector's wait (3 s) pass in the motion.
-  receiver.pump_until(start_s + 10.0);
+  receiver.pump_until(test::now_s() + 5.0);
   ::kill(daemon, SIGTERM);
   const int status = receiver.pump_until_exit(daemon, 10.0);
   test::stop_program(emulator, SIGTERM);

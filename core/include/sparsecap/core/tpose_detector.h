@@ -116,9 +116,9 @@ struct TPoseDetectorOptions {
   /// The longest window a hold averages: a longer hold keeps its newest max_window_s.
   double max_window_s = 2.0;
   float max_hand_level_difference = 0.15f;
-  float span_ratio_tolerance = 0.3f;
-  float hand_height_tolerance = 0.2f;
-  float max_pelvis_off_centre = 0.25f;
+  float span_ratio_tolerance = 0.4f;
+  float hand_height_tolerance = 0.3f;
+  float max_pelvis_off_centre = 0.4f;
   /// Remember an arms-down hold and pass it to the calibration (see above).
   bool use_arms_down_hold = true;
   float max_arms_down_hand_height = 1.15f;
