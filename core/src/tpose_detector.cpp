@@ -326,20 +326,8 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   head_ = (head_ + 1) % kTPoseMaxFrames;
   count_ = std::min(count_ + 1, kTPoseMaxFrames);
 
-  const auto wait = [&](const TPoseCheck& why, int keep) {
-    state_ = TPoseState::kWaiting;
-    rejection_ = why.rejection;
-    note_check(why);
-    progress_ = 0.0f;
-    hold_ = keep;
-    if (requested_ && time_s > request_time_s_ + options_.on_demand_wait_s) {
-      // The on-demand calibration found no hold in its time: back to hands-free holds.
-      requested_ = false;
-      rejection_ = TPoseRejection::kNoHoldAtRequest;
-      last_check_.rejection = TPoseRejection::kNoHoldAtRequest;
-    }
-    return Result::ok;
-  };
+  const auto wait = [&](const TPoseCheck& why, int keep) { return reject(why, keep, time_s); };
+
   if (untracked >= 0) {
     TPoseCheck c;
     c.rejection = TPoseRejection::kNotTracked;
@@ -426,20 +414,24 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   return calibrate_from(window, time_s);
 }
 
+Result TPoseDetector::reject(const TPoseCheck& why, int keep, double time_s) {
+  state_ = TPoseState::kWaiting;
+  rejection_ = why.rejection;
+  note_check(why);
+  progress_ = 0.0f;
+  hold_ = keep;
+  if (requested_ && time_s > request_time_s_ + options_.on_demand_wait_s) {
+    // The on-demand calibration found no hold in its time: back to hands-free holds.
+    requested_ = false;
+    rejection_ = TPoseRejection::kNoHoldAtRequest;
+    last_check_.rejection = TPoseRejection::kNoHoldAtRequest;
+  }
+  return Result::ok;
+}
+
 Result TPoseDetector::calibrate_from(const TPoseSamples& window, double time_s) {
-  const auto wait = [&](const TPoseCheck& why) {
-    state_ = TPoseState::kWaiting;
-    rejection_ = why.rejection;
-    note_check(why);
-    progress_ = 0.0f;
-    hold_ = 0;
-    if (requested_ && time_s > request_time_s_ + options_.on_demand_wait_s) {
-      requested_ = false;
-      rejection_ = TPoseRejection::kNoHoldAtRequest;
-      last_check_.rejection = TPoseRejection::kNoHoldAtRequest;
-    }
-    return Result::ok;
-  };
+  const auto wait = [&](const TPoseCheck& why) { return reject(why, 0, time_s); };
+
   samples_ = window;
   const CalibrationFrame* mark = options_.use_mark ? &options_.mark : nullptr;
   const TPoseSamples* arms_down =

@@ -12,21 +12,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "sparsecap/platform/text_file.h"
+
 namespace sparsecap::live {
 namespace {
 
 constexpr float kUnitsPerMetre = 100.0f;  // centimetres in the file
-
-bool write_all(int fd, const char* data, std::size_t size) {
-  while (size > 0) {
-    const ssize_t n = ::write(fd, data, size);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return false;
-    data += n;
-    size -= static_cast<std::size_t>(n);
-  }
-  return true;
-}
 
 /// Writes all of data at offset; 0, or the errno of the failure (ENOSPC when the kernel wrote
 /// nothing and said nothing).
@@ -125,7 +116,7 @@ std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton,
 
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) return path + ": " + std::strerror(errno);
-  if (!write_all(fd_, header.data(), header.size()) || ::fdatasync(fd_) != 0) {
+  if (!platform::write_all(fd_, header.data(), header.size()) || ::fdatasync(fd_) != 0) {
     const std::string why = path + ": " + std::strerror(errno);
     ::close(fd_);
     fd_ = -1;

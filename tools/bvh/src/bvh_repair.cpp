@@ -11,6 +11,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include "sparsecap/platform/text_file.h"
+
 #include "sparsecap/tools/bvh.h"
 
 namespace sparsecap::tools {
@@ -38,17 +40,6 @@ std::string_view trimmed(std::string_view s) {
 
 TextError io_error(const std::filesystem::path& path, const char* what) {
   return TextError{0, std::string(what) + " " + path.string() + ": " + std::strerror(errno)};
-}
-
-bool write_all(int fd, const char* data, std::size_t size) {
-  while (size > 0) {
-    const ssize_t n = ::write(fd, data, size);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return false;
-    data += n;
-    size -= static_cast<std::size_t>(n);
-  }
-  return true;
 }
 
 }  // namespace
@@ -132,7 +123,7 @@ std::optional<TextError> repair_bvh_take(const std::filesystem::path& path, BvhR
     temp += ".repair-" + std::to_string(::getpid());
     const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0) return io_error(temp, "cannot create");
-    const bool ok = write_all(fd, repaired.data(), repaired.size()) && ::fsync(fd) == 0;
+    const bool ok = platform::write_all(fd, repaired.data(), repaired.size()) && ::fsync(fd) == 0;
     const TextError failure = io_error(temp, "cannot write");
     ::close(fd);
     if (!ok || ::rename(temp.c_str(), path.c_str()) != 0) {

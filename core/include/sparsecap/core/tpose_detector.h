@@ -197,6 +197,9 @@ class TPoseDetector {
   TPoseCheck check_geometry(const TPoseSamples& window) const;
   /// StillnessLimits on every sensor: the sensor furthest beyond its limit, or kNone.
   TPoseCheck check_stillness(const TPoseSamples& window) const;
+  /// The step at time_s did not count: waiting with why (noted), the hold kept to its newest
+  /// keep frames; an on-demand request past its wait ends with kNoHoldAtRequest. Returns ok.
+  Result reject(const TPoseCheck& why, int keep, double time_s);
   /// Sets last_check_ and keeps best_check_.
   void note_check(const TPoseCheck& check);
   /// True when the hold window shows both hands hanging low and close to the body.

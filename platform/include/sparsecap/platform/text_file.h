@@ -24,6 +24,10 @@ void append_shortest(double value, std::string& out);
 /// create PATH: reason" or "cannot write PATH: reason" (the file may then hold part of text).
 std::optional<TextError> write_text_file(const std::filesystem::path& path, std::string_view text);
 
+/// Writes all size bytes of data to the file descriptor fd, retrying short writes and EINTR.
+/// false (errno set) when a write fails or writes nothing; the file may then hold part of data.
+bool write_all(int fd, const char* data, std::size_t size);
+
 /// Largest text file a reader accepts by default (BVH, recordings, clips.tsv): 256 MiB.
 inline constexpr std::uint64_t kMaxTextFileBytes = 256ull << 20;
 /// Largest show config (TOML) `sparsecap run --config` accepts: 1 MiB.
