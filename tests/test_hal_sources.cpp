@@ -7,6 +7,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -636,6 +637,16 @@ TEST_CASE("Raw capture reader rejects malformed files") {
   const std::string path = temp_path("bad.bin");
   RawCaptureReader reader;
   CHECK(reader.open(path.c_str()) == Result::io_error);
+  // Not regular files: refused unread, and a FIFO without a writer does not block the open.
+  CHECK(reader.open(std::filesystem::temp_directory_path().c_str()) == Result::invalid_argument);
+  CHECK(reader.open("/dev/zero") == Result::invalid_argument);
+  {
+    const std::string fifo = temp_path("capture.fifo");
+    std::filesystem::remove(fifo);
+    REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+    CHECK(reader.open(fifo.c_str()) == Result::invalid_argument);
+    std::filesystem::remove(fifo);
+  }
   {
     std::FILE* f = std::fopen(path.c_str(), "wb");
     std::fputs("NOTACAPTUREFILE!", f);

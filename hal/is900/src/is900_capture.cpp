@@ -1,5 +1,9 @@
 #include "sparsecap/hal/is900_capture.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstring>
 
@@ -82,8 +86,21 @@ Result RawCaptureWriter::close() {
 Result RawCaptureReader::open(const char* path) {
   close();
   if (path == nullptr) return Result::invalid_argument;
-  file_ = std::fopen(path, "rb");
-  if (file_ == nullptr) return Result::io_error;
+  // Checked for type before a byte is read: O_NONBLOCK so that a FIFO without a writer cannot
+  // block the open, then anything but a regular file (a folder, a device, a FIFO) is refused.
+  const int fd = ::open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
+  if (fd < 0) return Result::io_error;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return Result::invalid_argument;
+  }
+  (void)::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+  file_ = ::fdopen(fd, "rb");
+  if (file_ == nullptr) {
+    ::close(fd);
+    return Result::io_error;
+  }
   std::array<std::uint8_t, kRawCaptureHeaderBytes> header{};
   const std::size_t got = std::fread(header.data(), 1, header.size(), file_);
   if (got != header.size()) {

@@ -68,8 +68,9 @@ class RawCaptureReader {
   RawCaptureReader(const RawCaptureReader&) = delete;
   RawCaptureReader& operator=(const RawCaptureReader&) = delete;
 
-  /// Opens and checks the header. io_error when the file cannot be read; invalid_argument for a
-  /// wrong magic, version or reserved field.
+  /// Opens and checks the header. io_error when the file cannot be opened or read;
+  /// invalid_argument for anything but a regular file (a folder, a device, a FIFO: refused
+  /// before a byte is read, never blocking) and for a wrong magic, version or reserved field.
   [[nodiscard]] Result open(const char* path);
   /// The next chunk: ok; no_data at the end of the file; invalid_argument for a truncated chunk,
   /// an unknown kind, nonzero reserved bytes, a length beyond kRawCaptureMaxChunk, a parser reset
