@@ -379,17 +379,43 @@ Result KnnSearchJob::run() const {
   return Result::ok;
 }
 
-bool BruteForceKnnJob::validate() const { return valid_common(blob, query, k, out_neighbours); }
+float masked_feature_distance_sq(const float* a, const float* b, std::span<const std::uint16_t> dimensions) {
+  float sum = 0.0f;
+  for (const std::uint16_t d : dimensions) {
+    const float diff = a[d] - b[d];
+    sum += diff * diff;
+  }
+  return sum;
+}
+
+bool BruteForceKnnJob::validate() const {
+  if (!valid_common(blob, query, k, out_neighbours)) return false;
+  const auto dim = static_cast<std::uint32_t>(blob->feature_dimension());
+  std::uint32_t next = 0;  // the lowest index the next mask entry may take
+  for (const std::uint16_t d : dimensions) {
+    if (d < next || d >= dim) return false;
+    next = std::uint32_t{d} + 1;
+  }
+  return true;
+}
 
 Result BruteForceKnnJob::run() const {
   if (!validate()) return Result::invalid_argument;
   const BlobView& b = *blob;
-  alignas(64) std::array<float, blob::kMaxFeatureStride> q;
-  pad_query(b, query, q.data());
-  const int stride = b.feature_stride();
   const std::span<const std::uint32_t> permutation = b.permutation();
   ResultSet results(k);
   const std::uint32_t n = b.pose_count();
+  if (!dimensions.empty()) {
+    for (std::uint32_t t = 0; t < n; ++t) {
+      const float dist = masked_feature_distance_sq(b.feature_row(t), query.data(), dimensions);
+      if (dist <= results.worst()) (void)results.offer(dist, permutation[t]);
+    }
+    results.write(out_neighbours, k, out_count);
+    return Result::ok;
+  }
+  alignas(64) std::array<float, blob::kMaxFeatureStride> q;
+  pad_query(b, query, q.data());
+  const int stride = b.feature_stride();
   for (std::uint32_t t = 0; t < n; ++t) {
     const float worst = results.worst();
     const float dist = feature_distance_sq(q.data(), b.feature_row(t), stride, worst);

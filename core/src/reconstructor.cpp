@@ -98,6 +98,26 @@ Eigen::Matrix<float, kSwivelFeatures, 1> swivel_features(const Transform& refere
   return phi;
 }
 
+// Stage 1's output: the newest sample of every sensor (tracked, or bridged by prediction) and
+// which sensors are live, predicted and lost this frame (bit i: sensor i).
+struct SensorsNow {
+  std::array<SensorSample, kMaxSensors> now{};
+  std::uint32_t live = 0, predicted = 0, lost = 0;
+};
+
+// How stage 3 searches and stage 4 predicts this frame.
+struct SearchPlan {
+  bool global_model = false;  // the blob's global model predicts (kGlobalKernelRidge, every sensor live)
+  bool search = false;        // look the neighbours up (false: kIkOnly, or krr without the confidence search)
+  int k = 1;                  // neighbours wanted
+};
+
+// Stage 4's report.
+struct ModelOutcome {
+  int training_count = 0;  // samples of the local model (0: global model or kIkOnly)
+  bool fell_back = false;  // the local regression fell back (LocalRegressionInfo::fallback)
+};
+
 }  // namespace
 
 const char* method_name(ReconstructionMethod method) {
@@ -205,6 +225,44 @@ struct Reconstructor::State {
   alignas(64) std::array<float, blob::kMaxFeatureStride> standardised{};
   static_assert(blob::round_up(kMaxFeatureDimension, blob::kFeatureStrideMultiple) <= blob::kMaxFeatureStride);
   std::array<std::uint16_t, kMaxFeatureDimension> masked_dims{};
+
+  // The stages of step(), in order; each reads only its parameters and the start-up state above
+  // and writes only what it names. None allocates.
+  // 1. Pushes each enabled sensor's sample (input-filtered when configured) or, within the
+  //    bridge, its prediction into its history; fills out_sensors.
+  Result update_histories(const SensorFrame& frame, SensorsNow* out_sensors);
+  // 2. The features of the sensors' histories at time_s into `raw`, standardised into
+  //    `standardised`.
+  Result compute_features(double time_s, std::span<const SensorSample> now);
+  // The feature dimensions of the live sensors (written into masked_dims).
+  std::span<const std::uint16_t> live_dimensions(std::uint32_t live);
+  // 3. Keeps the last frame's neighbours in `previous` and finds this frame's into `neighbours`:
+  //    the kd-tree when every sensor is live, else the exact scan over live_dims.
+  Result find_neighbours(bool all_live, std::span<const std::uint16_t> live_dims, const SearchPlan& plan);
+  // 4. The base pose with the model's rotations: the global model, or the local model on the
+  //    training set; then blended toward the base pose when the database is far.
+  Result predict_pose(std::uint32_t live, std::span<const SensorSample> now, std::span<const std::uint16_t> live_dims,
+                      const SearchPlan& plan, float nearest_distance_sq, Pose* pose, ModelOutcome* out_outcome);
+  // 4a. training_poses and training_distances (over live_dims) from the neighbours and the
+  //     previous frame's (duplicates dropped), or the global subsample; returns their count.
+  int gather_training_set(std::span<const std::uint16_t> live_dims);
+  // 4b. The local regression on the m training samples; writes the output joints of *pose.
+  Result fit_local_model(int m, int k, std::uint32_t live, std::span<const SensorSample> now, Pose* pose,
+                         bool* out_fell_back);
+  // 4c. The regression's query, inputs and outputs (quaternions sign-aligned to the first
+  //     sample's, which out_reference receives per output joint) and the input dimension.
+  Result fill_training_rows(int m, std::uint32_t live, std::span<const SensorSample> now, std::span<Quat> out_reference,
+                            int* out_din);
+  // 4d. Far from the database: toward the base pose, which IK then bends onto the sensors.
+  void blend_toward_base_pose(float nearest_distance_sq, Pose* pose) const;
+  // 5. The root joint from the reference sensor (sample `reference`).
+  Result place_root(const SensorSample& reference, Pose* pose);
+  // 7. Two-bone IK of the live limbs onto their sensors, then the spine sensors' rotations.
+  Result solve_limbs(std::uint32_t live, std::span<const SensorSample> now, Pose* pose);
+  // 7a. The IK pole of a limb whose swivel comes from its end sensor; may run FK of `pose` into
+  //     `world` (then sets *world_current).
+  Result limb_pole(int sensor, std::span<const SensorSample> now, const Pose& pose, bool* world_current,
+                   TwoBoneIkOptions* options);
 };
 
 Reconstructor::Reconstructor() = default;
@@ -419,251 +477,375 @@ int sensor_inputs(const SensorSet& set, std::uint32_t live, std::span<const Sens
 
 }  // namespace
 
-Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
-  if (!state_ || out == nullptr) return Result::invalid_argument;
-  State& s = *state_;
-  const BlobView& blob = *s.blob;
-  const ReconstructorConfig& cfg = s.config;
-  const auto start = Clock::now();
-  const int sensor_count = s.sensor_set.count;
-  const std::uint32_t enabled = cfg.enabled_sensors & s.all_sensors;
+// ---- the stages of step(), in order ----------------------------------------------------------
 
-  // 1. Histories, bridging, liveness.
-  std::array<SensorSample, kMaxSensors> now{};
-  std::uint32_t live = 0, predicted = 0, lost = 0;
-  for (int i = 0; i < sensor_count; ++i) {
+Result Reconstructor::State::update_histories(const SensorFrame& frame, SensorsNow* out_sensors) {
+  const std::uint32_t enabled = config.enabled_sensors & all_sensors;
+  SensorsNow& s = *out_sensors;
+  for (int i = 0; i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
     const std::uint32_t bit = 1u << i;
     if ((enabled & bit) == 0) continue;
-    SensorHistory& h = s.history[k];
+    SensorHistory& h = history[k];
     if ((frame.tracked & bit) != 0) {
       SensorSample sample = frame.samples[k];
-      if (cfg.input_filter) {
-        if (Result r = s.input_filters[k].update(frame.time_s, frame.samples[k], &sample); failed(r)) return r;
+      if (config.input_filter) {
+        if (Result r = input_filters[k].update(frame.time_s, frame.samples[k], &sample); failed(r)) return r;
       }
       h.push_tracked(frame.time_s, sample);
-      live |= bit;
-    } else if (h.ever_tracked && (frame.time_s - h.last_tracked_time <= cfg.bridge_s || i == 0)) {
+      s.live |= bit;
+    } else if (h.ever_tracked && (frame.time_s - h.last_tracked_time <= config.bridge_s || i == 0)) {
       // The pelvis is never dropped: past the bridge it holds its last prediction.
-      const double t = i == 0 ? std::min(frame.time_s, h.last_tracked_time + cfg.bridge_s) : frame.time_s;
+      const double t = i == 0 ? std::min(frame.time_s, h.last_tracked_time + config.bridge_s) : frame.time_s;
       h.push(frame.time_s, h.predict(t));
-      live |= bit;
-      predicted |= bit;
+      s.live |= bit;
+      s.predicted |= bit;
     } else {
-      lost |= bit;
+      s.lost |= bit;
     }
-    if (h.count > 0) now[k] = h.sample[static_cast<std::size_t>(h.newest)];
+    if (h.count > 0) s.now[k] = h.sample[static_cast<std::size_t>(h.newest)];
   }
-  if ((live & 1u) == 0) return Result::invalid_argument;  // the pelvis was never tracked
+  return Result::ok;
+}
 
-  // 2. Features of every sensor (lost ones are masked out of the search below).
-  const auto t_features = Clock::now();
+Result Reconstructor::State::compute_features(double time_s, std::span<const SensorSample> now) {
   std::array<SensorSample, kMaxSensors> before{}, before2{};
-  for (int i = 0; i < sensor_count; ++i) {
+  for (int i = 0; i < sensor_set.count; ++i) {
     const auto k = static_cast<std::size_t>(i);
-    if (s.history[k].count == 0) {
+    if (history[k].count == 0) {
       before[k] = before2[k] = now[k];
       continue;
     }
-    before[k] = s.history[k].at(frame.time_s - s.dt_s);
-    before2[k] = s.history[k].at(frame.time_s - 2.0 * s.dt_s);
+    before[k] = history[k].at(time_s - dt_s);
+    before2[k] = history[k].at(time_s - 2.0 * dt_s);
   }
-  const auto n_sensors = static_cast<std::size_t>(sensor_count);
-  SensorFeatureJob features{&s.sensor_set, {now.data(), n_sensors}, {before.data(), n_sensors},
-                            {before2.data(), n_sensors}, s.dt_s,
-                            {s.raw.data(), static_cast<std::size_t>(s.feature_dimension)}};
+  const auto n_sensors = static_cast<std::size_t>(sensor_set.count);
+  const auto dims = static_cast<std::size_t>(feature_dimension);
+  SensorFeatureJob features{&sensor_set, now.first(n_sensors), {before.data(), n_sensors},
+                            {before2.data(), n_sensors}, dt_s, {raw.data(), dims}};
   if (Result r = features.run(); failed(r)) return r;
-  const auto dims = static_cast<std::size_t>(s.feature_dimension);
-  if (Result r = blob.standardise({s.raw.data(), dims}, {s.standardised.data(), dims}); failed(r)) return r;
+  return blob->standardise({raw.data(), dims}, {standardised.data(), dims});
+}
+
+std::span<const std::uint16_t> Reconstructor::State::live_dimensions(std::uint32_t live) {
+  int count = 0;
+  for (int d = 0; d < feature_dimension; ++d) {
+    if ((live & (1u << sensor_of_dimension[static_cast<std::size_t>(d)])) != 0) {
+      masked_dims[static_cast<std::size_t>(count++)] = static_cast<std::uint16_t>(d);
+    }
+  }
+  return {masked_dims.data(), static_cast<std::size_t>(count)};
+}
+
+Result Reconstructor::State::find_neighbours(bool all_live, std::span<const std::uint16_t> live_dims,
+                                             const SearchPlan& plan) {
+  std::swap(neighbours, previous);
+  previous_count = neighbour_count;
+  neighbour_count = 0;
+  if (!plan.search) return Result::ok;
+  const std::span<const float> features{standardised.data(), static_cast<std::size_t>(feature_dimension)};
+  const std::span<Neighbour> found{neighbours.data(), static_cast<std::size_t>(plan.k)};
+  int count = 0;
+  if (all_live) {
+    KnnSearchJob search{blob, features, plan.k, plan.global_model ? 0.0f : config.knn_epsilon,
+                        plan.global_model ? config.confidence_max_leaves : config.knn_max_leaves, found, &count};
+    if (Result r = search.run(); failed(r)) return r;
+  } else {
+    BruteForceKnnJob scan{blob, features, plan.k, found, &count, live_dims};
+    if (Result r = scan.run(); failed(r)) return r;
+  }
+  neighbour_count = count;
+  return Result::ok;
+}
+
+int Reconstructor::State::gather_training_set(std::span<const std::uint16_t> live_dims) {
+  const auto distance_of = [&](std::uint32_t pose) {
+    return masked_feature_distance_sq(blob->feature_row(blob->inverse_permutation()[pose]), standardised.data(),
+                                      live_dims);
+  };
+  int m = 0;
+  if (config.method == ReconstructionMethod::kGlobalKernelCca) {
+    for (int i = 0; i < global_count; ++i) {
+      const std::uint32_t p = global_poses[static_cast<std::size_t>(i)];
+      training_poses[static_cast<std::size_t>(m)] = p;
+      training_distances[static_cast<std::size_t>(m)] = distance_of(p);
+      ++m;
+    }
+    return m;
+  }
+  for (int i = 0; i < neighbour_count; ++i) {
+    training_poses[static_cast<std::size_t>(m)] = neighbours[static_cast<std::size_t>(i)].pose;
+    training_distances[static_cast<std::size_t>(m)] = neighbours[static_cast<std::size_t>(i)].distance_sq;
+    ++m;
+  }
+  if (!config.include_previous_neighbours) return m;
+  for (int i = 0; i < previous_count; ++i) {
+    const std::uint32_t p = previous[static_cast<std::size_t>(i)].pose;
+    bool duplicate = false;
+    for (int j = 0; j < m && !duplicate; ++j) duplicate = training_poses[static_cast<std::size_t>(j)] == p;
+    if (duplicate) continue;
+    training_poses[static_cast<std::size_t>(m)] = p;
+    training_distances[static_cast<std::size_t>(m)] = distance_of(p);
+    ++m;
+  }
+  return m;
+}
+
+Result Reconstructor::State::fill_training_rows(int m, std::uint32_t live, std::span<const SensorSample> now,
+                                                std::span<Quat> out_reference, int* out_din) {
+  const auto n_sensors = static_cast<std::size_t>(sensor_set.count);
+  // Query inputs, and the quaternion references of the sensors (the query's own).
+  const int din = sensor_inputs(sensor_set, live, now.first(n_sensors), nullptr, query.data());
+  const int dout = 4 * output_joint_count;
+  std::array<Quat, kMaxSensors> reference{};
+  for (int i = 0; i < din / 7; ++i) {
+    const float* q = &query[static_cast<std::size_t>(7 * i + 3)];
+    reference[static_cast<std::size_t>(i)] = Quat(q[0], q[1], q[2], q[3]);
+  }
+  std::array<SensorSample, kMaxSensors> db_samples{};
+  for (int i = 0; i < m; ++i) {
+    const std::uint32_t p = training_poses[static_cast<std::size_t>(i)];
+    Pose db;
+    db.joint_count = 0;
+    if (Result r = blob->load_pose(p, &db); failed(r)) return r;
+    ForwardKinematicsJob fk{&skeleton, &db, {world.data(), static_cast<std::size_t>(skeleton.joint_count())}};
+    if (Result r = fk.run(); failed(r)) return r;
+    for (int j = 0; j < sensor_set.count; ++j) {
+      const Transform& t = world[static_cast<std::size_t>(sensor_set.sensors[static_cast<std::size_t>(j)].joint)];
+      db_samples[static_cast<std::size_t>(j)] = {t.translation, t.rotation};
+    }
+    (void)sensor_inputs(sensor_set, live, {db_samples.data(), n_sensors}, reference.data(),
+                        &inputs[static_cast<std::size_t>(i * din)]);
+    float* y = &outputs[static_cast<std::size_t>(i * dout)];
+    for (int o = 0; o < output_joint_count; ++o) {
+      Quat q = db.local_rotations[static_cast<std::size_t>(output_joints[static_cast<std::size_t>(o)])];
+      if (i == 0) out_reference[static_cast<std::size_t>(o)] = q;
+      q = same_hemisphere(q, out_reference[static_cast<std::size_t>(o)]);
+      y[4 * o + 0] = q.w();
+      y[4 * o + 1] = q.x();
+      y[4 * o + 2] = q.y();
+      y[4 * o + 3] = q.z();
+    }
+  }
+  *out_din = din;
+  return Result::ok;
+}
+
+Result Reconstructor::State::fit_local_model(int m, int k, std::uint32_t live, std::span<const SensorSample> now,
+                                             Pose* pose, bool* out_fell_back) {
+  std::array<Quat, kMaxJoints> output_reference{};
+  int din = 0;
+  if (Result r = fill_training_rows(m, live, now, output_reference, &din); failed(r)) return r;
+  const int dout = 4 * output_joint_count;
+  LocalRegressionConfig rc = config.regression;
+  switch (config.method) {
+    case ReconstructionMethod::kNearest: rc.method = RegressionMethod::kNearest; break;
+    case ReconstructionMethod::kBlend: rc.method = RegressionMethod::kBlend; break;
+    case ReconstructionMethod::kLocalLinear: rc.method = RegressionMethod::kLocalLinear; break;
+    default: rc.method = RegressionMethod::kKernelCca; break;
+  }
+  if (rc.method == RegressionMethod::kBlend && rc.blend_count == 0) rc.blend_count = std::min(m, k);
+  LocalRegressionInfo info;
+  const bool global = config.method == ReconstructionMethod::kGlobalKernelCca;
+  LocalRegressionJob job{rc,
+                         {inputs.data(), static_cast<std::size_t>(m * din)},
+                         {outputs.data(), static_cast<std::size_t>(m * dout)},
+                         global ? std::span<const float>{} : std::span<const float>{training_distances.data(), static_cast<std::size_t>(m)},
+                         m,
+                         din,
+                         dout,
+                         {query.data(), static_cast<std::size_t>(din)},
+                         {prediction.data(), static_cast<std::size_t>(dout)},
+                         scratch.get(),
+                         &info};
+  if (Result r = job.run(); failed(r)) return r;
+  *out_fell_back = info.fallback != RegressionFallback::kNone;
+  for (int o = 0; o < output_joint_count; ++o) {
+    const float* q = &prediction[static_cast<std::size_t>(4 * o)];
+    Quat rotation(q[0], q[1], q[2], q[3]);
+    const float norm = rotation.norm();
+    rotation = norm > 1e-6f && std::isfinite(norm) ? Quat(rotation.coeffs() / norm)
+                                                   : output_reference[static_cast<std::size_t>(o)];
+    pose->local_rotations[static_cast<std::size_t>(output_joints[static_cast<std::size_t>(o)])] = rotation;
+  }
+  return Result::ok;
+}
+
+void Reconstructor::State::blend_toward_base_pose(float nearest_distance_sq, Pose* pose) const {
+  if (!(config.far_end > config.far_start) || config.method == ReconstructionMethod::kIkOnly ||
+      !(nearest_distance_sq > config.far_start)) {
+    return;
+  }
+  const float w = std::min(1.0f, (nearest_distance_sq - config.far_start) / (config.far_end - config.far_start));
+  for (int j = 1; j < skeleton.joint_count(); ++j) {
+    Quat& q = pose->local_rotations[static_cast<std::size_t>(j)];
+    q = q.slerp(w, base_pose.local_rotations[static_cast<std::size_t>(j)]).normalized();
+  }
+}
+
+Result Reconstructor::State::predict_pose(std::uint32_t live, std::span<const SensorSample> now,
+                                          std::span<const std::uint16_t> live_dims, const SearchPlan& plan,
+                                          float nearest_distance_sq, Pose* pose, ModelOutcome* out_outcome) {
+  *pose = base_pose;
+  ModelOutcome outcome;
+  if (plan.global_model) {
+    const auto stride = static_cast<std::size_t>(blob->feature_stride());
+    GlobalPoseModelJob job{&blob->global_model(), {standardised.data(), stride}, global_scratch.get(), pose};
+    if (Result r = job.run(); failed(r)) return r;
+  } else if (config.method != ReconstructionMethod::kIkOnly) {
+    outcome.training_count = gather_training_set(live_dims);
+  }
+  if (outcome.training_count > 0) {
+    if (Result r = fit_local_model(outcome.training_count, plan.k, live, now, pose, &outcome.fell_back); failed(r)) {
+      return r;
+    }
+  }
+  blend_toward_base_pose(nearest_distance_sq, pose);
+  *out_outcome = outcome;
+  return Result::ok;
+}
+
+Result Reconstructor::State::place_root(const SensorSample& reference, Pose* pose) {
+  if (reference_on_root) {
+    pose->local_translations[0] = reference.position;
+    pose->local_rotations[0] = reference.orientation.normalized();
+    return Result::ok;
+  }
+  const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
+  pose->local_translations[0] = Vec3::Zero();
+  pose->local_rotations[0] = base_pose.local_rotations[0];
+  if (Result r = ForwardKinematicsJob{&skeleton, pose, joints}.run(); failed(r)) return r;
+  const Transform& joint = joints[static_cast<std::size_t>(sensor_set.sensors[0].joint)];
+  Transform placed = world_from_heading({joint.translation, joint.rotation}, sensor_set.pelvis_forward_local);
+  Transform measured = world_from_heading(reference, sensor_set.pelvis_forward_local);
+  placed.translation.y() = joint.translation.y();  // the joint itself, not its floor point
+  measured.translation.y() = reference.position.y();
+  const Transform root = measured * placed.inverse() * Transform{pose->local_rotations[0], Vec3::Zero()};
+  pose->local_translations[0] = root.translation;
+  pose->local_rotations[0] = root.rotation.normalized();
+  return Result::ok;
+}
+
+Result Reconstructor::State::limb_pole(int sensor, std::span<const SensorSample> now, const Pose& pose,
+                                       bool* world_current, TwoBoneIkOptions* options) {
+  const auto kk = static_cast<std::size_t>(sensor);
+  options->swivel = SwivelSource::kPoleDirection;
+  // The learnt side for this end pose, or the database's mean side (no model, or the model
+  // gives no direction).
+  Vec3 side = swivel_in_end[kk];
+  if (has_swivel_model[kk]) {
+    const Transform reference{now[0].orientation, now[0].position};
+    const Transform end{now[kk].orientation, now[kk].position};
+    const Vec3 learnt = swivel_model[kk].transpose() * swivel_features(reference, end);
+    if (learnt.norm() > 1e-3f) side = learnt.normalized();
+  }
+  options->pole = now[kk].orientation * side;
+  if (!(swivel_weight[kk] < 1.0f)) return Result::ok;
+  // Blend with the side the pose before IK has, both perpendicular to root -> target.
+  const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
+  if (!*world_current) {
+    if (Result r = ForwardKinematicsJob{&skeleton, &pose, joints}.run(); failed(r)) return r;
+    *world_current = true;
+  }
+  const Vec3 root = joints[static_cast<std::size_t>(limbs[kk].root)].translation;
+  const Vec3 axis = now[kk].position - root;
+  if (!(axis.norm() > 1e-4f)) return Result::ok;
+  const Vec3 u = axis.normalized();
+  const auto perpendicular = [&](const Vec3& v) -> Vec3 {
+    const Vec3 p = v - u * u.dot(v);
+    return p.norm() > 1e-6f ? Vec3(p.normalized()) : Vec3::Zero();
+  };
+  const Vec3 from_pose = perpendicular(joints[static_cast<std::size_t>(limbs[kk].mid)].translation - root);
+  const Vec3 blended = swivel_weight[kk] * perpendicular(options->pole) + (1.0f - swivel_weight[kk]) * from_pose;
+  if (blended.norm() > 1e-4f) options->pole = blended;
+  return Result::ok;
+}
+
+Result Reconstructor::State::solve_limbs(std::uint32_t live, std::span<const SensorSample> now, Pose* pose) {
+  LimbTargetList targets;
+  const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
+  bool world_current = false;
+  for (int n = 0; n < sensor_set.count; ++n) {
+    const int i = ik_order[static_cast<std::size_t>(n)];
+    const auto kk = static_cast<std::size_t>(i);
+    if (i < first_limb_sensor() || (live & (1u << i)) == 0 || !has_limb[kk] || spine_sensor[kk]) continue;
+    TwoBoneIkOptions options = config.ik_options;
+    if (limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
+      if (Result r = limb_pole(i, now, *pose, &world_current, &options); failed(r)) return r;
+    }
+    (void)targets.add({limbs[kk], now[kk].position, now[kk].orientation, options});
+  }
+  if (targets.count > 0) {
+    // The swivel blend above may already have run FK of this very pose into world.
+    MultiLimbIkJob ik{&skeleton, pose, &targets, joints, world_current, {}};
+    if (Result r = ik.run(); failed(r)) return r;
+    world_current = true;  // every solve leaves world matching the pose
+  }
+  // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
+  for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
+    const auto kk = static_cast<std::size_t>(i);
+    if (!spine_sensor[kk] || (live & (1u << i)) == 0) continue;
+    if (!world_current) {
+      if (Result r = ForwardKinematicsJob{&skeleton, pose, joints}.run(); failed(r)) return r;
+      world_current = true;
+    }
+    const JointIndex joint = limbs[kk].end;
+    const Quat parent = joints[static_cast<std::size_t>(skeleton.parent(joint))].rotation;
+    pose->local_rotations[static_cast<std::size_t>(joint)] = (parent.conjugate() * now[kk].orientation).normalized();
+  }
+  return Result::ok;
+}
+
+// ---- the frame -------------------------------------------------------------------------------
+
+Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
+  if (!state_ || out == nullptr) return Result::invalid_argument;
+  State& s = *state_;
+  const ReconstructorConfig& cfg = s.config;
+  const auto start = Clock::now();
+  const auto n_sensors = static_cast<std::size_t>(s.sensor_set.count);
+
+  // 1. Histories, bridging, liveness.
+  SensorsNow sensors;
+  if (Result r = s.update_histories(frame, &sensors); failed(r)) return r;
+  if ((sensors.live & 1u) == 0) return Result::invalid_argument;  // the pelvis was never tracked
+  const std::span<const SensorSample> now{sensors.now.data(), n_sensors};
+
+  // 2. Features of every sensor (lost ones are masked out of the search below).
+  const auto t_features = Clock::now();
+  if (Result r = s.compute_features(frame.time_s, now); failed(r)) return r;
   out->times.features_us = micros_since(t_features);
 
-  // 3. k nearest neighbours over the live sensors.
+  // 3. k nearest neighbours over the live sensors. The global model needs every sensor; without
+  // one, this frame takes the local KCCA path.
   const auto t_knn = Clock::now();
-  const bool uses_database = cfg.method != ReconstructionMethod::kIkOnly;
-  std::swap(s.neighbours, s.previous);
-  s.previous_count = s.neighbour_count;
-  s.neighbour_count = 0;
-  int masked_count = 0;
-  for (std::size_t d = 0; d < dims; ++d) {
-    if ((live & (1u << s.sensor_of_dimension[d])) != 0) s.masked_dims[static_cast<std::size_t>(masked_count++)] = static_cast<std::uint16_t>(d);
-  }
-  auto masked_distance = [&](const float* row) {
-    float sum = 0.0f;
-    for (int m = 0; m < masked_count; ++m) {
-      const std::uint16_t d = s.masked_dims[static_cast<std::size_t>(m)];
-      const float diff = row[d] - s.standardised[d];
-      sum += diff * diff;
-    }
-    return sum;
-  };
-  // The global model needs every sensor; without one, this frame takes the local KCCA path.
-  const bool global_model = cfg.method == ReconstructionMethod::kGlobalKernelRidge && live == s.all_sensors;
-  const int k = global_model ? 1 : cfg.k;
-  if (uses_database && !(global_model && !cfg.confidence_search)) {
-    if (live == s.all_sensors) {
-      int count = 0;
-      KnnSearchJob search{&blob, {s.standardised.data(), dims}, k, global_model ? 0.0f : cfg.knn_epsilon,
-                          global_model ? cfg.confidence_max_leaves : cfg.knn_max_leaves,
-                          {s.neighbours.data(), static_cast<std::size_t>(k)}, &count};
-      if (Result r = search.run(); failed(r)) return r;
-      s.neighbour_count = count;
-    } else {
-      // Exact scan on the live sensors' dimensions (the tree's bound holds for the full metric only).
-      int count = 0;
-      const std::uint32_t n = blob.pose_count();
-      for (std::uint32_t pos = 0; pos < n; ++pos) {
-        const float dist = masked_distance(blob.feature_row(pos));
-        if (count == k && dist >= s.neighbours[static_cast<std::size_t>(k - 1)].distance_sq) continue;
-        int at = count < k ? count++ : k - 1;
-        while (at > 0 && s.neighbours[static_cast<std::size_t>(at - 1)].distance_sq > dist) {
-          s.neighbours[static_cast<std::size_t>(at)] = s.neighbours[static_cast<std::size_t>(at - 1)];
-          --at;
-        }
-        s.neighbours[static_cast<std::size_t>(at)] = {blob.permutation()[pos], dist};
-      }
-      s.neighbour_count = count;
-    }
-  }
+  const bool all_live = sensors.live == s.all_sensors;
+  const std::span<const std::uint16_t> live_dims = s.live_dimensions(sensors.live);
+  SearchPlan plan;
+  plan.global_model = cfg.method == ReconstructionMethod::kGlobalKernelRidge && all_live;
+  plan.k = plan.global_model ? 1 : cfg.k;
+  plan.search = cfg.method != ReconstructionMethod::kIkOnly && !(plan.global_model && !cfg.confidence_search);
+  if (Result r = s.find_neighbours(all_live, live_dims, plan); failed(r)) return r;
   out->times.knn_us = micros_since(t_knn);
   out->nearest_distance_sq =
       s.neighbour_count > 0 ? s.neighbours[0].distance_sq : std::numeric_limits<float>::infinity();
 
-  // 4. The local model's training set and the prediction.
+  // 4. The model's prediction (global, or local on a training set), far poses toward the T-pose.
   const auto t_model = Clock::now();
   Pose& pose = s.work;
-  pose = s.base_pose;
-  out->regression_fell_back = false;
-  int m = 0;
-  if (global_model) {
-    const auto stride = static_cast<std::size_t>(blob.feature_stride());
-    GlobalPoseModelJob job{&blob.global_model(), {s.standardised.data(), stride}, s.global_scratch.get(), &pose};
-    if (Result r = job.run(); failed(r)) return r;
-  } else if (uses_database) {
-    if (cfg.method == ReconstructionMethod::kGlobalKernelCca) {
-      for (int i = 0; i < s.global_count; ++i) {
-        const std::uint32_t p = s.global_poses[static_cast<std::size_t>(i)];
-        s.training_poses[static_cast<std::size_t>(m)] = p;
-        s.training_distances[static_cast<std::size_t>(m)] = masked_distance(blob.feature_row(blob.inverse_permutation()[p]));
-        ++m;
-      }
-    } else {
-      for (int i = 0; i < s.neighbour_count; ++i) {
-        s.training_poses[static_cast<std::size_t>(m)] = s.neighbours[static_cast<std::size_t>(i)].pose;
-        s.training_distances[static_cast<std::size_t>(m)] = s.neighbours[static_cast<std::size_t>(i)].distance_sq;
-        ++m;
-      }
-      if (cfg.include_previous_neighbours) {
-        for (int i = 0; i < s.previous_count; ++i) {
-          const std::uint32_t p = s.previous[static_cast<std::size_t>(i)].pose;
-          bool duplicate = false;
-          for (int j = 0; j < m && !duplicate; ++j) duplicate = s.training_poses[static_cast<std::size_t>(j)] == p;
-          if (duplicate) continue;
-          s.training_poses[static_cast<std::size_t>(m)] = p;
-          s.training_distances[static_cast<std::size_t>(m)] = masked_distance(blob.feature_row(blob.inverse_permutation()[p]));
-          ++m;
-        }
-      }
-    }
+  ModelOutcome model;
+  if (Result r = s.predict_pose(sensors.live, now, live_dims, plan, out->nearest_distance_sq, &pose, &model);
+      failed(r)) {
+    return r;
   }
-  int din = 0;
-  const int dout = 4 * s.output_joint_count;
-  if (m > 0) {
-    // Query inputs, and the quaternion references of the sensors (the query's own).
-    din = sensor_inputs(s.sensor_set, live, {now.data(), n_sensors}, nullptr, s.query.data());
-    std::array<Quat, kMaxSensors> reference{};
-    for (int i = 0; i < din / 7; ++i) {
-      const float* q = &s.query[static_cast<std::size_t>(7 * i + 3)];
-      reference[static_cast<std::size_t>(i)] = Quat(q[0], q[1], q[2], q[3]);
-    }
-    std::array<SensorSample, kMaxSensors> db_samples{};
-    std::array<Quat, kMaxJoints> output_reference{};
-    for (int i = 0; i < m; ++i) {
-      const std::uint32_t p = s.training_poses[static_cast<std::size_t>(i)];
-      Pose db;
-      db.joint_count = 0;
-      if (Result r = blob.load_pose(p, &db); failed(r)) return r;
-      ForwardKinematicsJob fk{&s.skeleton, &db, {s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count())}};
-      if (Result r = fk.run(); failed(r)) return r;
-      for (int j = 0; j < sensor_count; ++j) {
-        const Transform& t = s.world[static_cast<std::size_t>(s.sensor_set.sensors[static_cast<std::size_t>(j)].joint)];
-        db_samples[static_cast<std::size_t>(j)] = {t.translation, t.rotation};
-      }
-      (void)sensor_inputs(s.sensor_set, live, {db_samples.data(), n_sensors}, reference.data(),
-                          &s.inputs[static_cast<std::size_t>(i * din)]);
-      float* y = &s.outputs[static_cast<std::size_t>(i * dout)];
-      for (int o = 0; o < s.output_joint_count; ++o) {
-        Quat q = db.local_rotations[static_cast<std::size_t>(s.output_joints[static_cast<std::size_t>(o)])];
-        if (i == 0) output_reference[static_cast<std::size_t>(o)] = q;
-        q = same_hemisphere(q, output_reference[static_cast<std::size_t>(o)]);
-        y[4 * o + 0] = q.w();
-        y[4 * o + 1] = q.x();
-        y[4 * o + 2] = q.y();
-        y[4 * o + 3] = q.z();
-      }
-    }
-    LocalRegressionConfig rc = cfg.regression;
-    switch (cfg.method) {
-      case ReconstructionMethod::kNearest: rc.method = RegressionMethod::kNearest; break;
-      case ReconstructionMethod::kBlend: rc.method = RegressionMethod::kBlend; break;
-      case ReconstructionMethod::kLocalLinear: rc.method = RegressionMethod::kLocalLinear; break;
-      default: rc.method = RegressionMethod::kKernelCca; break;
-    }
-    if (rc.method == RegressionMethod::kBlend && rc.blend_count == 0) rc.blend_count = std::min(m, k);
-    LocalRegressionInfo info;
-    const bool global = cfg.method == ReconstructionMethod::kGlobalKernelCca;
-    LocalRegressionJob job{rc,
-                           {s.inputs.data(), static_cast<std::size_t>(m * din)},
-                           {s.outputs.data(), static_cast<std::size_t>(m * dout)},
-                           global ? std::span<const float>{} : std::span<const float>{s.training_distances.data(), static_cast<std::size_t>(m)},
-                           m,
-                           din,
-                           dout,
-                           {s.query.data(), static_cast<std::size_t>(din)},
-                           {s.prediction.data(), static_cast<std::size_t>(dout)},
-                           s.scratch.get(),
-                           &info};
-    if (Result r = job.run(); failed(r)) return r;
-    out->regression_fell_back = info.fallback != RegressionFallback::kNone;
-    for (int o = 0; o < s.output_joint_count; ++o) {
-      const float* q = &s.prediction[static_cast<std::size_t>(4 * o)];
-      Quat rotation(q[0], q[1], q[2], q[3]);
-      const float norm = rotation.norm();
-      rotation = norm > 1e-6f && std::isfinite(norm) ? Quat(rotation.coeffs() / norm)
-                                                     : output_reference[static_cast<std::size_t>(o)];
-      pose.local_rotations[static_cast<std::size_t>(s.output_joints[static_cast<std::size_t>(o)])] = rotation;
-    }
-  }
-  // Far from the database: toward the T-pose, which IK then bends onto the sensors.
-  if (cfg.far_end > cfg.far_start && uses_database && out->nearest_distance_sq > cfg.far_start) {
-    const float w = std::min(1.0f, (out->nearest_distance_sq - cfg.far_start) / (cfg.far_end - cfg.far_start));
-    for (int j = 1; j < s.skeleton.joint_count(); ++j) {
-      Quat& q = pose.local_rotations[static_cast<std::size_t>(j)];
-      q = q.slerp(w, s.base_pose.local_rotations[static_cast<std::size_t>(j)]).normalized();
-    }
-  }
-  out->neighbours = m;
+  out->regression_fell_back = model.fell_back;
+  out->neighbours = model.training_count;
   out->times.model_us = micros_since(t_model);
 
   // 5. Root from the pelvis sensor, or placed so that the predicted pose's reference joint lies
   // at the reference sensor, turned to its heading (yaw only: the root keeps the base pose's tilt).
   const auto t_pose = Clock::now();
-  if (s.reference_on_root) {
-    pose.local_translations[0] = now[0].position;
-    pose.local_rotations[0] = now[0].orientation.normalized();
-  } else {
-    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
-    pose.local_translations[0] = Vec3::Zero();
-    pose.local_rotations[0] = s.base_pose.local_rotations[0];
-    if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
-    const Transform& joint = world[static_cast<std::size_t>(s.sensor_set.sensors[0].joint)];
-    Transform placed = world_from_heading({joint.translation, joint.rotation}, s.sensor_set.pelvis_forward_local);
-    Transform measured = world_from_heading(now[0], s.sensor_set.pelvis_forward_local);
-    placed.translation.y() = joint.translation.y();  // the joint itself, not its floor point
-    measured.translation.y() = now[0].position.y();
-    const Transform root = measured * placed.inverse() * Transform{pose.local_rotations[0], Vec3::Zero()};
-    pose.local_translations[0] = root.translation;
-    pose.local_rotations[0] = root.rotation.normalized();
-  }
+  if (Result r = s.place_root(now[0], &pose); failed(r)) return r;
   out->times.pose_us = micros_since(t_pose);
 
   // 6. Temporal filter.
@@ -676,73 +858,14 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   // 7. Limbs onto their sensors.
   const auto t_ik = Clock::now();
   if (cfg.ik) {
-    LimbTargetList targets;
-    const std::span<Transform> world(s.world.data(), static_cast<std::size_t>(s.skeleton.joint_count()));
-    bool world_current = false;
-    for (int n = 0; n < sensor_count; ++n) {
-      const int i = s.ik_order[static_cast<std::size_t>(n)];
-      const auto kk = static_cast<std::size_t>(i);
-      if (i < s.first_limb_sensor() || (live & (1u << i)) == 0 || !s.has_limb[kk] || s.spine_sensor[kk]) continue;
-      TwoBoneIkOptions options = cfg.ik_options;
-      if (s.limb_swivel[kk] == LimbSwivel::kFromEndSensor) {
-        options.swivel = SwivelSource::kPoleDirection;
-        // The learnt side for this end pose, or the database's mean side (no model, or the model
-        // gives no direction).
-        Vec3 side = s.swivel_in_end[kk];
-        if (s.has_swivel_model[kk]) {
-          const Transform reference{now[0].orientation, now[0].position};
-          const Transform end{now[kk].orientation, now[kk].position};
-          const Vec3 learnt = s.swivel_model[kk].transpose() * swivel_features(reference, end);
-          if (learnt.norm() > 1e-3f) side = learnt.normalized();
-        }
-        options.pole = now[kk].orientation * side;
-        if (s.swivel_weight[kk] < 1.0f) {
-          // Blend with the side the pose before IK has, both perpendicular to root -> target.
-          if (!world_current) {
-            if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
-            world_current = true;
-          }
-          const Vec3 root = world[static_cast<std::size_t>(s.limbs[kk].root)].translation;
-          const Vec3 axis = now[kk].position - root;
-          if (axis.norm() > 1e-4f) {
-            const Vec3 u = axis.normalized();
-            const auto perpendicular = [&](const Vec3& v) -> Vec3 {
-              const Vec3 p = v - u * u.dot(v);
-              return p.norm() > 1e-6f ? Vec3(p.normalized()) : Vec3::Zero();
-            };
-            const Vec3 from_pose = perpendicular(world[static_cast<std::size_t>(s.limbs[kk].mid)].translation - root);
-            const Vec3 blended = s.swivel_weight[kk] * perpendicular(options.pole) + (1.0f - s.swivel_weight[kk]) * from_pose;
-            if (blended.norm() > 1e-4f) options.pole = blended;
-          }
-        }
-      }
-      (void)targets.add({s.limbs[kk], now[kk].position, now[kk].orientation, options});
-    }
-    if (targets.count > 0) {
-      // The swivel blend above may already have run FK of this very pose into world.
-      MultiLimbIkJob ik{&s.skeleton, &pose, &targets, world, world_current, {}};
-      if (Result r = ik.run(); failed(r)) return r;
-      world_current = true;  // every solve leaves world matching the pose
-    }
-    // Spine sensors: the joint takes the sensor's world rotation (its parent's world after IK).
-    for (int i = s.first_limb_sensor(); i < sensor_count; ++i) {
-      const auto kk = static_cast<std::size_t>(i);
-      if (!s.spine_sensor[kk] || (live & (1u << i)) == 0) continue;
-      if (!world_current) {
-        if (Result r = ForwardKinematicsJob{&s.skeleton, &pose, world}.run(); failed(r)) return r;
-        world_current = true;
-      }
-      const JointIndex joint = s.limbs[kk].end;
-      const Quat parent = world[static_cast<std::size_t>(s.skeleton.parent(joint))].rotation;
-      pose.local_rotations[static_cast<std::size_t>(joint)] = (parent.conjugate() * now[kk].orientation).normalized();
-    }
+    if (Result r = s.solve_limbs(sensors.live, now, &pose); failed(r)) return r;
   }
   out->times.ik_us = micros_since(t_ik);
 
   out->pose = pose;
-  out->live = live;
-  out->predicted = predicted;
-  out->lost = lost;
+  out->live = sensors.live;
+  out->predicted = sensors.predicted;
+  out->lost = sensors.lost;
   out->times.total_us = micros_since(start);
   return Result::ok;
 }

@@ -77,17 +77,30 @@ struct KnnSearchJob {
   Result run() const;
 };
 
-/// k nearest neighbours by scanning every feature row: the reference for tests and benchmarks.
+/// Squared distance between two feature rows over the listed dimensions only: the squared
+/// differences summed in the listed order with one accumulator (no early exit). The masked
+/// BruteForceKnnJob ranks with it, and a caller that scores further poses on the same
+/// dimensions (the reconstructor's training set) uses it so their distances agree bit for bit.
+float masked_feature_distance_sq(const float* a, const float* b, std::span<const std::uint16_t> dimensions);
+
+/// k nearest neighbours by scanning every feature row: the reference for tests and benchmarks,
+/// and with a mask the exact search over a subset of the feature dimensions (the reconstructor's
+/// search while a sensor is lost: the kd-tree's bound holds for the full metric only).
 struct BruteForceKnnJob {
   const BlobView* blob = nullptr;
   std::span<const float> query;
   int k = 8;
   std::span<Neighbour> out_neighbours;
   int* out_count = nullptr;
+  /// Optional mask: the feature dimensions the distance sums, strictly increasing, each below
+  /// feature_dimension(). Empty: every dimension (feature_distance_sq). Non-empty: the distance is
+  /// masked_feature_distance_sq, and the query's numbers outside the mask are never read.
+  std::span<const std::uint16_t> dimensions;
 
-  /// As KnnSearchJob::validate (without epsilon).
+  /// As KnnSearchJob::validate (without epsilon), and the mask as documented above.
   bool validate() const;
-  /// Fills out_neighbours; invalid_argument when validate() is false. Never allocates.
+  /// Fills out_neighbours, ordered by (distance, pose index) like every search here;
+  /// invalid_argument when validate() is false. Never allocates.
   Result run() const;
 };
 
