@@ -55,20 +55,27 @@ bool valid_name(const char* field, std::size_t field_size, std::size_t min_lengt
   return true;
 }
 
-/// The format minor that introduced a known section kind (0: the first format).
-std::uint16_t minor_introducing(SectionId id) {
-  if (id == SectionId::kCalibrationPoses) return blob::kMinorWithCalibrationPoses;
-  for (const SectionId g : blob::kGlobalModelSections) {
-    if (g == id) return blob::kMinorWithGlobalModel;
+/// The order verify_shapes() checks the derived section shapes in (the global model's first, as
+/// they follow from GMOD, then INFO's, in the order of docs/blob-format.md); INFO, GMOD and
+/// CALX, whose shapes are checked on their own, are not listed. Every other kind is.
+constexpr std::array<SectionId, blob::kKnownSectionCount - 3> kShapeCheckOrder = {
+    SectionId::kGlobalProjection, SectionId::kGlobalPhases,   SectionId::kGlobalCoefficients,
+    SectionId::kGlobalMeanPose,   SectionId::kSkeleton,       SectionId::kSensorSet,
+    SectionId::kNormalisation,    SectionId::kProjection,     SectionId::kFeatures,
+    SectionId::kReducedPoints,    SectionId::kTreeNodes,      SectionId::kPermutation,
+    SectionId::kInversePermutation, SectionId::kAnimatedJoints, SectionId::kPoses,
+    SectionId::kClips,            SectionId::kCalibrationPose,
+};
+constexpr bool lists_every_derived_shape() {
+  for (const blob::SectionKind& k : blob::kSectionKinds) {
+    const bool own = k.id == SectionId::kInfo || k.id == SectionId::kGlobalModel || k.id == SectionId::kCalibrationPoses;
+    int listed = 0;
+    for (const SectionId id : kShapeCheckOrder) listed += id == k.id ? 1 : 0;
+    if (listed != (own ? 0 : 1)) return false;
   }
-  return 0;
+  return true;
 }
-
-/// Sections a blob may lack: the calibration poses and the global model.
-bool optional_section(SectionId id) {
-  return id == SectionId::kCalibrationPose || id == SectionId::kCalibrationPoses ||
-         minor_introducing(id) == blob::kMinorWithGlobalModel;
-}
+static_assert(lists_every_derived_shape());
 
 class Verifier {
  public:
@@ -126,7 +133,7 @@ class Verifier {
   Result verify_clips();
   Result verify_calibration();
   Result verify_reduced_points();
-  Result verify_global_model_shapes();
+  Result verify_global_model_record();
   Result verify_global_model();
 
   const std::byte* base_;
@@ -271,7 +278,8 @@ Result Verifier::verify_table() {
       if (known_[k] != nullptr) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, 1, 2, "section listed twice");
       }
-      const std::uint16_t introduced = minor_introducing(static_cast<SectionId>(e.id));
+      const blob::SectionKind& kind = blob::kSectionKinds[k];
+      const std::uint16_t introduced = kind.minor;
       if (header_->format_minor < introduced) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, introduced, header_->format_minor,
                     "section newer than the blob's minor version");
@@ -281,8 +289,7 @@ Result Verifier::verify_table() {
                     e.version, "section layout version");
       }
       known_[k] = &e;
-      const auto id = static_cast<SectionId>(e.id);
-      bulk = id == SectionId::kFeatures || id == SectionId::kReducedPoints || id == SectionId::kPoses;
+      bulk = kind.bulk;
     } else {
       if (!newer_minor()) {
         return fail(Result::blob_bad_section_table, e.id, entry_offset, 0, e.id,
@@ -311,7 +318,7 @@ Result Verifier::verify_table() {
     return fail(Result::blob_bad_value, 0, cursor, 0, 0, "padding after the last section not zero");
   }
   for (std::size_t k = 0; k < known_.size(); ++k) {
-    if (known_[k] == nullptr && !optional_section(blob::kKnownSections[k])) {
+    if (known_[k] == nullptr && blob::kSectionKinds[k].presence == blob::SectionPresence::kAlways) {
       return fail(Result::blob_missing_section, id_of(blob::kKnownSections[k]), 0,
                   id_of(blob::kKnownSections[k]), 0, "required section missing");
     }
@@ -401,55 +408,60 @@ Result Verifier::verify_info() {
   return Result::ok;
 }
 
-// Element counts and sizes of every section against INFO.
+// Element counts and sizes of every section against INFO (and the global model's against
+// GMOD), from blob::kSectionKinds.
 Result Verifier::verify_shapes() {
   const blob::DatabaseInfo& in = info_;
-  struct Shape {
-    SectionId id;
-    std::uint64_t count;
-    std::uint64_t element_size;
-  };
-  const std::uint64_t row = std::uint64_t{in.feature_stride} * sizeof(float);
-  const Shape shapes[] = {
-      {SectionId::kSkeleton, in.joint_count, sizeof(blob::JointRecord)},
-      {SectionId::kSensorSet, 1, sizeof(blob::SensorSetRecord)},
-      {SectionId::kNormalisation, 2, row},
-      {SectionId::kProjection, std::uint64_t{in.pca_dimension} + 1, row},
-      {SectionId::kFeatures, in.pose_count, row},
-      {SectionId::kReducedPoints, in.pose_count, std::uint64_t{in.reduced_stride} * sizeof(float)},
-      {SectionId::kTreeNodes, in.node_count, sizeof(blob::TreeNodeRecord)},
-      {SectionId::kPermutation, in.pose_count, sizeof(std::uint32_t)},
-      {SectionId::kInversePermutation, in.pose_count, sizeof(std::uint32_t)},
-      {SectionId::kAnimatedJoints, in.joint_count, sizeof(blob::AnimatedJointRecord)},
-      {SectionId::kPoses, in.pose_count, blob::pose_record_size(in.animated_joint_count)},
-      {SectionId::kClips, in.clip_count, sizeof(blob::ClipRecord)},
-      {SectionId::kCalibrationPose, 1, blob::calibration_record_size(in.joint_count)},
-  };
+  const std::uint32_t calibration_size = blob::calibration_record_size(in.joint_count);
   if (const SectionEntry* e = section(SectionId::kCalibrationPoses)) {
     if (section(SectionId::kCalibrationPose) == nullptr) {
       return fail(Result::blob_missing_section, id_of(SectionId::kCalibrationPose), offset_of(e), 0, 0,
                   "further calibration poses without the first (CALX without CALI)");
     }
-    if (e->element_size != blob::calibration_record_size(in.joint_count)) {
-      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), blob::calibration_record_size(in.joint_count),
-                  e->element_size, "element size disagrees with INFO");
+    if (e->element_size != calibration_size) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), calibration_size, e->element_size,
+                  "element size disagrees with INFO");
     }
     if (e->element_count < 1 || e->element_count > blob::kMaxExtraCalibrationPoses) {
       return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), blob::kMaxExtraCalibrationPoses,
                   e->element_count, "further calibration poses not in 1..16");
     }
   }
-  SPARSECAP_VERIFY(verify_global_model_shapes());
-  for (const Shape& s : shapes) {
-    const SectionEntry* e = section(s.id);
-    if (e == nullptr) continue;  // only CALI may be absent here
-    if (e->element_size != s.element_size) {
-      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), s.element_size, e->element_size,
+  SPARSECAP_VERIFY(verify_global_model_record());
+  blob::SectionCounts counts;
+  counts.joint_count = in.joint_count;
+  counts.pose_count = in.pose_count;
+  counts.animated_joint_count = in.animated_joint_count;
+  counts.clip_count = in.clip_count;
+  counts.feature_stride = in.feature_stride;
+  counts.pca_dimension = in.pca_dimension;
+  counts.reduced_stride = in.reduced_stride;
+  counts.node_count = in.node_count;
+  if (section(SectionId::kGlobalModel) != nullptr) {
+    const auto* g = section_data<blob::GlobalModelRecord>(SectionId::kGlobalModel);
+    counts.global_feature_count = g->feature_count;
+    counts.global_output_joint_count = g->output_joint_count;
+    counts.global_output_dimension = g->output_dimension;
+  }
+  for (const SectionId id : kShapeCheckOrder) {
+    const SectionEntry* e = section(id);
+    if (e == nullptr) continue;  // an optional section (CALI, or the whole global model) absent
+    const blob::SectionKind& kind = *blob::section_kind(id_of(id));
+    const blob::SectionShape shape = blob::section_shape(kind, counts);
+    if (kind.presence == blob::SectionPresence::kGlobalModel) {
+      if (e->element_size != shape.element_size || e->element_count != shape.element_count) {
+        return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count,
+                    e->element_count, "global model section shape disagrees with GMOD");
+      }
+      continue;
+    }
+    if (e->element_size != shape.element_size) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), shape.element_size, e->element_size,
                   "element size disagrees with INFO");
     }
-    if (e->element_count != s.count) {
-      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), s.count, e->element_count,
-                  "element count disagrees with INFO");
+    if (e->element_count != shape.element_count) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count,
+                  e->element_count, "element count disagrees with INFO");
     }
   }
   return Result::ok;
@@ -846,9 +858,9 @@ Result Verifier::verify_reduced_points() {
   return Result::ok;
 }
 
-// GMOD holds one record; the other four sections are all present with it, or all absent, and
-// their shapes follow from it and INFO.
-Result Verifier::verify_global_model_shapes() {
+// GMOD holds one record whose counts are in range; the other four sections are all present with
+// it, or all absent (their shapes, which follow from it and INFO, are checked by verify_shapes()).
+Result Verifier::verify_global_model_record() {
   const SectionEntry* model = section(SectionId::kGlobalModel);
   for (const SectionId id : blob::kGlobalModelSections) {
     if ((section(id) == nullptr) != (model == nullptr)) {
@@ -882,24 +894,6 @@ Result Verifier::verify_global_model_shapes() {
   }
   if (g->candidate_count > blob::kMaxRidgeCandidates) {
     return bad(&g->candidate_count, blob::kMaxRidgeCandidates, g->candidate_count, "more than 8 regulariser candidates");
-  }
-  struct Shape {
-    SectionId id;
-    std::uint64_t count;
-    std::uint64_t element_size;
-  };
-  const Shape shapes[] = {
-      {SectionId::kGlobalProjection, g->feature_count, std::uint64_t{info_.feature_stride} * sizeof(float)},
-      {SectionId::kGlobalPhases, g->feature_count, sizeof(float)},
-      {SectionId::kGlobalCoefficients, std::uint64_t{g->feature_count} + 1, std::uint64_t{g->output_dimension} * sizeof(float)},
-      {SectionId::kGlobalMeanPose, g->output_joint_count, sizeof(blob::GlobalModelJointRecord)},
-  };
-  for (const Shape& shape : shapes) {
-    const SectionEntry* e = section(shape.id);
-    if (e->element_size != shape.element_size || e->element_count != shape.count) {
-      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.count, e->element_count,
-                  "global model section shape disagrees with GMOD");
-    }
   }
   return Result::ok;
 }

@@ -583,79 +583,72 @@ bool CalibrationJob::validate() const {
   return true;
 }
 
-Result CalibrationJob::run() const {
-  if (!validate()) return Result::invalid_argument;
-  const int n = sensor_set->count;
+namespace {
 
-  // The database T-pose, optionally standing on the floor.
-  std::array<Transform, kMaxJoints> world;
-  const ForwardKinematicsJob fk{skeleton, calibration_pose, std::span<Transform>(world.data(), world.size())};
-  if (fk.run() != Result::ok) return Result::invalid_argument;
+// Where the database T-pose is placed for the fit: on the floor (place_tpose_on_floor) and
+// centred over the origin (center_tpose_horizontally), as a translation.
+Vec3d tpose_placement(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world) {
+  const Skeleton& skeleton = *job.skeleton;
   float shift = 0.0f;
-  if (options.place_tpose_on_floor) {
+  if (job.options.place_tpose_on_floor) {
     float lowest = std::numeric_limits<float>::infinity();
-    for (JointIndex j = 0; j < skeleton->joint_count(); ++j) {
+    for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
       const Transform& t = world[static_cast<std::size_t>(j)];
       lowest = std::min(lowest, t.translation.y());
-      if (skeleton->has_end_site(j)) lowest = std::min(lowest, end_site_position(*skeleton, j, t).y());
+      if (skeleton.has_end_site(j)) lowest = std::min(lowest, end_site_position(skeleton, j, t).y());
     }
-    shift = options.floor_height_m - lowest;
+    shift = job.options.floor_height_m - lowest;
   }
   const JointIndex root = 0;
   const Vec3 root_position = world[static_cast<std::size_t>(root)].translation;
-  const Vec3d placement(options.center_tpose_horizontally ? -root_position.x() : 0.0f, shift,
-                        options.center_tpose_horizontally ? -root_position.z() : 0.0f);
+  const bool centre = job.options.center_tpose_horizontally;
+  return Vec3d(centre ? -root_position.x() : 0.0f, shift, centre ? -root_position.z() : 0.0f);
+}
 
+// The fit's data from the placed database T-pose and the T-pose readings (no pivots yet).
+FitData fit_data(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world, const Vec3d& placement,
+                 const Quatd& model_axes_from_is900) {
   FitData d;
+  const int n = job.sensor_set->count;
   d.n = n;
-  const Quatd model_axes_from_is900 = is900_from_model_axes().cast<double>().conjugate();
   for (int i = 0; i < n; ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const Transform& joint = world[static_cast<std::size_t>(sensor_set->sensors[k].joint)];
+    const Transform& joint = world[static_cast<std::size_t>(job.sensor_set->sensors[k].joint)];
     d.joint_position[k] = joint.translation.cast<double>() + placement;
     d.joint_rotation[k] = normalised(joint.rotation).cast<double>();
-    d.sensor_position[k] = model_axes_from_is900 * tpose->mean[k].position.cast<double>();
-    d.sensor_rotation[k] = model_axes_from_is900 * normalised(tpose->mean[k].orientation).cast<double>();
+    d.sensor_position[k] = model_axes_from_is900 * job.tpose->mean[k].position.cast<double>();
+    d.sensor_rotation[k] = model_axes_from_is900 * normalised(job.tpose->mean[k].orientation).cast<double>();
     d.joint_centroid += d.joint_position[k];
   }
   d.joint_centroid /= n;
   for (int i = 0; i < n; ++i) d.joint_spread_sq += (d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid).squaredNorm();
-  d.inv_sigma_t_sq = 1.0 / (double{options.offset_translation_rms_m} * options.offset_translation_rms_m);
-  d.inv_sigma_r_sq = 1.0 / (double{options.offset_rotation_rms_rad} * options.offset_rotation_rms_rad);
-  d.known_scale = options.known_scale;
-  d.fallback_scale = options.fallback_scale;
-  const PivotReport measured_pivots =
-      arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
+  d.inv_sigma_t_sq = 1.0 / (double{job.options.offset_translation_rms_m} * job.options.offset_translation_rms_m);
+  d.inv_sigma_r_sq = 1.0 / (double{job.options.offset_rotation_rms_rad} * job.options.offset_rotation_rms_rad);
+  d.known_scale = job.options.known_scale;
+  d.fallback_scale = job.options.fallback_scale;
+  return d;
+}
 
-  // The shared frame from d: given by the mark (s fitted unless known) or fitted; false when the
-  // fit gives no finite, positive scale.
-  const auto fit = [&](const FitData& data, FrameFit* out) {
-    FrameFit f;
-    if (fixed_frame != nullptr) {
-      f.psi = fixed_frame->facing_yaw_rad;
-      f.scale = fixed_frame->scale;
-      f.translation = fixed_frame->translation.cast<double>();
-      if (!(f.scale > 0.0)) f.scale = fit_scale_at_mark(data, f.psi, f.translation);
-    } else {
-      f = fit_frame(data);
-      if (!std::isfinite(f.cost)) return false;
-    }
-    *out = f;
-    return f.scale > 0.0 && std::isfinite(f.scale);
-  };
-  // The performer's own T-pose: per arm, alternate the frame fit with the arm's pose.
-  std::array<ArmModel, 2> arms{};
-  int arm_count = 0;
-  const double inv_sigma_pose = options.own_tpose_rms_rad > 0.0f ? 1.0 / options.own_tpose_rms_rad : 0.0;
-  if (inv_sigma_pose > 0.0) {
-    const int hands[2] = {sensor_set->find("lhand"), sensor_set->find("rhand")};
+// The shared frame, fitted alone or together with the performer's own arms (the T-pose's arm
+// lowering and elbow bend, CalibrationOptions::own_tpose_rms_rad).
+class FrameSolver {
+ public:
+  explicit FrameSolver(const CalibrationJob& job)
+      : job_(job),
+        inv_sigma_pose_(job.options.own_tpose_rms_rad > 0.0f ? 1.0 / job.options.own_tpose_rms_rad : 0.0) {}
+
+  // The arms whose pose is estimated: each hand sensor with a shoulder whose database arm is out.
+  void add_arms(const std::array<Transform, kMaxJoints>& world, const Vec3d& placement, const FitData& d) {
+    if (!(inv_sigma_pose_ > 0.0)) return;
+    const SensorSet& set = *job_.sensor_set;
+    const int hands[2] = {set.find("lhand"), set.find("rhand")};
     for (int side = 0; side < 2; ++side) {
       if (hands[side] < 0) continue;
-      const JointIndex hand = sensor_set->sensors[static_cast<std::size_t>(hands[side])].joint;
-      const JointIndex elbow = skeleton->parent(hand);
-      const JointIndex shoulder = elbow == kNoJoint ? kNoJoint : skeleton->parent(elbow);
+      const JointIndex hand = set.sensors[static_cast<std::size_t>(hands[side])].joint;
+      const JointIndex elbow = job_.skeleton->parent(hand);
+      const JointIndex shoulder = elbow == kNoJoint ? kNoJoint : job_.skeleton->parent(elbow);
       if (shoulder == kNoJoint) continue;
-      ArmModel& arm = arms[static_cast<std::size_t>(arm_count)];
+      ArmModel& arm = arms_[static_cast<std::size_t>(arm_count_)];
       arm.sensor = hands[side];
       arm.side = side;
       arm.sign = side == 0 ? 1.0 : -1.0;
@@ -667,12 +660,60 @@ Result CalibrationJob::run() const {
       lateral.y() = 0.0;
       if (!(lateral.norm() > 0.05)) continue;  // the database pose's arm is not out: nothing to estimate
       arm.forward = arm.sign * lateral.normalized().cross(Vec3d::UnitY());
-      ++arm_count;
+      ++arm_count_;
     }
   }
-  const auto place_arms = [&](FitData* data) {
-    for (int a = 0; a < arm_count; ++a) {
-      const ArmModel& arm = arms[static_cast<std::size_t>(a)];
+
+  // The shared frame from data: given by the mark (s fitted unless known) or fitted; false when
+  // the fit gives no finite, positive scale.
+  bool fit(const FitData& data, FrameFit* out) const {
+    FrameFit f;
+    const CalibrationFrame* fixed = job_.fixed_frame;
+    if (fixed != nullptr) {
+      f.psi = fixed->facing_yaw_rad;
+      f.scale = fixed->scale;
+      f.translation = fixed->translation.cast<double>();
+      if (!(f.scale > 0.0)) f.scale = fit_scale_at_mark(data, f.psi, f.translation);
+    } else {
+      f = fit_frame(data);
+      if (!std::isfinite(f.cost)) return false;
+    }
+    *out = f;
+    return f.scale > 0.0 && std::isfinite(f.scale);
+  }
+
+  // The frame and the arms' pose together: from the database T-pose, alternating.
+  bool fit_with_arms(FitData* data, FrameFit* out) {
+    for (int a = 0; a < arm_count_; ++a) arms_[static_cast<std::size_t>(a)].params = Vec3d::Zero();
+    place_arms(data);
+    if (!fit(*data, out)) return false;
+    for (int round = 0; round < 4 && arm_count_ > 0; ++round) {
+      for (int a = 0; a < arm_count_; ++a) refine_arm(*data, *out, inv_sigma_pose_, &arms_[static_cast<std::size_t>(a)]);
+      place_arms(data);
+      if (!fit(*data, out)) return false;
+    }
+    return true;
+  }
+
+  // The arms' pose prior cost, and their estimates into q.
+  double report_arms(CalibrationQuality* q) const {
+    double pose_cost = 0.0;
+    for (int a = 0; a < arm_count_; ++a) {
+      const ArmModel& arm = arms_[static_cast<std::size_t>(a)];
+      pose_cost += arm.params.squaredNorm() * inv_sigma_pose_ * inv_sigma_pose_;
+      const auto side = static_cast<std::size_t>(arm.side);
+      q->arm_lowered_rad[side] = static_cast<float>(arm.params[0]);
+      q->elbow_bent_rad[side] = static_cast<float>(arm.params[1]);
+    }
+    return pose_cost;
+  }
+
+ private:
+  // The held hands into data, and its centroid and spread again.
+  void place_arms(FitData* data) const {
+    const int n = data->n;
+    for (int a = 0; a < arm_count_; ++a) {
+      const ArmModel& arm = arms_[static_cast<std::size_t>(a)];
       const auto k = static_cast<std::size_t>(arm.sensor);
       held_hand(arm, arm.params, &data->joint_position[k], &data->joint_rotation[k]);
     }
@@ -683,39 +724,135 @@ Result CalibrationJob::run() const {
     for (int i = 0; i < n; ++i) {
       data->joint_spread_sq += (data->joint_position[static_cast<std::size_t>(i)] - data->joint_centroid).squaredNorm();
     }
-  };
-  // The frame and the arms' pose together: from the database T-pose, alternating.
-  const auto fit_with_arms = [&](FitData* data, FrameFit* out) {
-    for (int a = 0; a < arm_count; ++a) arms[static_cast<std::size_t>(a)].params = Vec3d::Zero();
-    place_arms(data);
-    if (!fit(*data, out)) return false;
-    for (int round = 0; round < 4 && arm_count > 0; ++round) {
-      for (int a = 0; a < arm_count; ++a) refine_arm(*data, *out, inv_sigma_pose, &arms[static_cast<std::size_t>(a)]);
-      place_arms(data);
-      if (!fit(*data, out)) return false;
-    }
-    return true;
-  };
-  FrameFit frame;
-  if (!fit_with_arms(&d, &frame)) return Result::invalid_argument;
-  PivotReport pivots = measured_pivots;
-  if (d.pivot_count > 0 && d.known_scale <= 0.0 && !(fixed_frame != nullptr && fixed_frame->scale > 0.0)) {
-    // The shoulders must tell the same size as the T-pose alone, within what its offsets allow:
-    // a swing with bent elbows or a shrug moves the pivots and says otherwise.
-    // (Compared with the arms' pose as the fit with the pivots found it.)
-    FitData alone = d;
-    alone.pivot_count = 0;
-    FrameFit plain;
-    if (!fit(alone, &plain)) return Result::invalid_argument;
-    if (!(std::abs(frame.scale / plain.scale - 1.0) <= thresholds.max_pivot_scale_disagreement)) {
-      // The T-pose alone, arms and all, as if no arms-down hold had been passed.
-      d.pivot_count = 0;
-      if (!fit_with_arms(&d, &frame)) return Result::invalid_argument;
-      pivots = PivotReport{};
-      pivots.note = "the shoulders from the swing disagree with the T-pose on the body scale (bent elbows or a shrug?)";
-    }
   }
 
+  const CalibrationJob& job_;
+  double inv_sigma_pose_;
+  std::array<ArmModel, 2> arms_{};
+  int arm_count_ = 0;
+};
+
+// The shoulders must tell the same size as the T-pose alone, within what its offsets allow: a
+// swing with bent elbows or a shrug moves the pivots and says otherwise (compared with the arms'
+// pose as the fit with the pivots found it). When they disagree, refits the T-pose alone, arms
+// and all, as if no arms-down hold had been passed. false when a fit fails.
+bool check_pivot_scale(const CalibrationJob& job, FrameSolver& solver, FitData* d, FrameFit* frame,
+                       PivotReport* pivots) {
+  if (d->pivot_count == 0 || d->known_scale > 0.0 || (job.fixed_frame != nullptr && job.fixed_frame->scale > 0.0)) {
+    return true;
+  }
+  FitData alone = *d;
+  alone.pivot_count = 0;
+  FrameFit plain;
+  if (!solver.fit(alone, &plain)) return false;
+  if (std::abs(frame->scale / plain.scale - 1.0) <= job.thresholds.max_pivot_scale_disagreement) return true;
+  d->pivot_count = 0;
+  if (!solver.fit_with_arms(d, frame)) return false;
+  *pivots = PivotReport{};
+  pivots->note = "the shoulders from the swing disagree with the T-pose on the body scale (bent elbows or a shrug?)";
+  return true;
+}
+
+// The mounting offsets of c (its frame set) from the fitted T-pose, and their figures in q;
+// out_moved / out_turned when a sensor was not still during the T-pose window.
+void fit_offsets(const CalibrationJob& job, const FitData& d, const FrameFit& frame, Calibration* c,
+                 CalibrationQuality* q, double* out_translation_sq, double* out_rotation_sq, bool* out_moved,
+                 bool* out_turned) {
+  const TPoseSamples& tpose = *job.tpose;
+  const CalibrationThresholds& thresholds = job.thresholds;
+  bool moved = false, turned = false;
+  double translation_sq = 0.0, rotation_sq = 0.0;
+  for (int i = 0; i < d.n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const Transform model_from_sensor =
+        c->model_from_tracker * Transform{normalised(tpose.mean[k].orientation), tpose.mean[k].position};
+    const Transform model_from_joint{d.joint_rotation[k].cast<float>(), (frame.scale * d.joint_position[k]).cast<float>()};
+    Transform& offset = c->sensor_from_joint[k];
+    offset = model_from_sensor.inverse() * model_from_joint;
+    offset.rotation = normalised(offset.rotation);
+    const float t = offset.translation.norm();
+    const float a = rotation_angle_between(offset.rotation, Quat::Identity());
+    translation_sq += double{t} * t;
+    rotation_sq += double{a} * a;
+    q->max_offset_translation_m = std::max(q->max_offset_translation_m, t);
+    q->max_offset_rotation_rad = std::max(q->max_offset_rotation_rad, a);
+    q->position_spread_m = std::max(q->position_spread_m, tpose.position_spread_m[k]);
+    q->rotation_spread_rad = std::max(q->rotation_spread_rad, tpose.rotation_spread_rad[k]);
+    const bool hand = i == job.sensor_set->find("lhand") || i == job.sensor_set->find("rhand");
+    if (!(tpose.position_spread_m[k] <= position_spread_limit(thresholds.stillness, tpose, i, hand)) ||
+        !(tpose.position_noise_m[k] <= thresholds.stillness.max_position_noise_m)) {
+      moved = true;
+    }
+    if (!(tpose.rotation_spread_rad[k] <= rotation_spread_limit(thresholds.stillness, tpose, i)) ||
+        !(tpose.rotation_noise_rad[k] <= thresholds.stillness.max_rotation_noise_rad)) {
+      turned = true;
+    }
+  }
+  *out_translation_sq = translation_sq;
+  *out_rotation_sq = rotation_sq;
+  *out_moved = moved;
+  *out_turned = turned;
+}
+
+// Scales implied by single pairs: their disagreement shows offsets, or a pose that is not the
+// T-pose. Sets q->scale_pairs and q->scale_spread.
+void pair_scale_spread(const FitData& d, const FrameFit& frame, CalibrationQuality* q) {
+  double lowest_pair = std::numeric_limits<double>::infinity(), highest_pair = 0.0;
+  for (int i = 0; i < d.n; ++i) {
+    for (int j = i + 1; j < d.n; ++j) {
+      const auto a = static_cast<std::size_t>(i), b = static_cast<std::size_t>(j);
+      const double database = (d.joint_position[a] - d.joint_position[b]).norm();
+      if (database < 0.3) continue;
+      const double implied = (d.sensor_position[a] - d.sensor_position[b]).norm() / database;
+      lowest_pair = std::min(lowest_pair, implied);
+      highest_pair = std::max(highest_pair, implied);
+      ++q->scale_pairs;
+    }
+  }
+  q->scale_spread = q->scale_pairs >= 2 ? static_cast<float>((highest_pair - lowest_pair) / frame.scale) : 0.0f;
+}
+
+// The first check the calibration fails, or "" (CalibrationQuality::failure).
+const char* first_failure(const CalibrationThresholds& th, const Calibration& c, const CalibrationQuality& q, bool moved,
+                          bool turned) {
+  if (moved) return "the sensors moved during the T-pose window (position spread)";
+  if (turned) return "the sensors turned during the T-pose window (rotation spread)";
+  if (!(c.scale >= th.min_scale && c.scale <= th.max_scale)) return "the body scale is implausible";
+  if (!(q.scale_spread <= th.max_scale_spread)) return "sensor pairs disagree on the body scale";
+  if (!(q.max_offset_translation_m <= th.max_offset_translation_m)) {
+    return "a sensor lies too far from its joint in the T-pose (mounting offset too large)";
+  }
+  if (!(q.max_offset_rotation_rad <= th.max_offset_rotation_rad)) {
+    return "a sensor is turned too far from its joint in the T-pose (mounting rotation too large)";
+  }
+  return "";
+}
+
+}  // namespace
+
+Result CalibrationJob::run() const {
+  if (!validate()) return Result::invalid_argument;
+  const int n = sensor_set->count;
+
+  // The database T-pose, optionally standing on the floor, and the readings in model axes.
+  std::array<Transform, kMaxJoints> world;
+  const ForwardKinematicsJob fk{skeleton, calibration_pose, std::span<Transform>(world.data(), world.size())};
+  if (fk.run() != Result::ok) return Result::invalid_argument;
+  const Vec3d placement = tpose_placement(*this, world);
+  const Quatd model_axes_from_is900 = is900_from_model_axes().cast<double>().conjugate();
+  FitData d = fit_data(*this, world, placement, model_axes_from_is900);
+  const PivotReport measured_pivots =
+      arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
+
+  // The frame, with the performer's own arms; the pivots kept only when they agree on the scale.
+  FrameSolver solver(*this);
+  solver.add_arms(world, placement, d);
+  FrameFit frame;
+  if (!solver.fit_with_arms(&d, &frame)) return Result::invalid_argument;
+  PivotReport pivots = measured_pivots;
+  if (!check_pivot_scale(*this, solver, &d, &frame, &pivots)) return Result::invalid_argument;
+
+  // The calibration and its quality.
   Calibration c;
   c.sensor_count = n;
   c.facing_yaw_rad = static_cast<float>(frame.psi);
@@ -725,40 +862,8 @@ Result CalibrationJob::run() const {
   CalibrationQuality q;
   bool moved = false, turned = false;
   double translation_sq = 0.0, rotation_sq = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    const Transform model_from_sensor =
-        c.model_from_tracker * Transform{normalised(tpose->mean[k].orientation), tpose->mean[k].position};
-    const Transform model_from_joint{d.joint_rotation[k].cast<float>(), (frame.scale * d.joint_position[k]).cast<float>()};
-    Transform& offset = c.sensor_from_joint[k];
-    offset = model_from_sensor.inverse() * model_from_joint;
-    offset.rotation = normalised(offset.rotation);
-    const float t = offset.translation.norm();
-    const float a = rotation_angle_between(offset.rotation, Quat::Identity());
-    translation_sq += double{t} * t;
-    rotation_sq += double{a} * a;
-    q.max_offset_translation_m = std::max(q.max_offset_translation_m, t);
-    q.max_offset_rotation_rad = std::max(q.max_offset_rotation_rad, a);
-    q.position_spread_m = std::max(q.position_spread_m, tpose->position_spread_m[k]);
-    q.rotation_spread_rad = std::max(q.rotation_spread_rad, tpose->rotation_spread_rad[k]);
-    const bool hand = i == sensor_set->find("lhand") || i == sensor_set->find("rhand");
-    if (!(tpose->position_spread_m[k] <= position_spread_limit(thresholds.stillness, *tpose, i, hand)) ||
-        !(tpose->position_noise_m[k] <= thresholds.stillness.max_position_noise_m)) {
-      moved = true;
-    }
-    if (!(tpose->rotation_spread_rad[k] <= rotation_spread_limit(thresholds.stillness, *tpose, i)) ||
-        !(tpose->rotation_noise_rad[k] <= thresholds.stillness.max_rotation_noise_rad)) {
-      turned = true;
-    }
-  }
-  double pose_cost = 0.0;
-  for (int a = 0; a < arm_count; ++a) {
-    const ArmModel& arm = arms[static_cast<std::size_t>(a)];
-    pose_cost += arm.params.squaredNorm() * inv_sigma_pose * inv_sigma_pose;
-    const auto side = static_cast<std::size_t>(arm.side);
-    q.arm_lowered_rad[side] = static_cast<float>(arm.params[0]);
-    q.elbow_bent_rad[side] = static_cast<float>(arm.params[1]);
-  }
+  fit_offsets(*this, d, frame, &c, &q, &translation_sq, &rotation_sq, &moved, &turned);
+  const double pose_cost = solver.report_arms(&q);
   q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq +
                                      pivot_cost(d, yaw(frame.psi), frame.translation, frame.scale) +
                                      swing_axis_cost(d, yaw(frame.psi)) + pose_cost);
@@ -770,36 +875,8 @@ Result CalibrationJob::run() const {
   }
   q.rms_offset_translation_m = static_cast<float>(std::sqrt(translation_sq / n));
   q.rms_offset_rotation_rad = static_cast<float>(std::sqrt(rotation_sq / n));
-
-  // Scales implied by single pairs: their disagreement shows offsets, or a pose that is not the T-pose.
-  double lowest_pair = std::numeric_limits<double>::infinity(), highest_pair = 0.0;
-  for (int i = 0; i < n; ++i) {
-    for (int j = i + 1; j < n; ++j) {
-      const auto a = static_cast<std::size_t>(i), b = static_cast<std::size_t>(j);
-      const double database = (d.joint_position[a] - d.joint_position[b]).norm();
-      if (database < 0.3) continue;
-      const double implied = (d.sensor_position[a] - d.sensor_position[b]).norm() / database;
-      lowest_pair = std::min(lowest_pair, implied);
-      highest_pair = std::max(highest_pair, implied);
-      ++q.scale_pairs;
-    }
-  }
-  q.scale_spread = q.scale_pairs >= 2 ? static_cast<float>((highest_pair - lowest_pair) / frame.scale) : 0.0f;
-
-  const CalibrationThresholds& th = thresholds;
-  if (moved) {
-    q.failure = "the sensors moved during the T-pose window (position spread)";
-  } else if (turned) {
-    q.failure = "the sensors turned during the T-pose window (rotation spread)";
-  } else if (!(c.scale >= th.min_scale && c.scale <= th.max_scale)) {
-    q.failure = "the body scale is implausible";
-  } else if (!(q.scale_spread <= th.max_scale_spread)) {
-    q.failure = "sensor pairs disagree on the body scale";
-  } else if (!(q.max_offset_translation_m <= th.max_offset_translation_m)) {
-    q.failure = "a sensor lies too far from its joint in the T-pose (mounting offset too large)";
-  } else if (!(q.max_offset_rotation_rad <= th.max_offset_rotation_rad)) {
-    q.failure = "a sensor is turned too far from its joint in the T-pose (mounting rotation too large)";
-  }
+  pair_scale_spread(d, frame, &q);
+  q.failure = first_failure(thresholds, c, q, moved, turned);
   q.passed = q.failure[0] == '\0';
 
   *out_calibration = c;

@@ -135,6 +135,183 @@ bool TwoBoneIkJob::validate() const {
                        target_rotation, options);
 }
 
+namespace {
+
+// The world-space rotations one solve applies: aim and swivel about the root joint A (to the
+// root's subtree), hinge about the mid joint B (to the mid joint's subtree).
+struct ChainTurn {
+  Quat hinge = Quat::Identity();
+  Quat aim = Quat::Identity();
+  Quat swivel = Quat::Identity();
+};
+
+// The chain's current geometry: A root, B mid, C end, with the root-target axis u.
+struct ChainGeometry {
+  Vec3 a, ab, bc, ac, u;
+  float l1 = 0.0f, l2 = 0.0f, full = 0.0f;
+  float target_distance = 0.0f;
+};
+
+ChainGeometry chain_geometry(std::span<const Transform> world, const LimbChain& chain, const Vec3& t,
+                             const Quat& parent_rotation) {
+  ChainGeometry g;
+  g.a = world[at(chain.root)].translation;
+  const Vec3 b = world[at(chain.mid)].translation;
+  const Vec3 c = world[at(chain.end)].translation;
+  g.ab = b - g.a;
+  g.bc = c - b;
+  g.ac = c - g.a;
+  const Vec3 at_target = t - g.a;
+  g.l1 = g.ab.norm();
+  g.l2 = g.bc.norm();
+  g.full = g.l1 + g.l2;
+  g.target_distance = at_target.norm();
+  // The root-target axis u; a target on the root keeps the current direction of the chain.
+  if (g.target_distance > kTinyLength) {
+    g.u = at_target / g.target_distance;
+  } else if (g.ac.norm() > kTinyLength) {
+    g.u = g.ac.normalized();
+  } else if (g.l1 > kTinyLength) {
+    g.u = g.ab / g.l1;
+  } else {
+    g.u = parent_rotation * Vec3::UnitY();
+  }
+  return g;
+}
+
+// The solve's distance from the root to the end: the target's, softened near full reach and
+// clamped to what the bones can reach.
+float reach_distance(const ChainGeometry& g, const TwoBoneIkOptions& options) {
+  const float lower = std::max(std::abs(g.l1 - g.l2), kMinReachFraction * g.full);
+  const float upper = std::max(options.max_reach * g.full, lower);
+  const float soft = options.soften_start * g.full;
+  float d = g.target_distance;
+  if (soft < upper && d > soft) {
+    const float band = upper - soft;
+    d = soft + band * (1.0f - std::exp(-(d - soft) / band));
+  }
+  return std::clamp(d, lower, upper);
+}
+
+// The side n of the root-target axis where the mid joint goes: from the options' swivel source,
+// else (report.used_fallback_pole) the chain's own side, its bend, the fallback pole, the rest
+// bend, or any perpendicular.
+Vec3 pole_side(const Skeleton& skeleton, std::span<const Transform> world, const LimbChain& chain,
+               const ChainGeometry& g, const TwoBoneIkOptions& options, const Quat& parent_rotation,
+               TwoBoneIkReport* report) {
+  const Vec3 e1 = g.ab / g.l1, e2 = g.bc / g.l2;
+  const Vec3 bend_cross = e1.cross(e2);
+  const float bend_sine = bend_cross.norm();
+  const bool bent = bend_sine > kStraightSine;
+  const Vec3& u = g.u;
+  Vec3 n;
+  bool have_pole = false;
+  switch (options.swivel) {
+    case SwivelSource::kKeepCurrent: have_pole = side_of(g.ab, u, &n); break;
+    case SwivelSource::kPoleDirection: have_pole = side_of(options.pole, u, &n); break;
+    case SwivelSource::kPolePoint: have_pole = side_of(options.pole - g.a, u, &n); break;
+  }
+  if (have_pole) return n;
+  report->used_fallback_pole = true;
+  if (options.swivel != SwivelSource::kKeepCurrent) have_pole = side_of(g.ab, u, &n);
+  // A bent chain whose mid joint lies on the axis: the side its bend axis k implies (the mid
+  // joint of a chain bent about k lies along u x k from the root-end axis).
+  if (!have_pole && bent) have_pole = side_of(u.cross(bend_cross / bend_sine), u, &n);
+  if (!have_pole && options.fallback_pole_in_parent.squaredNorm() > 0.0f) {
+    have_pole = side_of(parent_rotation * options.fallback_pole_in_parent, u, &n);
+  }
+  if (!have_pole) {
+    Vec3 rest;
+    if (rest_bend_direction(skeleton, chain, &rest)) {
+      have_pole = side_of(world[at(chain.root)].rotation * rest, u, &n);
+    }
+  }
+  if (!have_pole) n = any_perpendicular(u, parent_rotation);
+  return n;
+}
+
+// Hinge, aim and swivel of a chain that can bend, for the solve distance d and the pole side n.
+ChainTurn bend_chain(const ChainGeometry& g, float d, const Vec3& n, const Quat& parent_rotation) {
+  ChainTurn turn;
+  const Vec3 e1 = g.ab / g.l1, e2 = g.bc / g.l2;
+  const Vec3 bend_cross = e1.cross(e2);
+  const float bend_sine = bend_cross.norm();
+  const Vec3& u = g.u;
+  // 3. Hinge: the bend axis k of the current pose, or for a straight chain one that bends the
+  //    mid joint toward n; rotate the mid joint about it to the law-of-cosines bend angle.
+  Vec3 k;
+  float bend_now;
+  if (bend_sine > kStraightSine) {
+    k = bend_cross / bend_sine;
+    bend_now = std::atan2(bend_sine, e1.dot(e2));
+  } else {
+    const Vec3 toward_pole = n.cross(e1);
+    const Vec3 toward_target = u.cross(e1);
+    if (toward_pole.norm() > kTinySide) {
+      k = toward_pole.normalized();
+    } else if (toward_target.norm() > kTinySide) {
+      k = toward_target.normalized();
+    } else {
+      k = any_perpendicular(e1, parent_rotation);
+    }
+    bend_now = e1.dot(e2) >= 0.0f ? 0.0f : kPi;
+  }
+  const float l1 = g.l1, l2 = g.l2;
+  const float cos_bend = std::clamp((d * d - l1 * l1 - l2 * l2) / (2.0f * l1 * l2), -1.0f, 1.0f);
+  turn.hinge = Quat(Eigen::AngleAxisf(std::acos(cos_bend) - bend_now, k));
+
+  // 4. Aim the bent chain at the target.
+  const Vec3 ac_bent = g.ab + turn.hinge * g.bc;
+  const float reach = ac_bent.norm();
+  if (reach > kTinyLength) turn.aim = arc_between(ac_bent / reach, u, k);
+
+  // 5. Swivel about the root-target axis until the mid joint lies on the n side.
+  const Vec3 ab_aimed = turn.aim * g.ab;
+  const Vec3 m = ab_aimed - u * u.dot(ab_aimed);
+  if (m.norm() > kTinySide * l1) {
+    turn.swivel = Quat(Eigen::AngleAxisf(std::atan2(u.dot(m.cross(n)), m.dot(n)), u));
+  }
+  return turn;
+}
+
+// Rewrites the local rotations. A world-space delta D applied to joint j's subtree changes its
+// local rotation from P^-1 R to P^-1 D R (P, R the old world rotations of parent and joint);
+// the end joint's parent turns by (swivel aim hinge) but the end is given its target directly
+// (unless position_only).
+void apply_turn(const Skeleton& skeleton, std::span<const Transform> world, const LimbChain& chain,
+                const ChainTurn& turn, const Quat& parent_rotation, const Quat& target_rotation,
+                bool position_only, Pose* pose) {
+  const Quat root_delta = (turn.swivel * turn.aim).normalized();
+  const Quat mid_parent_rotation = world[at(skeleton.parent(chain.mid))].rotation;
+  const Quat end_parent_rotation = world[at(skeleton.parent(chain.end))].rotation;
+  pose->local_rotations[at(chain.root)] =
+      (parent_rotation.conjugate() * root_delta * world[at(chain.root)].rotation).normalized();
+  pose->local_rotations[at(chain.mid)] =
+      (mid_parent_rotation.conjugate() * turn.hinge * world[at(chain.mid)].rotation).normalized();
+  if (!position_only) {
+    const Quat new_end_parent = root_delta * turn.hinge * end_parent_rotation;
+    pose->local_rotations[at(chain.end)] =
+        (new_end_parent.conjugate() * target_rotation.normalized()).normalized();
+  }
+}
+
+// Forward kinematics of the subtree of `root` (parents precede children).
+void update_subtree(const Skeleton& skeleton, const Pose& pose, JointIndex root, std::span<Transform> world) {
+  const JointIndex root_parent = skeleton.parent(root);
+  std::array<bool, kMaxJoints> in_subtree{};
+  in_subtree[at(root)] = true;
+  world[at(root)] = root_parent == kNoJoint ? pose.local(root) : world[at(root_parent)] * pose.local(root);
+  for (int j = root + 1; j < skeleton.joint_count(); ++j) {
+    const auto joint = static_cast<JointIndex>(j);
+    const JointIndex p = skeleton.parent(joint);
+    if (p == kNoJoint || !in_subtree[at(p)]) continue;
+    in_subtree[at(joint)] = true;
+    world[at(joint)] = world[at(p)] * pose.local(joint);
+  }
+}
+
+}  // namespace
+
 Result TwoBoneIkJob::run() const {
   if (!validate()) return Result::invalid_argument;
   if (!world_is_current) {
@@ -146,150 +323,30 @@ Result TwoBoneIkJob::run() const {
   const JointIndex root_parent = skeleton->parent(chain.root);
   const Quat parent_rotation =
       root_parent == kNoJoint ? Quat::Identity() : world[at(root_parent)].rotation;
-
-  // Current geometry: A root, B mid, C end, T target.
-  const Vec3 a = world[at(chain.root)].translation;
-  const Vec3 b = world[at(chain.mid)].translation;
-  const Vec3 c = world[at(chain.end)].translation;
-  const Vec3& t = target_position;
-  const Vec3 ab = b - a, bc = c - b, ac = c - a, at_target = t - a;
-  const float l1 = ab.norm(), l2 = bc.norm(), full = l1 + l2;
-  const float target_distance = at_target.norm();
-  const bool rigid = !(l1 > kTinyBoneFraction * full && l2 > kTinyBoneFraction * full && full > kTinyLength);
-
-  // The root-target axis u; a target on the root keeps the current direction of the chain.
-  Vec3 u;
-  if (target_distance > kTinyLength) {
-    u = at_target / target_distance;
-  } else if (ac.norm() > kTinyLength) {
-    u = ac.normalized();
-  } else if (l1 > kTinyLength) {
-    u = ab / l1;
-  } else {
-    u = parent_rotation * Vec3::UnitY();
-  }
+  const ChainGeometry g = chain_geometry(world, chain, target_position, parent_rotation);
+  const bool rigid =
+      !(g.l1 > kTinyBoneFraction * g.full && g.l2 > kTinyBoneFraction * g.full && g.full > kTinyLength);
 
   TwoBoneIkReport report;
-  report.target_distance_m = target_distance;
-
-  Quat hinge = Quat::Identity();  // world-space rotation of the mid joint's subtree about B
-  Quat aim = Quat::Identity();    // world-space rotation of the root's subtree about A
-  Quat swivel = Quat::Identity();
-
+  report.target_distance_m = g.target_distance;
+  ChainTurn turn;
   if (rigid) {
     // A zero-length bone: the chain cannot change its reach, only point it at the target.
-    report.solved_distance_m = ac.norm();
-    report.clamped = std::abs(report.solved_distance_m - target_distance) > options.reached_tolerance_m;
-    if (report.solved_distance_m > kTinyLength) aim = arc_between(ac / report.solved_distance_m, u, ab);
+    report.solved_distance_m = g.ac.norm();
+    report.clamped = std::abs(report.solved_distance_m - g.target_distance) > options.reached_tolerance_m;
+    if (report.solved_distance_m > kTinyLength) turn.aim = arc_between(g.ac / report.solved_distance_m, g.u, g.ab);
   } else {
-    // 1. Reach.
-    const float lower = std::max(std::abs(l1 - l2), kMinReachFraction * full);
-    const float upper = std::max(options.max_reach * full, lower);
-    const float soft = options.soften_start * full;
-    float d = target_distance;
-    if (soft < upper && d > soft) {
-      const float band = upper - soft;
-      d = soft + band * (1.0f - std::exp(-(d - soft) / band));
-    }
-    d = std::clamp(d, lower, upper);
-    report.clamped = d != target_distance;
+    // 1. Reach; 2. the pole side; 3-5. hinge, aim and swivel.
+    const float d = reach_distance(g, options);
+    report.clamped = d != g.target_distance;
     report.solved_distance_m = d;
-
-    // 2. Pole: the side n of the root-target axis where the mid joint goes.
-    const Vec3 e1 = ab / l1, e2 = bc / l2;
-    const Vec3 bend_cross = e1.cross(e2);
-    const float bend_sine = bend_cross.norm();
-    const bool bent = bend_sine > kStraightSine;
-    Vec3 n;
-    bool have_pole = false;
-    switch (options.swivel) {
-      case SwivelSource::kKeepCurrent: have_pole = side_of(ab, u, &n); break;
-      case SwivelSource::kPoleDirection: have_pole = side_of(options.pole, u, &n); break;
-      case SwivelSource::kPolePoint: have_pole = side_of(options.pole - a, u, &n); break;
-    }
-    if (!have_pole) {
-      report.used_fallback_pole = true;
-      if (options.swivel != SwivelSource::kKeepCurrent) have_pole = side_of(ab, u, &n);
-      // A bent chain whose mid joint lies on the axis: the side its bend axis k implies (the mid
-      // joint of a chain bent about k lies along u x k from the root-end axis).
-      if (!have_pole && bent) have_pole = side_of(u.cross(bend_cross / bend_sine), u, &n);
-      if (!have_pole && options.fallback_pole_in_parent.squaredNorm() > 0.0f) {
-        have_pole = side_of(parent_rotation * options.fallback_pole_in_parent, u, &n);
-      }
-      if (!have_pole) {
-        Vec3 rest;
-        if (rest_bend_direction(*skeleton, chain, &rest)) {
-          have_pole = side_of(world[at(chain.root)].rotation * rest, u, &n);
-        }
-      }
-      if (!have_pole) n = any_perpendicular(u, parent_rotation);
-    }
-
-    // 3. Hinge: the bend axis k of the current pose, or for a straight chain one that bends the
-    //    mid joint toward n; rotate the mid joint about it to the law-of-cosines bend angle.
-    Vec3 k;
-    float bend_now;
-    if (bent) {
-      k = bend_cross / bend_sine;
-      bend_now = std::atan2(bend_sine, e1.dot(e2));
-    } else {
-      const Vec3 toward_pole = n.cross(e1);
-      const Vec3 toward_target = u.cross(e1);
-      if (toward_pole.norm() > kTinySide) {
-        k = toward_pole.normalized();
-      } else if (toward_target.norm() > kTinySide) {
-        k = toward_target.normalized();
-      } else {
-        k = any_perpendicular(e1, parent_rotation);
-      }
-      bend_now = e1.dot(e2) >= 0.0f ? 0.0f : kPi;
-    }
-    const float cos_bend = std::clamp((d * d - l1 * l1 - l2 * l2) / (2.0f * l1 * l2), -1.0f, 1.0f);
-    hinge = Quat(Eigen::AngleAxisf(std::acos(cos_bend) - bend_now, k));
-
-    // 4. Aim the bent chain at the target.
-    const Vec3 ac_bent = ab + hinge * bc;
-    const float reach = ac_bent.norm();
-    if (reach > kTinyLength) aim = arc_between(ac_bent / reach, u, k);
-
-    // 5. Swivel about the root-target axis until the mid joint lies on the n side.
-    const Vec3 ab_aimed = aim * ab;
-    const Vec3 m = ab_aimed - u * u.dot(ab_aimed);
-    if (m.norm() > kTinySide * l1) {
-      swivel = Quat(Eigen::AngleAxisf(std::atan2(u.dot(m.cross(n)), m.dot(n)), u));
-    }
+    const Vec3 n = pole_side(*skeleton, world, chain, g, options, parent_rotation, &report);
+    turn = bend_chain(g, d, n, parent_rotation);
   }
+  apply_turn(*skeleton, world, chain, turn, parent_rotation, target_rotation, options.position_only, pose);
+  update_subtree(*skeleton, *pose, chain.root, world);
 
-  // Rewrite the local rotations. A world-space delta D applied to joint j's subtree changes its
-  // local rotation from P^-1 R to P^-1 D R (P, R the old world rotations of parent and joint);
-  // the end joint's parent turns by (swivel aim hinge) but the end is given its target directly.
-  const Quat root_delta = (swivel * aim).normalized();
-  const Quat mid_parent_rotation = world[at(skeleton->parent(chain.mid))].rotation;
-  const Quat end_parent_rotation = world[at(skeleton->parent(chain.end))].rotation;
-  pose->local_rotations[at(chain.root)] =
-      (parent_rotation.conjugate() * root_delta * world[at(chain.root)].rotation).normalized();
-  pose->local_rotations[at(chain.mid)] =
-      (mid_parent_rotation.conjugate() * hinge * world[at(chain.mid)].rotation).normalized();
-  if (!options.position_only) {
-    const Quat new_end_parent = root_delta * hinge * end_parent_rotation;
-    pose->local_rotations[at(chain.end)] =
-        (new_end_parent.conjugate() * target_rotation.normalized()).normalized();
-  }
-
-  // Forward kinematics of the root's subtree (parents precede children).
-  std::array<bool, kMaxJoints> in_subtree{};
-  in_subtree[at(chain.root)] = true;
-  world[at(chain.root)] = root_parent == kNoJoint ? pose->local(chain.root)
-                                                  : world[at(root_parent)] * pose->local(chain.root);
-  for (int j = chain.root + 1; j < skeleton->joint_count(); ++j) {
-    const auto joint = static_cast<JointIndex>(j);
-    const JointIndex p = skeleton->parent(joint);
-    if (p == kNoJoint || !in_subtree[at(p)]) continue;
-    in_subtree[at(joint)] = true;
-    world[at(joint)] = world[at(p)] * pose->local(joint);
-  }
-
-  report.position_error_m = (world[at(chain.end)].translation - t).norm();
+  report.position_error_m = (world[at(chain.end)].translation - target_position).norm();
   report.reached = report.position_error_m <= options.reached_tolerance_m;
   if (out_report != nullptr) *out_report = report;
   return Result::ok;

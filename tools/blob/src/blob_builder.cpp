@@ -289,21 +289,10 @@ void put(std::byte* base, std::uint64_t offset, const T& value) {
   std::memcpy(base + offset, &value, sizeof value);
 }
 
-}  // namespace
+// ---- the phases of build_blob, in order ---------------------------------------------------------
 
-void BlobContents::append_pose(const Pose& pose, std::span<const float> standardised_features) {
-  const int joints = skeleton.joint_count();
-  if (pose.joint_count != joints) bad_input("append_pose: pose joint count differs from the skeleton's");
-  if (standardised_features.size() != static_cast<std::size_t>(feature_dimension())) {
-    bad_input("append_pose: feature vector length differs from the sensor set's feature dimension");
-  }
-  root_translations.push_back(pose.local_translations[0]);
-  for (int j = 0; j < joints; ++j) rotations.push_back(pose.local_rotations[static_cast<std::size_t>(j)]);
-  features.insert(features.end(), standardised_features.begin(), standardised_features.end());
-}
-
-BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuildReport* out_report) {
-  // ---- validate the contents
+// Sizes, finiteness and unit quaternions of the poses, features and normalisation.
+void validate_poses(const BlobContents& c) {
   const std::size_t n = c.pose_count();
   const int joints = c.skeleton.joint_count();
   const int dim = c.feature_dimension();
@@ -333,6 +322,12 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     check_finite(c.rotations[i].coeffs().data(), 4, "rotation");
     check_unit(c.rotations[i], "rotation of pose " + std::to_string(i / static_cast<std::size_t>(joints)));
   }
+}
+
+// The clips tile the poses; the calibration poses fit the skeleton; the leaf size is in range.
+void validate_clips_and_calibration(const BlobContents& c, const BlobBuildOptions& o) {
+  const std::size_t n = c.pose_count();
+  const int joints = c.skeleton.joint_count();
   if (c.clips.empty()) bad_input("no clips");
   std::uint64_t cursor = 0;
   for (const BlobClip& clip : c.clips) {
@@ -348,43 +343,42 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     if (p.joint_count != joints) bad_input("calibration pose joint count");
   }
   if (o.leaf_size < 1 || o.leaf_size > static_cast<int>(blob::kMaxLeafSize)) bad_input("leaf size not in 1..256");
-  if (c.global_model) {
-    const GlobalModelContents& g = *c.global_model;
-    const std::size_t r = g.feature_count();
-    if (r == 0 || r > blob::kMaxGlobalFeatures) bad_input("global model random feature count not in 1..8192");
-    if (g.projection.size() != r * udim) bad_input("global model projection must hold R x D floats");
-    if (g.joints.empty() || g.joints.size() != g.mean_rotations.size()) bad_input("global model joints and mean rotations differ in count");
-    if (g.coefficients.size() != (r + 1) * 3 * g.joints.size()) bad_input("global model coefficients must hold (R + 1) x 3J floats");
-    check_finite(g.projection.data(), g.projection.size(), "global model projection");
-    check_finite(g.phases.data(), g.phases.size(), "global model phases");
-    check_finite(g.coefficients.data(), g.coefficients.size(), "global model coefficients");
-    for (std::size_t i = 0; i < g.joints.size(); ++i) {
-      if (g.joints[i] < 1 || g.joints[i] >= joints || (i > 0 && g.joints[i] <= g.joints[i - 1])) {
-        bad_input("global model joints must increase within 1..J-1");
-      }
-      check_unit(g.mean_rotations[i], "global model mean rotation");
+}
+
+// The global model's sizes, values and joints.
+void validate_global_model(const BlobContents& c) {
+  if (!c.global_model) return;
+  const GlobalModelContents& g = *c.global_model;
+  const int joints = c.skeleton.joint_count();
+  const auto udim = static_cast<std::size_t>(c.feature_dimension());
+  const std::size_t r = g.feature_count();
+  if (r == 0 || r > blob::kMaxGlobalFeatures) bad_input("global model random feature count not in 1..8192");
+  if (g.projection.size() != r * udim) bad_input("global model projection must hold R x D floats");
+  if (g.joints.empty() || g.joints.size() != g.mean_rotations.size()) bad_input("global model joints and mean rotations differ in count");
+  if (g.coefficients.size() != (r + 1) * 3 * g.joints.size()) bad_input("global model coefficients must hold (R + 1) x 3J floats");
+  check_finite(g.projection.data(), g.projection.size(), "global model projection");
+  check_finite(g.phases.data(), g.phases.size(), "global model phases");
+  check_finite(g.coefficients.data(), g.coefficients.size(), "global model coefficients");
+  for (std::size_t i = 0; i < g.joints.size(); ++i) {
+    if (g.joints[i] < 1 || g.joints[i] >= joints || (i > 0 && g.joints[i] <= g.joints[i - 1])) {
+      bad_input("global model joints must increase within 1..J-1");
     }
+    check_unit(g.mean_rotations[i], "global model mean rotation");
   }
+}
 
-  // ---- PCA and reduced points
-  auto start = Clock::now();
-  const Pca pca = compute_pca(c, o);
-  const int d = pca.dimension;
-  const int m = d + 1;
-  const auto stride = static_cast<std::uint32_t>(blob::round_up(udim, blob::kFeatureStrideMultiple));
-  const auto reduced_stride = static_cast<std::uint32_t>(blob::round_up(static_cast<std::uint64_t>(m), blob::kReducedStrideMultiple));
-  const std::vector<float> reduced = reduce(c, pca, static_cast<int>(reduced_stride));
-  const double seconds_pca = seconds_since(start);
+// ANIM's records, and the joints POSE stores (those whose rotation ever differs from pose 0's
+// by more than the tolerance), in slot order.
+struct AnimatedJoints {
+  std::vector<blob::AnimatedJointRecord> records;
+  std::vector<int> joints;
+};
 
-  // ---- kd-tree
-  start = Clock::now();
-  const FlatTree tree = build_tree(reduced, n, static_cast<int>(reduced_stride), m, o.leaf_size);
-  const double seconds_tree = seconds_since(start);
-
-  // ---- animated joints
-  start = Clock::now();
-  std::vector<blob::AnimatedJointRecord> animated(static_cast<std::size_t>(joints));
-  std::vector<int> animated_joints;
+AnimatedJoints find_animated_joints(const BlobContents& c, const BlobBuildOptions& o) {
+  const std::size_t n = c.pose_count();
+  const int joints = c.skeleton.joint_count();
+  AnimatedJoints a;
+  a.records.resize(static_cast<std::size_t>(joints));
   for (int j = 0; j < joints; ++j) {
     const Quat q0 = c.rotations[static_cast<std::size_t>(j)];
     bool constant = true;
@@ -392,201 +386,222 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       const Quat q = same_hemisphere(c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(j)], q0);
       constant = (q.coeffs() - q0.coeffs()).cwiseAbs().maxCoeff() <= o.constant_rotation_tolerance;
     }
-    blob::AnimatedJointRecord& r = animated[static_cast<std::size_t>(j)];
+    blob::AnimatedJointRecord& r = a.records[static_cast<std::size_t>(j)];
     r.reserved = 0;
     if (constant) {
       const Quat u = q0.normalized();
       r.slot = -1;
       r.constant_rotation = {u.w(), u.x(), u.y(), u.z()};
     } else {
-      r.slot = static_cast<std::int16_t>(animated_joints.size());
+      r.slot = static_cast<std::int16_t>(a.joints.size());
       r.constant_rotation = {1.0f, 0.0f, 0.0f, 0.0f};
-      animated_joints.push_back(j);
+      a.joints.push_back(j);
     }
   }
-  const auto animated_count = static_cast<std::uint32_t>(animated_joints.size());
+  return a;
+}
 
-  // ---- layout
-  const auto row_bytes = static_cast<std::uint32_t>(stride * sizeof(float));
+// Where every section goes: the sections the contents have, in blob::kSectionKinds' order, each
+// shaped by blob::section_shape and packed after the table at the section alignment.
+struct Layout {
   std::vector<SectionPlan> plan;
-  for (const SectionId id : blob::kKnownSections) {
-    switch (id) {
-      case SectionId::kInfo: plan.push_back({id, 1, sizeof(blob::DatabaseInfo)}); break;
-      case SectionId::kSkeleton: plan.push_back({id, static_cast<std::uint64_t>(joints), sizeof(blob::JointRecord)}); break;
-      case SectionId::kSensorSet: plan.push_back({id, 1, sizeof(blob::SensorSetRecord)}); break;
-      case SectionId::kNormalisation: plan.push_back({id, 2, row_bytes}); break;
-      case SectionId::kProjection: plan.push_back({id, static_cast<std::uint64_t>(d) + 1, row_bytes}); break;
-      case SectionId::kFeatures: plan.push_back({id, n, row_bytes}); break;
-      case SectionId::kReducedPoints: plan.push_back({id, n, static_cast<std::uint32_t>(reduced_stride * sizeof(float))}); break;
-      case SectionId::kTreeNodes: plan.push_back({id, tree.nodes.size(), sizeof(blob::TreeNodeRecord)}); break;
-      case SectionId::kPermutation:
-      case SectionId::kInversePermutation: plan.push_back({id, n, sizeof(std::uint32_t)}); break;
-      case SectionId::kAnimatedJoints: plan.push_back({id, static_cast<std::uint64_t>(joints), sizeof(blob::AnimatedJointRecord)}); break;
-      case SectionId::kPoses: plan.push_back({id, n, blob::pose_record_size(animated_count)}); break;
-      case SectionId::kClips: plan.push_back({id, c.clips.size(), sizeof(blob::ClipRecord)}); break;
-      case SectionId::kCalibrationPose:
-        if (c.calibration_pose) plan.push_back({id, 1, blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
-        break;
-      case SectionId::kCalibrationPoses:
-        if (!c.more_calibration_poses.empty()) {
-          plan.push_back({id, c.more_calibration_poses.size(), blob::calibration_record_size(static_cast<std::uint32_t>(joints))});
-        }
-        break;
-      case SectionId::kGlobalModel:
-      case SectionId::kGlobalProjection:
-      case SectionId::kGlobalPhases:
-      case SectionId::kGlobalCoefficients:
-      case SectionId::kGlobalMeanPose:
-        if (c.global_model) {
-          const std::uint64_t r = c.global_model->feature_count();
-          const auto out_bytes = static_cast<std::uint32_t>(3 * c.global_model->joints.size() * sizeof(float));
-          switch (id) {
-            case SectionId::kGlobalModel: plan.push_back({id, 1, sizeof(blob::GlobalModelRecord)}); break;
-            case SectionId::kGlobalProjection: plan.push_back({id, r, row_bytes}); break;
-            case SectionId::kGlobalPhases: plan.push_back({id, r, sizeof(float)}); break;
-            case SectionId::kGlobalCoefficients: plan.push_back({id, r + 1, out_bytes}); break;
-            default: plan.push_back({id, c.global_model->joints.size(), sizeof(blob::GlobalModelJointRecord)}); break;
-          }
-        }
-        break;
-    }
-  }
-  const std::uint64_t table_offset = blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment);
-  std::uint64_t end = table_offset + plan.size() * sizeof(blob::SectionEntry);
-  for (SectionPlan& p : plan) {
-    p.offset = blob::round_up(end, blob::kSectionAlignment);
-    end = p.offset + p.count * p.element_size;
-  }
-  const std::uint64_t file_size = blob::round_up(end, blob::kSectionAlignment);
-  BlobBytes bytes(static_cast<std::size_t>(file_size), std::byte{0});
-  std::byte* base = bytes.data();
-  const auto offset_of = [&](SectionId id) {
+  std::uint64_t table_offset = 0;
+  std::uint64_t file_size = 0;
+
+  std::uint64_t offset_of(SectionId id) const {
     for (const SectionPlan& p : plan) {
       if (p.id == id) return p.offset;
     }
     throw std::logic_error("blob builder: section not planned");
-  };
-
-  // ---- sections
-  {
-    blob::DatabaseInfo info{};
-    info.pose_count = static_cast<std::uint32_t>(n);
-    info.joint_count = static_cast<std::uint32_t>(joints);
-    info.animated_joint_count = animated_count;
-    info.clip_count = static_cast<std::uint32_t>(c.clips.size());
-    info.feature_dimension = static_cast<std::uint32_t>(dim);
-    info.feature_stride = stride;
-    info.pca_dimension = static_cast<std::uint32_t>(d);
-    info.tree_dimension = static_cast<std::uint32_t>(m);
-    info.reduced_stride = reduced_stride;
-    info.node_count = static_cast<std::uint32_t>(tree.nodes.size());
-    info.leaf_count = tree.leaves;
-    info.tree_depth = tree.depth;
-    info.max_leaf_size = static_cast<std::uint32_t>(o.leaf_size);
-    info.flags = c.calibration_pose ? blob::kInfoFlagHasCalibrationPose : 0u;
-    info.explained_variance = static_cast<float>(pca.explained);
-    info.total_variance = static_cast<float>(pca.total_variance);
-    for (int i = 0; i < d; ++i) {
-      info.component_variance[static_cast<std::size_t>(i)] = static_cast<float>(pca.component_variance[static_cast<std::size_t>(i)]);
-    }
-    put(base, offset_of(SectionId::kInfo), info);
   }
-  {
+};
+
+Layout plan_layout(const BlobContents& c, const blob::SectionCounts& counts) {
+  Layout layout;
+  for (const blob::SectionKind& kind : blob::kSectionKinds) {
+    const bool present = kind.id == SectionId::kCalibrationPose    ? c.calibration_pose.has_value()
+                         : kind.id == SectionId::kCalibrationPoses ? !c.more_calibration_poses.empty()
+                         : kind.presence == blob::SectionPresence::kGlobalModel ? c.global_model.has_value()
+                                                                                : true;
+    if (!present) continue;
+    const blob::SectionShape shape = blob::section_shape(kind, counts);
+    layout.plan.push_back({kind.id, shape.element_count, static_cast<std::uint32_t>(shape.element_size)});
+  }
+  layout.table_offset = blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment);
+  std::uint64_t end = layout.table_offset + layout.plan.size() * sizeof(blob::SectionEntry);
+  for (SectionPlan& p : layout.plan) {
+    p.offset = blob::round_up(end, blob::kSectionAlignment);
+    end = p.offset + p.count * p.element_size;
+  }
+  layout.file_size = blob::round_up(end, blob::kSectionAlignment);
+  return layout;
+}
+
+// What the sections are written from: the contents and what the earlier phases computed.
+struct BlobParts {
+  const BlobContents& c;
+  const BlobBuildOptions& o;
+  const Pca& pca;
+  const std::vector<float>& reduced;  // pose order, reduced_stride floats per pose
+  const FlatTree& tree;
+  const AnimatedJoints& animated;
+  const blob::SectionCounts& counts;
+};
+
+// Writes each section's bytes at its planned offset.
+class SectionWriter {
+ public:
+  SectionWriter(const BlobParts& parts, const Layout& layout, std::byte* base)
+      : p_(parts), c_(parts.c), layout_(layout), base_(base),
+        udim_(static_cast<std::size_t>(parts.c.feature_dimension())),
+        row_bytes_(static_cast<std::uint32_t>(parts.counts.feature_stride * sizeof(float))) {}
+
+  void write_all() {
+    write_info();
+    write_skeleton();
+    write_sensor_set();
+    write_normalisation_and_projection();
+    write_tree();
+    write_rows();
+    write_animated_joints();
+    write_poses();
+    write_clips();
+    write_calibration();
+    write_global_model();
+  }
+
+ private:
+  std::uint64_t offset_of(SectionId id) const { return layout_.offset_of(id); }
+
+  void write_info() {
+    const blob::SectionCounts& k = p_.counts;
+    blob::DatabaseInfo info{};
+    info.pose_count = static_cast<std::uint32_t>(k.pose_count);
+    info.joint_count = static_cast<std::uint32_t>(k.joint_count);
+    info.animated_joint_count = static_cast<std::uint32_t>(k.animated_joint_count);
+    info.clip_count = static_cast<std::uint32_t>(k.clip_count);
+    info.feature_dimension = static_cast<std::uint32_t>(udim_);
+    info.feature_stride = static_cast<std::uint32_t>(k.feature_stride);
+    info.pca_dimension = static_cast<std::uint32_t>(k.pca_dimension);
+    info.tree_dimension = static_cast<std::uint32_t>(k.pca_dimension + 1);
+    info.reduced_stride = static_cast<std::uint32_t>(k.reduced_stride);
+    info.node_count = static_cast<std::uint32_t>(k.node_count);
+    info.leaf_count = p_.tree.leaves;
+    info.tree_depth = p_.tree.depth;
+    info.max_leaf_size = static_cast<std::uint32_t>(p_.o.leaf_size);
+    info.flags = c_.calibration_pose ? blob::kInfoFlagHasCalibrationPose : 0u;
+    info.explained_variance = static_cast<float>(p_.pca.explained);
+    info.total_variance = static_cast<float>(p_.pca.total_variance);
+    for (int i = 0; i < p_.pca.dimension; ++i) {
+      info.component_variance[static_cast<std::size_t>(i)] = static_cast<float>(p_.pca.component_variance[static_cast<std::size_t>(i)]);
+    }
+    put(base_, offset_of(SectionId::kInfo), info);
+  }
+
+  void write_skeleton() {
     std::uint64_t off = offset_of(SectionId::kSkeleton);
-    for (int j = 0; j < joints; ++j) {
+    for (int j = 0; j < c_.skeleton.joint_count(); ++j) {
       const auto ji = static_cast<JointIndex>(j);
       blob::JointRecord r{};
-      copy_name(r.name, c.skeleton.name(ji), "joint name");
-      r.parent = c.skeleton.parent(ji);
-      r.has_end_site = c.skeleton.has_end_site(ji) ? 1 : 0;
-      const Vec3& rest = c.skeleton.rest_offset(ji);
+      copy_name(r.name, c_.skeleton.name(ji), "joint name");
+      r.parent = c_.skeleton.parent(ji);
+      r.has_end_site = c_.skeleton.has_end_site(ji) ? 1 : 0;
+      const Vec3& rest = c_.skeleton.rest_offset(ji);
       r.rest_offset = {rest.x(), rest.y(), rest.z()};
       if (r.has_end_site) {
-        const Vec3& e = c.skeleton.end_site_offset(ji);
+        const Vec3& e = c_.skeleton.end_site_offset(ji);
         r.end_site_offset = {e.x(), e.y(), e.z()};
       }
       check_finite(r.rest_offset.data(), 3, "joint offset");
       check_finite(r.end_site_offset.data(), 3, "end site offset");
-      put(base, off, r);
+      put(base_, off, r);
       off += sizeof r;
     }
   }
-  {
+
+  void write_sensor_set() {
     blob::SensorSetRecord s{};
-    s.sensor_count = static_cast<std::uint32_t>(c.sensor_set.count);
-    s.feature_dimension = static_cast<std::uint32_t>(dim);
-    for (std::size_t t = 0; t < s.weights.size(); ++t) s.weights[t] = c.sensor_set.weights.c[t];
-    const Vec3& f = c.sensor_set.pelvis_forward_local;
+    s.sensor_count = static_cast<std::uint32_t>(c_.sensor_set.count);
+    s.feature_dimension = static_cast<std::uint32_t>(udim_);
+    for (std::size_t t = 0; t < s.weights.size(); ++t) s.weights[t] = c_.sensor_set.weights.c[t];
+    const Vec3& f = c_.sensor_set.pelvis_forward_local;
     s.pelvis_forward_local = {f.x(), f.y(), f.z()};
-    for (int i = 0; i < c.sensor_set.count; ++i) {
-      const SensorSlot& slot = c.sensor_set.sensors[static_cast<std::size_t>(i)];
+    for (int i = 0; i < c_.sensor_set.count; ++i) {
+      const SensorSlot& slot = c_.sensor_set.sensors[static_cast<std::size_t>(i)];
       copy_name(s.sensors[static_cast<std::size_t>(i)].name, slot.name_view(), "sensor name");
       s.sensors[static_cast<std::size_t>(i)].joint = slot.joint;
     }
-    put(base, offset_of(SectionId::kSensorSet), s);
+    put(base_, offset_of(SectionId::kSensorSet), s);
   }
-  {
-    const std::uint64_t off = offset_of(SectionId::kNormalisation);
-    std::memcpy(base + off, c.normalisation_mean.data(), udim * sizeof(float));
-    std::memcpy(base + off + row_bytes, c.normalisation_scale.data(), udim * sizeof(float));
-  }
-  {
-    const std::uint64_t off = offset_of(SectionId::kProjection);
-    std::memcpy(base + off, pca.centre.data(), udim * sizeof(float));
-    for (int i = 0; i < d; ++i) {
-      std::memcpy(base + off + (static_cast<std::uint64_t>(i) + 1) * row_bytes, pca.basis.data() + static_cast<std::size_t>(i) * udim,
-                  udim * sizeof(float));
+
+  void write_normalisation_and_projection() {
+    std::uint64_t off = offset_of(SectionId::kNormalisation);
+    std::memcpy(base_ + off, c_.normalisation_mean.data(), udim_ * sizeof(float));
+    std::memcpy(base_ + off + row_bytes_, c_.normalisation_scale.data(), udim_ * sizeof(float));
+    off = offset_of(SectionId::kProjection);
+    std::memcpy(base_ + off, p_.pca.centre.data(), udim_ * sizeof(float));
+    for (int i = 0; i < p_.pca.dimension; ++i) {
+      std::memcpy(base_ + off + (static_cast<std::uint64_t>(i) + 1) * row_bytes_,
+                  p_.pca.basis.data() + static_cast<std::size_t>(i) * udim_, udim_ * sizeof(float));
     }
   }
-  {
-    std::uint64_t off = offset_of(SectionId::kTreeNodes);
-    std::memcpy(base + off, tree.nodes.data(), tree.nodes.size() * sizeof(blob::TreeNodeRecord));
-    off = offset_of(SectionId::kPermutation);
-    std::memcpy(base + off, tree.permutation.data(), n * sizeof(std::uint32_t));
+
+  void write_tree() {
+    const std::size_t n = c_.pose_count();
+    std::memcpy(base_ + offset_of(SectionId::kTreeNodes), p_.tree.nodes.data(),
+                p_.tree.nodes.size() * sizeof(blob::TreeNodeRecord));
+    std::memcpy(base_ + offset_of(SectionId::kPermutation), p_.tree.permutation.data(), n * sizeof(std::uint32_t));
     std::vector<std::uint32_t> inverse(n);
-    for (std::size_t t = 0; t < n; ++t) inverse[tree.permutation[t]] = static_cast<std::uint32_t>(t);
-    off = offset_of(SectionId::kInversePermutation);
-    std::memcpy(base + off, inverse.data(), n * sizeof(std::uint32_t));
+    for (std::size_t t = 0; t < n; ++t) inverse[p_.tree.permutation[t]] = static_cast<std::uint32_t>(t);
+    std::memcpy(base_ + offset_of(SectionId::kInversePermutation), inverse.data(), n * sizeof(std::uint32_t));
   }
-  {
+
+  // FEATURES and REDUCED_POINTS in tree order.
+  void write_rows() {
     const std::uint64_t feat = offset_of(SectionId::kFeatures);
     const std::uint64_t red = offset_of(SectionId::kReducedPoints);
+    const std::size_t reduced_stride = p_.counts.reduced_stride;
     const std::uint64_t reduced_row = reduced_stride * sizeof(float);
-    for (std::size_t t = 0; t < n; ++t) {
-      const std::size_t pose = tree.permutation[t];
-      std::memcpy(base + feat + t * row_bytes, c.features.data() + pose * udim, udim * sizeof(float));
-      std::memcpy(base + red + t * reduced_row, reduced.data() + pose * reduced_stride, reduced_row);
+    for (std::size_t t = 0; t < c_.pose_count(); ++t) {
+      const std::size_t pose = p_.tree.permutation[t];
+      std::memcpy(base_ + feat + t * row_bytes_, c_.features.data() + pose * udim_, udim_ * sizeof(float));
+      std::memcpy(base_ + red + t * reduced_row, p_.reduced.data() + pose * reduced_stride, reduced_row);
     }
   }
-  {
+
+  void write_animated_joints() {
     std::uint64_t off = offset_of(SectionId::kAnimatedJoints);
-    for (const blob::AnimatedJointRecord& r : animated) {
-      put(base, off, r);
+    for (const blob::AnimatedJointRecord& r : p_.animated.records) {
+      put(base_, off, r);
       off += sizeof r;
     }
   }
-  {
+
+  void write_poses() {
     const std::uint64_t off = offset_of(SectionId::kPoses);
-    const std::uint32_t record = blob::pose_record_size(animated_count);
+    const auto joints = static_cast<std::size_t>(c_.skeleton.joint_count());
+    const std::vector<int>& animated_joints = p_.animated.joints;
+    const std::uint32_t record = blob::pose_record_size(static_cast<std::uint32_t>(animated_joints.size()));
     std::vector<float> buffer(record / sizeof(float));
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec3& t = c.root_translations[i];
+    for (std::size_t i = 0; i < c_.pose_count(); ++i) {
+      const Vec3& t = c_.root_translations[i];
       buffer[0] = t.x();
       buffer[1] = t.y();
       buffer[2] = t.z();
       for (std::size_t s = 0; s < animated_joints.size(); ++s) {
-        const Quat q = c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(animated_joints[s])].normalized();
+        const Quat q = c_.rotations[i * joints + static_cast<std::size_t>(animated_joints[s])].normalized();
         buffer[3 + 4 * s] = q.w();
         buffer[4 + 4 * s] = q.x();
         buffer[5 + 4 * s] = q.y();
         buffer[6 + 4 * s] = q.z();
       }
-      std::memcpy(base + off + i * record, buffer.data(), record);
+      std::memcpy(base_ + off + i * record, buffer.data(), record);
     }
   }
-  {
+
+  void write_clips() {
     std::uint64_t off = offset_of(SectionId::kClips);
-    for (const BlobClip& clip : c.clips) {
+    for (const BlobClip& clip : c_.clips) {
       blob::ClipRecord r{};
       copy_name(r.name, clip.name, "clip name");
       r.first_pose = clip.first_pose;
@@ -594,20 +609,22 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       r.rate_hz = clip.rate_hz;
       r.source_frame_offset = clip.source_frame_offset;
       r.flags = clip.flags;
-      put(base, off, r);
+      put(base_, off, r);
       off += sizeof r;
     }
   }
-  const auto write_calibration_record = [&](const Pose& p, std::byte* destination) {
+
+  void write_calibration_record(const Pose& pose, std::byte* destination) const {
+    const int joints = c_.skeleton.joint_count();
     std::vector<float> buffer(blob::calibration_record_size(static_cast<std::uint32_t>(joints)) / sizeof(float), 0.0f);
-    const Vec3& t = p.local_translations[0];
+    const Vec3& t = pose.local_translations[0];
     check_finite(t.data(), 3, "calibration root translation");
     buffer[0] = t.x();
     buffer[1] = t.y();
     buffer[2] = t.z();
     for (int j = 0; j < joints; ++j) {
-      check_unit(p.local_rotations[static_cast<std::size_t>(j)], "calibration rotation");
-      const Quat q = p.local_rotations[static_cast<std::size_t>(j)].normalized();
+      check_unit(pose.local_rotations[static_cast<std::size_t>(j)], "calibration rotation");
+      const Quat q = pose.local_rotations[static_cast<std::size_t>(j)].normalized();
       const auto k = static_cast<std::size_t>(4 + 4 * j);
       buffer[k] = q.w();
       buffer[k + 1] = q.x();
@@ -615,57 +632,67 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
       buffer[k + 3] = q.z();
     }
     std::memcpy(destination, buffer.data(), buffer.size() * sizeof(float));
-  };
-  if (c.calibration_pose) write_calibration_record(*c.calibration_pose, base + offset_of(SectionId::kCalibrationPose));
-  for (std::size_t i = 0; i < c.more_calibration_poses.size(); ++i) {
-    write_calibration_record(c.more_calibration_poses[i], base + offset_of(SectionId::kCalibrationPoses) +
-                                                              i * blob::calibration_record_size(static_cast<std::uint32_t>(joints)));
   }
 
-  if (c.global_model) {
-    const GlobalModelContents& g = *c.global_model;
+  void write_calibration() {
+    if (c_.calibration_pose) write_calibration_record(*c_.calibration_pose, base_ + offset_of(SectionId::kCalibrationPose));
+    const std::uint32_t record = blob::calibration_record_size(static_cast<std::uint32_t>(c_.skeleton.joint_count()));
+    for (std::size_t i = 0; i < c_.more_calibration_poses.size(); ++i) {
+      write_calibration_record(c_.more_calibration_poses[i], base_ + offset_of(SectionId::kCalibrationPoses) + i * record);
+    }
+  }
+
+  void write_global_model() {
+    if (!c_.global_model) return;
+    const GlobalModelContents& g = *c_.global_model;
     const std::size_t r = g.feature_count();
     blob::GlobalModelRecord record = g.record;
     record.feature_count = static_cast<std::uint32_t>(r);
-    record.input_dimension = static_cast<std::uint32_t>(dim);
+    record.input_dimension = static_cast<std::uint32_t>(udim_);
     record.output_joint_count = static_cast<std::uint32_t>(g.joints.size());
     record.output_dimension = static_cast<std::uint32_t>(3 * g.joints.size());
     record.reserved = {};
-    put(base, offset_of(SectionId::kGlobalModel), record);
-    std::byte* projection = base + offset_of(SectionId::kGlobalProjection);
+    put(base_, offset_of(SectionId::kGlobalModel), record);
+    std::byte* projection = base_ + offset_of(SectionId::kGlobalProjection);
     for (std::size_t i = 0; i < r; ++i) {
-      std::memcpy(projection + i * row_bytes, g.projection.data() + i * udim, udim * sizeof(float));
+      std::memcpy(projection + i * row_bytes_, g.projection.data() + i * udim_, udim_ * sizeof(float));
     }
-    std::memcpy(base + offset_of(SectionId::kGlobalPhases), g.phases.data(), r * sizeof(float));
-    std::memcpy(base + offset_of(SectionId::kGlobalCoefficients), g.coefficients.data(), g.coefficients.size() * sizeof(float));
+    std::memcpy(base_ + offset_of(SectionId::kGlobalPhases), g.phases.data(), r * sizeof(float));
+    std::memcpy(base_ + offset_of(SectionId::kGlobalCoefficients), g.coefficients.data(), g.coefficients.size() * sizeof(float));
     std::uint64_t off = offset_of(SectionId::kGlobalMeanPose);
     for (std::size_t i = 0; i < g.joints.size(); ++i) {
       const Quat q = g.mean_rotations[i].normalized();
       blob::GlobalModelJointRecord jr{};
       jr.joint = static_cast<std::int16_t>(g.joints[i]);
       jr.rotation = {q.w(), q.x(), q.y(), q.z()};
-      put(base, off, jr);
+      put(base_, off, jr);
       off += sizeof jr;
     }
   }
 
-  // ---- section table, checksums and header
-  for (std::size_t i = 0; i < plan.size(); ++i) {
-    const SectionPlan& p = plan[i];
+  const BlobParts& p_;
+  const BlobContents& c_;
+  const Layout& layout_;
+  std::byte* base_;
+  std::size_t udim_;
+  std::uint32_t row_bytes_;
+};
+
+// The section table (flags from blob::kSectionKinds, checksums of the written sections), then
+// the header and its checksum.
+void write_table_and_header(const BlobContents& c, const Layout& layout, std::byte* base) {
+  for (std::size_t i = 0; i < layout.plan.size(); ++i) {
+    const SectionPlan& p = layout.plan[i];
     blob::SectionEntry e{};
     e.id = static_cast<std::uint32_t>(p.id);
     e.version = 1;
-    // The global model is an extra method: an older reader may skip it and still run every other
-    // one. Everything else (CALX included: it changes the calibration) is required.
-    bool optional = false;
-    for (const SectionId g : blob::kGlobalModelSections) optional = optional || p.id == g;
-    e.flags = optional ? std::uint16_t{0} : blob::kSectionFlagRequired;
+    e.flags = blob::section_kind(e.id)->required_flag ? blob::kSectionFlagRequired : std::uint16_t{0};
     e.offset = p.offset;
     e.size = p.count * p.element_size;
     e.element_count = p.count;
     e.element_size = p.element_size;
     e.checksum = blob::blob_hash64({base + p.offset, static_cast<std::size_t>(e.size)});
-    put(base, table_offset + i * sizeof(blob::SectionEntry), e);
+    put(base, layout.table_offset + i * sizeof(blob::SectionEntry), e);
   }
   blob::FileHeader h{};
   h.magic = blob::kMagic;
@@ -680,26 +707,91 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   h.size_of_header = sizeof(blob::FileHeader);
   h.size_of_section_entry = sizeof(blob::SectionEntry);
   h.section_alignment = blob::kSectionAlignment;
-  h.file_size = file_size;
-  h.section_table_offset = table_offset;
-  h.section_count = static_cast<std::uint32_t>(plan.size());
+  h.file_size = layout.file_size;
+  h.section_table_offset = layout.table_offset;
+  h.section_count = static_cast<std::uint32_t>(layout.plan.size());
   h.source_hash = c.source_hash;
-  h.section_table_checksum = blob::blob_hash64({base + table_offset, plan.size() * sizeof(blob::SectionEntry)});
+  h.section_table_checksum = blob::blob_hash64({base + layout.table_offset, layout.plan.size() * sizeof(blob::SectionEntry)});
   put(base, 0, h);
   h.header_checksum = blob::blob_hash64({base, offsetof(blob::FileHeader, header_checksum)});
   put(base, 0, h);
+}
+
+}  // namespace
+
+void BlobContents::append_pose(const Pose& pose, std::span<const float> standardised_features) {
+  const int joints = skeleton.joint_count();
+  if (pose.joint_count != joints) bad_input("append_pose: pose joint count differs from the skeleton's");
+  if (standardised_features.size() != static_cast<std::size_t>(feature_dimension())) {
+    bad_input("append_pose: feature vector length differs from the sensor set's feature dimension");
+  }
+  root_translations.push_back(pose.local_translations[0]);
+  for (int j = 0; j < joints; ++j) rotations.push_back(pose.local_rotations[static_cast<std::size_t>(j)]);
+  features.insert(features.end(), standardised_features.begin(), standardised_features.end());
+}
+
+BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuildReport* out_report) {
+  // ---- validate the contents
+  validate_poses(c);
+  validate_clips_and_calibration(c, o);
+  validate_global_model(c);
+  const std::size_t n = c.pose_count();
+  const auto udim = static_cast<std::size_t>(c.feature_dimension());
+
+  // ---- PCA and reduced points
+  auto start = Clock::now();
+  const Pca pca = compute_pca(c, o);
+  const int m = pca.dimension + 1;
+  const auto stride = static_cast<std::uint32_t>(blob::round_up(udim, blob::kFeatureStrideMultiple));
+  const auto reduced_stride = static_cast<std::uint32_t>(blob::round_up(static_cast<std::uint64_t>(m), blob::kReducedStrideMultiple));
+  const std::vector<float> reduced = reduce(c, pca, static_cast<int>(reduced_stride));
+  const double seconds_pca = seconds_since(start);
+
+  // ---- kd-tree
+  start = Clock::now();
+  const FlatTree tree = build_tree(reduced, n, static_cast<int>(reduced_stride), m, o.leaf_size);
+  const double seconds_tree = seconds_since(start);
+
+  // ---- animated joints
+  start = Clock::now();
+  const AnimatedJoints animated = find_animated_joints(c, o);
+  const auto animated_count = static_cast<std::uint32_t>(animated.joints.size());
+
+  // ---- layout: every section's shape from blob::kSectionKinds
+  blob::SectionCounts counts;
+  counts.joint_count = static_cast<std::uint64_t>(c.skeleton.joint_count());
+  counts.pose_count = n;
+  counts.animated_joint_count = animated_count;
+  counts.clip_count = c.clips.size();
+  counts.feature_stride = stride;
+  counts.pca_dimension = static_cast<std::uint64_t>(pca.dimension);
+  counts.reduced_stride = reduced_stride;
+  counts.node_count = tree.nodes.size();
+  if (c.global_model) {
+    counts.global_feature_count = c.global_model->feature_count();
+    counts.global_output_joint_count = c.global_model->joints.size();
+    counts.global_output_dimension = 3 * c.global_model->joints.size();
+  }
+  counts.listed_count = c.more_calibration_poses.size();
+  const Layout layout = plan_layout(c, counts);
+  BlobBytes bytes(static_cast<std::size_t>(layout.file_size), std::byte{0});
+
+  // ---- sections, then the section table, checksums and header
+  const BlobParts parts{c, o, pca, reduced, tree, animated, counts};
+  SectionWriter(parts, layout, bytes.data()).write_all();
+  write_table_and_header(c, layout, bytes.data());
   const double seconds_write = seconds_since(start);
 
   if (out_report != nullptr) {
     BlobBuildReport& r = *out_report;
-    r.pca_dimension = d;
+    r.pca_dimension = pca.dimension;
     r.explained_variance = pca.explained;
     r.node_count = static_cast<std::uint32_t>(tree.nodes.size());
     r.leaf_count = tree.leaves;
     r.tree_depth = tree.depth;
     r.animated_joint_count = static_cast<int>(animated_count);
-    r.file_size = file_size;
-    r.bytes_per_pose = static_cast<double>(file_size) / static_cast<double>(n);
+    r.file_size = layout.file_size;
+    r.bytes_per_pose = static_cast<double>(layout.file_size) / static_cast<double>(n);
     r.pose_record_bytes = blob::pose_record_size(animated_count);
     r.seconds_pca = seconds_pca;
     r.seconds_tree = seconds_tree;

@@ -110,25 +110,9 @@ enum class SectionId : std::uint32_t {
 /// into out (at least 5 chars) and returns it.
 const char* section_name(std::uint32_t id, std::span<char, 5> out);
 
-/// Number of section kinds this reader knows.
-inline constexpr int kKnownSectionCount = 20;
 /// Most records of the CALX section.
 inline constexpr std::uint32_t kMaxExtraCalibrationPoses = 16;
-/// Every section kind of this format version, in the order the builder writes them.
-inline constexpr std::array<SectionId, kKnownSectionCount> kKnownSections = {
-    SectionId::kInfo,          SectionId::kSkeleton,       SectionId::kSensorSet,
-    SectionId::kNormalisation, SectionId::kProjection,     SectionId::kTreeNodes,
-    SectionId::kPermutation,   SectionId::kInversePermutation, SectionId::kAnimatedJoints,
-    SectionId::kClips,         SectionId::kCalibrationPose, SectionId::kCalibrationPoses,
-    SectionId::kGlobalModel,   SectionId::kGlobalProjection, SectionId::kGlobalPhases,
-    SectionId::kGlobalCoefficients, SectionId::kGlobalMeanPose,
-    SectionId::kReducedPoints, SectionId::kFeatures,      SectionId::kPoses,
-};
-/// The sections of the global pose model: a blob holds all of them or none.
-inline constexpr std::array<SectionId, 5> kGlobalModelSections = {
-    SectionId::kGlobalModel, SectionId::kGlobalProjection, SectionId::kGlobalPhases,
-    SectionId::kGlobalCoefficients, SectionId::kGlobalMeanPose,
-};
+
 /// Most random features of the global model.
 inline constexpr std::uint32_t kMaxGlobalFeatures = 8192;
 /// Most regulariser candidates GMOD records.
@@ -362,6 +346,153 @@ struct GlobalModelJointRecord {
 };
 static_assert(std::is_trivially_copyable_v<GlobalModelJointRecord>);
 static_assert(sizeof(GlobalModelJointRecord) == 20);
+
+// ---- the section kinds ---------------------------------------------------------------------
+
+/// Which blobs hold a section kind.
+enum class SectionPresence : std::uint8_t {
+  kAlways = 0,       ///< every blob
+  kOptional = 1,     ///< when the database has it (CALI; CALX, which needs CALI)
+  kGlobalModel = 2,  ///< the global pose model: a blob holds all of these or none
+};
+
+/// What a section's element count follows from (DatabaseInfo's counts, GMOD's, or the table).
+enum class SectionCount : std::uint8_t {
+  kOne = 0,
+  kTwo = 1,
+  kJoints = 2,              ///< J
+  kPoses = 3,               ///< N
+  kPcaPlusOne = 4,          ///< d + 1
+  kTreeNodes = 5,           ///< DatabaseInfo::node_count
+  kClips = 6,               ///< C
+  kGlobalFeatures = 7,      ///< R (GlobalModelRecord::feature_count)
+  kGlobalFeaturesPlusOne = 8,  ///< R + 1
+  kGlobalOutputJoints = 9,  ///< GlobalModelRecord::output_joint_count
+  kListed = 10,             ///< as the section table lists it, 1..kMaxExtraCalibrationPoses (CALX)
+};
+
+/// What a section's element size follows from.
+enum class SectionElement : std::uint8_t {
+  kRecord = 0,             ///< SectionKind::record_size bytes
+  kFeatureRow = 1,         ///< feature_stride floats
+  kReducedRow = 2,         ///< reduced_stride floats
+  kPoseRecord = 3,         ///< pose_record_size(A)
+  kCalibrationRecord = 4,  ///< calibration_record_size(J)
+  kOutputRow = 5,          ///< GlobalModelRecord::output_dimension floats
+};
+
+/// One section kind of this format version: the one description the builder writes from and the
+/// verifier checks against.
+struct SectionKind {
+  SectionId id;
+  std::uint16_t minor;       ///< the format minor that introduced it
+  SectionPresence presence;
+  /// The builder sets kSectionFlagRequired: a reader that does not know the kind must reject
+  /// the blob. Off only for the global model, an extra method an older reader may skip.
+  bool required_flag;
+  /// A bulk array (one row per pose): its checksum and values are checked at the full level only.
+  bool bulk;
+  SectionCount count;
+  SectionElement element;
+  std::uint32_t record_size;  ///< bytes per element for SectionElement::kRecord, else 0
+};
+
+/// Every section kind of this format version, in the order the builder writes them.
+inline constexpr std::array<SectionKind, 20> kSectionKinds = {{
+    // id                            minor                        presence                       flag   bulk   count                                  element                              record size
+    {SectionId::kInfo,                0,                          SectionPresence::kAlways,      true,  false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(DatabaseInfo)},
+    {SectionId::kSkeleton,            0,                          SectionPresence::kAlways,      true,  false, SectionCount::kJoints,                 SectionElement::kRecord,             sizeof(JointRecord)},
+    {SectionId::kSensorSet,           0,                          SectionPresence::kAlways,      true,  false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(SensorSetRecord)},
+    {SectionId::kNormalisation,       0,                          SectionPresence::kAlways,      true,  false, SectionCount::kTwo,                    SectionElement::kFeatureRow,         0},
+    {SectionId::kProjection,          0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPcaPlusOne,             SectionElement::kFeatureRow,         0},
+    {SectionId::kTreeNodes,           0,                          SectionPresence::kAlways,      true,  false, SectionCount::kTreeNodes,              SectionElement::kRecord,             sizeof(TreeNodeRecord)},
+    {SectionId::kPermutation,         0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPoses,                  SectionElement::kRecord,             sizeof(std::uint32_t)},
+    {SectionId::kInversePermutation,  0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPoses,                  SectionElement::kRecord,             sizeof(std::uint32_t)},
+    {SectionId::kAnimatedJoints,      0,                          SectionPresence::kAlways,      true,  false, SectionCount::kJoints,                 SectionElement::kRecord,             sizeof(AnimatedJointRecord)},
+    {SectionId::kClips,               0,                          SectionPresence::kAlways,      true,  false, SectionCount::kClips,                  SectionElement::kRecord,             sizeof(ClipRecord)},
+    {SectionId::kCalibrationPose,     0,                          SectionPresence::kOptional,    true,  false, SectionCount::kOne,                    SectionElement::kCalibrationRecord,  0},
+    {SectionId::kCalibrationPoses,    kMinorWithCalibrationPoses, SectionPresence::kOptional,    true,  false, SectionCount::kListed,                 SectionElement::kCalibrationRecord,  0},
+    {SectionId::kGlobalModel,         kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(GlobalModelRecord)},
+    {SectionId::kGlobalProjection,    kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeatures,         SectionElement::kFeatureRow,         0},
+    {SectionId::kGlobalPhases,        kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeatures,         SectionElement::kRecord,             sizeof(float)},
+    {SectionId::kGlobalCoefficients,  kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeaturesPlusOne,  SectionElement::kOutputRow,          0},
+    {SectionId::kGlobalMeanPose,      kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalOutputJoints,     SectionElement::kRecord,             sizeof(GlobalModelJointRecord)},
+    {SectionId::kReducedPoints,       0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kReducedRow,         0},
+    {SectionId::kFeatures,            0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kFeatureRow,         0},
+    {SectionId::kPoses,               0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kPoseRecord,         0},
+}};
+
+/// Number of section kinds this reader knows.
+inline constexpr int kKnownSectionCount = static_cast<int>(kSectionKinds.size());
+
+/// Every section kind of this format version (kSectionKinds' ids), in the order the builder
+/// writes them.
+inline constexpr std::array<SectionId, kKnownSectionCount> kKnownSections = [] {
+  std::array<SectionId, kKnownSectionCount> ids{};
+  for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = kSectionKinds[i].id;
+  return ids;
+}();
+
+/// The sections of the global pose model (SectionPresence::kGlobalModel): a blob holds all of
+/// them or none.
+inline constexpr std::array<SectionId, 5> kGlobalModelSections = [] {
+  std::array<SectionId, 5> ids{};
+  std::size_t n = 0;
+  for (const SectionKind& k : kSectionKinds) {
+    if (k.presence == SectionPresence::kGlobalModel) ids[n++] = k.id;
+  }
+  return ids;
+}();
+
+/// The description of a known section kind; nullptr for an unknown id.
+constexpr const SectionKind* section_kind(std::uint32_t id) {
+  for (const SectionKind& k : kSectionKinds) {
+    if (static_cast<std::uint32_t>(k.id) == id) return &k;
+  }
+  return nullptr;
+}
+
+/// The numbers the sections' shapes follow from: DatabaseInfo's and (with the global model)
+/// GlobalModelRecord's, and CALX's listed count.
+struct SectionCounts {
+  std::uint64_t joint_count = 0, pose_count = 0, animated_joint_count = 0, clip_count = 0;
+  std::uint64_t feature_stride = 0, pca_dimension = 0, reduced_stride = 0, node_count = 0;
+  std::uint64_t global_feature_count = 0, global_output_joint_count = 0, global_output_dimension = 0;
+  std::uint64_t listed_count = 0;  ///< SectionCount::kListed
+};
+
+/// Element count and element size of one section.
+struct SectionShape {
+  std::uint64_t element_count = 0;
+  std::uint64_t element_size = 0;
+};
+
+/// The shape a section of this kind has for these counts.
+constexpr SectionShape section_shape(const SectionKind& kind, const SectionCounts& c) {
+  SectionShape s;
+  switch (kind.count) {
+    case SectionCount::kOne: s.element_count = 1; break;
+    case SectionCount::kTwo: s.element_count = 2; break;
+    case SectionCount::kJoints: s.element_count = c.joint_count; break;
+    case SectionCount::kPoses: s.element_count = c.pose_count; break;
+    case SectionCount::kPcaPlusOne: s.element_count = c.pca_dimension + 1; break;
+    case SectionCount::kTreeNodes: s.element_count = c.node_count; break;
+    case SectionCount::kClips: s.element_count = c.clip_count; break;
+    case SectionCount::kGlobalFeatures: s.element_count = c.global_feature_count; break;
+    case SectionCount::kGlobalFeaturesPlusOne: s.element_count = c.global_feature_count + 1; break;
+    case SectionCount::kGlobalOutputJoints: s.element_count = c.global_output_joint_count; break;
+    case SectionCount::kListed: s.element_count = c.listed_count; break;
+  }
+  switch (kind.element) {
+    case SectionElement::kRecord: s.element_size = kind.record_size; break;
+    case SectionElement::kFeatureRow: s.element_size = c.feature_stride * sizeof(float); break;
+    case SectionElement::kReducedRow: s.element_size = c.reduced_stride * sizeof(float); break;
+    case SectionElement::kPoseRecord: s.element_size = pose_record_size(static_cast<std::uint32_t>(c.animated_joint_count)); break;
+    case SectionElement::kCalibrationRecord: s.element_size = calibration_record_size(static_cast<std::uint32_t>(c.joint_count)); break;
+    case SectionElement::kOutputRow: s.element_size = c.global_output_dimension * sizeof(float); break;
+  }
+  return s;
+}
 
 // ---- hashing ---------------------------------------------------------------------------------
 
