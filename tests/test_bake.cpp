@@ -127,7 +127,7 @@ TEST_CASE("a small cmu-daz database: trimming, mirroring, calibration pose, feat
     const int k = 1 + trial % kMaxNeighbours;
     std::array<Neighbour, kMaxNeighbours> tree{}, brute{};
     KnnSearchJob search{&view, query, k, 0.0f, 0, tree};
-    BruteForceKnnJob reference{&view, query, k, brute};
+    BruteForceKnnJob reference{&view, query, k, brute, nullptr, {}};
     REQUIRE(search.run() == Result::ok);
     REQUIRE(reference.run() == Result::ok);
     for (int i = 0; i < k; ++i) {

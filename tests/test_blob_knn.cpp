@@ -14,6 +14,7 @@
 #include "blob_test_support.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
+#include "sparsecap/core/sensor_features.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/synthetic_database.h"
 
@@ -353,4 +354,203 @@ TEST_CASE("BlobView gives back what the builder was given") {
   CHECK(v.standardise(std::span<const float>(raw).first(59), standard) == Result::invalid_argument);
   CHECK(v.find_section(blob::SectionId::kFeatures) != nullptr);
   CHECK(v.unknown_section_count() == 0);
+}
+
+namespace {
+
+/// The reconstructor's former inline masked scan (before the mask moved into BruteForceKnnJob),
+/// kept as the reference: tree positions in order, insertion after equal distances, so ties
+/// keep the scan's order.
+std::vector<Neighbour> inline_masked_scan(const BlobView& v, std::span<const float> q, int k,
+                                          std::span<const std::uint16_t> dims) {
+  std::vector<Neighbour> out(static_cast<std::size_t>(k));
+  int count = 0;
+  for (std::uint32_t pos = 0; pos < v.pose_count(); ++pos) {
+    const float* row = v.feature_row(pos);
+    float dist = 0.0f;
+    for (const std::uint16_t d : dims) {
+      const float diff = row[d] - q[d];
+      dist += diff * diff;
+    }
+    if (count == k && dist >= out[static_cast<std::size_t>(k - 1)].distance_sq) continue;
+    int at = count < k ? count++ : k - 1;
+    while (at > 0 && out[static_cast<std::size_t>(at - 1)].distance_sq > dist) {
+      out[static_cast<std::size_t>(at)] = out[static_cast<std::size_t>(at - 1)];
+      --at;
+    }
+    out[static_cast<std::size_t>(at)] = {v.permutation()[pos], dist};
+  }
+  return out;
+}
+
+std::vector<Neighbour> masked(const BlobView& v, std::span<const float> q, int k, std::span<const std::uint16_t> dims,
+                              int* out_count = nullptr) {
+  std::vector<Neighbour> out(static_cast<std::size_t>(k));
+  BruteForceKnnJob job{&v, q, k, out, out_count, dims};
+  REQUIRE(job.validate());
+  REQUIRE(job.run() == Result::ok);
+  return out;
+}
+
+/// The dimensions of every sensor but `lost` (the reconstructor's mask when one sensor is lost):
+/// the features are term after term, each with every sensor's components.
+std::vector<std::uint16_t> dims_without_sensor(const SensorSet& set, int lost) {
+  std::vector<std::uint16_t> dims;
+  int d = 0;
+  for (int t = 0; t < kFeatureTermCount; ++t) {
+    const auto term = static_cast<FeatureTerm>(t);
+    if (!(set.weights[term] > 0.0f)) continue;
+    for (int sensor = 0; sensor < set.count; ++sensor) {
+      for (int c = 0; c < feature_term_width(term); ++c, ++d) {
+        if (sensor != lost) dims.push_back(static_cast<std::uint16_t>(d));
+      }
+    }
+  }
+  REQUIRE(d == set.feature_dimension());
+  return dims;
+}
+
+void require_sorted(const std::vector<Neighbour>& got) {
+  for (std::size_t j = 1; j < got.size(); ++j) {
+    const Neighbour& a = got[j - 1];
+    const Neighbour& b = got[j];
+    REQUIRE((a.distance_sq < b.distance_sq || (a.distance_sq == b.distance_sq && a.pose < b.pose)));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("masked brute force: the inline scan's neighbours, (distance, pose) order, masked numbers never read") {
+  tools::SyntheticDatabaseOptions o = structured_options();
+  o.pose_count = 4000;
+  o.clip_length = 800;
+  const Fixture f(o, 20, 20);
+  const int sensors = f.contents.sensor_set.count;
+  std::size_t compared = 0;
+  for (int lost = 0; lost < sensors; ++lost) {
+    const std::vector<std::uint16_t> dims = dims_without_sensor(f.contents.sensor_set, lost);
+    REQUIRE(dims.size() < static_cast<std::size_t>(f.dim));
+    for (std::size_t i = 0; i < f.query_count(); ++i) {
+      for (const int k : {1, 8, kMaxNeighbours}) {
+        const std::vector<Neighbour> reference = inline_masked_scan(f.view, f.query(i), k, dims);
+        int count = -1;
+        const std::vector<Neighbour> got = masked(f.view, f.query(i), k, dims, &count);
+        CHECK(count == k);
+        require_sorted(got);
+        // Same neighbours and bit-identical distances; only ties may be ordered differently
+        // (by pose here, by tree position there).
+        for (std::size_t j = 0; j < got.size(); ++j) {
+          REQUIRE(got[j].distance_sq == reference[j].distance_sq);
+          const bool tied = (j > 0 && got[j - 1].distance_sq == got[j].distance_sq) ||
+                            (j + 1 < got.size() && got[j + 1].distance_sq == got[j].distance_sq);
+          if (!tied) REQUIRE(got[j].pose == reference[j].pose);
+          ++compared;
+        }
+      }
+      // The query's numbers outside the mask are never read: NaN there changes nothing.
+      std::vector<float> poisoned(f.query(i).begin(), f.query(i).end());
+      std::size_t m = 0;
+      for (int d = 0; d < f.dim; ++d) {
+        if (m < dims.size() && dims[m] == d) {
+          ++m;
+        } else {
+          poisoned[static_cast<std::size_t>(d)] = std::numeric_limits<float>::quiet_NaN();
+        }
+      }
+      const std::vector<Neighbour> clean = masked(f.view, f.query(i), 8, dims);
+      const std::vector<Neighbour> dirty = masked(f.view, poisoned, 8, dims);
+      for (std::size_t j = 0; j < clean.size(); ++j) {
+        CHECK(dirty[j].pose == clean[j].pose);
+        CHECK(dirty[j].distance_sq == clean[j].distance_sq);
+      }
+    }
+  }
+  MESSAGE(compared << " masked neighbours compared with the inline scan");
+}
+
+TEST_CASE("masked brute force: masked-out database numbers never matter, and ties go to the lower pose") {
+  tools::SyntheticDatabaseOptions o = structured_options();
+  o.pose_count = 3000;
+  o.clip_length = 600;
+  tools::BlobContents contents = tools::make_synthetic_database(o);
+  const int dim = contents.feature_dimension();
+  const int sensors = contents.sensor_set.count;
+  const std::vector<std::uint16_t> dims = dims_without_sensor(contents.sensor_set, sensors - 1);
+  const auto row = [&](std::size_t pose) { return contents.features.data() + pose * static_cast<std::size_t>(dim); };
+  // Ties: poses 2100, 1500 and 900 copy pose 300's live dimensions (their lost-sensor numbers
+  // stay their own, so only the mask makes them tie).
+  for (const std::size_t copy : {2100u, 1500u, 900u}) {
+    for (const std::uint16_t d : dims) row(copy)[d] = row(300)[d];
+  }
+  const tools::BlobBytes bytes = tools::build_blob(contents);
+  BlobView view;
+  REQUIRE(verify_blob({bytes.data(), bytes.size()}, BlobVerifyLevel::kFull, &view) == Result::ok);
+  // The same database with the lost sensor's numbers scrambled: another tree, same answers.
+  tools::BlobContents scrambled = contents;
+  for (std::size_t p = 0; p < scrambled.pose_count(); ++p) {
+    std::size_t m = 0;
+    for (int d = 0; d < dim; ++d) {
+      if (m < dims.size() && dims[m] == d) {
+        ++m;
+        continue;
+      }
+      scrambled.features[p * static_cast<std::size_t>(dim) + static_cast<std::size_t>(d)] =
+          static_cast<float>((p * 31 + static_cast<std::size_t>(d) * 17) % 13) - 6.0f;
+    }
+  }
+  const tools::BlobBytes scrambled_bytes = tools::build_blob(scrambled);
+  BlobView scrambled_view;
+  REQUIRE(verify_blob({scrambled_bytes.data(), scrambled_bytes.size()}, BlobVerifyLevel::kFull, &scrambled_view) ==
+          Result::ok);
+
+  const std::span<const float> query{row(300), static_cast<std::size_t>(dim)};
+  const std::vector<Neighbour> got = masked(view, query, 8, dims);
+  require_sorted(got);
+  // Four exact ties at distance 0, in pose order, whatever the tree order was.
+  REQUIRE(got[0].distance_sq == 0.0f);
+  CHECK(got[0].pose == 300);
+  CHECK(got[1].pose == 900);
+  CHECK(got[2].pose == 1500);
+  CHECK(got[3].pose == 2100);
+  CHECK(got[3].distance_sq == 0.0f);
+  CHECK(got[4].distance_sq > 0.0f);
+  // k below the tie count keeps the lowest poses.
+  const std::vector<Neighbour> two = masked(view, query, 2, dims);
+  CHECK(two[0].pose == 300);
+  CHECK(two[1].pose == 900);
+  // Unmasked, the ties are gone: the lost sensor's numbers tell the copies apart.
+  const std::vector<Neighbour> full = brute(view, query, 4);
+  CHECK(full[0].pose == 300);
+  CHECK(full[1].distance_sq > 0.0f);
+
+  const std::vector<Neighbour> other = masked(scrambled_view, query, kMaxNeighbours, dims);
+  const std::vector<Neighbour> same = masked(view, query, kMaxNeighbours, dims);
+  for (std::size_t j = 0; j < same.size(); ++j) {
+    CHECK(other[j].pose == same[j].pose);
+    CHECK(other[j].distance_sq == same[j].distance_sq);
+  }
+}
+
+TEST_CASE("masked brute force validates its mask") {
+  tools::SyntheticDatabaseOptions o = structured_options();
+  o.pose_count = 500;
+  o.clip_length = 500;
+  const Fixture f(o, 1, 0);
+  std::vector<Neighbour> out(4);
+  const auto valid = [&](std::vector<std::uint16_t> dims) {
+    BruteForceKnnJob job{&f.view, f.query(0), 4, out, nullptr, dims};
+    return job.validate() && job.run() == Result::ok;
+  };
+  CHECK(valid({0, 1, 5}));
+  CHECK(valid({static_cast<std::uint16_t>(f.dim - 1)}));
+  CHECK_FALSE(valid({1, 0}));                                   // not increasing
+  CHECK_FALSE(valid({2, 2}));                                   // repeated
+  CHECK_FALSE(valid({0, static_cast<std::uint16_t>(f.dim)}));   // past the feature dimension
+  // One masked dimension: the distance is that dimension's squared difference alone.
+  const std::vector<std::uint16_t> one = {3};
+  const std::vector<Neighbour> got = masked(f.view, f.query(0), 1, one);
+  const float* row = f.view.feature_row(f.view.inverse_permutation()[got[0].pose]);
+  const float diff = row[3] - f.query(0)[3];
+  CHECK(got[0].distance_sq == diff * diff);
+  CHECK(masked_feature_distance_sq(row, f.query(0).data(), one) == diff * diff);
 }

@@ -6,8 +6,8 @@
 //      is bridged by constant-velocity prediction for up to bridge_s seconds, then dropped
 //   2. features: SensorFeatureJob on the live sensors, history sampled at t - dt, t - 2 dt
 //      (dt = 1 / database rate, so derivatives match the database's)
-//   3. kNN: the blob's kd-tree when every sensor of the blob is live, a masked exact scan over
-//      the live sensors' feature dimensions otherwise
+//   3. kNN: the blob's kd-tree when every sensor of the blob is live, otherwise an exact scan
+//      over the live sensors' feature dimensions (BruteForceKnnJob with a mask)
 //   4. local model: the k neighbours plus the previous frame's (duplicates removed); inputs are
 //      position + quaternion of each live sensor's joint in the heading frame, outputs the
 //      local rotations of the animated joints (root excluded), sign-aligned to the nearest
