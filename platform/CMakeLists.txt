@@ -1,9 +1,11 @@
-# platform: operating-system services the board build needs (file mapping, clocks, text files).
+# platform: operating-system services the board build needs (file mapping, clocks, text files)
+# and the one BVH writer (clip export, replay take, live take).
 add_library(sparsecap_platform STATIC
   src/mapped_file.cpp
   src/database.cpp
   src/text_error.cpp
   src/text_file.cpp
+  src/bvh_writer.cpp
   src/calibration_report.cpp
 )
 add_library(sparsecap::platform ALIAS sparsecap_platform)

@@ -31,7 +31,7 @@ endfunction()
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
 sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
 sparsecap_add_test(test_sensor_filter SOURCES test_sensor_filter.cpp)
-sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh sparsecap::replay)
+sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh)
 sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparsecap_bvh NEEDS_SHARED)
 
 # Motion database blob (docs/blob-format.md).
@@ -175,6 +175,8 @@ sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocato
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
 sparsecap_add_test(test_bvh_recorder SOURCES test_bvh_recorder.cpp LIBS sparsecap::live)
+# The one BVH writer: whole file = streamed = the live recorder's take, bytes compared.
+sparsecap_add_test(test_bvh_writer SOURCES test_bvh_writer.cpp LIBS sparsecap::live sparsecap_bvh)
 # VMC as receivers apply it (EVMC4U: local rotations onto a +Z-facing T-pose humanoid).
 sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparsecap::live sparsecap_bvh NEEDS_SHARED)
 # Special and oversized input files, impossible samples, replay's step timing, and the recorder

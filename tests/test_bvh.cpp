@@ -22,7 +22,7 @@
 
 #include "bvh_test_helpers.h"
 #include "sparsecap/core/forward_kinematics.h"
-#include "sparsecap/replay/bvh_take.h"
+#include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/bvh_repair.h"
@@ -514,7 +514,7 @@ TEST_CASE("Pose -> clip -> text -> clip -> Pose keeps rotations for all six Eule
   }
 }
 
-TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/bvh's default export") {
+TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/bvh's default export, take fields") {
   // Not in depth-first order, End Sites on a leaf and on a joint with a child, offsets and
   // translations that are not whole centimetres, an odd frame time.
   Skeleton skeleton;
@@ -531,12 +531,21 @@ TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/
   BvhClip clip;
   REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, poses, clip) ==
           Result::ok);
+  // The same writer with the take's fixed-width Frames: and Frame Time: fields.
+  REQUIRE_FALSE(check_bvh_clip(clip).has_value());
   std::string expected;
-  REQUIRE_FALSE(write_bvh(clip, expected).has_value());
+  REQUIRE_FALSE(platform::write_bvh_header(clip.joints, clip.frame_count, clip.frame_time_s,
+                                           platform::kBvhTakeFieldWidths, expected)
+                    .has_value());
+  for (int f = 0; f < clip.frame_count; ++f) write_bvh_frame(clip.frame(f), expected);
+  std::string unpadded;
+  REQUIRE_FALSE(write_bvh(clip, unpadded).has_value());
+  CHECK(expected.substr(expected.find("\nMOTION\n")).size() > unpadded.substr(unpadded.find("\nMOTION\n")).size());
+  CHECK(expected.substr(0, expected.find("\nMOTION\n")) == unpadded.substr(0, unpadded.find("\nMOTION\n")));
 
   const std::filesystem::path path =
       std::filesystem::temp_directory_path() / ("sparsecap-test-take-" + std::to_string(::getpid()) + ".bvh");
-  const auto error = replay::write_bvh_take(path, skeleton, frame_time, poses);
+  const auto error = platform::write_bvh_take(path, skeleton, frame_time, poses);
   REQUIRE_MESSAGE(!error.has_value(), error_text(error, path.string()));
   std::ifstream in(path, std::ios::binary);
   const std::string written((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -552,13 +561,13 @@ TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/
           Result::ok);
   const auto clip_error = check_bvh_clip(clip);
   REQUIRE(clip_error.has_value());
-  const auto take_error = replay::write_bvh_take(path, skeleton, frame_time, broken);
+  const auto take_error = platform::write_bvh_take(path, skeleton, frame_time, broken);
   REQUIRE(take_error.has_value());
   CHECK(take_error->message == clip_error->message);
   broken = poses;
   broken[3].joint_count = 4;
-  CHECK(replay::write_bvh_take(path, skeleton, frame_time, broken).has_value());
-  CHECK(replay::write_bvh_take(path, skeleton, 0.0, poses).has_value());
+  CHECK(platform::write_bvh_take(path, skeleton, frame_time, broken).has_value());
+  CHECK(platform::write_bvh_take(path, skeleton, 0.0, poses).has_value());
   CHECK_FALSE(std::filesystem::exists(path));
 }
 

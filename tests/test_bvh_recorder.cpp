@@ -39,7 +39,9 @@ TEST_CASE("the take's Frame Time is the measured period, unrounded, gaps left ou
   live::BvhRecorder recorder;
   // Opened with the calibration's estimate (60.6 Hz), as the daemon does.
   REQUIRE(recorder.open(path, skeleton, 1.0 / 60.6, 0.5, live::BvhRecorder::SyncMode::in_frame_loop) == "");
-  CHECK(header_field(read_text(path), "Frame Time: ") == "0.016501650");
+  // The shortest decimal of the estimate, right-aligned in the take's fixed-width field.
+  CHECK(header_field(read_text(path), "Frame Time: ") == std::string(6, ' ') + "0.0165016501650165");
+  CHECK(std::stod(header_field(read_text(path), "Frame Time: ")) == 1.0 / 60.6);
   const Pose pose = Pose::rest(skeleton);
   // A link-limited stream: 11,520 bytes/s, 190 bytes a cycle, 60.63 Hz; 1/round(rate) = 1/61 s.
   const double period = 190.0 / 11520.0;
@@ -56,7 +58,7 @@ TEST_CASE("the take's Frame Time is the measured period, unrounded, gaps left ou
   std::filesystem::remove(path);
   CHECK(header_field(text, "Frames: ") == "       200");
   const double frame_time = std::stod(header_field(text, "Frame Time: "));
-  CHECK(header_field(text, "Frame Time: ").size() == 11);  // fixed width: rewritten in place
+  CHECK(header_field(text, "Frame Time: ").size() == 24);  // fixed width: rewritten in place
   MESSAGE("frame time " << frame_time << " s against the period " << period << " s (1/61 s: " << 1.0 / 61.0 << ")");
   CHECK(frame_time == doctest::Approx(period).epsilon(1e-7));
   CHECK(200 * frame_time == doctest::Approx(200 * period).epsilon(0.001));  // the take lasts as long as the stream

@@ -15,7 +15,7 @@
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
-#include "sparsecap/replay/bvh_take.h"
+#include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/replay/recording.h"
 #include "sparsecap/replay/session.h"
 
@@ -146,7 +146,7 @@ int replay(const ReplayArgs& a) {
   // The frame time is the median step: a pause in the recording (a gap) does not change it.
   const replay::StepTiming timing = replay::step_timing(read.recording);
   const double frame_time = timing.median_step_s > 0.0 ? timing.median_step_s : 1.0 / 60.0;
-  if (const auto e = replay::write_bvh_take(a.out, room_skeleton, frame_time, poses)) {
+  if (const auto e = platform::write_bvh_take(a.out, room_skeleton, frame_time, poses)) {
     std::fprintf(stderr, "sparsecap replay: %s\n", e->format(a.out).c_str());
     return 1;
   }

@@ -31,22 +31,6 @@ std::array<int, 3> slot_of_axis(EulerOrder order) {
   return slots;
 }
 
-/// The skeleton's joints in depth-first order, children in index order.
-std::vector<JointIndex> depth_first_order(const Skeleton& skeleton) {
-  std::vector<JointIndex> order;
-  std::vector<JointIndex> stack;
-  if (skeleton.joint_count() > 0) stack.push_back(0);
-  while (!stack.empty()) {
-    const JointIndex j = stack.back();
-    stack.pop_back();
-    order.push_back(j);
-    for (int c = skeleton.joint_count() - 1; c > j; --c) {
-      if (skeleton.parent(static_cast<JointIndex>(c)) == j) stack.push_back(static_cast<JointIndex>(c));
-    }
-  }
-  return order;
-}
-
 }  // namespace
 
 float guess_metres_per_unit(std::string_view path) {
@@ -173,7 +157,7 @@ Result bvh_from_poses(const Skeleton& skeleton, std::span<const BvhChannelList> 
     if (pose.joint_count != skeleton.joint_count()) return Result::invalid_argument;
   }
 
-  const std::vector<JointIndex> order = depth_first_order(skeleton);
+  const std::vector<JointIndex> order = platform::bvh_joint_order(skeleton);
   std::vector<int> clip_index(joint_count, -1);
   for (std::size_t i = 0; i < order.size(); ++i) clip_index[static_cast<std::size_t>(order[i])] = static_cast<int>(i);
 
@@ -190,7 +174,7 @@ Result bvh_from_poses(const Skeleton& skeleton, std::span<const BvhChannelList> 
     joint.parent = parent == kNoJoint ? -1 : clip_index[static_cast<std::size_t>(parent)];
     joint.offset = skeleton.rest_offset(s) * units_per_metre;
     joint.channels = channels_per_joint[static_cast<std::size_t>(s)];
-    joint.has_end_site = skeleton.has_end_site(s);
+    joint.has_end_site = skeleton.has_end_site(s);  // the End Site rule (platform/bvh_writer.h)
     joint.end_site_offset = joint.has_end_site ? Vec3(skeleton.end_site_offset(s) * units_per_metre) : Vec3::Zero();
   }
 

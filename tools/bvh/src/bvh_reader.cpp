@@ -18,7 +18,6 @@ using detail::quote;
 
 namespace {
 
-constexpr const char* kChannelNames[] = {"Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"};
 constexpr const char* kChannelNameList = "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation";
 
 /// A whitespace-separated word and the line it starts on; empty text at end of file.
@@ -505,11 +504,9 @@ class BvhParser {
 
 }  // namespace
 
-const char* bvh_channel_name(BvhChannel channel) { return kChannelNames[static_cast<int>(channel)]; }
-
 std::optional<BvhChannel> parse_bvh_channel(std::string_view name) {
   for (int c = 0; c < 6; ++c) {
-    if (iequals(name, kChannelNames[c])) return static_cast<BvhChannel>(c);
+    if (iequals(name, bvh_channel_name(static_cast<BvhChannel>(c)))) return static_cast<BvhChannel>(c);
   }
   return std::nullopt;
 }

@@ -1,12 +1,15 @@
 // A BVH take written while it is captured, built to survive a crash or a power cut
 // (docs/run.md, "Recording guarantee"):
+//   - the bytes are platform/bvh_writer.h's take (BvhTakeStream, the one BVH writer): after
+//     close() they equal `sparsecap replay`'s take of the same frames and frame time;
 //   - the header (skeleton, root 6 channels Xposition Yposition Zposition Zrotation Xrotation
 //     Yrotation, joints Zrotation Xrotation Yrotation, End Sites) is written and synced at open;
 //   - every frame is one line formatted into a buffer sized at open and handed to the kernel by
 //     one pwrite() at the end of the last whole line: once write_frame() returns, the line
 //     survives the process being killed (kill -9, a crash);
 //   - at most every sync_interval_s the `Frames:` field (fixed width, right-aligned) is rewritten
-//     in place with the count so far, and the `Frame Time:` field (fixed width, %.9f) with the
+//     in place with the count so far, and the `Frame Time:` field (fixed width, 24 characters,
+//     right-aligned shortest decimal) with the
 //     period the lines measure (the mean time between consecutive lines, gaps longer than
 //     kMaxFrameGapS left out: lines x frame time is the stream's duration without its link
 //     losses), and the file is fdatasync'ed: a power cut loses at most the
@@ -22,7 +25,8 @@
 //     last whole line, the frame is not counted, writing_failed() says so at once, and the
 //     next frame tries again at the same place: when space returns the take goes on in the
 //     same file, every line whole (the frames in between are missing, not torn).
-// Positions are written in centimetres (the cmu-daz unit). write_frame() never allocates.
+// Positions are written in centimetres (the cmu-daz unit); a value that is not finite is written
+// as 0 (the line stays readable). write_frame() never allocates.
 #pragma once
 
 #include <atomic>
@@ -36,6 +40,7 @@
 #include "sparsecap/core/pose.h"
 #include "sparsecap/core/result.h"
 #include "sparsecap/core/skeleton.h"
+#include "sparsecap/platform/bvh_writer.h"
 
 namespace sparsecap::live {
 
@@ -45,7 +50,7 @@ class BvhRecorder {
   enum class SyncMode { background, in_frame_loop };
 
   /// Digits of the Frames: field: room for 10^10 - 1 frames (over a year at 240 Hz).
-  static constexpr int kFramesFieldWidth = 10;
+  static constexpr int kFramesFieldWidth = platform::kBvhTakeFieldWidths.frames;
   /// Longest time between two lines that counts towards the frame time; a longer one is a gap
   /// (link loss, box reboot), which a BVH take cannot hold.
   static constexpr double kMaxFrameGapS = 0.25;
@@ -77,7 +82,7 @@ class BvhRecorder {
   /// Stops the sync thread, sync() and close; harmless when not open.
   void close();
 
-  bool is_open() const { return fd_ >= 0; }
+  bool is_open() const { return take_.is_open(); }
   std::uint64_t frames_written() const { return frames_.load(); }
   std::uint64_t write_errors() const { return write_errors_.load(); }
   std::uint64_t syncs() const { return syncs_.load(); }
@@ -92,12 +97,7 @@ class BvhRecorder {
   std::uint64_t frames_lost() const { return frames_lost_.load(); }
 
  private:
-  const Skeleton* skeleton_ = nullptr;
-  std::vector<JointIndex> order_;  ///< joints in file (depth-first) order
-  std::vector<char> line_;         ///< one frame line
-  int fd_ = -1;
-  std::uint64_t frames_field_offset_ = 0;
-  std::uint64_t frame_time_field_offset_ = 0;
+  platform::BvhTakeStream take_;  ///< the file (the one BVH writer, streaming mode)
   double initial_frame_time_s_ = 0.0;
   mutable std::mutex timing_mutex_;  ///< the three below, written by write_frame, read by sync
   double last_frame_s_ = -1.0;       ///< time of the last line, < 0 before the first
@@ -107,7 +107,6 @@ class BvhRecorder {
   double last_sync_s_ = -1.0;
   SyncMode mode_ = SyncMode::background;
   std::atomic<std::uint64_t> frames_{0}, write_errors_{0}, syncs_{0}, frames_lost_{0};
-  std::uint64_t end_ = 0;  ///< file size up to the last whole line (where the next line goes)
   std::atomic<bool> failing_{false};
   std::atomic<int> last_errno_{0};
   std::uint64_t synced_frames_ = ~0ull;

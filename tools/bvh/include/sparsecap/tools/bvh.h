@@ -18,43 +18,24 @@
 #include <vector>
 
 #include "sparsecap/core/math.h"
+#include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/tools/text_error.h"
 
 namespace sparsecap::tools {
 
-/// One BVH channel: a translation or a rotation about one axis.
-enum class BvhChannel : std::uint8_t { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };
+/// The file-level types and the writer are the board's (platform/bvh_writer.h, the one BVH
+/// writer); tools/bvh adds the clip, the reader and the conversions.
+using platform::BvhChannel;
+using platform::BvhJoint;
+using platform::channel_axis;
+using platform::is_rotation;
+using platform::kMaxBvhChannelsPerJoint;
+using platform::kMaxBvhFrameCount;
+using platform::bvh_channel_name;
+using platform::write_bvh_frame;
 
-/// Most channels one joint may have (three positions and three rotations).
-inline constexpr int kMaxBvhChannelsPerJoint = 6;
-/// Largest Frames: count the reader accepts.
-inline constexpr std::int64_t kMaxBvhFrameCount = 10'000'000;
-
-/// True for the three rotation channels.
-constexpr bool is_rotation(BvhChannel channel) { return channel >= BvhChannel::kXrotation; }
-/// Axis of a channel: 0 = X, 1 = Y, 2 = Z.
-constexpr int channel_axis(BvhChannel channel) { return static_cast<int>(channel) % 3; }
-/// The channel's BVH name, such as "Zrotation"; never null.
-const char* bvh_channel_name(BvhChannel channel);
 /// The channel named name (ASCII case-insensitive, "zROTATION" works); nullopt for anything else.
 std::optional<BvhChannel> parse_bvh_channel(std::string_view name);
-
-/// One ROOT or JOINT of a clip, in file terms.
-struct BvhJoint {
-  /// One word, unique in the clip, at most kMaxJointNameLength bytes.
-  std::string name;
-  /// Index of the parent in BvhClip::joints; -1 for the root.
-  int parent = -1;
-  /// OFFSET: the joint origin in the parent's frame, file units.
-  Vec3 offset = Vec3::Zero();
-  /// CHANNELS in file order (0 to 6, no channel twice); their values are consecutive columns
-  /// of the motion, joints in clip order.
-  std::vector<BvhChannel> channels;
-  /// True when the joint has an End Site block (a leaf point, not a joint).
-  bool has_end_site = false;
-  /// End Site OFFSET in this joint's frame, file units; meaningful when has_end_site.
-  Vec3 end_site_offset = Vec3::Zero();
-};
 
 /// A whole clip in file terms.
 struct BvhClip {
@@ -127,30 +108,27 @@ BvhReadResult read_bvh(std::string_view text, const BvhReadOptions& options = {}
 /// is larger than platform::kMaxTextFileBytes (platform::read_text_file).
 BvhReadResult read_bvh_file(const std::filesystem::path& path, const BvhReadOptions& options = {});
 
-/// Checks that the hierarchy can be written and read back: 1 to kMaxJoints joints in
-/// depth-first order, names unique, 1 to kMaxJointNameLength bytes, free of spaces and control
-/// characters and not a lone brace, at most 6 distinct channels per joint, finite offsets.
-/// nullopt when fine.
+/// platform::check_bvh_hierarchy of the clip's joints: 1 to kMaxJoints joints in depth-first
+/// order, names unique, 1 to kMaxJointNameLength bytes, free of spaces and control characters
+/// and not a lone brace, at most 6 distinct channels per joint, finite offsets. nullopt when
+/// fine.
 std::optional<TextError> check_bvh_hierarchy(const BvhClip& clip);
 
 /// check_bvh_hierarchy, plus: frame_count in [0, kMaxBvhFrameCount], a positive finite
 /// frame time, motion sized frame_count * channel_count() and every value finite.
 std::optional<TextError> check_bvh_clip(const BvhClip& clip);
 
-/// Appends HIERARCHY ... MOTION, Frames: and Frame Time: lines (LF endings, tab indentation).
-/// The frame count is right-aligned in frames_field_width characters (0: no padding), so a
-/// recorder can rewrite it in place; out_frames_field_offset, when given, receives the offset
-/// in out of that field (padding and digits, just after "Frames: "). Fails, leaving out
-/// unchanged, when check_bvh_hierarchy fails or the frame time is not positive and finite.
+/// platform::write_bvh_header of the clip's joints, frame count and frame time (LF endings, tab
+/// indentation). The frame count is right-aligned in frames_field_width characters (0: no
+/// padding), the frame time unpadded; out_frames_field_offset, when given, receives the offset
+/// in out of the count field (padding and digits, just after "Frames: "). Fails, leaving out
+/// unchanged, when check_bvh_hierarchy fails, the frame count is outside [0,
+/// kMaxBvhFrameCount] or the frame time is not positive and finite.
 std::optional<TextError> write_bvh_header(const BvhClip& clip, std::string& out, int frames_field_width = 0,
                                           std::size_t* out_frames_field_offset = nullptr);
 
-/// Appends one frame line: the values separated by spaces, each the shortest decimal (no
-/// exponent) that reads back as the same float, then LF. Values should be finite: a non-finite
-/// value is written as C++ prints it and the reader rejects it.
-void write_bvh_frame(std::span<const float> values, std::string& out);
-
-/// Appends the whole clip (header with an unpadded Frames: field, then every frame); fails,
+/// Appends the whole clip (header with unpadded fields, then every frame line,
+/// platform::write_bvh_frame); fails,
 /// leaving out unchanged, when check_bvh_clip fails.
 std::optional<TextError> write_bvh(const BvhClip& clip, std::string& out);
 

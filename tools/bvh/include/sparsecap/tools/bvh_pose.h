@@ -68,7 +68,8 @@ std::vector<BvhChannelList> default_bvh_channel_layout(const Skeleton& skeleton)
 /// joint has them. What a joint's channels cannot express (a translation away from the rest
 /// offset without position channels, a rotation about an unlisted axis) is lost. The clip's
 /// joints are the skeleton's in depth-first order (children in index order), which is the
-/// skeleton's own order whenever it came from a BVH file. Fails with invalid_argument for a
+/// skeleton's own order whenever it came from a BVH file; End Sites exactly where the skeleton
+/// has them (platform/bvh_writer.h). Fails with invalid_argument for a
 /// layout of the wrong size or with a channel twice or more than six on a joint, a pose whose
 /// joint count differs, metres_per_unit or frame_time_s not positive and finite, or more than
 /// kMaxBvhFrameCount poses.
