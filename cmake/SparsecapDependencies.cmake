@@ -12,6 +12,16 @@ endfunction()
 sparsecap_require_package(Eigen3 libeigen3-dev CONFIG)
 sparsecap_require_package(nanoflann libnanoflann-dev CONFIG)
 
+# xxHash (the blob checksums, core/src/blob_hash.cpp) is used header-only (XXH_INLINE_ALL): no
+# library to link, so a cross build takes the host's header like Eigen's.
+find_path(SPARSECAP_XXHASH_INCLUDE_DIR xxhash.h)
+if(NOT SPARSECAP_XXHASH_INCLUDE_DIR)
+  message(FATAL_ERROR "sparsecap needs xxhash.h: install the Debian package 'libxxhash-dev' "
+                      "(apt-get install libxxhash-dev) and configure again.")
+endif()
+add_library(sparsecap_xxhash INTERFACE)
+target_include_directories(sparsecap_xxhash SYSTEM INTERFACE ${SPARSECAP_XXHASH_INCLUDE_DIR})
+
 # A library without a CMake config, found by header and library (multiarch aware), as the
 # INTERFACE target `target`; a configure error naming the packages when either is missing.
 function(sparsecap_find_by_header target header library_names packages)
@@ -51,3 +61,8 @@ else()
                            "the Debian package 'liblo-dev' (for a cross build: liblo-dev on the host and liblo7:<arch>)")
 endif()
 sparsecap_require_package(tomlplusplus libtomlplusplus-dev CONFIG)
+
+# nlohmann/json (header-only) writes the tools' JSON outputs (eval --json, the benches).
+if(SPARSECAP_BUILD_TOOLS)
+  sparsecap_require_package(nlohmann_json nlohmann-json3-dev CONFIG)
+endif()

@@ -1,4 +1,4 @@
-# core: the runtime library. Depends on Eigen only; no heap allocation after initialisation,
+# core: the runtime library. Depends on Eigen and xxHash (header-only) only; no heap allocation after initialisation,
 # no exceptions. Never depends on tools/.
 add_library(sparsecap_core STATIC
   src/result.cpp
@@ -24,7 +24,7 @@ add_library(sparsecap_core STATIC
 )
 add_library(sparsecap::core ALIAS sparsecap_core)
 target_include_directories(sparsecap_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sparsecap_core PUBLIC Eigen3::Eigen PRIVATE sparsecap_warnings)
+target_link_libraries(sparsecap_core PUBLIC Eigen3::Eigen PRIVATE sparsecap_xxhash sparsecap_warnings)
 target_compile_options(sparsecap_core PRIVATE -fno-exceptions)
 # The kNN query computes the same numbers on every target (no fused multiply-adds).
 set_source_files_properties(src/knn.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

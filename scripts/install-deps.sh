@@ -16,7 +16,7 @@ apt-get -o DPkg::Lock::Timeout=600 update -qq
 
 host_packages=(
   cmake ninja-build g++ clang libclang-rt-14-dev pkg-config
-  libeigen3-dev libnanoflann-dev doctest-dev libcli11-dev libserialport-dev
+  libeigen3-dev libnanoflann-dev libxxhash-dev nlohmann-json3-dev doctest-dev libcli11-dev libserialport-dev
   liblo-dev liblo-tools libtomlplusplus-dev
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
   valgrind python3

@@ -112,6 +112,8 @@ endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
 sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp counting_allocator.cpp)
+# The tools' JSON outputs (eval --json, the frame bench): valid JSON, NaN as null.
+sparsecap_add_test(test_json_output SOURCES test_json_output.cpp LIBS sparsecap_frame_bench sparsecap_tool_json)
 sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)

@@ -2,6 +2,7 @@
 # Dependencies point one way: tools -> core, never core -> tools.
 
 add_subdirectory(bvh)
+add_subdirectory(json)
 add_subdirectory(blob)
 add_subdirectory(bench)
 add_subdirectory(bake)

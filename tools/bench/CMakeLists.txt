@@ -1,11 +1,11 @@
 # sparsecap-blob-bench: bake, open and kNN benchmarks of the motion database blob (not a test).
 add_executable(sparsecap-blob-bench blob_bench.cpp)
 target_link_libraries(sparsecap-blob-bench PRIVATE sparsecap_blob_builder sparsecap::platform nanoflann::nanoflann
-                      CLI11::CLI11 sparsecap_warnings)
+                      CLI11::CLI11 sparsecap_tool_json sparsecap_warnings)
 # The frame benchmark behind `sparsecap-tool bench` (per-stage time on real sensor input).
 add_library(sparsecap_frame_bench STATIC frame_bench.cpp)
 target_include_directories(sparsecap_frame_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(sparsecap_frame_bench PUBLIC sparsecap_eval sparsecap_bake sparsecap::platform PRIVATE sparsecap_warnings)
+target_link_libraries(sparsecap_frame_bench PUBLIC sparsecap_eval sparsecap_bake sparsecap::platform PRIVATE sparsecap_tool_json sparsecap_warnings)
 # sparsecap-footprint: heap, stack and resident memory of start-up and the frame loop (not a test).
 add_executable(sparsecap-footprint footprint.cpp)
 target_link_libraries(sparsecap-footprint PRIVATE sparsecap_eval sparsecap::platform CLI11::CLI11 sparsecap_warnings)

@@ -25,6 +25,7 @@
 #include "sparsecap/core/knn.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"
+#include "sparsecap/tools/json_rows.h"
 #include "sparsecap/tools/synthetic_database.h"
 
 namespace {
@@ -215,30 +216,34 @@ class Bench {
   }
 
   void write_json(const std::string& path) const {
-    std::ofstream out(path);
-    out << "[\n";
-    bool first = true;
-    const auto sep = [&] {
-      out << (first ? "  " : ",\n  ");
-      first = false;
-    };
+    std::vector<tools::JsonRow> rows;
     for (const Metric& m : metrics_) {
-      sep();
-      out << "{\"db_poses\": " << m.db_poses << ", \"metric\": \"" << m.name << "\", \"" << m.name << "\": " << m.value
-          << ", \"value\": " << m.value << "}";
+      tools::JsonRow row;
+      row["db_poses"] = m.db_poses;
+      row["metric"] = m.name;
+      row[m.name] = tools::json_rounded(m.value, 6);
+      row["value"] = tools::json_rounded(m.value, 6);
+      rows.push_back(std::move(row));
     }
     for (const Row& r : rows_) {
-      sep();
-      out << "{\"db_poses\": " << r.db_poses << ", \"k\": " << r.k << ", \"impl\": \"" << r.impl << "\", \"p50_us\": "
-          << r.p50_us << ", \"p99_us\": " << r.p99_us << ", \"max_us\": " << r.max_us << ", \"recall\": ";
+      tools::JsonRow row;
+      row["db_poses"] = r.db_poses;
+      row["k"] = r.k;
+      row["impl"] = r.impl;
+      row["p50_us"] = tools::json_rounded(r.p50_us, 6);
+      row["p99_us"] = tools::json_rounded(r.p99_us, 6);
+      row["max_us"] = tools::json_rounded(r.max_us, 6);
       if (r.recall < 0) {
-        out << "null";
+        row["recall"] = nullptr;  // no ground truth at this size
       } else {
-        out << r.recall;
+        row["recall"] = tools::json_rounded(r.recall, 6);
       }
-      out << ", \"leaves\": " << r.leaves << ", \"full_distances\": " << r.full_distances << "}";
+      row["leaves"] = tools::json_rounded(r.leaves, 6);
+      row["full_distances"] = tools::json_rounded(r.full_distances, 6);
+      rows.push_back(std::move(row));
     }
-    out << "\n]\n";
+    std::ofstream out(path);
+    out << tools::json_rows_text(rows);
     if (!out) throw std::runtime_error("cannot write " + path);
   }
 

@@ -24,6 +24,7 @@
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
+#include "sparsecap/tools/json_rows.h"
 
 namespace sparsecap::bench {
 namespace {
@@ -308,22 +309,25 @@ void print_frame_bench(const std::vector<StageRow>& rows, std::FILE* out) {
 }
 
 std::string stage_rows_to_json(const std::vector<StageRow>& rows) {
-  std::ostringstream out;
-  out << "[\n";
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    const StageRow& r = rows[i];
-    out << "  {\"stage\": \"" << r.stage << "\", \"method\": \"" << r.method << "\", \"db_poses\": " << r.db_poses
-        << ", \"k\": " << r.k << ", \"p50_us\": " << r.p50_us << ", \"p99_us\": " << r.p99_us << ", \"max_us\": " << r.max_us
-        << ", \"instructions\": ";
+  std::vector<tools::JsonRow> out;
+  out.reserve(rows.size());
+  for (const StageRow& r : rows) {
+    tools::JsonRow row;
+    row["stage"] = r.stage;
+    row["method"] = r.method;
+    row["db_poses"] = r.db_poses;
+    row["k"] = r.k;
+    row["p50_us"] = tools::json_rounded(r.p50_us, 6);
+    row["p99_us"] = tools::json_rounded(r.p99_us, 6);
+    row["max_us"] = tools::json_rounded(r.max_us, 6);
     if (r.instructions < 0) {
-      out << "null";
+      row["instructions"] = nullptr;  // not measured (no perf counters)
     } else {
-      out << r.instructions;
+      row["instructions"] = tools::json_rounded(r.instructions, 6);
     }
-    out << "}" << (i + 1 < rows.size() ? ",\n" : "\n");
+    out.push_back(std::move(row));
   }
-  out << "]\n";
-  return out.str();
+  return tools::json_rows_text(out);
 }
 
 }  // namespace sparsecap::bench

@@ -2,4 +2,4 @@
 # method, metrics.
 add_library(sparsecap_eval STATIC evaluate.cpp metrics.cpp recordings.cpp report.cpp)
 target_include_directories(sparsecap_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(sparsecap_eval PUBLIC sparsecap_bvh sparsecap_sim sparsecap_bake sparsecap::replay sparsecap::core PRIVATE sparsecap_warnings)
+target_link_libraries(sparsecap_eval PUBLIC sparsecap_bvh sparsecap_sim sparsecap_bake sparsecap::replay sparsecap::core PRIVATE sparsecap_tool_json sparsecap_warnings)

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "sparsecap/tools/json_rows.h"
+
 namespace sparsecap::eval {
 
 void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
@@ -42,23 +44,8 @@ void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
 
 namespace {
 
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) continue;
-    out += c;
-  }
-  return out + "\"";
-}
-
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
+/// Six significant digits, as the table's readers have always had them.
+double json_number(double v) { return tools::json_rounded(v, 6); }
 
 }  // namespace
 
@@ -78,25 +65,31 @@ void print_per_joint_table(const std::vector<EvalRow>& rows, const Skeleton& ske
 }
 
 std::string rows_to_json(const std::vector<EvalRow>& rows) {
-  std::ostringstream s;
-  s << "[\n";
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    const EvalRow& r = rows[i];
+  std::vector<tools::JsonRow> out;
+  out.reserve(rows.size());
+  for (const EvalRow& r : rows) {
     const Metrics& m = r.metrics;
-    s << "  {\"method\": " << json_string(r.method) << ", \"sensors\": " << r.sensors
-      << ", \"test\": " << json_string(r.test) << ", \"clip\": " << json_string(r.clip)
-      << ", \"mpjpe_cm\": " << json_number(m.mpjpe_cm) << ", \"mpjpe_rr_cm\": " << json_number(m.mpjpe_rr_cm)
-      << ", \"rot_deg\": " << json_number(m.rot_deg) << ", \"mpjre_deg\": " << json_number(m.mpjre_deg)
-      << ", \"ee_cm\": " << json_number(m.ee_cm) << ", \"jitter\": " << json_number(m.jitter)
-      << ", \"jitter_gt\": " << json_number(m.jitter_gt) << ", \"lag_frames\": " << json_number(m.lag_frames)
-      << ", \"ee_lag_frames\": " << json_number(m.ee_lag_frames)
-      << ", \"corrupt_frames\": " << m.corrupt_frames
-      << ", \"skate_cms\": " << json_number(m.skate_cms)
-      << ", \"time_p50_us\": " << json_number(r.time_p50_us) << ", \"time_p99_us\": " << json_number(r.time_p99_us)
-      << "}" << (i + 1 < rows.size() ? "," : "") << "\n";
+    tools::JsonRow row;
+    row["method"] = r.method;
+    row["sensors"] = r.sensors;
+    row["test"] = r.test;
+    row["clip"] = r.clip;
+    row["mpjpe_cm"] = json_number(m.mpjpe_cm);
+    row["mpjpe_rr_cm"] = json_number(m.mpjpe_rr_cm);
+    row["rot_deg"] = json_number(m.rot_deg);
+    row["mpjre_deg"] = json_number(m.mpjre_deg);
+    row["ee_cm"] = json_number(m.ee_cm);
+    row["jitter"] = json_number(m.jitter);
+    row["jitter_gt"] = json_number(m.jitter_gt);
+    row["lag_frames"] = json_number(m.lag_frames);
+    row["ee_lag_frames"] = json_number(m.ee_lag_frames);
+    row["corrupt_frames"] = m.corrupt_frames;
+    row["skate_cms"] = json_number(m.skate_cms);
+    row["time_p50_us"] = json_number(r.time_p50_us);
+    row["time_p99_us"] = json_number(r.time_p99_us);
+    out.push_back(std::move(row));
   }
-  s << "]\n";
-  return s.str();
+  return tools::json_rows_text(out);
 }
 
 std::string per_frame_error_svg(const std::vector<EvalRow>& rows, int sensors) {

@@ -365,25 +365,26 @@ static_assert(sizeof(GlobalModelJointRecord) == 20);
 
 // ---- hashing ---------------------------------------------------------------------------------
 
-/// XXH64 (the 64-bit xxHash of Yann Collet) of bytes with the given seed: the checksum of
+/// XXH64 (the 64-bit xxHash of Yann Collet, Debian's libxxhash-dev) of bytes with the given
+/// seed: the checksum of
 /// the header, the section table and every section (seed 0), and the suggested source hash.
 /// Reads the bytes as little-endian u64/u32 words regardless of their alignment.
 std::uint64_t blob_hash64(std::span<const std::byte> bytes, std::uint64_t seed = 0);
 
 /// Streaming form of blob_hash64: update() any number of times, digest() gives the hash of the
-/// concatenation. No allocation; 80 bytes of state.
+/// concatenation. No allocation: xxHash's state lives in the object.
 class Hash64Stream {
  public:
+  /// Room for XXH64_state_t (88 bytes in xxHash 0.8; checked where it is used).
+  static constexpr std::size_t kStateBytes = 96;
+  static constexpr std::size_t kStateAlign = 8;
+
   explicit Hash64Stream(std::uint64_t seed = 0);
   void update(std::span<const std::byte> bytes);
   std::uint64_t digest() const;
 
  private:
-  std::array<std::uint64_t, 4> lanes_;
-  std::array<std::byte, 32> pending_{};
-  std::uint64_t seed_;
-  std::uint64_t total_ = 0;
-  std::uint32_t pending_size_ = 0;
+  alignas(kStateAlign) std::array<std::byte, kStateBytes> state_{};
 };
 
 }  // namespace sparsecap::blob
