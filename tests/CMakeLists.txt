@@ -31,7 +31,7 @@ endfunction()
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
 sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
 sparsecap_add_test(test_sensor_filter SOURCES test_sensor_filter.cpp)
-sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh sparsecap::replay)
+sparsecap_add_test(test_bvh SOURCES test_bvh.cpp LIBS sparsecap_bvh)
 sparsecap_add_test(test_shared_mocap SOURCES test_shared_mocap.cpp LIBS sparsecap_bvh NEEDS_SHARED)
 
 # Motion database blob (docs/blob-format.md).
@@ -112,6 +112,8 @@ endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
 sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp counting_allocator.cpp)
+# The tools' JSON outputs (eval --json, the frame bench): valid JSON, NaN as null.
+sparsecap_add_test(test_json_output SOURCES test_json_output.cpp LIBS sparsecap_frame_bench sparsecap_tool_json)
 sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)
@@ -175,6 +177,8 @@ sparsecap_add_test(test_live_alloc SOURCES test_live_alloc.cpp counting_allocato
                    LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::live)
 sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::live)
 sparsecap_add_test(test_bvh_recorder SOURCES test_bvh_recorder.cpp LIBS sparsecap::live)
+# The one BVH writer: whole file = streamed = the live recorder's take, bytes compared.
+sparsecap_add_test(test_bvh_writer SOURCES test_bvh_writer.cpp LIBS sparsecap::live sparsecap_bvh)
 # VMC as receivers apply it (EVMC4U: local rotations onto a +Z-facing T-pose humanoid).
 sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparsecap::live sparsecap_bvh NEEDS_SHARED)
 # Special and oversized input files, impossible samples, replay's step timing, and the recorder
