@@ -50,3 +50,7 @@ endif()
 # tools/, so a board build (-DSPARSECAP_BUILD_TOOLS=OFF -DSPARSECAP_BUILD_TESTS=OFF) has it too.
 add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
 target_link_libraries(sparsecap PRIVATE sparsecap::platform sparsecap::live sparsecap::replay CLI11::CLI11 sparsecap_warnings)
+if(SPARSECAP_CONSOLE)
+  target_link_libraries(sparsecap PRIVATE sparsecap::console)
+  target_compile_definitions(sparsecap PRIVATE SPARSECAP_HAS_CONSOLE=1)
+endif()

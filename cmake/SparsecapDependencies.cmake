@@ -51,3 +51,23 @@ else()
                            "the Debian package 'liblo-dev' (for a cross build: liblo-dev on the host and liblo7:<arch>)")
 endif()
 sparsecap_require_package(tomlplusplus libtomlplusplus-dev CONFIG)
+
+# The operator's console (platform/console): cpp-httplib, which Debian ships as a header and a
+# compiled library (libcpp-httplib-dev, found through pkg-config for its OpenSSL/zlib/brotli
+# definitions, which the header's classes depend on). A cross build for a board goes without
+# the console (`sparsecap run --http` then says so) unless SPARSECAP_CONSOLE is forced ON.
+if(PKG_CONFIG_FOUND)
+  pkg_check_modules(HTTPLIB QUIET IMPORTED_TARGET cpp-httplib)
+endif()
+if(HTTPLIB_FOUND AND NOT CMAKE_CROSSCOMPILING)
+  set(SPARSECAP_CONSOLE ON CACHE BOOL "Build the operator's console (sparsecap run --http)")
+else()
+  set(SPARSECAP_CONSOLE OFF CACHE BOOL "Build the operator's console (sparsecap run --http)")
+endif()
+if(SPARSECAP_CONSOLE)
+  if(NOT HTTPLIB_FOUND)
+    message(FATAL_ERROR "sparsecap's console needs httplib.h: install the Debian package 'libcpp-httplib-dev' and configure again.")
+  endif()
+  add_library(sparsecap_httplib INTERFACE)
+  target_link_libraries(sparsecap_httplib INTERFACE PkgConfig::HTTPLIB)
+endif()

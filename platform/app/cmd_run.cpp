@@ -3,15 +3,62 @@
 #include "cmd_run.h"
 
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "sparsecap/live/capture_daemon.h"
+#ifdef SPARSECAP_HAS_CONSOLE
+#include "sparsecap/console/console_server.h"
+#endif
 #include "sparsecap/live/run_config.h"
 
 namespace sparsecap::app {
+
+namespace {
+
+/// The daemon, with the operator's console when config.http asks for it.
+int run_with_console(const live::RunConfig& config) {
+  if (config.http.empty()) return live::run_capture_daemon(config);
+#ifdef SPARSECAP_HAS_CONSOLE
+  console::ConsoleServerOptions options;
+  if (!console::parse_http_address(config.http, &options.host, &options.port)) {
+    std::fprintf(stderr, "sparsecap run: --http '%s': give PORT or ADDR:PORT\n", config.http.c_str());
+    return 2;
+  }
+  if (!config.http_token_file.empty()) {
+    std::string why;
+    options.token = console::read_token_file(config.http_token_file, &why);
+    if (options.token.empty()) {
+      std::fprintf(stderr, "sparsecap run: --http-token-file %s\n", why.c_str());
+      return 2;
+    }
+  }
+  if (!config.record.empty()) {
+    const bool folder = config.record.back() == '/' || std::filesystem::is_directory(config.record);
+    options.take_folder = folder ? config.record : std::filesystem::path(config.record).parent_path().string();
+    if (options.take_folder.empty()) options.take_folder = ".";
+  }
+  console::ConsolePublisher publisher;
+  console::ConsoleServer server;
+  if (const std::string why = server.start(options, &publisher); !why.empty()) {
+    std::fprintf(stderr, "sparsecap run: %s\n", why.c_str());
+    return 1;
+  }
+  std::printf("sparsecap run: console on http://%s:%d/\n", options.host.c_str(), server.port());
+  std::fflush(stdout);
+  const int status = live::run_capture_daemon(config, &publisher);
+  server.stop();
+  return status;
+#else
+  std::fprintf(stderr, "sparsecap run: --http: this build has no console (configured without libcpp-httplib-dev)\n");
+  return 2;
+#endif
+}
+
+}  // namespace
 
 void add_run_command(CLI::App& app, int* exit_status) {
   struct Args {
@@ -71,6 +118,10 @@ void add_run_command(CLI::App& app, int* exit_status) {
          r.status = args->status == "on" ? live::StatusMode::always
                     : args->status == "off" ? live::StatusMode::never : live::StatusMode::automatic;
        });
+  over(cmd->add_option("--http", c.http, "Serve the operator's console on ADDR:PORT (a port alone: 127.0.0.1; docs/run.md)"),
+       [args](live::RunConfig& r) { r.http = args->cli.http; });
+  over(cmd->add_option("--http-token-file", c.http_token_file, "File whose first line is the console's control token (needed off loopback)"),
+       [args](live::RunConfig& r) { r.http_token_file = args->cli.http_token_file; });
   over(cmd->add_flag("--no-mlock", a->no_mlock, "Do not lock the process's memory"), [](live::RunConfig& r) { r.lock_memory = false; });
   over(cmd->add_option("--sched-fifo", c.sched_fifo, "Run with SCHED_FIFO at this priority (1-99)")->check(CLI::Range(1, 99)),
        [args](live::RunConfig& r) { r.sched_fifo = args->cli.sched_fifo; });
@@ -88,7 +139,7 @@ void add_run_command(CLI::App& app, int* exit_status) {
     for (const auto& [option, copy] : a->overrides) {
       if (option->count() > 0) copy(config);
     }
-    *exit_status = live::run_capture_daemon(config);
+    *exit_status = run_with_console(config);
   });
 }
 

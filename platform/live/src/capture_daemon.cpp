@@ -184,7 +184,7 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
 void request_stop() { g_stop.store(true, std::memory_order_relaxed); }
 void request_calibration() { g_calibrate.store(true, std::memory_order_relaxed); }
 
-int run_capture_daemon(const RunConfig& config) {
+int run_capture_daemon(const RunConfig& config, DaemonObserver* observer) {
   auto fail = [](const std::string& why) {
     std::fprintf(stderr, "sparsecap run: %s\n", why.c_str());
     return 1;
@@ -319,6 +319,40 @@ int run_capture_daemon(const RunConfig& config) {
   std::array<char, 160> port_problem{};
   bool record_failing = false;
   Pose room_pose;                   // the pose in the room's metres (Calibration::to_performer_size)
+  // The take being written and the console's stop (frames then go into no take); the console
+  // starts the next take with the active calibration.
+  std::string take_path;
+  double take_started_s = 0.0;
+  bool take_stopped = false;
+  auto close_take = [&] {
+    if (take_closer.joinable()) take_closer.join();  // the take before (long closed by now)
+    BvhRecorder& finished = recorders[static_cast<std::size_t>(current_recorder)];
+    if (finished.is_open()) {
+      try {
+        take_closer = std::thread([&finished] { finished.close(); });
+      } catch (const std::system_error&) {  // no thread (locked memory exhausted): close it here
+        finished.close();
+      }
+    }
+    take_path.clear();
+  };
+  auto open_take = [&](const Calibration& k, double now_s) {
+    close_take();
+    current_recorder = 1 - current_recorder;
+    BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
+    Skeleton& take_skeleton = take_skeletons[static_cast<std::size_t>(current_recorder)];
+    take_skeleton = p.skeleton;
+    take_skeleton.scale(k.scale);
+    const std::string path = takes.path(++take_number);
+    if (const std::string why = recorder.open(path, take_skeleton, 1.0 / take_rate_hz, config.record_sync_s); !why.empty()) {
+      std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
+    } else {
+      ++c.takes;
+      take_path = path;
+      take_started_s = now_s;
+      std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), take_rate_hz, cal.number());
+    }
+  };
   while (!g_stop.load(std::memory_order_relaxed)) {
     const double now = clock.now_s();
     if (config.seconds > 0.0 && now - start_s >= config.seconds) break;
@@ -326,11 +360,12 @@ int run_capture_daemon(const RunConfig& config) {
     const int from_control = control.poll();
     const int from_keys = keys.poll();
     const bool from_signal = g_calibrate.exchange(false, std::memory_order_relaxed);
+    const DaemonRequests asked = observer != nullptr ? observer->take_requests() : DaemonRequests{};
     c.control_datagrams = control.counters().datagrams;
     c.control_requests = control.counters().exec;
     c.control_garbage = control.counters().garbage;
-    if (from_control + from_keys > 0 || from_signal) {
-      const char* by = from_signal ? "SIGUSR1" : from_control > 0 ? "the control port" : "the 'c' key";
+    if (from_control + from_keys > 0 || from_signal || asked.calibrate) {
+      const char* by = from_signal ? "SIGUSR1" : from_control > 0 ? "the control port" : asked.calibrate ? "the console" : "the 'c' key";
       status.clear();
       if (cal.request(now)) {
         std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by, config.calibration_countdown_s);
@@ -339,6 +374,20 @@ int run_capture_daemon(const RunConfig& config) {
       }
       std::fflush(stdout);
       c.calibration_requests = cal.requests();
+    }
+    if (asked.stop_take && !config.record.empty() && !take_stopped) {
+      status.clear();
+      std::printf("sparsecap run: take stopped by the console%s%s\n", take_path.empty() ? "" : ": ", take_path.c_str());
+      std::fflush(stdout);
+      close_take();
+      take_stopped = true;
+    }
+    if (asked.start_take && !config.record.empty() && (take_stopped || take_path.empty())) {
+      status.clear();
+      take_stopped = false;
+      if (cal.active() && take_rate_hz > 0.0) open_take(cal.calibration(), now);
+      else std::printf("sparsecap run: take requested by the console: recording starts at the calibration\n");
+      std::fflush(stdout);
     }
     const Result r = source.read_frame(0.1, &frame);
     const hal::SourceStats& s = source.stats();
@@ -391,28 +440,9 @@ int run_capture_daemon(const RunConfig& config) {
             const double frames = static_cast<double>(frame.sequence - first_sequence);
             take_rate_hz = span > 0.0 && frames > 0.0 ? frames / span : 60.0;
           }
-          // No take mixes two calibrations: the current one ends here, the next begins.
-          if (take_closer.joinable()) take_closer.join();  // the take before (long closed by now)
-          BvhRecorder& finished = recorders[static_cast<std::size_t>(current_recorder)];
-          if (finished.is_open()) {
-            try {
-              take_closer = std::thread([&finished] { finished.close(); });
-            } catch (const std::system_error&) {  // no thread (locked memory exhausted): close it here
-              finished.close();
-            }
-          }
-          current_recorder = 1 - current_recorder;
-          BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
-          Skeleton& take_skeleton = take_skeletons[static_cast<std::size_t>(current_recorder)];
-          take_skeleton = p.skeleton;
-          take_skeleton.scale(k.scale);
-          const std::string path = takes.path(++take_number);
-          if (const std::string why = recorder.open(path, take_skeleton, 1.0 / take_rate_hz, config.record_sync_s); !why.empty()) {
-            std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
-          } else {
-            ++c.takes;
-            std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), take_rate_hz, cal.number());
-          }
+          // No take mixes two calibrations: the current one ends here, the next begins (unless
+          // the console stopped taking).
+          if (!take_stopped) open_take(k, f.time_s);
         }
         std::fflush(stdout);
       } else if (event == LiveCalibration::Event::request_failed) {
@@ -454,7 +484,7 @@ int run_capture_daemon(const RunConfig& config) {
         }
       }
       BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
-      if (sent_pose && !config.record.empty()) {
+      if (sent_pose && !config.record.empty() && !take_stopped) {
         // Every reconstructed frame is recorded or counted as a record error (a take that did
         // not open included): recorded + record_errors = reconstructed.
         if (recorder.is_open() && recorder.write_frame(room_pose, f.time_s) == Result::ok) ++c.recorded;
@@ -487,6 +517,23 @@ int run_capture_daemon(const RunConfig& config) {
       break;
     }
     status.maybe_draw(clock.now_s(), source.state(), cal, c);
+    if (observer != nullptr) {
+      DaemonView view;
+      view.now_s = clock.now_s();
+      view.start_s = start_s;
+      view.frame = r == Result::ok ? &frame : nullptr;
+      view.pose = r == Result::ok && cal.active() && c.reconstructed > 0 ? &room_pose : nullptr;
+      view.skeleton = &p.skeleton;
+      view.calibration = &cal;
+      view.counters = &c;
+      view.source_stats = &source.stats();
+      view.source_state = source.state();
+      const BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
+      view.take = {!config.record.empty(), !take_stopped && !take_path.empty() && recorder.is_open(), take_path.c_str(),
+                   recorder.is_open() ? recorder.frames_written() : 0, take_started_s};
+      view.vmc_target = vmc.bone_count() > 0 ? config.vmc.c_str() : "";
+      observer->on_loop(view);
+    }
   }
   status.clear();
   keys.close();

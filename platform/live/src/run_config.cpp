@@ -132,6 +132,8 @@ class ConfigReader {
       } else if (section == "run") {
         if (name == "seconds") double_value(key, node, 0.0, 1e9, &config_->seconds);
         else if (name == "status") status_value(key, node);
+        else if (name == "http") string_value(key, node, &config_->http);
+        else if (name == "http_token_file") string_value(key, node, &config_->http_token_file);
         else unknown(key, section);
       } else if (section == "board") {
         if (name == "lock_memory") bool_value(key, node, &config_->lock_memory);

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 
+#include "sparsecap/live/daemon_observer.h"
 #include "sparsecap/live/run_config.h"
 
 namespace sparsecap::live {
@@ -52,6 +53,8 @@ void request_calibration();
 
 /// Runs the daemon until stopped (signal, config.seconds) and prints the summary. Returns the
 /// process exit status: 0 after a clean stop, 1 when start-up failed (message on stderr).
-int run_capture_daemon(const RunConfig& config);
+/// observer (the console; may be null) sees every turn of the frame loop and may ask for a
+/// calibration or for a take to stop or start (daemon_observer.h).
+int run_capture_daemon(const RunConfig& config, DaemonObserver* observer = nullptr);
 
 }  // namespace sparsecap::live

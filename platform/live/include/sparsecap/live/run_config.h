@@ -61,6 +61,10 @@ struct RunConfig {
   /// Stop after this many seconds (0: until SIGINT or SIGTERM).
   double seconds = 0.0;
   StatusMode status = StatusMode::automatic;
+  /// The operator's console (platform/console): "ADDR:PORT" or "PORT" (127.0.0.1); "" = off.
+  /// Off loopback its control actions need the token read from http_token_file.
+  std::string http;
+  std::string http_token_file;
 
   /// Board: lock memory (warn when not permitted), SCHED_FIFO priority (0: not), CPU (-1: any).
   bool lock_memory = true;
