@@ -201,3 +201,13 @@ endif()
 sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)
 # The daemon's calibration on demand on a synthetic humanoid, allocation-free.
 sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp counting_allocator.cpp LIBS sparsecap::live sparsecap_sim)
+
+# The operator's console in a real browser: Debian's chromium driven by playwright-core
+# (tests/browser, installed with `npm ci` there), against sparsecap run fed by sim-is900.
+# Skips (77) with a message when node, chromium or the npm packages are missing.
+if(SPARSECAP_CONSOLE AND TARGET sparsecap-tool)
+  add_test(NAME browser_console
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh $<TARGET_FILE:sparsecap> $<TARGET_FILE:sparsecap-tool>
+                   ${CMAKE_BINARY_DIR}/browser)
+  set_tests_properties(browser_console PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()

@@ -37,7 +37,7 @@ bool parse_http_address(const std::string& text, std::string* host, int* port) {
   }
   if (p.empty() || p.size() > 5 || !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; })) return false;
   const int n = std::stoi(p);
-  if (n < 1 || n > 65535) return false;
+  if (n < 0 || n > 65535) return false;  // 0: a free port, picked at start
   *host = h;
   *port = n;
   return true;

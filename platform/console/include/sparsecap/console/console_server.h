@@ -33,7 +33,7 @@ struct ConsoleServerOptions {
 };
 
 /// "PORT" or "HOST:PORT" (HOST may be [v6]); false when malformed or the port is outside
-/// 1..65535. A port alone means 127.0.0.1.
+/// 0..65535 (0: a free one, picked at start). A port alone means 127.0.0.1.
 bool parse_http_address(const std::string& text, std::string* host, int* port);
 /// 127.0.0.0/8, ::1 and "localhost".
 bool is_loopback_host(const std::string& host);
