@@ -206,6 +206,17 @@ sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp count
 # (tests/browser, installed with `npm ci` there), against sparsecap run fed by sim-is900.
 # Skips (77) with a message when node, chromium or the npm packages are missing.
 if(SPARSECAP_CONSOLE AND TARGET sparsecap-tool)
+  # The frame loop's publication under clients (one stalled); the snapshot buffer; the rules.
+  sparsecap_add_test(test_console_server SOURCES test_console_server.cpp counting_allocator.cpp
+                     LIBS sparsecap::console sparsecap_sim)
+  # Hostile HTTP against the running daemon (child processes, a pty).
+  add_executable(test_console_http test_console_http.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_console_http PRIVATE sparsecap_test_main sparsecap_take_check sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_console_http PRIVATE
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_console_http sparsecap sparsecap-tool)
+  add_test(NAME test_console_http COMMAND test_console_http)
+  set_tests_properties(test_console_http PROPERTIES TIMEOUT 180)
   add_test(NAME browser_console
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh $<TARGET_FILE:sparsecap> $<TARGET_FILE:sparsecap-tool>
                    ${CMAKE_BINARY_DIR}/browser)

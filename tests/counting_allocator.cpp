@@ -20,6 +20,16 @@ long stop_counting_allocations() {
   return heap_counter::allocations.load();
 }
 
+void start_counting_thread_allocations() {
+  heap_counter::thread_allocations = 0;
+  heap_counter::thread_counting = true;
+}
+
+long stop_counting_thread_allocations() {
+  heap_counter::thread_counting = false;
+  return heap_counter::thread_allocations;
+}
+
 long count_probe_allocations() {
   // Volatile pointers, so that the compiler cannot drop the allocation pairs.
   static int* volatile object = nullptr;

@@ -10,6 +10,10 @@ namespace sparsecap::test {
 void start_counting_allocations();
 /// Stops counting; returns the allocations seen since start.
 long stop_counting_allocations();
+/// Starts counting the calling thread's allocations only, from zero (other threads may run).
+void start_counting_thread_allocations();
+/// Stops it; returns the calling thread's allocations since start.
+long stop_counting_thread_allocations();
 /// Counts two deliberate allocations, one operator new and one malloc, and returns what the
 /// counter saw: 2 when both paths are counted. A suite checks it to show its counter works.
 long count_probe_allocations();

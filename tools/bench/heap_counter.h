@@ -15,7 +15,13 @@ inline std::atomic<long> allocations{0};
 inline std::atomic<long long> bytes{0};
 inline std::atomic<bool> counting{false};
 
+/// Per thread: allocations of the calling thread while its counting is on (a multi-threaded
+/// suite counts one thread's allocations while others run).
+inline thread_local long thread_allocations = 0;
+inline thread_local bool thread_counting = false;
+
 inline void note_allocation(std::size_t n) {
+  if (thread_counting) ++thread_allocations;
   if (!counting.load(std::memory_order_relaxed)) return;
   allocations.fetch_add(1, std::memory_order_relaxed);
   bytes.fetch_add(static_cast<long long>(n), std::memory_order_relaxed);

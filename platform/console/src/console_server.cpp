@@ -212,6 +212,10 @@ class BoundedServer final : public httplib::Server {
       static const char kBusy[] = "HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n";
       (void)::send(sock, kBusy, sizeof(kBusy) - 1, MSG_NOSIGNAL | MSG_DONTWAIT);
     } else {
+      // At most 32 KiB queued by the server for a client: one that stops reading blocks its writes
+      // within seconds, and the write timeout drops it.
+      const int send_buffer = 32 * 1024;
+      (void)::setsockopt(sock, SOL_SOCKET, SO_SNDBUF, &send_buffer, sizeof(send_buffer));
       DeadlineStream stream(sock, options.write_timeout_s);
       const auto budget = std::chrono::milliseconds(static_cast<long long>(1e3 * options.request_timeout_s));
       for (int served = 0; served < 100; ++served) {
