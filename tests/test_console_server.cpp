@@ -9,6 +9,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -249,4 +251,29 @@ TEST_CASE("the frame loop publishes allocation-free at 120 Hz while clients read
   for (auto& b : event_bytes) CHECK(b.load() > 20000);  // each reader got a stream of snapshots
   CHECK(polls.load() > 5);
   CHECK(eof);                                // the stalled client was dropped
+}
+
+TEST_CASE("the fuzz corpus's connections are answered from memory, each with a status line") {
+  console::ConsolePublisher publisher;
+  console::ConsoleServer server;
+  console::ConsoleServerOptions options;
+  options.token = "fuzz-token-0123456789";
+  options.take_folder = "/nonexistent-sparsecap-takes";
+  const std::filesystem::path corpus = std::filesystem::path(SPARSECAP_SOURCE_DIR) / "tests/fuzz/corpus/http";
+  int inputs = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(corpus)) {
+    std::ifstream in(entry.path(), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string answer = server.serve_bytes(options, &publisher, bytes);
+    CHECK_MESSAGE(answer.rfind("HTTP/1.1 ", 0) == 0, entry.path().filename().string());
+    ++inputs;
+  }
+  CHECK(inputs >= 5);
+  // What a few of them must get.
+  auto status = [&](const std::string& request) { return server.serve_bytes(options, &publisher, request).substr(0, 12); };
+  CHECK(status("GET /takes/..%2f..%2fetc%2fpasswd HTTP/1.1\r\n\r\n") == "HTTP/1.1 404");
+  CHECK(status("POST /api/calibrate HTTP/1.1\r\nContent-Length: 0\r\n\r\n") == "HTTP/1.1 401");
+  CHECK(status("POST /api/calibrate HTTP/1.1\r\nAuthorization: Bearer fuzz-token-0123456789\r\nContent-Length: 0\r\n\r\n") == "HTTP/1.1 200");
+  CHECK(publisher.take_requests().calibrate);
+  CHECK(status("GARBAGE\r\n\r\n") == "HTTP/1.1 400");
 }

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <filesystem>
 #include <fstream>
@@ -146,6 +147,40 @@ class DeadlineStream final : public httplib::Stream {
   Clock::time_point deadline_ = Clock::now();
 };
 
+/// One connection's bytes in memory (ConsoleServer::serve_bytes); writes past 1 MiB fail.
+class MemoryStream final : public httplib::Stream {
+ public:
+  explicit MemoryStream(std::string_view in) : in_(in) {}
+  bool is_readable() const override { return at_ < in_.size(); }
+  bool is_writable() const override { return out.size() < kMaxOut; }
+  ssize_t read(char* ptr, size_t size) override {
+    const std::size_t n = std::min(size, in_.size() - at_);
+    std::memcpy(ptr, in_.data() + at_, n);
+    at_ += n;
+    return static_cast<ssize_t>(n);
+  }
+  ssize_t write(const char* ptr, size_t size) override {
+    if (out.size() + size > kMaxOut) return -1;
+    out.append(ptr, size);
+    return static_cast<ssize_t>(size);
+  }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = "127.0.0.1";
+    port = 40000;
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip = "127.0.0.1";
+    port = 8080;
+  }
+  socket_t socket() const override { return INVALID_SOCKET; }
+  std::string out;
+
+ private:
+  static constexpr std::size_t kMaxOut = 1 << 20;
+  std::string_view in_;
+  std::size_t at_ = 0;
+};
+
 thread_local bool t_refuse = false;  ///< set by the pool for a connection over the limit
 
 /// max_clients threads; a connection arriving while all are busy is refused at once (503).
@@ -206,6 +241,16 @@ class BoundedServer final : public httplib::Server {
  public:
   ConsoleServerOptions options;
 
+  /// The connection loop on memory (serve_bytes).
+  std::string serve(std::string_view bytes) {
+    MemoryStream stream(bytes);
+    for (int served = 0; served < 100 && stream.is_readable(); ++served) {
+      bool closed = false;
+      if (!process_request(stream, served == 99, closed, nullptr) || closed) break;
+    }
+    return stream.out;
+  }
+
  private:
   bool process_and_close_socket(socket_t sock) override {
     if (t_refuse) {
@@ -241,6 +286,7 @@ struct ConsoleServer::Impl {
   BoundedServer server;
   std::thread listener;
   std::atomic<bool> stopping{false};
+  bool configured = false, in_memory = false;
   int port = 0;
 
   bool authorised(const httplib::Request& req) const {
@@ -277,6 +323,18 @@ struct ConsoleServer::Impl {
     return path;
   }
   void routes();
+  void configure(const ConsoleServerOptions& o, ConsolePublisher* p) {
+    options = o;
+    publisher = p;
+    server.options = o;
+    const int clients = std::max(1, o.max_clients);
+    server.new_task_queue = [clients] { return new LimitedPool(clients); };
+    server.set_payload_max_length(o.max_body_bytes);
+    server.set_keep_alive_max_count(100);
+    server.set_write_timeout(o.write_timeout_s, 0);
+    routes();
+    configured = true;
+  }
 };
 
 void ConsoleServer::Impl::routes() {
@@ -296,14 +354,16 @@ void ConsoleServer::Impl::routes() {
     res.set_header("Cache-Control", "no-cache");
     auto last = std::make_shared<std::uint64_t>(0);
     res.set_chunked_content_provider("text/event-stream", [this, last](size_t, httplib::DataSink& sink) {
-      std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long long>(1e6 / options.events_hz)));
+      if (!in_memory) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long long>(1e6 / options.events_hz)));
       if (stopping.load()) return false;
       ConsoleSnapshot s;
       publisher->read(&s);
       if (s.sequence == *last) return sink.write(": idle\n\n", 8);
       *last = s.sequence;
       const std::string event = "data: " + snapshot_json(s, !options.token.empty()) + "\n\n";
-      return sink.write(event.data(), event.size());
+      if (!sink.write(event.data(), event.size())) return false;
+      if (in_memory) sink.done();  // serve_bytes: one event
+      return true;
     });
   });
   server.Get("/api/takes", [this](const httplib::Request&, httplib::Response& res) {
@@ -388,15 +448,8 @@ std::string ConsoleServer::start(const ConsoleServerOptions& options, ConsolePub
     return "--http " + options.host + ": off loopback the console needs a token (--http-token-file)";
   }
   Impl& m = *impl_;
-  m.options = options;
-  m.publisher = publisher;
-  m.server.options = options;
-  const int clients = std::max(1, options.max_clients);
-  m.server.new_task_queue = [clients] { return new LimitedPool(clients); };
-  m.server.set_payload_max_length(options.max_body_bytes);
-  m.server.set_keep_alive_max_count(100);
-  m.server.set_write_timeout(options.write_timeout_s, 0);
-  m.routes();
+  if (m.configured) return "the console server was started before";
+  m.configure(options, publisher);
   m.port = options.port == 0 ? m.server.bind_to_any_port(options.host) : (m.server.bind_to_port(options.host, options.port) ? options.port : -1);
   if (m.port <= 0) return "--http " + options.host + ":" + std::to_string(options.port) + ": cannot listen (address in use or not local)";
   m.listener = std::thread([&m] { m.server.listen_after_bind(); });
@@ -412,5 +465,15 @@ void ConsoleServer::stop() {
 }
 
 int ConsoleServer::port() const { return impl_->port; }
+
+std::string ConsoleServer::serve_bytes(const ConsoleServerOptions& options, ConsolePublisher* publisher, std::string_view request) {
+  Impl& m = *impl_;
+  if (m.listener.joinable()) return "";
+  if (!m.configured) {
+    m.in_memory = true;
+    m.configure(options, publisher);
+  }
+  return m.server.serve(request);
+}
 
 }  // namespace sparsecap::console

@@ -14,6 +14,7 @@
 
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "sparsecap/console/console_publisher.h"
 
@@ -57,6 +58,12 @@ class ConsoleServer {
   /// Stops accepting, ends the event streams and joins the threads. Harmless when not started.
   void stop();
   int port() const;
+
+  /// Serves the bytes of one connection from memory, with no socket and no thread, through the
+  /// same parser, limits and routes (an event stream ends after its first event); returns the
+  /// bytes answered. For tests and the fuzz target (tests/fuzz/fuzz_console_http.cpp). The
+  /// first call binds the options and publisher; a server that is serving refuses ("").
+  std::string serve_bytes(const ConsoleServerOptions& options, ConsolePublisher* publisher, std::string_view request);
 
  private:
   struct Impl;
