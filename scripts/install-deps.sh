@@ -20,6 +20,7 @@ host_packages=(
   liblo-dev liblo-tools libtomlplusplus-dev
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
   valgrind python3
+  libcpp-httplib-dev chromium
 )
 # liblo-dev cannot be installed for two architectures at once: a cross build takes the host's
 # (architecture-independent) liblo headers and the target's liblo7 library.
@@ -27,4 +28,11 @@ target_packages=(libserialport-dev:arm64 libserialport-dev:armhf liblo7:arm64 li
                  libtomlplusplus-dev:arm64 libtomlplusplus-dev:armhf)
 
 apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends "${host_packages[@]}" "${target_packages[@]}" >/dev/null
+# node and npm for the console's browser test (tests/browser: playwright-core, driving the
+# chromium above; never a downloaded browser). A machine with its own node (which brings npm)
+# keeps it.
+if ! command -v npm >/dev/null; then
+  apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends nodejs npm >/dev/null
+fi
+(cd "$(dirname "$0")/../tests/browser" && npm ci --no-audit --no-fund >/dev/null)
 echo "install-deps.sh: packages installed"

@@ -56,6 +56,8 @@ sync_s = 0.25
 [run]
 seconds = 12.5
 status = "off"
+http = "0.0.0.0:8080"
+http_token_file = "/etc/sparsecap/token"
 [board]
 sched_fifo = 80
 cpu = 2
@@ -80,6 +82,8 @@ cpu = 2
   CHECK(c.record_sync_s == 0.25);
   CHECK(c.seconds == 12.5);
   CHECK(c.status == live::StatusMode::never);
+  CHECK(c.http == "0.0.0.0:8080");
+  CHECK(c.http_token_file == "/etc/sparsecap/token");
   CHECK(c.lock_memory);
   CHECK(c.sched_fifo == 80);
   CHECK(c.cpu == 2);

@@ -8,28 +8,15 @@
 // Exits 77 (skipped) when chromium or playwright-core is missing.
 "use strict";
 const fs = require("fs");
-const os = require("os");
 const path = require("path");
 const {spawn, execFileSync} = require("child_process");
+const {launch} = require("./browser.js");
 
-const CHROMIUM = "/usr/bin/chromium";
 const [sparsecap, tool, workArg, screenshot] = process.argv.slice(2);
 if (!screenshot) {
   console.error("usage: node console_test.js SPARSECAP SPARSECAP_TOOL WORK_DIR SCREENSHOT.png");
   process.exit(2);
 }
-if (!fs.existsSync(CHROMIUM)) {
-  console.log(`console_test: skipped: ${CHROMIUM} is missing (apt-get install chromium)`);
-  process.exit(77);
-}
-let chromium;
-try {
-  ({chromium} = require("playwright-core"));
-} catch (e) {
-  console.log("console_test: skipped: playwright-core is missing (npm ci in tests/browser)");
-  process.exit(77);
-}
-
 const started = Date.now();
 const work = fs.mkdtempSync(path.join(workArg, "console-"));
 const children = [];
@@ -80,15 +67,12 @@ function startDaemon(name, extra) {
 
   const daemon = startDaemon("main", []);
   const url = (await until("the console's address", () => (daemon.log().match(/console on (http:\/\/\S+)/) || [])[1], 20000));
-  const context = await chromium.launchPersistentContext(fs.mkdtempSync(path.join(os.tmpdir(), "sparsecap-chromium-")), {
-    executablePath: CHROMIUM,
-    headless: true,
-    acceptDownloads: true,
-    viewport: {width: 1280, height: 1100},
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync"],
-  });
-  const page = context.pages()[0] || await context.newPage();
+  const browser = await launch();
+  if (browser.missing) {
+    console.log("console_test: skipped: " + browser.missing);
+    process.exit(77);
+  }
+  const page = browser.page;
   page.on("pageerror", e => fail("page error: " + e.message));
   await page.goto(url);
 
@@ -142,7 +126,7 @@ function startDaemon(name, extra) {
     traversal: (await fetch("/takes/..%2f..%2fetc%2fpasswd")).status,
   }));
   if (answers.get !== 405 || answers.traversal !== 404) fail("control by GET or path traversal not refused: " + JSON.stringify(answers));
-  await context.close();
+  await browser.close();
   daemon.run.kill("SIGINT");
   await until("the daemon's summary", () => /summary:/.test(daemon.log()), 10000);
   const total = (Date.now() - started) / 1000;
