@@ -13,6 +13,4 @@ target_compile_options(sparsecap_platform PRIVATE -fno-exceptions)
 
 add_subdirectory(live)
 add_subdirectory(replay)
-if(SPARSECAP_CONSOLE)
-  add_subdirectory(console)
-endif()
+add_subdirectory(console)

@@ -16,11 +16,17 @@ add_custom_command(
   COMMENT "Embedding the console's page"
   VERBATIM)
 
-add_library(sparsecap_console STATIC
-  src/console_publisher.cpp
-  src/console_server.cpp
-  src/snapshot_json.cpp
-  ${sparsecap_console_web_cpp})
-add_library(sparsecap::console ALIAS sparsecap_console)
-target_include_directories(sparsecap_console PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sparsecap_console PUBLIC sparsecap::live PRIVATE sparsecap_httplib sparsecap_warnings)
+# The page's files alone (no server): the evaluation report (sparsecap-tool eval --report)
+# reuses the skeleton renderer.
+add_library(sparsecap_console_web STATIC ${sparsecap_console_web_cpp})
+target_include_directories(sparsecap_console_web PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+if(SPARSECAP_CONSOLE)
+  add_library(sparsecap_console STATIC
+    src/console_publisher.cpp
+    src/console_server.cpp
+    src/snapshot_json.cpp)
+  add_library(sparsecap::console ALIAS sparsecap_console)
+  target_include_directories(sparsecap_console PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(sparsecap_console PUBLIC sparsecap::live sparsecap_console_web PRIVATE sparsecap_httplib sparsecap_warnings)
+endif()

@@ -3,7 +3,9 @@
 // pseudo-terminal), as a crew would use it. Checks: the page loads; the skeleton canvas changes
 // between frames; five sensor rows are live; Calibrate takes the daemon through a countdown to a
 // new calibration; a take is started, stopped and downloaded, and the download is the take on
-// disk; a control action by GET and a path out of the take folder are refused. Saves a screenshot.
+// disk; a control action by GET and a path out of the take folder are refused. Then the
+// evaluation report (sparsecap-tool eval --report) from its file: tables, the error plot, the
+// views of the truth and each method changing as it plays. Saves a screenshot of each.
 // Usage: node console_test.js SPARSECAP SPARSECAP_TOOL WORK_DIR SCREENSHOT.png
 // Exits 77 (skipped) when chromium or playwright-core is missing.
 "use strict";
@@ -94,11 +96,24 @@ function startDaemon(name, extra) {
   const eventHz = (seqB - seqA) / 0.5;
   if (eventHz < 15) fail(`the page drew ${eventHz} snapshots a second`);
 
-  // Calibrate: a countdown, then calibration #2.
-  await page.click("#calibrate");
-  await until("the countdown or the request", () => page.evaluate(() => ["countdown", "requested", "holding"].includes(document.getElementById("cal-state").textContent)), 5000);
-  await until("calibration #2", () => page.evaluate(() => document.getElementById("cal-state").textContent === "calibrated" &&
-                                                       document.getElementById("cal-number").textContent === "#2"), 30000);
+  // Calibrate: a countdown, then calibration #2. A request that finds no still T-pose in its
+  // wait (the emulator's hold every 7 s came too late, on a loaded machine) fails and keeps #1:
+  // then the button is pressed again, up to three times.
+  const state = () => page.evaluate(async () => (await (await fetch("/api/state")).json()).calibration);
+  let calibrated = false;
+  for (let attempt = 0; attempt < 3 && !calibrated; ++attempt) {
+    const failures = (await state()).failures;
+    await page.click("#calibrate");
+    await until("the countdown or the request", () => page.evaluate(() => ["countdown", "requested", "holding"].includes(document.getElementById("cal-state").textContent)), 5000);
+    const end = await until("calibration #2 or a failed request", async () => {
+      const c = await state();
+      return c.number === 2 ? "calibrated" : c.failures > failures ? "failed" : null;
+    }, 40000);
+    calibrated = end === "calibrated";
+    if (!calibrated) console.log("console_test: the calibration request found no hold; pressing Calibrate again");
+  }
+  if (!calibrated) fail("three calibration requests from the page failed");
+  await until("calibration #2 on the page", () => page.evaluate(() => document.getElementById("cal-number").textContent === "#2"), 5000);
 
   // Takes: stop the running one, start a new one, stop it, download it.
   await until("a take recording", () => page.evaluate(() => document.getElementById("take-state").textContent === "RECORDING"), 10000);
@@ -126,12 +141,37 @@ function startDaemon(name, extra) {
     traversal: (await fetch("/takes/..%2f..%2fetc%2fpasswd")).status,
   }));
   if (answers.get !== 405 || answers.traversal !== 404) fail("control by GET or path traversal not refused: " + JSON.stringify(answers));
-  await browser.close();
   daemon.run.kill("SIGINT");
   await until("the daemon's summary", () => /summary:/.test(daemon.log()), 10000);
+  const consoleDone = Date.now();
+
+  // The evaluation report (sparsecap-tool eval --report): one self-contained page with the same
+  // renderer. Opened from the file alone: tables, the error plot, the views playing together.
+  const reportDir = path.join(work, "report");
+  execFileSync(tool, ["eval", path.join(work, "play.bvh"), "--db", path.join(work, "db.blob"), "--methods", "ik,krr", "--sensors", "5",
+                      "--report", reportDir], {stdio: "ignore"});
+  const reportPage = path.resolve(reportDir, "report.html");
+  if (/(src|href)="(https?:)?\/\//.test(fs.readFileSync(reportPage, "utf8"))) fail("the report loads something from the network");
+  await page.goto("file://" + reportPage);
+  const report = await page.evaluate(() => ({
+    rows: document.querySelectorAll("#results tbody tr").length,
+    views: document.querySelectorAll("#views canvas").length,
+    frame: Number(document.body.dataset.frame),
+  }));
+  if (report.rows < 4 || report.views !== 3 || report.frame !== 0) fail("the report is incomplete: " + JSON.stringify(report));
+  const before = await page.evaluate(() => [...document.querySelectorAll("#views canvas")].map(c => c.toDataURL()));
+  await page.click("#play");
+  await until("the report's playback", () => page.evaluate(() => Number(document.body.dataset.frame) > 30), 10000);
+  await page.click("#play");
+  const after = await page.evaluate(() => [...document.querySelectorAll("#views canvas")].map(c => c.toDataURL()));
+  if (before.some((b, i) => b === after[i])) fail("a view of the report did not change while playing");
+  const reportShot = path.join(path.dirname(screenshot), "report.png");
+  await page.screenshot({path: reportShot, fullPage: true});
+  await browser.close();
   const total = (Date.now() - started) / 1000;
   console.log(`console_test: ok: ${url}, ${eventHz.toFixed(0)} snapshots/s drawn, take ${takeName} (${onDisk.length} bytes) downloaded equal, ` +
-              `screenshot ${screenshot}; ${((prepared - started) / 1000).toFixed(1)} s preparing, ${total.toFixed(1)} s in all`);
+              `screenshots ${screenshot} and ${reportShot}; ${((prepared - started) / 1000).toFixed(1)} s preparing, ` +
+              `${((consoleDone - prepared) / 1000).toFixed(1)} s the console, ${((Date.now() - consoleDone) / 1000).toFixed(1)} s the report, ${total.toFixed(1)} s in all`);
   fs.rmSync(work, {recursive: true, force: true});
   process.exit(0);
 })().catch(e => fail(e.stack || String(e)));

@@ -13,6 +13,7 @@
 #include "commands.h"
 #include "evaluate.h"
 #include "recordings.h"
+#include "html_report.h"
 #include "report.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/sim/recording.h"
@@ -30,7 +31,7 @@ struct EvalArgs {
   std::vector<std::string> methods{"ik", "nn", "blend", "linear", "kcca", "kcca-global", "krr"};
   std::vector<int> sensors{5, 3};
   std::uint64_t seed = 1;
-  std::string json, out_dir, sensors_out;
+  std::string json, out_dir, sensors_out, report_dir;
   double rate_hz = 60.0;
   float body_scale = 1.0f;
   double dropouts_per_minute = 0.0;
@@ -221,6 +222,7 @@ int run_eval(const EvalArgs& a) {
   options.base.far_start = a.far_start;
   options.base.far_end = a.far_end;
   options.out_dir = a.out_dir;
+  options.keep_positions = !a.report_dir.empty();
   sim::SimulationOptions sim_options;
   sim_options.seed = a.seed;
   sim_options.body_scale = a.body_scale;
@@ -348,6 +350,16 @@ int run_eval(const EvalArgs& a) {
   if (!a.json.empty()) {
     std::ofstream(a.json) << eval::rows_to_json(rows);
   }
+  if (!a.report_dir.empty()) {
+    std::filesystem::create_directories(a.report_dir);
+    const std::filesystem::path page = std::filesystem::path(a.report_dir) / "report.html";
+    Skeleton skeleton;
+    if (db.view().load_skeleton(&skeleton) != Result::ok || !(std::ofstream(page) << eval::html_report(rows, skeleton))) {
+      std::fprintf(stderr, "sparsecap-tool eval: cannot write %s\n", page.string().c_str());
+      return 1;
+    }
+    std::printf("eval: report %s\n", page.string().c_str());
+  }
   if (!a.out_dir.empty()) {
     for (int count : a.sensors) {
       std::ofstream(std::filesystem::path(a.out_dir) / ("per_frame_error_" + std::to_string(count) + ".svg"))
@@ -378,6 +390,7 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands), 2 (pelvis, rhand), 4 (pelvis, hands, head), 6 (the blob's first six), 1 (rhand alone: a blob baked with --sensors rhand)")->delimiter(',');
   cmd->add_option("--seed", a->seed, "Seed of the sensor simulation (clip i uses seed + i)");
   cmd->add_option("--json", a->json, "Write the rows as JSON");
+  cmd->add_option("--report", a->report_dir, "Write DIR/report.html: one self-contained page of the tables, per-frame error plots and the poses played side by side");
   cmd->add_option("--out-dir", a->out_dir, "Write reconstructed BVH per method and per-frame error plots (SVG)");
   cmd->add_option("--sensors-out", a->sensors_out, "Write the simulated recording(s) as CSV");
   cmd->add_option("--rate", a->rate_hz, "Rate the test clips are played at, Hz")->check(CLI::PositiveNumber);

@@ -123,12 +123,17 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
         MetricAccumulator acc;
         acc.add_take(predicted, truth, joints, take.rate_hz);
         EvalRow row{method_name(method), count, take.set_name, take.name, acc.result(),
-                    percentile(times, 0.5), percentile(times, 0.99), {}};
+                    percentile(times, 0.5), percentile(times, 0.99), {}, {}, {}, 0.0};
         for (std::size_t f = 0; f < predicted.size(); ++f) {
           MetricAccumulator one;
           one.add_take({predicted[f]}, {truth[f]}, joints, take.rate_hz);
           row.frame_error_cm.push_back(static_cast<float>(one.result().mpjpe_cm));
+          if (options.keep_positions) {
+            row.frame_positions.push_back(predicted[f].world_positions);
+            row.frame_truth.push_back(truth[f].world_positions);
+          }
         }
+        row.rate_hz = take.rate_hz;
         rows.push_back(row);
         auto& pooled = per_set[take.set_name];
         pooled.first.merge(acc);
@@ -147,7 +152,7 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
       }
       for (auto& [set_name, pooled] : per_set) {
         rows.push_back({method_name(method), count, set_name, "all", pooled.first.result(),
-                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99), {}});
+                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99), {}, {}, {}, 0.0});
       }
     }
   }

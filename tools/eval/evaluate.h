@@ -47,6 +47,10 @@ struct EvalRow {
   double time_p50_us = 0, time_p99_us = 0;
   /// Per-clip rows: MPJPE of every scored frame, cm (for the plot).
   std::vector<float> frame_error_cm;
+  /// Per-clip rows with EvalRunOptions::keep_positions: every scored frame's joint world
+  /// positions, reconstructed and true (metres), and the clip's rate (the report's playback).
+  std::vector<std::vector<Vec3>> frame_positions, frame_truth;
+  double rate_hz = 0.0;
 };
 
 struct EvalRunOptions {
@@ -55,6 +59,8 @@ struct EvalRunOptions {
   ReconstructorConfig base{};
   /// Write each reconstruction as BVH into this folder ("" = none).
   std::string out_dir;
+  /// Keep the joint positions of every scored frame in the per-clip rows (--report).
+  bool keep_positions = false;
 };
 
 /// Reconstructs every take with every method and setup; rows per clip and per set ("all").

@@ -260,7 +260,7 @@ RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecord
     }
     MetricAccumulator acc;
     acc.add_take(aligned_predicted, aligned_truth, joints, 60.0);
-    EvalRow row{method_name(method), set.count, "recordings", rec.name, acc.result(), 0.0, 0.0, {}};
+    EvalRow row{method_name(method), set.count, "recordings", rec.name, acc.result(), 0.0, 0.0, {}, {}, {}, 0.0};
     if (!times.empty()) {
       std::sort(times.begin(), times.end());
       row.time_p50_us = times[times.size() / 2];
