@@ -15,3 +15,4 @@ target_compile_options(sparsecap_platform PRIVATE -fno-exceptions)
 
 add_subdirectory(live)
 add_subdirectory(replay)
+add_subdirectory(console)

@@ -105,9 +105,24 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_toml_config_corpus COMMAND fuzz_toml_config -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/toml)
+  set(sparsecap_fuzz_console "")
+  if(SPARSECAP_CONSOLE)
+    #   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/http
+    # The console's HTTP requests, with the console's sources instrumented.
+    get_target_property(sparsecap_console_sources sparsecap_console SOURCES)
+    get_target_property(sparsecap_console_dir sparsecap_console SOURCE_DIR)
+    list(TRANSFORM sparsecap_console_sources PREPEND "${sparsecap_console_dir}/")
+    add_executable(fuzz_console_http fuzz/fuzz_console_http.cpp ${sparsecap_console_sources})
+    target_include_directories(fuzz_console_http PRIVATE $<TARGET_PROPERTY:sparsecap_console,INTERFACE_INCLUDE_DIRECTORIES>)
+    target_link_libraries(fuzz_console_http PRIVATE sparsecap::live sparsecap_console_web sparsecap_httplib sparsecap_warnings)
+    target_compile_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
+    target_link_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
+    add_test(NAME fuzz_console_http_corpus COMMAND fuzz_console_http -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/http)
+    set(sparsecap_fuzz_console fuzz_console_http)
+  endif()
   # Everything the fuzz step of scripts/test.sh builds.
   add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
-                                                   fuzz_toml_config)
+                                                   fuzz_toml_config ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
@@ -205,3 +220,24 @@ endif()
 sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)
 # The daemon's calibration on demand on a synthetic humanoid, allocation-free.
 sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp counting_allocator.cpp LIBS sparsecap::live sparsecap_sim)
+
+# The operator's console in a real browser: Debian's chromium driven by playwright-core
+# (tests/browser, installed with `npm ci` there), against sparsecap run fed by sim-is900.
+# Skips (77) with a message when node, chromium or the npm packages are missing.
+if(SPARSECAP_CONSOLE AND TARGET sparsecap-tool)
+  # The frame loop's publication under clients (one stalled); the snapshot buffer; the rules.
+  sparsecap_add_test(test_console_server SOURCES test_console_server.cpp counting_allocator.cpp
+                     LIBS sparsecap::console sparsecap_sim)
+  # Hostile HTTP against the running daemon (child processes, a pty).
+  add_executable(test_console_http test_console_http.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(test_console_http PRIVATE sparsecap_test_main sparsecap_take_check sparsecap::live sparsecap_liblo)
+  target_compile_definitions(test_console_http PRIVATE
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(test_console_http sparsecap sparsecap-tool)
+  add_test(NAME test_console_http COMMAND test_console_http)
+  set_tests_properties(test_console_http PROPERTIES TIMEOUT 180)
+  add_test(NAME browser_console
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh $<TARGET_FILE:sparsecap> $<TARGET_FILE:sparsecap-tool>
+                   ${CMAKE_BINARY_DIR}/browser)
+  set_tests_properties(browser_console PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
