@@ -45,8 +45,3 @@ if(SPARSECAP_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-# The board program, board-side code only: `run` (the daemon, platform/live) and `replay` (the
-# recording reader, session calibration and BVH take writer of platform/replay); nothing of
-# tools/, so a board build (-DSPARSECAP_BUILD_TOOLS=OFF -DSPARSECAP_BUILD_TESTS=OFF) has it too.
-add_executable(sparsecap platform/app/main.cpp platform/app/cmd_run.cpp)
-target_link_libraries(sparsecap PRIVATE sparsecap::platform sparsecap::live sparsecap::replay CLI11::CLI11 sparsecap_warnings)

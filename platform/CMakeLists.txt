@@ -5,6 +5,7 @@ add_library(sparsecap_platform STATIC
   src/text_error.cpp
   src/text_file.cpp
   src/calibration_report.cpp
+  src/session_start.cpp
 )
 add_library(sparsecap::platform ALIAS sparsecap_platform)
 target_include_directories(sparsecap_platform PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -13,3 +14,4 @@ target_compile_options(sparsecap_platform PRIVATE -fno-exceptions)
 
 add_subdirectory(live)
 add_subdirectory(replay)
+add_subdirectory(app)

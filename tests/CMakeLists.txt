@@ -11,7 +11,7 @@
 # installs the sanitizer hook), so no library a suite links may contain it.
 
 add_library(sparsecap_test_main STATIC test_main.cpp)
-target_link_libraries(sparsecap_test_main PUBLIC doctest::doctest sparsecap::core sparsecap_warnings)
+target_link_libraries(sparsecap_test_main PUBLIC doctest::doctest sparsecap::core sparsecap_heap_counter sparsecap_warnings)
 target_compile_definitions(sparsecap_test_main PUBLIC
   SPARSECAP_SHARED_DIR="${SPARSECAP_SHARED_DIR}"
   SPARSECAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

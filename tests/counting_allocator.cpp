@@ -5,7 +5,7 @@
 
 #include <cstdlib>
 
-#include "../tools/bench/heap_counter.h"
+#include "sparsecap/bench/heap_counter.h"
 
 namespace sparsecap::test {
 

@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-#include "../tools/bake/bake.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/knn.h"

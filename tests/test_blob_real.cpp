@@ -9,7 +9,7 @@
 #include <random>
 #include <vector>
 
-#include "../tools/bake/bake.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
 #include "sparsecap/tools/clip_manifest.h"

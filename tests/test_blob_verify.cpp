@@ -15,7 +15,7 @@
 #include <random>
 #include <string>
 
-#include "../tools/bake/global_model_fit.h"
+#include "sparsecap/bake/global_model_fit.h"
 #include "blob_test_support.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"

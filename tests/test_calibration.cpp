@@ -25,10 +25,11 @@
 #include <string>
 #include <vector>
 
-#include "../tools/bake/bake.h"
-#include "../tools/bake/motion_ops.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/motion_ops.h"
 #include "calibration_test_support.h"
-#include "evaluate.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/forward_kinematics.h"

@@ -2,10 +2,10 @@
 // Reconstructor::init(): every heap allocation in the process is counted (counting_allocator.h).
 #include <doctest/doctest.h>
 
-#include "../tools/bake/bake.h"
-#include "../tools/bake/motion_ops.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/motion_ops.h"
 #include "counting_allocator.h"
-#include "evaluate.h"
+#include "sparsecap/eval/evaluate.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"

@@ -14,9 +14,9 @@
 #include <string>
 #include <vector>
 
-#include "../tools/bake/bake.h"
+#include "sparsecap/bake/bake.h"
 #include "calibration_test_support.h"
-#include "recordings.h"
+#include "sparsecap/eval/recordings.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/replay/recording.h"

@@ -10,7 +10,7 @@
 #include <stdexcept>
 #include <string_view>
 
-#include "bake.h"
+#include "sparsecap/bake/bake.h"
 #include "is900_emulator_test_support.h"
 #include "is900_test_support.h"
 #include "sparsecap/is900_emulator/is900_emulator.h"

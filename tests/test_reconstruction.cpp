@@ -7,9 +7,11 @@
 #include <limits>
 #include <map>
 
-#include "../tools/bake/bake.h"
-#include "../tools/bake/motion_ops.h"
-#include "evaluate.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/motion_ops.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/sensor_setup.h"
+#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/replay/session.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/sim/recording.h"

@@ -16,7 +16,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "../tools/bake/bake.h"
+#include "sparsecap/bake/bake.h"
 #include "run_daemon_test_support.h"
 #include "sparsecap/live/bvh_recorder.h"
 #include "sparsecap/tools/bvh.h"

@@ -1,5 +1,7 @@
 #include "sparsecap/core/calibration.h"
 
+#include "sparsecap/core/reconstructor.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -520,6 +522,22 @@ SensorSample Calibration::apply(int sensor, const TrackerSample& sample) const {
   const Transform model_from_joint =
       model_from_tracker * tracker_from_sensor * sensor_from_joint[static_cast<std::size_t>(sensor)];
   return {model_from_joint.translation / scale, normalised(model_from_joint.rotation)};
+}
+
+Result Calibration::apply(const TrackerFrame& frame, SensorFrame* out) const {
+  if (out == nullptr || frame.sensor_count < 0 || frame.sensor_count > kMaxSensors) return Result::invalid_argument;
+  out->time_s = frame.time_s;
+  out->tracked = 0;
+  for (int i = 0; i < kMaxSensors; ++i) {
+    const auto s = static_cast<std::size_t>(i);
+    if (i >= frame.sensor_count) {
+      out->samples[s] = SensorSample{};
+      continue;
+    }
+    out->samples[s] = apply(i, frame.samples[s]);
+    if (frame.samples[s].tracked) out->tracked |= 1u << i;
+  }
+  return Result::ok;
 }
 
 TrackerSample Calibration::tracker_sample_from_joint(int sensor, const SensorSample& joint) const {

@@ -15,6 +15,7 @@
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
+#include "sparsecap/platform/session_start.h"
 #include "sparsecap/replay/bvh_take.h"
 #include "sparsecap/replay/recording.h"
 #include "sparsecap/replay/session.h"
@@ -32,6 +33,59 @@ struct ReplayArgs {
   double arms_down_at = std::numeric_limits<double>::quiet_NaN();
 };
 
+/// The recording's sensors against the database's set: warnings for sensors the set lacks and
+/// for sensors of the set without rows; the mask of present sensors into *present. False (with
+/// the message printed) when the set's first sensor is missing.
+bool check_recording_sensors(const std::string& path, const sparsecap::replay::Recording& recording,
+                             const sparsecap::SensorSet& set, std::uint32_t* present) {
+  const std::vector<int> mapping = sparsecap::replay::map_sensors(recording, set);
+  *present = 0;
+  for (std::size_t i = 0; i < mapping.size(); ++i) *present |= mapping[i] >= 0 ? 1u << i : 0u;
+  std::string set_names;
+  for (int i = 0; i < set.count; ++i) set_names += std::string(i > 0 ? ", " : "") + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
+  for (const std::string& name : recording.sensors) {
+    if (set.find(name) < 0) {
+      std::fprintf(stderr, "sparsecap replay: %s: warning: sensor '%s' is not in the database's set (%s); its rows are ignored\n",
+                   path.c_str(), name.c_str(), set_names.c_str());
+    }
+  }
+  for (std::size_t i = 0; i < mapping.size(); ++i) {
+    if (mapping[i] < 0 && i > 0) {
+      std::fprintf(stderr, "sparsecap replay: %s: warning: no rows for sensor '%s': it is not tracked in any step\n",
+                   path.c_str(), set.sensors[i].name_view().data());
+    }
+  }
+  if ((*present & 1u) == 0) {
+    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n", path.c_str(),
+                 set.sensors[0].name_view().data());
+    return false;
+  }
+  return true;
+}
+
+/// Every calibrated frame through the reconstructor, at the performer's size: the poses, or
+/// false (printed) when the first frame fails; a later failure repeats the pose before.
+bool reconstruct_session(const std::string& path, const sparsecap::replay::CalibratedSession& session,
+                         sparsecap::Reconstructor& reconstructor, std::vector<sparsecap::Pose>* poses,
+                         std::uint64_t* failures) {
+  poses->reserve(session.frames.size());
+  sparsecap::ReconstructedFrame out;
+  for (const sparsecap::SensorFrame& frame : session.frames) {
+    if (reconstructor.step(frame, &out) != sparsecap::Result::ok) {
+      if (poses->empty()) {
+        std::fprintf(stderr, "sparsecap replay: %s: reconstruction failed at t = %.4f s\n", path.c_str(), frame.time_s);
+        return false;
+      }
+      ++*failures;
+      poses->push_back(poses->back());
+      continue;
+    }
+    poses->push_back(out.pose);
+    session.calibration.to_performer_size(&poses->back());
+  }
+  return true;
+}
+
 int replay(const ReplayArgs& a) {
   using namespace sparsecap;
   if (const std::string why = live::check_mark(a.mark); !why.empty()) {
@@ -39,11 +93,8 @@ int replay(const ReplayArgs& a) {
     return 1;
   }
   platform::Database db;
-  BlobErrorDetail error;
-  if (Result r = db.open(a.db.c_str(), {}, &error); failed(r)) {
-    std::array<char, 256> text{};
-    (void)format_blob_error(error, text);
-    std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.db.c_str(), r == Result::io_error ? db.io_error_message() : text.data());
+  if (const std::string why = platform::open_database(a.db, &db); !why.empty()) {
+    std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.db.c_str(), why.c_str());
     return 1;
   }
   const replay::RecordingReadResult read = replay::read_recording_file(a.sensors);
@@ -57,93 +108,37 @@ int replay(const ReplayArgs& a) {
     std::fprintf(stderr, "sparsecap replay: %s: no skeleton or sensor set\n", a.db.c_str());
     return 1;
   }
-  const std::vector<int> mapping = replay::map_sensors(read.recording, set);
   std::uint32_t present = 0;
-  for (std::size_t i = 0; i < mapping.size(); ++i) present |= mapping[i] >= 0 ? 1u << i : 0u;
-  // Name what does not match: a recording sensor the set lacks (a typo such as 'rhnd') and a
-  // set sensor the recording lacks (untracked throughout).
-  std::string set_names;
-  for (int i = 0; i < set.count; ++i) set_names += std::string(i > 0 ? ", " : "") + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
-  for (const std::string& name : read.recording.sensors) {
-    if (set.find(name) < 0) {
-      std::fprintf(stderr, "sparsecap replay: %s: warning: sensor '%s' is not in the database's set (%s); its rows are ignored\n",
-                   a.sensors.c_str(), name.c_str(), set_names.c_str());
-    }
-  }
-  for (std::size_t i = 0; i < mapping.size(); ++i) {
-    if (mapping[i] < 0 && i > 0) {
-      std::fprintf(stderr, "sparsecap replay: %s: warning: no rows for sensor '%s': it is not tracked in any step\n",
-                   a.sensors.c_str(), set.sensors[i].name_view().data());
-    }
-  }
-  if ((present & 1u) == 0) {
-    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n", a.sensors.c_str(),
-                 set.sensors[0].name_view().data());
-    return 1;
-  }
-  TPoseDetectorOptions detector;
-  if (!a.mark.empty()) {
-    detector.use_mark = true;
-    detector.mark.facing_yaw_rad = degrees_to_radians(a.mark[0]);
-    detector.mark.translation = Vec3(a.mark[1], a.mark[2], a.mark[3]);
-    detector.mark.scale = a.mark.size() == 5 ? a.mark[4] : 0.0f;
-    detector.calibration.center_tpose_horizontally = true;
-  }
-  std::string why;
+  if (!check_recording_sensors(a.sensors, read.recording, set, &present)) return 1;
   if (std::isfinite(a.arms_down_at) && !std::isfinite(a.calibrate_at)) {
     std::fprintf(stderr, "sparsecap replay: --arms-down-at needs --calibrate-at (the T-pose's time)\n");
     return 1;
   }
-  const replay::CalibrationTiming calibration_timing{a.calibrate_at, a.arms_down_at};
+  std::string why;
   std::uint64_t rejected = 0;
   const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set, &rejected), &why,
-                                                 detector, calibration_timing);
+                                                 platform::detector_options_for_mark(a.mark), {a.calibrate_at, a.arms_down_at});
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
   }
-  // The product's pipeline unless told otherwise: krr on a blob with the global model, else kcca;
-  // both with the input filter.
-  ReconstructorConfig config = product_config(db.view());
-  if (a.method != "auto" && !parse_method(a.method.c_str(), &config.method)) {
-    std::fprintf(stderr, "sparsecap replay: unknown method '%s' (auto, ik, nn, blend, linear, kcca, kcca-global, krr)\n",
-                 a.method.c_str());
+  ReconstructorConfig config;
+  if (!platform::reconstructor_config(db.view(), {a.method, a.k, !a.no_filter, !a.no_ik, present}, &config, &why)) {
+    std::fprintf(stderr, "sparsecap replay: %s\n", why.c_str());
     return 1;
   }
-  config.k = a.k;
-  config.temporal_filter = !a.no_filter;
-  config.ik = !a.no_ik;
   config.input_filter = (config.input_filter || a.input_filter) && !a.no_input_filter;
-  config.enabled_sensors = present;
   Reconstructor reconstructor;
-  if (const Result r = reconstructor.init(db.view(), config); r != Result::ok) {
-    std::fprintf(stderr, "sparsecap replay: the reconstruction could not start with this database and configuration%s\n",
-                 r == Result::not_found ? " (krr needs a blob baked with the global model)" : "");
+  if (const std::string failed = platform::start_reconstructor(db.view(), config, &reconstructor); !failed.empty()) {
+    std::fprintf(stderr, "sparsecap replay: %s\n", failed.c_str());
     return 1;
   }
   std::vector<Pose> poses;
-  poses.reserve(session->frames.size());
-  ReconstructedFrame out;
   std::uint64_t failures = 0;
-  for (const SensorFrame& frame : session->frames) {
-    if (reconstructor.step(frame, &out) != Result::ok) {
-      // The take stays whole: the step holds the previous pose, and is counted.
-      if (poses.empty()) {
-        std::fprintf(stderr, "sparsecap replay: %s: reconstruction failed at t = %.4f s\n", a.sensors.c_str(), frame.time_s);
-        return 1;
-      }
-      ++failures;
-      poses.push_back(poses.back());
-      continue;
-    }
-    poses.push_back(out.pose);
-    // Room-true: the database skeleton at the performer's size, the root where the trackers put it.
-    session->calibration.to_performer_size(&poses.back());
-  }
+  if (!reconstruct_session(a.sensors, *session, reconstructor, &poses, &failures)) return 1;
   Skeleton room_skeleton = skeleton;
   room_skeleton.scale(session->calibration.scale);
   const auto& steps = read.recording.steps;
-  // The frame time is the median step: a pause in the recording (a gap) does not change it.
   const replay::StepTiming timing = replay::step_timing(read.recording);
   const double frame_time = timing.median_step_s > 0.0 ? timing.median_step_s : 1.0 / 60.0;
   if (const auto e = replay::write_bvh_take(a.out, room_skeleton, frame_time, poses)) {

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "../bake/bake.h"
+#include "sparsecap/bake/bake.h"
 #include "commands.h"
 #include "sparsecap/tools/bvh_pose.h"
 

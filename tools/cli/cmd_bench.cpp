@@ -4,7 +4,7 @@
 #include <memory>
 
 #include "commands.h"
-#include "frame_bench.h"
+#include "sparsecap/bench/frame_bench.h"
 
 namespace sparsecap::cli {
 

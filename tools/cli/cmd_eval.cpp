@@ -11,9 +11,10 @@
 #include <fnmatch.h>
 
 #include "commands.h"
-#include "evaluate.h"
-#include "recordings.h"
-#include "report.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/simulated_take.h"
+#include "sparsecap/eval/recordings.h"
+#include "sparsecap/eval/report.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh_pose.h"

@@ -30,6 +30,7 @@
 #include "sparsecap/live/status_line.h"
 #include "sparsecap/live/vmc_sender.h"
 #include "sparsecap/platform/database.h"
+#include "sparsecap/platform/session_start.h"
 
 namespace sparsecap::live {
 namespace {
@@ -68,52 +69,19 @@ std::unique_ptr<hal::SerialTransport> make_transport(const RunConfig& config) {
 }
 
 /// The detector, its database poses and the reconstructor: everything start-up sizes once.
-struct Pipeline {
-  Skeleton skeleton;
-  SensorSet set;
-  Pose tpose;
-  std::vector<Pose> alternatives;
-  std::unique_ptr<TPoseDetector> detector = std::make_unique<TPoseDetector>();
+struct Pipeline : platform::CalibrationStart {
   Reconstructor reconstructor;
 };
 
 std::string start_pipeline(const RunConfig& config, const BlobView& blob, Pipeline* p) {
-  if (blob.load_skeleton(&p->skeleton) != Result::ok || blob.load_sensor_set(&p->set) != Result::ok) {
-    return "the database has no usable skeleton or sensor set";
+  if (std::string why = platform::start_calibration(blob, platform::detector_options_for_mark(config.mark), p); !why.empty()) {
+    return why;
   }
-  if (blob.load_calibration_pose(&p->tpose) != Result::ok) return "the database has no calibration T-pose";
-  TPoseDetectorOptions detector;
-  if (!config.mark.empty()) {
-    detector.use_mark = true;
-    detector.mark.facing_yaw_rad = degrees_to_radians(config.mark[0]);
-    detector.mark.translation = Vec3(config.mark[1], config.mark[2], config.mark[3]);
-    detector.mark.scale = config.mark.size() == 5 ? config.mark[4] : 0.0f;
-    detector.calibration.center_tpose_horizontally = true;
-  }
-  if (p->detector->init(&p->skeleton, &p->tpose, &p->set, detector) != Result::ok) {
-    return "the T-pose detector rejected the database";
-  }
-  p->alternatives.resize(static_cast<std::size_t>(std::max(0, blob.calibration_pose_count() - 1)));
-  for (std::size_t i = 0; i < p->alternatives.size(); ++i) {
-    if (blob.load_calibration_pose(static_cast<int>(i) + 1, &p->alternatives[i]) != Result::ok) {
-      return "the database has an unreadable calibration pose";
-    }
-  }
-  if (p->detector->set_alternative_poses(p->alternatives) != Result::ok) return "the T-pose detector rejected a calibration pose";
-  // "auto": the product pipeline (krr on a blob with the global model, else kcca).
-  ReconstructorConfig rc = product_config(blob);
-  if (config.method != "auto" && !parse_method(config.method.c_str(), &rc.method)) {
-    return "unknown method '" + config.method + "' (auto, ik, nn, blend, linear, kcca, kcca-global, krr)";
-  }
-  rc.k = config.k;
-  rc.temporal_filter = config.temporal_filter;
-  rc.ik = config.ik;
+  ReconstructorConfig rc;
+  std::string why;
+  if (!platform::reconstructor_config(blob, {config.method, config.k, config.temporal_filter, config.ik}, &rc, &why)) return why;
   rc.input_filter = config.input_filter;
-  if (const Result r = p->reconstructor.init(blob, rc); r != Result::ok) {
-    return r == Result::not_found ? "method krr needs a database baked with the global pose model"
-                                  : "the reconstruction cannot start with this database and configuration";
-  }
-  return "";
+  return platform::start_reconstructor(blob, rc, &p->reconstructor);
 }
 
 /// Why the tracker port cannot be used, as far as the daemon can tell by looking at it: into out
@@ -179,26 +147,8 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
   std::fflush(stdout);
 }
 
-}  // namespace
-
-void request_stop() { g_stop.store(true, std::memory_order_relaxed); }
-void request_calibration() { g_calibrate.store(true, std::memory_order_relaxed); }
-
-int run_capture_daemon(const RunConfig& config) {
-  auto fail = [](const std::string& why) {
-    std::fprintf(stderr, "sparsecap run: %s\n", why.c_str());
-    return 1;
-  };
-  if (const std::string why = check_run_config(config); !why.empty()) return fail(why);
-  // The take's path before anything else: a missing folder, /dev/full or a directory is refused
-  // now, not found out at calibration.
-  TakeNames takes;
-  if (!config.record.empty()) {
-    if (const std::string why = takes.init(config.record); !why.empty()) return fail("--record " + why);
-    if (const std::string why = BvhRecorder::check_path(takes.path(1)); !why.empty()) return fail("--record " + why);
-  }
-
-  // Signals first, so that a stop during start-up still ends cleanly.
+/// SIGINT and SIGTERM stop, SIGUSR1 requests a calibration; SIGPIPE and SIGXFSZ are ignored.
+void install_signal_handlers() {
   g_stop.store(false);
   g_calibrate.store(false);
   struct sigaction action {};
@@ -212,90 +162,72 @@ int run_capture_daemon(const RunConfig& config) {
   // A file size limit (ulimit -f) makes a write fail with EFBIG, which the recorder handles like
   // a full disk, instead of killing the daemon.
   std::signal(SIGXFSZ, SIG_IGN);
+}
 
-  platform::Database db;
-  BlobErrorDetail blob_error;
-  if (const Result r = db.open(config.db.c_str(), {}, &blob_error); failed(r)) {
-    std::array<char, 256> text{};
-    (void)format_blob_error(blob_error, text);
-    return fail(config.db + ": " + (r == Result::io_error ? db.io_error_message() : text.data()));
-  }
-  auto pipeline = std::make_unique<Pipeline>();
-  if (const std::string why = start_pipeline(config, db.view(), pipeline.get()); !why.empty()) return fail(config.db + ": " + why);
-  Pipeline& p = *pipeline;
-
+/// The tracker source's configuration (stations, port, baud) for a set of sensor_count
+/// sensors: "" or why not.
+std::string configure_source(const RunConfig& config, int sensor_count, hal::Is900SerialSourceConfig* out) {
   std::vector<char> stations;
-  hal::Is900SerialSourceConfig source_config;
-  if (!parse_stations(config.stations, &stations) || source_config.link.stations.set(stations) != Result::ok) {
-    return fail("stations '" + config.stations + "': give one IS-900 station character (1-9, A-C) per sensor, comma-separated");
+  if (!parse_stations(config.stations, &stations) || out->link.stations.set(stations) != Result::ok) {
+    return "stations '" + config.stations + "': give one IS-900 station character (1-9, A-C) per sensor, comma-separated";
   }
-  if (static_cast<int>(stations.size()) != p.set.count) {
-    return fail("stations '" + config.stations + "': the database's sensor set has " + std::to_string(p.set.count) +
-                " sensors, one station each");
+  if (static_cast<int>(stations.size()) != sensor_count) {
+    return "stations '" + config.stations + "': the database's sensor set has " + std::to_string(sensor_count) +
+           " sensors, one station each";
   }
-  if (source_config.serial.set_path(config.port) != Result::ok) return fail("port '" + config.port + "' is not a usable path");
-  source_config.serial.baud = config.baud;
-  if (source_config.validate() != Result::ok) return fail("baud " + std::to_string(config.baud) + " (9600, 19200, 38400, 57600, 115200)");
-  std::unique_ptr<hal::SerialTransport> transport = make_transport(config);
-  hal::SteadyClock clock;
-  hal::Is900SerialSource source(source_config, *transport, clock);
-  if (source.open() != Result::ok || source.start() != Result::ok) return fail(std::string("tracker source: ") + source.last_error());
+  if (out->serial.set_path(config.port) != Result::ok) return "port '" + config.port + "' is not a usable path";
+  out->serial.baud = config.baud;
+  if (out->validate() != Result::ok) return "baud " + std::to_string(config.baud) + " (9600, 19200, 38400, 57600, 115200)";
+  return "";
+}
 
-  VmcSender vmc;
+/// The VMC stream (off without --vmc); every [vmc.bones] joint must be in the skeleton.
+std::string start_vmc(const RunConfig& config, const Pipeline& p, VmcSender* vmc) {
   for (std::size_t i = 0; i < config.vmc_bones.size(); ++i) {
     const std::string& joint = config.vmc_bones[i].first;
     if (p.skeleton.find(joint) == kNoJoint) {
       const std::string where = i < config.vmc_bone_sources.size() ? config.vmc_bone_sources[i] + ": " : "";
-      return fail(where + "[vmc.bones]: joint '" + joint + "' is not in the database's skeleton (" + config.db + ")");
+      return where + "[vmc.bones]: joint '" + joint + "' is not in the database's skeleton (" + config.db + ")";
     }
   }
-  if (!config.vmc.empty()) {
-    std::string host;
-    int port = 0;
-    (void)parse_host_port(config.vmc, &host, &port);
-    if (const std::string why = vmc.init(p.skeleton, p.tpose, config.vmc_bones, host, port); !why.empty()) return fail(why);
-  }
-  // Two recorders in turn: at a recalibration the next take opens on the other one while a
-  // thread closes the finished take (its last sync and fdatasync can take long on an SD card).
-  std::array<BvhRecorder, 2> recorders;
-  // Each take's skeleton: the database's at the performer's size (room-true output), per
-  // recorder, since a recalibration may change the size.
-  std::array<Skeleton, 2> take_skeletons{p.skeleton, p.skeleton};
-  int current_recorder = 0;
-  std::thread take_closer;
-  ControlPort control;
-  {
-    const bool by_default = config.control.empty();
-    const std::string address = by_default ? std::string(kDefaultControl) : config.control;
-    std::string host;
-    int port = 0;
-    if (address != "off" && parse_host_port(address, &host, &port)) {
-      if (const std::string why = control.open(host, port); !why.empty()) {
-        if (!by_default) return fail(why);
-        std::fprintf(stderr, "sparsecap run: warning: %s: no VMC calibration requests (--control HOST:PORT or off)\n", why.c_str());
-      }
-    }
-  }
-  LiveCalibration cal;
-  cal.init(p.detector.get(), &p.set, config.calibration_countdown_s);
+  if (config.vmc.empty()) return "";
+  std::string host;
+  int port = 0;
+  (void)parse_host_port(config.vmc, &host, &port);
+  return vmc->init(p.skeleton, p.tpose, config.vmc_bones, host, port);
+}
 
-  // Board settings last, after every start-up allocation: MCL_FUTURE then keeps them resident.
+/// The control port (the default one, or --control; off with "off"). A default port that
+/// cannot open is a warning, a given one an error.
+std::string open_control_port(const RunConfig& config, ControlPort* control) {
+  const bool by_default = config.control.empty();
+  const std::string address = by_default ? std::string(kDefaultControl) : config.control;
+  std::string host;
+  int port = 0;
+  if (address != "off" && parse_host_port(address, &host, &port)) {
+    if (const std::string why = control->open(host, port); !why.empty()) {
+      if (!by_default) return why;
+      std::fprintf(stderr, "sparsecap run: warning: %s: no VMC calibration requests (--control HOST:PORT or off)\n", why.c_str());
+    }
+  }
+  return "";
+}
+
+/// Board settings, after every start-up allocation: MCL_FUTURE then keeps them resident.
+std::string apply_board_settings(const RunConfig& config) {
   if (config.lock_memory) {
     if (const std::string why = lock_memory(); !why.empty()) std::fprintf(stderr, "sparsecap run: warning: %s\n", why.c_str());
   }
   if (config.sched_fifo > 0) {
-    if (const std::string why = set_fifo_priority(config.sched_fifo); !why.empty()) return fail(why);
+    if (const std::string why = set_fifo_priority(config.sched_fifo); !why.empty()) return why;
   }
   if (config.cpu >= 0) {
-    if (const std::string why = pin_to_cpu(config.cpu); !why.empty()) return fail(why);
+    if (const std::string why = pin_to_cpu(config.cpu); !why.empty()) return why;
   }
+  return "";
+}
 
-  const bool draw_status = config.status == StatusMode::always ||
-                           (config.status == StatusMode::automatic && (::isatty(1) != 0 || ::isatty(2) != 0));
-  StatusLine status(draw_status, ::isatty(2) != 0);
-  status.set_sensor_set(&p.set);
-  TerminalKeys keys;
-  const bool reading_keys = keys.open();
+void print_start_banner(const RunConfig& config, const Pipeline& p, const ControlPort& control, bool reading_keys) {
   std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n", config.db.c_str(),
               p.set.count, config.port.c_str(), config.baud, config.stations.c_str(), method_name(p.reconstructor.config().method),
               config.vmc.empty() ? "off" : config.vmc.c_str(), config.record.empty() ? "off" : config.record.c_str());
@@ -304,60 +236,249 @@ int run_capture_daemon(const RunConfig& config) {
               control.is_open() ? ("VMC /VMC/Ext/Set/Calib/Exec on UDP port " + std::to_string(control.port())).c_str() : "no control port",
               static_cast<int>(::getpid()), reading_keys ? ", the 'c' key" : "", config.calibration_countdown_s);
   std::fflush(stdout);
+}
+
+/// The takes of --record: two recorders in turn. At a recalibration the next take opens on the
+/// other one while a thread closes the finished take (its last sync and fdatasync can take long
+/// on an SD card). Each take's skeleton is the database's at the performer's size (room-true
+/// output), per recorder, since a recalibration may change the size.
+struct Takes {
+  TakeNames names;
+  std::array<BvhRecorder, 2> recorders;
+  std::array<Skeleton, 2> skeletons;
+  int current = 0;
+  std::thread closer;
+  int number = 0;
+  double rate_hz = 0.0;  // measured before the first calibration, kept for every take
+  bool failing = false;
+};
+
+/// The frame loop's state between frames.
+struct LoopState {
+  double start_s = 0.0;
+  double first_calibration_frame_s = -1.0;
+  std::uint64_t first_sequence = 0;
+  const char* port_error = "";  // the source's last error, reported once per change
+  std::array<char, 160> port_problem{};
+  Pose room_pose;  // the pose in the room's metres (Calibration::to_performer_size)
+};
+
+/// Calibration requests: SIGUSR1, the control port, the key (fixed buffers, bounded reads).
+void poll_calibration_requests(const RunConfig& config, double now, ControlPort& control, TerminalKeys& keys,
+                               LiveCalibration& cal, StatusLine& status, RunCounters& c) {
+  const int from_control = control.poll();
+  const int from_keys = keys.poll();
+  const bool from_signal = g_calibrate.exchange(false, std::memory_order_relaxed);
+  c.control_datagrams = control.counters().datagrams;
+  c.control_requests = control.counters().exec;
+  c.control_garbage = control.counters().garbage;
+  if (from_control + from_keys > 0 || from_signal) {
+    const char* by = from_signal ? "SIGUSR1" : from_control > 0 ? "the control port" : "the 'c' key";
+    status.clear();
+    if (cal.request(now)) {
+      std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by, config.calibration_countdown_s);
+    } else {
+      std::printf("sparsecap run: calibration request by %s ignored: one is pending\n", by);
+    }
+    std::fflush(stdout);
+    c.calibration_requests = cal.requests();
+  }
+}
+
+/// The source's counters into c, and why the port is unusable when its error changes.
+void watch_source(const RunConfig& config, const hal::Is900SerialSource& source, LoopState& loop, StatusLine& status,
+                  RunCounters& c) {
+  const hal::SourceStats& s = source.stats();
+  c.superseded = s.frames_superseded;
+  c.reconnects = s.reconnects;
+  c.watchdog_resets = s.watchdog_resets;
+  c.bringups = s.bringups;
+  c.rejected = s.rejected;
+  c.incomplete = s.frames_incomplete;
+  if (source.state() == hal::SourceState::disconnected && source.last_error() != loop.port_error && source.last_error()[0] != '\0') {
+    // Why the port is unusable, on stderr whatever the status line (--status off included).
+    loop.port_error = source.last_error();
+    describe_port_problem(config.port.c_str(), loop.port_problem.data(), loop.port_problem.size());
+    status.clear();
+    std::fprintf(stderr, "sparsecap run: tracker %s: %s%s%s (retrying)\n", config.port.c_str(), loop.port_error,
+                 loop.port_problem[0] != '\0' ? ": " : "", loop.port_problem.data());
+  } else if (source.state() == hal::SourceState::streaming) {
+    loop.port_error = "";
+  }
+}
+
+/// A new take at a calibration: no take mixes two calibrations, the current one ends here, the
+/// next begins on the other recorder.
+void start_take(const RunConfig& config, const Pipeline& p, const LiveCalibration& cal, const hal::SourceFrame& frame,
+                const LoopState& loop, Takes& takes, RunCounters& c) {
+  if (takes.rate_hz <= 0.0) {
+    // The take's frame time starts as the tracker period measured until the first
+    // calibration, unrounded; each recorder then keeps it at the period its lines measure.
+    const double span = frame.frame.time_s - loop.first_calibration_frame_s;
+    const double frames = static_cast<double>(frame.sequence - loop.first_sequence);
+    takes.rate_hz = span > 0.0 && frames > 0.0 ? frames / span : 60.0;
+  }
+  if (takes.closer.joinable()) takes.closer.join();  // the take before (long closed by now)
+  BvhRecorder& finished = takes.recorders[static_cast<std::size_t>(takes.current)];
+  if (finished.is_open()) {
+    try {
+      takes.closer = std::thread([&finished] { finished.close(); });
+    } catch (const std::system_error&) {  // no thread (locked memory exhausted): close it here
+      finished.close();
+    }
+  }
+  takes.current = 1 - takes.current;
+  BvhRecorder& recorder = takes.recorders[static_cast<std::size_t>(takes.current)];
+  Skeleton& take_skeleton = takes.skeletons[static_cast<std::size_t>(takes.current)];
+  take_skeleton = p.skeleton;
+  take_skeleton.scale(cal.calibration().scale);
+  const std::string path = takes.names.path(++takes.number);
+  if (const std::string why = recorder.open(path, take_skeleton, 1.0 / takes.rate_hz, config.record_sync_s); !why.empty()) {
+    std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
+  } else {
+    ++c.takes;
+    std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), takes.rate_hz, cal.number());
+  }
+}
+
+/// A calibration (the first or a new one) took effect: say so, reset the filters' history
+/// (it belongs to the old calibration's input) and start a take.
+void on_calibrated(const RunConfig& config, Pipeline& p, const LiveCalibration& cal, const hal::SourceFrame& frame,
+                   bool was_active, const LoopState& loop, Takes& takes, StatusLine& status, RunCounters& c) {
+  c.calibrations = static_cast<std::uint64_t>(cal.number());
+  const Calibration& k = cal.calibration();
+  status.clear();
+  // "calibrated at" for the first: the wording scripts and tests look for.
+  std::printf("sparsecap run: %s at %.2f s (scale %.3f, offsets %.1f cm rms): calibration #%d\n",
+              cal.number() == 1 ? "calibrated" : "recalibrated", frame.frame.time_s - loop.start_s, k.scale,
+              100.0 * cal.detector().quality().rms_offset_translation_m, cal.number());
+  std::printf("sparsecap run: %s\n", platform::describe_arms_down_hold(cal.detector().quality()).c_str());
+  std::printf("sparsecap run: %s\n", platform::describe_own_tpose(cal.detector().quality()).c_str());
+  if (was_active) p.reconstructor.reset();
+  if (!config.record.empty()) start_take(config, p, cal, frame, loop, takes, c);
+  std::fflush(stdout);
+}
+
+void on_calibration_request_failed(const Pipeline& p, const LiveCalibration& cal, StatusLine& status, RunCounters& c) {
+  c.calibration_failures = cal.failures();
+  std::array<char, 160> why{};
+  (void)format_check(cal.failure(), p.set, why);
+  status.clear();
+  std::printf("sparsecap run: calibration request failed: %s; %s\n", why.data(),
+              cal.active() ? "the active calibration stays" : "hold the T-pose to calibrate");
+  std::fflush(stdout);
+}
+
+/// The frame to the VMC stream: the room-true pose when one was reconstructed (out), else the
+/// state alone.
+void stream_frame(const LiveCalibration& cal, double time_s, const ReconstructedFrame* out, const Pose& room_pose,
+                  VmcSender& vmc, RunCounters& c) {
+  const bool tracking = out != nullptr && out->lost == 0;
+  if (vmc.send(time_s, vmc_state(cal), tracking, out != nullptr ? &room_pose : nullptr) == Result::ok) {
+    ++c.streamed;
+    if (out != nullptr) ++c.streamed_poses;
+  } else {
+    ++c.stream_errors;
+  }
+}
+
+/// The frame's latency into c and the status line; live sensors are those of out (the frame's
+/// reconstruction under a calibration, else null) that are tracked now.
+void report_frame(const TrackerFrame& f, double latency, const ReconstructedFrame* out, StatusLine& status, RunCounters& c) {
+  c.latency_sum_s += latency;
+  if (latency > c.latency_max_s) c.latency_max_s = latency;
+  std::uint32_t tracked = 0;
+  for (int i = 0; i < f.sensor_count; ++i) tracked |= f.samples[static_cast<std::size_t>(i)].tracked ? 1u << i : 0u;
+  // Live: used by the reconstruction and tracked now (a bridged or lost sensor, the pelvis
+  // included, is not live).
+  status.on_frame(f.time_s, latency, out != nullptr ? std::popcount(out->live & tracked) : 0, f.sensor_count, tracked);
+}
+
+/// Every reconstructed frame is recorded or counted as a record error (a take that did not
+/// open included): recorded + record_errors = reconstructed.
+void record_frame(const Pose& room_pose, double time_s, Takes& takes, StatusLine& status, RunCounters& c) {
+  BvhRecorder& recorder = takes.recorders[static_cast<std::size_t>(takes.current)];
+  if (recorder.is_open() && recorder.write_frame(room_pose, time_s) == Result::ok) ++c.recorded;
+  else ++c.record_errors;
+  c.record_failing = !recorder.is_open() || recorder.writing_failed();
+  c.record_errno = recorder.last_write_errno();
+  if (recorder.is_open() && c.record_failing != takes.failing) {
+    status.clear();
+    if (c.record_failing) {
+      std::fprintf(stderr, "sparsecap run: recording: %s: frames are not recorded until it can write again (streaming goes on)\n",
+                   std::strerror(c.record_errno));
+    } else {
+      std::fprintf(stderr, "sparsecap run: recording again, in the same take (%llu frames missing so far)\n",
+                   static_cast<unsigned long long>(recorder.frames_lost()));
+    }
+  }
+  takes.failing = c.record_failing;
+}
+
+}  // namespace
+
+void request_stop() { g_stop.store(true, std::memory_order_relaxed); }
+void request_calibration() { g_calibrate.store(true, std::memory_order_relaxed); }
+
+int run_capture_daemon(const RunConfig& config) {
+  auto fail = [](const std::string& why) {
+    std::fprintf(stderr, "sparsecap run: %s\n", why.c_str());
+    return 1;
+  };
+  if (const std::string why = check_run_config(config); !why.empty()) return fail(why);
+  // The take's path before anything else: a missing folder, /dev/full or a directory is refused
+  // now, not found out at calibration.
+  Takes takes;
+  if (!config.record.empty()) {
+    if (const std::string why = takes.names.init(config.record); !why.empty()) return fail("--record " + why);
+    if (const std::string why = BvhRecorder::check_path(takes.names.path(1)); !why.empty()) return fail("--record " + why);
+  }
+  // Signals first, so that a stop during start-up still ends cleanly.
+  install_signal_handlers();
+
+  platform::Database db;
+  if (const std::string why = platform::open_database(config.db, &db); !why.empty()) return fail(config.db + ": " + why);
+  auto pipeline = std::make_unique<Pipeline>();
+  if (const std::string why = start_pipeline(config, db.view(), pipeline.get()); !why.empty()) return fail(config.db + ": " + why);
+  Pipeline& p = *pipeline;
+
+  hal::Is900SerialSourceConfig source_config;
+  if (const std::string why = configure_source(config, p.set.count, &source_config); !why.empty()) return fail(why);
+  std::unique_ptr<hal::SerialTransport> transport = make_transport(config);
+  hal::SteadyClock clock;
+  hal::Is900SerialSource source(source_config, *transport, clock);
+  if (source.open() != Result::ok || source.start() != Result::ok) return fail(std::string("tracker source: ") + source.last_error());
+
+  VmcSender vmc;
+  if (const std::string why = start_vmc(config, p, &vmc); !why.empty()) return fail(why);
+  takes.skeletons = {p.skeleton, p.skeleton};
+  ControlPort control;
+  if (const std::string why = open_control_port(config, &control); !why.empty()) return fail(why);
+  LiveCalibration cal;
+  cal.init(p.detector.get(), &p.set, config.calibration_countdown_s);
+  if (const std::string why = apply_board_settings(config); !why.empty()) return fail(why);
+
+  const bool draw_status = config.status == StatusMode::always ||
+                           (config.status == StatusMode::automatic && (::isatty(1) != 0 || ::isatty(2) != 0));
+  StatusLine status(draw_status, ::isatty(2) != 0);
+  status.set_sensor_set(&p.set);
+  TerminalKeys keys;
+  const bool reading_keys = keys.open();
+  print_start_banner(config, p, control, reading_keys);
 
   RunCounters c;
   hal::SourceFrame frame;
   ReconstructedFrame out;
   SensorFrame input;
-  const double start_s = clock.now_s();
-  double first_calibration_frame_s = -1.0;
-  std::uint64_t first_sequence = 0;
-  double take_rate_hz = 0.0;  // measured before the first calibration, kept for every take
-  int take_number = 0;
-  SampleGate gate;                  // the plausibility check replay uses too
-  const char* port_error = "";      // the source's last error, reported once per change
-  std::array<char, 160> port_problem{};
-  bool record_failing = false;
-  Pose room_pose;                   // the pose in the room's metres (Calibration::to_performer_size)
+  LoopState loop;
+  loop.start_s = clock.now_s();
+  SampleGate gate;  // the plausibility check replay uses too
   while (!g_stop.load(std::memory_order_relaxed)) {
     const double now = clock.now_s();
-    if (config.seconds > 0.0 && now - start_s >= config.seconds) break;
-    // Calibration requests: SIGUSR1, the control port, the key (fixed buffers, bounded reads).
-    const int from_control = control.poll();
-    const int from_keys = keys.poll();
-    const bool from_signal = g_calibrate.exchange(false, std::memory_order_relaxed);
-    c.control_datagrams = control.counters().datagrams;
-    c.control_requests = control.counters().exec;
-    c.control_garbage = control.counters().garbage;
-    if (from_control + from_keys > 0 || from_signal) {
-      const char* by = from_signal ? "SIGUSR1" : from_control > 0 ? "the control port" : "the 'c' key";
-      status.clear();
-      if (cal.request(now)) {
-        std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by, config.calibration_countdown_s);
-      } else {
-        std::printf("sparsecap run: calibration request by %s ignored: one is pending\n", by);
-      }
-      std::fflush(stdout);
-      c.calibration_requests = cal.requests();
-    }
+    if (config.seconds > 0.0 && now - loop.start_s >= config.seconds) break;
+    poll_calibration_requests(config, now, control, keys, cal, status, c);
     const Result r = source.read_frame(0.1, &frame);
-    const hal::SourceStats& s = source.stats();
-    c.superseded = s.frames_superseded;
-    c.reconnects = s.reconnects;
-    c.watchdog_resets = s.watchdog_resets;
-    c.bringups = s.bringups;
-    c.rejected = s.rejected;
-    c.incomplete = s.frames_incomplete;
-    if (source.state() == hal::SourceState::disconnected && source.last_error() != port_error && source.last_error()[0] != '\0') {
-      // Why the port is unusable, on stderr whatever the status line (--status off included).
-      port_error = source.last_error();
-      describe_port_problem(config.port.c_str(), port_problem.data(), port_problem.size());
-      status.clear();
-      std::fprintf(stderr, "sparsecap run: tracker %s: %s%s%s (retrying)\n", config.port.c_str(), port_error,
-                   port_problem[0] != '\0' ? ": " : "", port_problem.data());
-    } else if (source.state() == hal::SourceState::streaming) {
-      port_error = "";
-    }
+    watch_source(config, source, loop, status, c);
     if (r == Result::ok) {
       c.implausible_samples += static_cast<std::uint64_t>(gate.apply(&frame.frame));
       const TrackerFrame& f = frame.frame;
@@ -365,122 +486,34 @@ int run_capture_daemon(const RunConfig& config) {
       c.last_frame_s = f.time_s;
       bool sent_pose = false;
       const bool was_active = cal.active();
-      if (!was_active && first_calibration_frame_s < 0.0) {
-        first_calibration_frame_s = f.time_s;
-        first_sequence = frame.sequence;
+      if (!was_active && loop.first_calibration_frame_s < 0.0) {
+        loop.first_calibration_frame_s = f.time_s;
+        loop.first_sequence = frame.sequence;
       }
       // Feeds the detector while uncalibrated or while a request is pending.
       const LiveCalibration::Event event = cal.on_frame(f);
       if (event == LiveCalibration::Event::calibrated) {
-        c.calibrations = static_cast<std::uint64_t>(cal.number());
-        const Calibration& k = cal.calibration();
-        status.clear();
-        // "calibrated at" for the first: the wording scripts and tests look for.
-        std::printf("sparsecap run: %s at %.2f s (scale %.3f, offsets %.1f cm rms): calibration #%d\n",
-                    cal.number() == 1 ? "calibrated" : "recalibrated", f.time_s - start_s, k.scale,
-                    100.0 * cal.detector().quality().rms_offset_translation_m, cal.number());
-        std::printf("sparsecap run: %s\n", platform::describe_arms_down_hold(cal.detector().quality()).c_str());
-        std::printf("sparsecap run: %s\n", platform::describe_own_tpose(cal.detector().quality()).c_str());
-        // The filters' history belongs to the old calibration's input.
-        if (was_active) p.reconstructor.reset();
-        if (!config.record.empty()) {
-          if (take_rate_hz <= 0.0) {
-            // The take's frame time starts as the tracker period measured until the first
-            // calibration, unrounded; each recorder then keeps it at the period its lines measure.
-            const double span = f.time_s - first_calibration_frame_s;
-            const double frames = static_cast<double>(frame.sequence - first_sequence);
-            take_rate_hz = span > 0.0 && frames > 0.0 ? frames / span : 60.0;
-          }
-          // No take mixes two calibrations: the current one ends here, the next begins.
-          if (take_closer.joinable()) take_closer.join();  // the take before (long closed by now)
-          BvhRecorder& finished = recorders[static_cast<std::size_t>(current_recorder)];
-          if (finished.is_open()) {
-            try {
-              take_closer = std::thread([&finished] { finished.close(); });
-            } catch (const std::system_error&) {  // no thread (locked memory exhausted): close it here
-              finished.close();
-            }
-          }
-          current_recorder = 1 - current_recorder;
-          BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
-          Skeleton& take_skeleton = take_skeletons[static_cast<std::size_t>(current_recorder)];
-          take_skeleton = p.skeleton;
-          take_skeleton.scale(k.scale);
-          const std::string path = takes.path(++take_number);
-          if (const std::string why = recorder.open(path, take_skeleton, 1.0 / take_rate_hz, config.record_sync_s); !why.empty()) {
-            std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
-          } else {
-            ++c.takes;
-            std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), take_rate_hz, cal.number());
-          }
-        }
-        std::fflush(stdout);
+        on_calibrated(config, p, cal, frame, was_active, loop, takes, status, c);
       } else if (event == LiveCalibration::Event::request_failed) {
-        c.calibration_failures = cal.failures();
-        std::array<char, 160> why{};
-        (void)format_check(cal.failure(), p.set, why);
-        status.clear();
-        std::printf("sparsecap run: calibration request failed: %s; %s\n", why.data(),
-                    cal.active() ? "the active calibration stays" : "hold the T-pose to calibrate");
-        std::fflush(stdout);
+        on_calibration_request_failed(p, cal, status, c);
       }
       if (!cal.active()) {
         ++c.before_calibration;
       } else {
         const Calibration& k = cal.calibration();
-        input.time_s = f.time_s;
-        input.tracked = 0;
-        for (int i = 0; i < f.sensor_count; ++i) {
-          input.samples[static_cast<std::size_t>(i)] = k.apply(i, f.samples[static_cast<std::size_t>(i)]);
-          if (f.samples[static_cast<std::size_t>(i)].tracked) input.tracked |= 1u << i;
-        }
-        if (p.reconstructor.step(input, &out) == Result::ok) {
+        if (k.apply(f, &input) == Result::ok && p.reconstructor.step(input, &out) == Result::ok) {
           ++c.reconstructed;
           sent_pose = true;
           // Room-true output: the root where the trackers put it, the bones at the performer's size.
-          room_pose = out.pose;
-          k.to_performer_size(&room_pose);
+          loop.room_pose = out.pose;
+          k.to_performer_size(&loop.room_pose);
         } else {
           ++c.reconstruct_failures;
         }
       }
-      if (vmc.bone_count() > 0) {
-        const bool tracking = sent_pose && out.lost == 0;
-        if (vmc.send(f.time_s - start_s, vmc_state(cal), tracking, sent_pose ? &room_pose : nullptr) == Result::ok) {
-          ++c.streamed;
-          if (sent_pose) ++c.streamed_poses;
-        } else {
-          ++c.stream_errors;
-        }
-      }
-      BvhRecorder& recorder = recorders[static_cast<std::size_t>(current_recorder)];
-      if (sent_pose && !config.record.empty()) {
-        // Every reconstructed frame is recorded or counted as a record error (a take that did
-        // not open included): recorded + record_errors = reconstructed.
-        if (recorder.is_open() && recorder.write_frame(room_pose, f.time_s) == Result::ok) ++c.recorded;
-        else ++c.record_errors;
-        c.record_failing = !recorder.is_open() || recorder.writing_failed();
-        c.record_errno = recorder.last_write_errno();
-        if (recorder.is_open() && c.record_failing != record_failing) {
-          status.clear();
-          if (c.record_failing) {
-            std::fprintf(stderr, "sparsecap run: recording: %s: frames are not recorded until it can write again (streaming goes on)\n",
-                         std::strerror(c.record_errno));
-          } else {
-            std::fprintf(stderr, "sparsecap run: recording again, in the same take (%llu frames missing so far)\n",
-                         static_cast<unsigned long long>(recorder.frames_lost()));
-          }
-        }
-        record_failing = c.record_failing;
-      }
-      const double latency = clock.now_s() - f.time_s;
-      c.latency_sum_s += latency;
-      if (latency > c.latency_max_s) c.latency_max_s = latency;
-      std::uint32_t tracked = 0;
-      for (int i = 0; i < f.sensor_count; ++i) tracked |= f.samples[static_cast<std::size_t>(i)].tracked ? 1u << i : 0u;
-      // Live: used by the reconstruction and tracked now (a bridged or lost sensor, the pelvis
-      // included, is not live).
-      status.on_frame(f.time_s, latency, cal.active() && sent_pose ? std::popcount(out.live & tracked) : 0, f.sensor_count, tracked);
+      if (vmc.bone_count() > 0) stream_frame(cal, f.time_s - loop.start_s, sent_pose ? &out : nullptr, loop.room_pose, vmc, c);
+      if (sent_pose && !config.record.empty()) record_frame(loop.room_pose, f.time_s, takes, status, c);
+      report_frame(f, clock.now_s() - f.time_s, cal.active() && sent_pose ? &out : nullptr, status, c);
     } else if (r != Result::timeout) {
       status.clear();
       std::fprintf(stderr, "sparsecap run: the tracker source failed: %s\n", source.last_error());
@@ -490,10 +523,10 @@ int run_capture_daemon(const RunConfig& config) {
   }
   status.clear();
   keys.close();
-  if (take_closer.joinable()) take_closer.join();
-  for (BvhRecorder& r : recorders) r.close();
+  if (takes.closer.joinable()) takes.closer.join();
+  for (BvhRecorder& r : takes.recorders) r.close();
   source.close();
-  print_summary(c, clock.now_s() - start_s, vmc.bone_count() > 0, !config.record.empty());
+  print_summary(c, clock.now_s() - loop.start_s, vmc.bone_count() > 0, !config.record.empty());
   return 0;
 }
 

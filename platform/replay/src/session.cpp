@@ -1,5 +1,7 @@
 #include "sparsecap/replay/session.h"
 
+#include "sparsecap/platform/session_start.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,24 +17,10 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
     if (out_error != nullptr) *out_error = why;
     return std::nullopt;
   };
-  Skeleton skeleton;
-  SensorSet set;
-  Pose tpose;
-  if (blob.load_skeleton(&skeleton) != Result::ok || blob.load_sensor_set(&set) != Result::ok) {
-    return fail("the database blob has no usable skeleton or sensor set");
-  }
-  if (blob.load_calibration_pose(&tpose) != Result::ok) {
-    return fail("the database blob has no calibration T-pose (bake it from clips whose frame 0 is a T-pose)");
-  }
-  TPoseDetector detector;
-  if (detector.init(&skeleton, &tpose, &set, options) != Result::ok) return fail("the T-pose detector rejected the database");
-  std::vector<Pose> alternatives(static_cast<std::size_t>(std::max(0, blob.calibration_pose_count() - 1)));
-  for (std::size_t i = 0; i < alternatives.size(); ++i) {
-    if (blob.load_calibration_pose(static_cast<int>(i) + 1, &alternatives[i]) != Result::ok) {
-      return fail("the database blob has an unreadable calibration pose");
-    }
-  }
-  if (detector.set_alternative_poses(alternatives) != Result::ok) return fail("the T-pose detector rejected a calibration pose");
+  platform::CalibrationStart start;
+  if (const std::string why = platform::start_calibration(blob, options, &start); !why.empty()) return fail(why);
+  TPoseDetector& detector = *start.detector;
+  const SensorSet& set = start.set;
   const bool on_demand = std::isfinite(timing.calibrate_at_s);
   if (on_demand && detector.request_calibration(timing.calibrate_at_s, timing.arms_down_at_s) != Result::ok) {
     return fail("the calibration time is not a finite number");
@@ -63,11 +51,8 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
   session.frames.reserve(frames.size());
   for (const TrackerFrame& frame : frames) {
     SensorFrame out;
-    out.time_s = frame.time_s;
-    for (int i = 0; i < set.count; ++i) {
-      const TrackerSample& s = frame.samples[static_cast<std::size_t>(i)];
-      out.samples[static_cast<std::size_t>(i)] = session.calibration.apply(i, s);
-      if (s.tracked) out.tracked |= 1u << i;
+    if (frame.sensor_count != set.count || session.calibration.apply(frame, &out) != Result::ok) {
+      return fail("a recording step does not hold one sample per sensor");
     }
     session.frames.push_back(out);
   }

@@ -4,8 +4,8 @@
 #include <stdexcept>
 #include <system_error>
 
-#include "bake.h"
-#include "motion_ops.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/motion_ops.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"

@@ -43,6 +43,8 @@
 
 namespace sparsecap {
 
+struct SensorFrame;  // reconstructor.h
+
 /// The calibration's input: per sensor of the set, the mean tracker-frame pose over a window in
 /// which the performer held the T-pose still, and how still each sensor was.
 ///
@@ -126,6 +128,13 @@ struct Calibration {
   /// The joint pose of a reading of sensor i, in the model frame at database size: what the
   /// feature job takes. i must lie in [0, sensor_count).
   SensorSample apply(int sensor, const TrackerSample& sample) const;
+  /// The calibrated-frame step of `run` and `replay`: a whole tracker frame as the
+  /// reconstructor takes it. Every sample of frame (frame.sensor_count of them) through
+  /// apply(i, sample), frame.time_s kept, bit i of out->tracked set for a tracked sample; the
+  /// samples past frame.sensor_count are reset. No allocation, no throw.
+  /// invalid_argument for a null out or a frame.sensor_count outside [0, kMaxSensors] (out
+  /// untouched); ok otherwise.
+  Result apply(const TrackerFrame& frame, SensorFrame* out) const;
   /// Inverse of apply: the tracker reading a sensor would give with its joint at this
   /// database-size model pose (tracked = true).
   TrackerSample tracker_sample_from_joint(int sensor, const SensorSample& joint) const;

@@ -1,4 +1,4 @@
-#include "global_model_fit.h"
+#include "sparsecap/bake/global_model_fit.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "evaluate.h"
+#include "sparsecap/eval/evaluate.h"
 
 namespace sparsecap::eval {
 

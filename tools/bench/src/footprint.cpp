@@ -21,8 +21,9 @@
 #include <string>
 #include <vector>
 
-#include "evaluate.h"
-#include "heap_counter.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/simulated_take.h"
+#include "sparsecap/bench/heap_counter.h"
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/clip_manifest.h"

@@ -1,4 +1,4 @@
-#include "motion_ops.h"
+#include "sparsecap/bake/motion_ops.h"
 
 #include <algorithm>
 #include <cctype>

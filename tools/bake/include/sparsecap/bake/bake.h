@@ -16,7 +16,7 @@
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
-#include "global_model_fit.h"
+#include "sparsecap/bake/global_model_fit.h"
 
 namespace sparsecap::bake {
 

@@ -1,4 +1,4 @@
-#include "bake.h"
+#include "sparsecap/bake/bake.h"
 
 #include "sparsecap/platform/text_file.h"
 
@@ -11,7 +11,7 @@
 #include <iterator>
 #include <sstream>
 
-#include "motion_ops.h"
+#include "sparsecap/bake/motion_ops.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/tools/bvh.h"

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "evaluate.h"
+#include "sparsecap/eval/evaluate.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/tpose_detector.h"
 

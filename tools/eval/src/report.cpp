@@ -1,4 +1,4 @@
-#include "report.h"
+#include "sparsecap/eval/report.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "frame_bench.h"
+#include "sparsecap/bench/frame_bench.h"
 
 #include <algorithm>
 #include <chrono>
@@ -18,8 +18,9 @@
 #define SPARSECAP_HAVE_CALLGRIND 0
 #endif
 
-#include "bake.h"
-#include "evaluate.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"

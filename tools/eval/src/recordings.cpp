@@ -1,4 +1,4 @@
-#include "recordings.h"
+#include "sparsecap/eval/recordings.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,0 +1,41 @@
+// The accuracy benchmark (shared/docs/evaluation.md): test clips become simulated tracker
+// recordings, are calibrated exactly as a live session would be, and are reconstructed by
+// every method and sensor setup; the reconstructions are scored against ground truth.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sparsecap/eval/eval_take.h"
+#include "sparsecap/eval/metrics.h"
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/reconstructor.h"
+
+namespace sparsecap::eval {
+
+/// One row of the result table.
+struct EvalRow {
+  std::string method;
+  int sensors = 5;
+  std::string test;
+  std::string clip;  ///< "all" for the aggregate of the set
+  Metrics metrics;
+  double time_p50_us = 0, time_p99_us = 0;
+  /// Per-clip rows: MPJPE of every scored frame, cm (for the plot).
+  std::vector<float> frame_error_cm;
+};
+
+struct EvalRunOptions {
+  std::vector<ReconstructionMethod> methods;
+  std::vector<int> sensor_counts{5};
+  ReconstructorConfig base{};
+  /// Write each reconstruction as BVH into this folder ("" = none).
+  std::string out_dir;
+};
+
+/// Reconstructs every take with every method and setup; rows per clip and per set ("all").
+std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<EvalTake>& takes,
+                                    const EvalRunOptions& options);
+
+}  // namespace sparsecap::eval
