@@ -110,7 +110,7 @@ if(SPARSECAP_FUZZ)
                                                    fuzz_toml_config)
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
-sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
+sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp counting_allocator.cpp)
 sparsecap_add_test(test_reconstruction SOURCES test_reconstruction.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_recording_csv SOURCES test_recording_csv.cpp LIBS sparsecap_sim)
@@ -118,6 +118,11 @@ sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_
 sparsecap_add_test(test_hold_detection SOURCES test_hold_detection.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp counting_allocator.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
+# The synthetic variants: the same properties on a database baked from the synthesizer's clips
+# (synthetic_mocap_support.h), so core keeps them on a machine without ../shared.
+sparsecap_add_test(test_frame_loop_alloc_synthetic SOURCES test_frame_loop_alloc_synthetic.cpp counting_allocator.cpp
+                   LIBS sparsecap_eval sparsecap_bake sparsecap_sim)
+sparsecap_add_test(test_reconstruction_synthetic SOURCES test_reconstruction_synthetic.cpp LIBS sparsecap_eval sparsecap_bake sparsecap_sim)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
 # IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link. The pty
 # test runs the emulator loop in a thread, which qemu-user (the cross emulator) cannot start

@@ -11,46 +11,18 @@
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/core/skeleton.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/sim/humanoid.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/sim/sensor_simulator.h"
 
 namespace sparsecap::test {
 
-/// A 17-joint humanoid facing +Z, left hand towards +X, 1.7 m tall, feet on the floor in its
-/// rest pose, which is a T-pose; and the five-sensor set of the presets.
+/// The project's humanoid (sim::synth_humanoid: 19 joints, facing +Z, left hand towards +X,
+/// 1.75 m tall, feet on the floor in its rest pose, which is a T-pose) and the five-sensor set
+/// of the presets.
 inline void make_humanoid(Skeleton& skeleton, SensorSet& set) {
-  skeleton = Skeleton{};
-  const auto add = [&](const char* name, const char* parent, Vec3 offset) {
-    const JointIndex p = parent == nullptr ? kNoJoint : skeleton.find(parent);
-    REQUIRE(skeleton.add_joint(name, p, offset) == Result::ok);
-  };
-  add("hip", nullptr, {0.0f, 0.93f, 0.0f});
-  add("abdomen", "hip", {0.0f, 0.10f, 0.0f});
-  add("chest", "abdomen", {0.0f, 0.20f, 0.0f});
-  add("neck", "chest", {0.0f, 0.22f, 0.0f});
-  add("head", "neck", {0.0f, 0.10f, 0.0f});
-  add("lShldr", "chest", {0.17f, 0.18f, 0.0f});
-  add("lForeArm", "lShldr", {0.29f, 0.0f, 0.0f});
-  add("lHand", "lForeArm", {0.25f, 0.0f, 0.0f});
-  add("rShldr", "chest", {-0.17f, 0.18f, 0.0f});
-  add("rForeArm", "rShldr", {-0.29f, 0.0f, 0.0f});
-  add("rHand", "rForeArm", {-0.25f, 0.0f, 0.0f});
-  add("lThigh", "hip", {0.09f, -0.05f, 0.0f});
-  add("lShin", "lThigh", {0.0f, -0.42f, 0.0f});
-  add("lFoot", "lShin", {0.0f, -0.40f, 0.0f});
-  add("rThigh", "hip", {-0.09f, -0.05f, 0.0f});
-  add("rShin", "rThigh", {0.0f, -0.42f, 0.0f});
-  add("rFoot", "rShin", {0.0f, -0.40f, 0.0f});
-  REQUIRE(skeleton.set_end_site(skeleton.find("lFoot"), {0.0f, -0.06f, 0.14f}) == Result::ok);
-  REQUIRE(skeleton.set_end_site(skeleton.find("rFoot"), {0.0f, -0.06f, 0.14f}) == Result::ok);
-  REQUIRE(skeleton.set_end_site(skeleton.find("head"), {0.0f, 0.18f, 0.0f}) == Result::ok);
-  set = SensorSet{};
-  REQUIRE(set.add("pelvis", skeleton.find("hip")) == Result::ok);
-  REQUIRE(set.add("lhand", skeleton.find("lHand")) == Result::ok);
-  REQUIRE(set.add("rhand", skeleton.find("rHand")) == Result::ok);
-  REQUIRE(set.add("lankle", skeleton.find("lFoot")) == Result::ok);
-  REQUIRE(set.add("rankle", skeleton.find("rFoot")) == Result::ok);
-  set.pelvis_forward_local = Vec3::UnitZ();
+  REQUIRE_NOTHROW(skeleton = sim::synth_humanoid());
+  REQUIRE_NOTHROW(set = sim::humanoid_sensor_set(skeleton));
 }
 
 inline float degrees_between(const Quat& a, const Quat& b) { return radians_to_degrees(rotation_angle_between(a, b)); }

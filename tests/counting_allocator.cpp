@@ -1,5 +1,5 @@
 // The suites' allocation counter: the process-wide malloc interposer (or sanitizer hook) of
-// tools/bench/heap_counter.h, which the footprint tool uses too, behind the interface of
+// tools/bench/include/sparsecap/bench/heap_counter.h, which the footprint tool uses too, behind the interface of
 // counting_allocator.h.
 #include "counting_allocator.h"
 

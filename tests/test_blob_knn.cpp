@@ -2,7 +2,6 @@
 // points, for k = 1..32, on structured (low intrinsic dimension) and isotropic synthetic data;
 // recall of the approximate search; BlobView accessors against the builder's input.
 #include <doctest/doctest.h>
-#include <nanoflann.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -14,6 +13,7 @@
 #include "blob_test_support.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
+#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/synthetic_database.h"
 
@@ -21,17 +21,7 @@ namespace {
 
 using namespace sparsecap;
 
-struct Cloud {
-  const std::vector<float>* features;
-  std::size_t dim;
-  std::size_t kdtree_get_point_count() const { return features->size() / dim; }
-  float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*features)[i * dim + d]; }
-  template <typename Box>
-  bool kdtree_get_bbox(Box&) const {
-    return false;
-  }
-};
-using FullTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Cloud>, Cloud, -1, std::uint32_t>;
+using FullTree = tools::NanoflannTree;
 
 /// A built and verified blob with its contents and queries.
 struct Fixture {
@@ -92,7 +82,7 @@ std::vector<Neighbour> search(const BlobView& v, std::span<const float> q, int k
 /// Exact search == brute force for every k (same poses, bit-identical distances), and
 /// nanoflann on the full-dimension points agrees up to ties.
 void check_exact(const Fixture& f) {
-  Cloud cloud{&f.contents.features, static_cast<std::size_t>(f.dim)};
+  const auto cloud = tools::NanoflannPoints::packed(f.contents.features, static_cast<std::size_t>(f.dim));
   FullTree tree(f.dim, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   std::size_t nanoflann_exact_sets = 0, checked = 0;
   for (std::size_t i = 0; i < f.query_count(); ++i) {

@@ -2,7 +2,6 @@
 // and nanoflann, k = 1..32, for queries from a held-out clip and for database poses plus noise;
 // recall of the budgeted search on real data.
 #include <doctest/doctest.h>
-#include <nanoflann.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -12,6 +11,7 @@
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
+#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/clip_manifest.h"
 #include "test_support.h"
 
@@ -19,17 +19,7 @@ using namespace sparsecap;
 
 namespace {
 
-struct Cloud {
-  const std::vector<float>* features;
-  std::size_t dim;
-  std::size_t kdtree_get_point_count() const { return features->size() / dim; }
-  float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*features)[i * dim + d]; }
-  template <typename Box>
-  bool kdtree_get_bbox(Box&) const {
-    return false;
-  }
-};
-using FullTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Cloud>, Cloud, -1, std::uint32_t>;
+using FullTree = tools::NanoflannTree;
 
 tools::BlobBytes bake_clips(const std::vector<std::string>& includes, const std::vector<std::string>& excludes = {}) {
   const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
@@ -83,7 +73,7 @@ TEST_CASE("real cmu-daz blob: exact kNN == brute force == nanoflann for k = 1..3
     const float* f = db.feature_row(db.inverse_permutation()[p]);
     std::copy(f, f + dim, points.begin() + static_cast<std::ptrdiff_t>(p) * dim);
   }
-  Cloud cloud{&points, static_cast<std::size_t>(dim)};
+  const auto cloud = tools::NanoflannPoints::packed(points, static_cast<std::size_t>(dim));
   FullTree tree(dim, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
 
   const std::size_t count = queries.size() / static_cast<std::size_t>(dim);

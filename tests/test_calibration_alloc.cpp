@@ -174,7 +174,7 @@ TEST_CASE("without offsets the calibration recovers the room, the facing and the
     // The calibrated frame is the model frame: the floor at y = 0 (the humanoid's soles), the
     // pelvis where the database T-pose has it.
     const SensorSample pelvis = c.apply(0, frames[0].samples[0]);
-    CHECK((pelvis.position - Vec3(0.0f, 0.93f, 0.0f)).norm() < 1e-4f);
+    CHECK((pelvis.position - h.skeleton.rest_offset(0)).norm() < 1e-4f);
   }
 }
 

@@ -1,10 +1,11 @@
 // The whole frame loop (features, kNN, local model, pose, filter, IK) allocates nothing after
-// Reconstructor::init(): every heap allocation in the process is counted (counting_allocator.h).
+// Reconstructor::init(), on a database of real clips (the synthetic variant:
+// test_frame_loop_alloc_synthetic.cpp).
 #include <doctest/doctest.h>
 
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/motion_ops.h"
-#include "counting_allocator.h"
+#include "frame_loop_alloc_check.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -32,44 +33,5 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
   for (int f = 0; f < read.clip.frame_count; ++f) {
     REQUIRE(tools::bvh_frame_to_pose(read.clip, f, 0.01f, poses[static_cast<std::size_t>(f)]) == Result::ok);
   }
-  eval::EvalTake take = eval::perfect_sensor_take(skeleton, set, poses, 60.0, "88_10", "t");
-  // Drop a hand now and then, so bridging and the masked search run too.
-  for (std::size_t f = 0; f < take.frames.size(); ++f) {
-    if (f % 97 < 30) take.frames[f].tracked &= ~(1u << 2);
-  }
-  for (ReconstructionMethod method : {ReconstructionMethod::kIkOnly, ReconstructionMethod::kBlend,
-                                      ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
-                                      ReconstructionMethod::kGlobalKernelCca, ReconstructionMethod::kGlobalKernelRidge}) {
-    CAPTURE(method_name(method));
-    ReconstructorConfig config;
-    config.method = method;
-    // The paper's pipeline and the product's (krr with the input filter).
-    config.input_filter = method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge;
-    Reconstructor reconstructor;
-    REQUIRE(reconstructor.init(view, config) == Result::ok);
-    const int frames =
-        method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge ? 10000 : 1000;
-    ReconstructedFrame out;
-    int failures = 0;
-    test::start_counting_allocations();
-    double t = 0.0;
-    for (int i = 0; i < frames; ++i) {
-      SensorFrame frame = take.frames[static_cast<std::size_t>(i) % take.frames.size()];
-      frame.time_s = t;
-      t += 1.0 / 60.0;
-      if (reconstructor.step(frame, &out) != Result::ok) ++failures;
-    }
-    const long allocations = test::stop_counting_allocations();
-    CHECK(failures == 0);
-    CHECK(allocations == 0);
-  }
-  // The counter itself works: an allocation while counting is seen.
-  test::start_counting_allocations();
-  {
-    Eigen::MatrixXf dynamic(16, 16);
-    dynamic.setZero();
-    CHECK(dynamic.sum() == 0.0f);
-  }
-  CHECK(test::stop_counting_allocations() > 0);
-  MESSAGE("heap allocations counted through " << std::string(test::allocation_counting_method()));
+  test::check_frame_loop_allocates_nothing(view, eval::perfect_sensor_take(skeleton, set, poses, 60.0, "88_10", "t"));
 }

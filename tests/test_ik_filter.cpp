@@ -27,6 +27,7 @@
 #include <string>
 
 #include "counting_allocator.h"
+#include "sparsecap/sim/humanoid.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/core/temporal_filter.h"
@@ -69,40 +70,10 @@ JointIndex add(Skeleton& s, const char* name, JointIndex parent, const Vec3& off
   return j;
 }
 
-// A 43-joint body in the database's T-pose (Y up, facing +Z, left hand toward +X): hips,
-// spine, head, arms, legs, toes and fingers.
+// The project's humanoid with fingers and toes (sim::synth_humanoid): 43 joints in the
+// database's T-pose (Y up, facing +Z, left hand toward +X).
 Skeleton make_body() {
-  Skeleton s;
-  const JointIndex hips = add(s, "hip", kNoJoint, Vec3(0, 1.0f, 0));
-  const JointIndex abdomen = add(s, "abdomen", hips, Vec3(0, 0.1f, 0));
-  const JointIndex chest = add(s, "chest", abdomen, Vec3(0, 0.2f, 0));
-  const JointIndex neck = add(s, "neck", chest, Vec3(0, 0.2f, 0));
-  add(s, "head", neck, Vec3(0, 0.1f, 0));
-  for (int side = 0; side < 2; ++side) {
-    const float x = side == 0 ? 1.0f : -1.0f;
-    const std::string p = side == 0 ? "l" : "r";
-    const JointIndex collar = add(s, (p + "Collar").c_str(), chest, Vec3(0.05f * x, 0.15f, 0));
-    const JointIndex shoulder = add(s, (p + "Shldr").c_str(), collar, Vec3(0.12f * x, 0, 0));
-    const JointIndex forearm = add(s, (p + "ForeArm").c_str(), shoulder, Vec3(0.28f * x, 0, 0));
-    const JointIndex hand = add(s, (p + "Hand").c_str(), forearm, Vec3(0.25f * x, 0, 0));
-    for (int f = 0; f < 4; ++f) {
-      JointIndex parent = hand;
-      for (int seg = 0; seg < (f == 0 ? 2 : 3); ++seg) {  // a two-segment thumb
-        const std::string name = p + "Finger" + std::to_string(f) + std::to_string(seg);
-        const Vec3 offset = seg == 0 ? Vec3(0.08f * x, 0, 0.03f * (static_cast<float>(f) - 1.5f))
-                                     : Vec3(0.03f * x, 0, 0);
-        parent = add(s, name.c_str(), parent, offset);
-      }
-    }
-  }
-  for (int side = 0; side < 2; ++side) {
-    const float x = side == 0 ? 1.0f : -1.0f;
-    const std::string p = side == 0 ? "l" : "r";
-    const JointIndex thigh = add(s, (p + "Thigh").c_str(), hips, Vec3(0.1f * x, -0.05f, 0));
-    const JointIndex shin = add(s, (p + "Shin").c_str(), thigh, Vec3(0, -0.42f, 0.01f));
-    const JointIndex foot = add(s, (p + "Foot").c_str(), shin, Vec3(0, -0.4f, -0.01f));
-    add(s, (p + "Toe").c_str(), foot, Vec3(0, -0.05f, 0.14f));
-  }
+  const Skeleton s = sim::synth_humanoid({.fingers_and_toes = true});
   REQUIRE(s.joint_count() == 43);
   return s;
 }
@@ -112,6 +83,13 @@ LimbChain chain_of(const Skeleton& s, const char* end) {
   REQUIRE(limb_chain_from_end(s, end, &chain) == Result::ok);
   return chain;
 }
+
+// The left arm of make_body at rest (along +X): the shoulder's position and the bone lengths.
+struct ArmRest {
+  Vec3 shoulder;
+  float l1, l2;
+};
+ArmRest left_arm_rest(const Skeleton& s);
 
 constexpr const char* kLimbEnds[] = {"lHand", "rHand", "lFoot", "rFoot"};
 
@@ -143,6 +121,13 @@ ChainGeometry geometry(const World& w, const LimbChain& c) {
   const Vec3 b = w[static_cast<std::size_t>(c.mid)].translation;
   const Vec3 e = w[static_cast<std::size_t>(c.end)].translation;
   return {(b - a).norm(), (e - b).norm()};
+}
+
+ArmRest left_arm_rest(const Skeleton& s) {
+  const LimbChain arm = chain_of(s, "lHand");
+  const World w = fk(s, Pose::rest(s));
+  const ChainGeometry lengths = geometry(w, arm);
+  return {w[static_cast<std::size_t>(arm.root)].translation, lengths.l1, lengths.l2};
 }
 
 // The part of v perpendicular to the unit axis u.
@@ -238,8 +223,9 @@ TEST_CASE("limb chains derive from the end joint") {
 TEST_CASE("IK on a hand-built arm meets position and rotation") {
   const Skeleton s = make_body();
   const LimbChain arm = chain_of(s, "lHand");
-  // Shoulder at (0.17, 1.45, 0); upper arm 0.28 m, forearm 0.25 m along +X at rest.
-  const Vec3 shoulder(0.17f, 1.45f, 0.0f);
+  // The upper arm and forearm along +X at rest.
+  const ArmRest rest = left_arm_rest(s);
+  const Vec3 shoulder = rest.shoulder;
   struct Case {
     Vec3 position;
     Quat rotation;
@@ -271,8 +257,8 @@ TEST_CASE("IK on a hand-built arm meets position and rotation") {
     }
     // Bone lengths unchanged.
     const ChainGeometry g = geometry(w, arm);
-    CHECK(g.l1 == doctest::Approx(0.28f).epsilon(1e-5));
-    CHECK(g.l2 == doctest::Approx(0.25f).epsilon(1e-5));
+    CHECK(g.l1 == doctest::Approx(rest.l1).epsilon(1e-5));
+    CHECK(g.l2 == doctest::Approx(rest.l2).epsilon(1e-5));
   }
 }
 
@@ -347,8 +333,9 @@ TEST_CASE("IK toward an unreachable target extends fully toward it and says so")
 TEST_CASE("IK reach limits: too near, hard limit, soft limit") {
   const Skeleton s = make_body();
   const LimbChain arm = chain_of(s, "lHand");
-  const Vec3 shoulder(0.17f, 1.45f, 0.0f);
-  const float full = 0.53f;
+  const ArmRest rest = left_arm_rest(s);
+  const Vec3 shoulder = rest.shoulder;
+  const float full = rest.l1 + rest.l2;
   Pose bent = Pose::rest(s);
   bent.local_rotations[at(arm.mid)] = Quat(Eigen::AngleAxisf(-0.5f, Vec3::UnitY()));
 
@@ -396,7 +383,8 @@ TEST_CASE("IK reach limits: too near, hard limit, soft limit") {
 TEST_CASE("IK pole sources put the mid joint on the pole side") {
   const Skeleton s = make_body();
   const LimbChain arm = chain_of(s, "lHand");
-  const Vec3 shoulder(0.17f, 1.45f, 0.0f);
+  const ArmRest rest = left_arm_rest(s);
+  const Vec3 shoulder = rest.shoulder;
   const Vec3 target = shoulder + Vec3(0.35f, 0.0f, 0.0f);  // along the arm: bends in any plane
   const Vec3 u = Vec3::UnitX();
   for (const Vec3& pole : {Vec3(0, 1, 0), Vec3(0, -1, 0), Vec3(0, 0, 1), Vec3(0.3f, -0.5f, -1)}) {
@@ -437,7 +425,8 @@ TEST_CASE("IK position-only mode leaves the end joint's local rotation") {
 TEST_CASE("IK degenerate chains and targets give finite results") {
   const Skeleton s = make_body();
   const LimbChain arm = chain_of(s, "lHand");
-  const Vec3 shoulder(0.17f, 1.45f, 0.0f);
+  const ArmRest rest = left_arm_rest(s);
+  const Vec3 shoulder = rest.shoulder;
   const Quat rot(Eigen::AngleAxisf(0.7f, Vec3(1, 2, 3).normalized()));
 
   SUBCASE("straight chain, target along the arm: a fallback pole bends it") {
@@ -466,7 +455,7 @@ TEST_CASE("IK degenerate chains and targets give finite results") {
     REQUIRE(r.result == Result::ok);
     CHECK(all_finite(pose));
     CHECK(r.report.clamped);
-    CHECK((fk(s, pose)[at(arm.end)].translation - (shoulder + Vec3(0.999f * 0.53f, 0, 0))).norm() < 1e-4f);
+    CHECK((fk(s, pose)[at(arm.end)].translation - (shoulder + Vec3(0.999f * (rest.l1 + rest.l2), 0, 0))).norm() < 1e-4f);
   }
   SUBCASE("straight chain, target off the line: the mid joint's current side is used") {
     Pose pose = Pose::rest(s);

@@ -4,13 +4,17 @@
 #include <doctest/doctest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "test_support.h"
 
 namespace sparsecap::test {
 
-std::filesystem::path shared_dir() { return std::filesystem::path(SPARSECAP_SHARED_DIR); }
+std::filesystem::path shared_dir() {
+  const char* given = std::getenv("SPARSECAP_TEST_SHARED_DIR");
+  return std::filesystem::path(given != nullptr ? given : SPARSECAP_SHARED_DIR);
+}
 std::filesystem::path mocap_dir() { return shared_dir() / "mocap"; }
 bool have_shared_mocap() { return std::filesystem::exists(mocap_dir() / "clips.tsv"); }
 

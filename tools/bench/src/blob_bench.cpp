@@ -9,7 +9,6 @@
 //   sparsecap-blob-bench --sizes 10000,100000,1000000 --json results.json
 //   sparsecap-blob-bench --blob db.blob --query-noise 0.1
 #include <CLI/CLI.hpp>
-#include <nanoflann.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -25,6 +24,7 @@
 #include "sparsecap/core/knn.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"
+#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/synthetic_database.h"
 
 namespace {
@@ -71,18 +71,8 @@ double percentile(std::vector<double> v, double p) {
 }
 
 /// nanoflann over the full-dimension standardised features in memory (pose order).
-struct FeatureCloud {
-  const std::vector<float>* features;
-  std::size_t dim;
-  std::size_t kdtree_get_point_count() const { return features->size() / dim; }
-  float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*features)[i * dim + d]; }
-  template <typename Box>
-  bool kdtree_get_bbox(Box&) const {
-    return false;
-  }
-};
-using FullTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, FeatureCloud>, FeatureCloud, -1, std::uint32_t>;
+using FeatureCloud = tools::NanoflannPoints;
+using FullTree = tools::NanoflannTree;
 
 class Bench {
  public:
@@ -163,7 +153,7 @@ class Bench {
     std::unique_ptr<FullTree> full_tree;
     if (!a_.no_nanoflann && features != nullptr) {
       const auto t = Clock::now();
-      cloud = std::make_unique<FeatureCloud>(FeatureCloud{features, static_cast<std::size_t>(dim)});
+      cloud = std::make_unique<FeatureCloud>(FeatureCloud::packed(*features, static_cast<std::size_t>(dim)));
       full_tree = std::make_unique<FullTree>(dim, *cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
       metric(n, "nanoflann_build_s", us_since(t) / 1e6);
     }

@@ -2,7 +2,7 @@
 
 #include "sparsecap/core/sensor_features.h"
 
-#include <nanoflann.hpp>
+#include "sparsecap/tools/nanoflann_points.h"
 
 #include <algorithm>
 #include <chrono>
@@ -215,19 +215,8 @@ std::vector<float> reduce(const BlobContents& c, const Pca& pca, int stride) {
 
 // ---- kd-tree -----------------------------------------------------------------------------------
 
-struct ReducedPoints {
-  const float* data;
-  std::size_t count;
-  std::size_t stride;
-  std::size_t kdtree_get_point_count() const { return count; }
-  float kdtree_get_pt(std::size_t i, std::size_t dim) const { return data[i * stride + dim]; }
-  template <typename Box>
-  bool kdtree_get_bbox(Box&) const {
-    return false;
-  }
-};
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, ReducedPoints>, ReducedPoints, -1,
-                                                 std::uint32_t>;
+using ReducedPoints = NanoflannPoints;
+using Tree = NanoflannTree;
 
 struct FlatTree {
   std::vector<blob::TreeNodeRecord> nodes;
