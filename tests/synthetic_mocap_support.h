@@ -13,6 +13,7 @@
 
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
+#include "sparsecap/eval/eval_take.h"
 #include "sparsecap/sim/humanoid.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -22,6 +23,8 @@ namespace sparsecap::test {
 struct SyntheticMocap {
   tools::BlobBytes bytes;
   BlobView view;
+  Skeleton skeleton;  ///< the database's (the humanoid's)
+  SensorSet set;      ///< the database's five sensors
   /// The held-out clip (seed 9, 20 s), read back from its BVH file: poses of the database
   /// skeleton in metres at 60 Hz.
   std::vector<Pose> held_out;
@@ -55,9 +58,18 @@ inline const SyntheticMocap& synthetic_mocap() {
     }
     std::filesystem::remove_all(dir);
     REQUIRE(verify_blob(out.bytes, BlobVerifyLevel::kFull, &out.view) == Result::ok);
+    REQUIRE(out.view.load_skeleton(&out.skeleton) == Result::ok);
+    REQUIRE(out.view.load_sensor_set(&out.set) == Result::ok);
+    REQUIRE(out.set.count == 5);
     return out;  // moved or elided: the view's buffer stays where it is
   }();
   return db;
+}
+
+/// The held-out clip as perfect sensors of the synthetic database (eval::perfect_sensor_take).
+inline eval::EvalTake synthetic_held_out_take() {
+  const SyntheticMocap& db = synthetic_mocap();
+  return eval::perfect_sensor_take(db.skeleton, db.set, db.held_out, 60.0, "synthetic/synth_9.bvh", "S");
 }
 
 }  // namespace sparsecap::test

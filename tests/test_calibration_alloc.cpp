@@ -1,6 +1,7 @@
 // Calibration and T-pose detection on a synthetic humanoid (no shared data needed): frames and
 // the axis change, averaging, exactness without offsets, the quality checks, the detector's
-// states, and zero heap allocations in CalibrationApplyJob::run, CalibrationJob::run,
+// states, and zero heap allocations in CalibrationApplyJob::run, Calibration::apply (the
+// frame step of run and replay), CalibrationJob::run,
 // average_tpose_frames and TPoseDetector::feed: every heap allocation of the process, malloc
 // and operator new alike, is counted by the suites' shared counter (counting_allocator.h)
 // around those calls, single-threaded and with no doctest assertion inside, and Eigen's
@@ -17,6 +18,7 @@
 #include "calibration_test_support.h"
 #include "counting_allocator.h"
 #include "sparsecap/core/calibration.h"
+#include "sparsecap/core/reconstructor.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/sim/random.h"
 #include "sparsecap/sim/sensor_simulator.h"
@@ -141,6 +143,26 @@ TEST_CASE("apply and its inverses") {
   CHECK((out[1].position - joint.position).norm() < 1e-6f);
   CalibrationApplyJob short_output{&c, in, std::span<SensorSample>(out.data(), 1)};
   CHECK(short_output.run() == Result::invalid_argument);
+  // The frame step of run and replay: every sample through apply, the time kept, the tracked
+  // bits from the readings, the samples past the frame's count reset.
+  TrackerFrame frame;
+  frame.time_s = 2.5;
+  frame.sensor_count = 2;
+  frame.samples[0] = reading;
+  frame.samples[1] = reading;
+  frame.samples[0].tracked = false;
+  SensorFrame calibrated;
+  calibrated.samples[3].position = Vec3(9.0f, 9.0f, 9.0f);
+  REQUIRE(c.apply(frame, &calibrated) == Result::ok);
+  CHECK(calibrated.time_s == 2.5);
+  CHECK(calibrated.tracked == 2u);
+  CHECK((calibrated.samples[1].position - joint.position).norm() < 1e-6f);
+  CHECK((calibrated.samples[0].position - c.apply(0, reading).position).norm() < 1e-6f);
+  CHECK(calibrated.samples[3].position.norm() == 0.0f);
+  CHECK(c.apply(frame, nullptr) == Result::invalid_argument);
+  frame.sensor_count = kMaxSensors + 1;
+  CHECK(c.apply(frame, &calibrated) == Result::invalid_argument);
+  CHECK(calibrated.time_s == 2.5);  // untouched
 }
 
 TEST_CASE("without offsets the calibration recovers the room, the facing and the scale exactly") {
@@ -359,9 +381,11 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   }
   ok = ok && detector->state() == TPoseState::kCalibrated;
   const Calibration& c = detector->calibration();
+  SensorFrame calibrated;
   for (const TrackerFrame& f : frames) {
     const CalibrationApplyJob job{&c, {f.samples.data(), 5}, out};
     ok = ok && job.run() == Result::ok;
+    ok = ok && c.apply(f, &calibrated) == Result::ok;
   }
   ok = ok && average_tpose_frames({frames.data(), 60}, {}, 5, &samples) == Result::ok;
   Calibration again;

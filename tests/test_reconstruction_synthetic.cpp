@@ -13,17 +13,12 @@
 using namespace sparsecap;
 
 TEST_CASE("synthetic database: every method reconstructs the held-out synthetic clip with bounded error") {
-  const test::SyntheticMocap& db = test::synthetic_mocap();
-  Skeleton skeleton;
-  SensorSet set;
-  REQUIRE(db.view.load_skeleton(&skeleton) == Result::ok);
-  REQUIRE(db.view.load_sensor_set(&set) == Result::ok);
-  const eval::EvalTake take = eval::perfect_sensor_take(skeleton, set, db.held_out, 60.0, "synth_9", "S");
+  const eval::EvalTake take = test::synthetic_held_out_take();
   eval::EvalRunOptions options;
   options.methods = {ReconstructionMethod::kIkOnly, ReconstructionMethod::kNearest, ReconstructionMethod::kKernelCca,
                      ReconstructionMethod::kGlobalKernelRidge};
   options.sensor_counts = {5};
-  const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view, {take}, options);
+  const std::vector<eval::EvalRow> rows = eval::run_evaluation(test::synthetic_mocap().view, {take}, options);
   std::map<std::string, eval::Metrics> all;
   for (const eval::EvalRow& row : rows) {
     if (row.clip == "all") all[row.method] = row.metrics;
