@@ -11,7 +11,7 @@
 # installs the sanitizer hook), so no library a suite links may contain it.
 
 add_library(sparsecap_test_main STATIC test_main.cpp)
-target_link_libraries(sparsecap_test_main PUBLIC doctest::doctest sparsecap::core sparsecap_warnings)
+target_link_libraries(sparsecap_test_main PUBLIC doctest::doctest sparsecap::core sparsecap_heap_counter sparsecap_warnings)
 target_compile_definitions(sparsecap_test_main PUBLIC
   SPARSECAP_SHARED_DIR="${SPARSECAP_SHARED_DIR}"
   SPARSECAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -125,7 +125,7 @@ if(SPARSECAP_FUZZ)
                                                    fuzz_toml_config ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
-sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp)
+sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_local_regression SOURCES test_local_regression.cpp counting_allocator.cpp)
 # The tools' JSON outputs (eval --json, the frame bench): valid JSON, NaN as null.
 sparsecap_add_test(test_json_output SOURCES test_json_output.cpp LIBS sparsecap_frame_bench sparsecap_tool_json)
@@ -135,6 +135,11 @@ sparsecap_add_test(test_calibration SOURCES test_calibration.cpp LIBS sparsecap_
 sparsecap_add_test(test_hold_detection SOURCES test_hold_detection.cpp LIBS sparsecap_sim sparsecap_bake sparsecap_eval NEEDS_SHARED)
 sparsecap_add_test(test_calibration_alloc SOURCES test_calibration_alloc.cpp counting_allocator.cpp LIBS sparsecap_sim)
 sparsecap_add_test(test_frame_loop_alloc SOURCES test_frame_loop_alloc.cpp counting_allocator.cpp LIBS sparsecap_eval sparsecap_bake NEEDS_SHARED)
+# The synthetic variants: the same properties on a database baked from the synthesizer's clips
+# (synthetic_mocap_support.h), so core keeps them on a machine without ../shared.
+sparsecap_add_test(test_frame_loop_alloc_synthetic SOURCES test_frame_loop_alloc_synthetic.cpp counting_allocator.cpp
+                   LIBS sparsecap_eval sparsecap_bake sparsecap_sim)
+sparsecap_add_test(test_reconstruction_synthetic SOURCES test_reconstruction_synthetic.cpp LIBS sparsecap_eval sparsecap_bake sparsecap_sim)
 sparsecap_add_test(test_is900_protocol SOURCES test_is900_protocol.cpp LIBS sparsecap::hal)
 # IS-900 emulator (docs/is900-emulator.md): the state machine, and the real pty link. The pty
 # test runs the emulator loop in a thread, which qemu-user (the cross emulator) cannot start

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "frame_bench.h"
-#include "report.h"
+#include "sparsecap/eval/report.h"
 #include "sparsecap/tools/json_rows.h"
 
 using namespace sparsecap;

@@ -1,4 +1,4 @@
-#include "html_report.h"
+#include "sparsecap/eval/html_report.h"
 
 #include <algorithm>
 #include <cmath>
