@@ -304,9 +304,12 @@ struct ConsoleServer::Impl {
         res.set_content("{\"error\":\"a token is needed\"}\n", "application/json");
         return;
       }
+      // An action answers "" or "CODE why" (CODE a 4xx status).
       const std::string why = action(req);
-      if (!why.empty()) res.status = why[0] == '4' ? std::stoi(why.substr(0, 3)) : 409;
-      res.set_content(why.empty() ? "{\"ok\":true}\n" : "{\"error\":\"" + json_escape(why) + "\"}\n", "application/json");
+      const bool coded = why.size() > 4 && why[0] == '4';
+      if (!why.empty()) res.status = coded ? std::stoi(why.substr(0, 3)) : 409;
+      res.set_content(why.empty() ? "{\"ok\":true}\n" : "{\"error\":\"" + json_escape(coded ? why.substr(4) : why) + "\"}\n",
+                      "application/json");
     });
     server.Get(path, [](const httplib::Request&, httplib::Response& res) {
       res.status = 405;
