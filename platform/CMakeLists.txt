@@ -5,6 +5,7 @@ add_library(sparsecap_platform STATIC
   src/text_error.cpp
   src/text_file.cpp
   src/calibration_report.cpp
+  src/humanoid_bone_map.cpp
 )
 add_library(sparsecap::platform ALIAS sparsecap_platform)
 target_include_directories(sparsecap_platform PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

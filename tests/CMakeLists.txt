@@ -201,3 +201,4 @@ endif()
 sparsecap_add_test(test_is900_recording_playback SOURCES test_is900_recording_playback.cpp LIBS sparsecap_is900_emulator)
 # The daemon's calibration on demand on a synthetic humanoid, allocation-free.
 sparsecap_add_test(test_live_calibration SOURCES test_live_calibration.cpp counting_allocator.cpp LIBS sparsecap::live sparsecap_sim)
+sparsecap_add_test(test_retarget SOURCES test_retarget.cpp LIBS sparsecap_bake NEEDS_SHARED)

@@ -377,10 +377,14 @@ Result Verifier::verify_info() {
   if (in.tree_depth == 0 || in.tree_depth > blob::kMaxTreeDepth) {
     return bad(&in.tree_depth, blob::kMaxTreeDepth, in.tree_depth, "tree depth not in 1..kMaxTreeDepth");
   }
-  if (!newer_minor() && ((in.flags & ~blob::kInfoFlagHasCalibrationPose) != 0 || !all_zero(in.reserved))) {
+  const std::uint32_t known_flags = blob::kInfoFlagHasCalibrationPose | blob::kInfoFlagCalibrationSourceMask;
+  if (!newer_minor() && ((in.flags & ~known_flags) != 0 || !all_zero(in.reserved))) {
     return fail(Result::blob_bad_value, e->id, where(&in.flags), 0, in.flags, "unknown INFO flags or reserved bytes");
   }
   const bool has_calibration = (in.flags & blob::kInfoFlagHasCalibrationPose) != 0;
+  if (!has_calibration && (in.flags & blob::kInfoFlagCalibrationSourceMask) != 0) {
+    return fail(Result::blob_bad_value, e->id, where(&in.flags), 0, in.flags, "a calibration pose source without CALI");
+  }
   if (has_calibration != (section(SectionId::kCalibrationPose) != nullptr)) {
     return fail(has_calibration ? Result::blob_missing_section : Result::blob_bad_count,
                 id_of(SectionId::kCalibrationPose), where(&in.flags), has_calibration, !has_calibration,

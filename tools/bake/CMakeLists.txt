@@ -1,4 +1,4 @@
 # The database bake: BVH clips -> sensor features -> blob (through the blob builder).
-add_library(sparsecap_bake STATIC bake.cpp motion_ops.cpp global_model_fit.cpp)
+add_library(sparsecap_bake STATIC bake.cpp motion_ops.cpp global_model_fit.cpp retarget.cpp calibration_tpose.cpp)
 target_include_directories(sparsecap_bake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(sparsecap_bake PUBLIC sparsecap_bvh sparsecap_blob_builder PRIVATE sparsecap_warnings)

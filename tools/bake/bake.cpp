@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "motion_ops.h"
+#include "retarget.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/tools/bvh.h"
@@ -207,6 +208,77 @@ SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset_na
   return set;
 }
 
+LimbJoints preset_limbs(const Skeleton& skeleton) {
+  LimbJoints limbs;
+  const Preset* preset = pick_preset(skeleton, "");
+  if (preset == nullptr) return limbs;
+  JointIndex* slots[] = {&limbs.pelvis, &limbs.lhand, &limbs.rhand, &limbs.lfoot, &limbs.rfoot, &limbs.head};
+  for (std::size_t i = 0; i < 6 && i < preset->sensors.size(); ++i) *slots[i] = find_preset_joint(skeleton, preset->sensors[i]);
+  return limbs;
+}
+
+namespace {
+
+// A BVH file read whole: its clip and skeleton (BakeError naming it when unreadable).
+struct ReadClip {
+  tools::BvhClip clip;
+  Skeleton skeleton;
+  std::vector<std::string> warnings;
+};
+
+ReadClip read_clip(const std::string& name, const std::filesystem::path& file, double fps, float metres_per_unit,
+                   tools::SourceHasher* hasher) {
+  std::string text;
+  if (const std::optional<tools::TextError> e = platform::read_text_file(file, text)) {
+    throw BakeError(file.string() + ": " + e->message);
+  }
+  if (hasher != nullptr) hasher->add(name, std::as_bytes(std::span<const char>(text.data(), text.size())));
+  tools::BvhReadOptions read_options;
+  read_options.fps_override = fps;
+  read_options.trust_frame_lines = true;  // a take cut by a crash reads by its complete lines
+  tools::BvhReadResult read = tools::read_bvh(text, read_options);
+  if (!read.ok()) throw BakeError(read.error->format(name));
+  ReadClip out{std::move(read.clip), {}, std::move(read.warnings)};
+  if (tools::bvh_to_skeleton(out.clip, metres_per_unit, out.skeleton) != Result::ok) {
+    throw BakeError(name + ": its hierarchy cannot be a skeleton");
+  }
+  return out;
+}
+
+// "FILE.bvh:FRAME" -> the frame's pose on the canonical skeleton.
+Pose read_given_tpose(const std::string& spec, const Skeleton& canonical, const Pose& canonical_tpose,
+                      const JointMap* canonical_map) {
+  const auto colon = spec.rfind(':');
+  int frame = -1;
+  if (colon != std::string::npos) {
+    try {
+      std::size_t used = 0;
+      frame = std::stoi(spec.substr(colon + 1), &used);
+      if (used != spec.size() - colon - 1) frame = -1;
+    } catch (const std::exception&) {
+      frame = -1;
+    }
+  }
+  if (frame < 0) throw BakeError("--tpose-from '" + spec + "': give FILE.bvh:FRAME (frame 0 is the first)");
+  const std::string file = spec.substr(0, colon);
+  const ReadClip read = read_clip(file, file, 0.0, tools::guess_metres_per_unit(file), nullptr);
+  if (frame >= read.clip.frame_count) {
+    throw BakeError("--tpose-from '" + spec + "': the file has " + std::to_string(read.clip.frame_count) + " frames");
+  }
+  Pose pose;
+  if (tools::bvh_frame_to_pose(read.clip, frame, tools::guess_metres_per_unit(file), pose) != Result::ok) {
+    throw BakeError("--tpose-from '" + spec + "': the frame cannot be converted to a pose");
+  }
+  if (read.skeleton.same_structure(canonical, 1e-4f)) return pose;
+  const JointMap clip_map = canonical_map != nullptr ? JointMap::builtin_for(read.skeleton) : JointMap{};
+  const Pose clip_rest = skeleton_tpose(read.skeleton, preset_limbs(read.skeleton));
+  const Retargeter retarget(canonical, read.skeleton, canonical_map, canonical_map != nullptr ? &clip_map : nullptr,
+                            &canonical_tpose, &clip_rest, preset_limbs(canonical).lfoot, file);
+  return retarget.apply(pose);
+}
+
+}  // namespace
+
 namespace {
 
 // Keeps poses floor(i * n / count), i < count, of the n in contents (and their raw features, d
@@ -265,46 +337,84 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   const float max_head_rad = degrees_to_radians(options.max_head_rotation_deg);
   double t_read = 0.0, t_features = 0.0;
 
+  // The canonical skeleton (retarget.h) and how other hierarchies map onto it.
+  std::optional<Skeleton> canonical;
+  if (options.skeleton == "mean") {
+    std::vector<Skeleton> skeletons;
+    std::vector<std::string> names;
+    for (const BakeSource& source : sources) {
+      skeletons.push_back(without_root_chain(read_clip(source.name, source.file, source.fps, source.metres_per_unit, nullptr).skeleton));
+      names.push_back(source.name);
+    }
+    canonical = without_root_chain(mean_skeleton(skeletons, names));
+    report.canonical_skeleton = "the mean of the " + std::to_string(skeletons.size()) + " clips' skeletons";
+  } else if (!options.skeleton.empty()) {
+    canonical = without_root_chain(
+        read_clip(options.skeleton, options.skeleton, 0.0, tools::guess_metres_per_unit(options.skeleton), nullptr).skeleton);
+    report.canonical_skeleton = options.skeleton;
+  }
+  std::optional<JointMap> file_map;
+  if (!options.joint_map.empty() && options.joint_map != "builtin") file_map = read_joint_map(options.joint_map);
+  std::optional<JointMap> canonical_map;
+  std::optional<Pose> canonical_tpose;  // for retargeting through a map
+  LimbJoints limbs;
+
   for (std::size_t source_index = 0; source_index < sources.size(); ++source_index) {
     const BakeSource& source = sources[source_index];
     const auto t0 = Clock::now();
-    std::string text;
-    if (const std::optional<tools::TextError> e = platform::read_text_file(source.file, text)) {
-      throw BakeError(source.file.string() + ": " + e->message);
-    }
-    hasher.add(source.name, std::as_bytes(std::span<const char>(text.data(), text.size())));
-    tools::BvhReadOptions read_options;
-    read_options.fps_override = source.fps;
-    read_options.trust_frame_lines = true;  // a take cut by a crash reads by its complete lines
-    const tools::BvhReadResult read = tools::read_bvh(text, read_options);
-    if (!read.ok()) throw BakeError(read.error->format(source.name));
+    const ReadClip read = read_clip(source.name, source.file, source.fps, source.metres_per_unit, &hasher);
     for (const std::string& warning : read.warnings) report.warnings.push_back(source.name + ": " + warning);
     const tools::BvhClip& clip = read.clip;
+    const Skeleton& skeleton = read.skeleton;
 
-    Skeleton skeleton;
-    if (tools::bvh_to_skeleton(clip, source.metres_per_unit, skeleton) != Result::ok) {
-      throw BakeError(source.name + ": its hierarchy cannot be a skeleton");
-    }
     if (source_index == 0) {
-      contents.skeleton = skeleton;
-      contents.sensor_set = make_sensor_set(skeleton, options.preset, options.sensors, options.weights);
+      if (!canonical) {
+        canonical = without_root_chain(skeleton);
+        report.canonical_skeleton = "the first clip's (" + source.name + ")";
+      }
+      contents.skeleton = *canonical;
+      contents.sensor_set = make_sensor_set(contents.skeleton, options.preset, options.sensors, options.weights);
+      limbs = preset_limbs(contents.skeleton);
+      if (!options.joint_map.empty()) canonical_map = file_map ? *file_map : JointMap::builtin_for(contents.skeleton);
       if (options.mirror) {
         std::string why;
-        twins = mirror_map(skeleton, &why);
+        twins = mirror_map(contents.skeleton, &why);
         if (twins.empty()) throw BakeError(source.name + ": cannot mirror: " + why);
       }
-    } else if (!skeleton.same_structure(contents.skeleton, 1e-4f)) {
-      throw BakeError(source.name + ": its skeleton differs from the first clip's (" + sources[0].name +
-                      "); one database holds one skeleton");
+    }
+    std::optional<Retargeter> retarget;
+    BakeClipReport clip_report{source.name, clip.frame_count, 0, 0};
+    if (!skeleton.same_structure(contents.skeleton, 1e-4f)) {
+      std::optional<JointMap> clip_map;
+      std::optional<Pose> clip_tpose;
+      if (canonical_map && !hierarchy_difference(contents.skeleton, skeleton).empty()) {
+        clip_map = file_map ? *file_map : JointMap::builtin_for(skeleton);
+        if (!canonical_tpose) canonical_tpose = calibration ? *calibration : skeleton_tpose(contents.skeleton, limbs);
+        Pose frame0;
+        if (source.frame0_is_tpose && tools::bvh_frame_to_pose(clip, 0, source.metres_per_unit, frame0) == Result::ok) {
+          clip_tpose = frame0;
+        } else {
+          clip_tpose = skeleton_tpose(skeleton, preset_limbs(skeleton));
+        }
+      }
+      retarget.emplace(contents.skeleton, skeleton, canonical_map ? &*canonical_map : nullptr, clip_map ? &*clip_map : nullptr,
+                       canonical_tpose ? &*canonical_tpose : nullptr, clip_tpose ? &*clip_tpose : nullptr, limbs.lfoot,
+                       source.name);
+      clip_report.retargeted = true;
+      clip_report.through_map = retarget->through_map();
+      clip_report.folded_root_joints = retarget->folded_root_joints();
+      clip_report.scale = retarget->scale();
+      clip_report.bone_spread = retarget->bone_spread();
+      clip_report.bone_spread_scaled = retarget->bone_spread_scaled();
     }
 
-    BakeClipReport clip_report{source.name, clip.frame_count, 0, 0};
     const int first_frame = source.frame0_is_tpose ? 1 + options.blend_in_frames : 0;
     std::vector<Pose> all(static_cast<std::size_t>(std::max(0, clip.frame_count)));
     for (int f = 0; f < clip.frame_count; ++f) {
       if (tools::bvh_frame_to_pose(clip, f, source.metres_per_unit, all[static_cast<std::size_t>(f)]) != Result::ok) {
         throw BakeError(source.name + ": frame " + std::to_string(f) + " cannot be converted to a pose");
       }
+      if (retarget) all[static_cast<std::size_t>(f)] = retarget->apply(all[static_cast<std::size_t>(f)]);
     }
     if (source.frame0_is_tpose && !all.empty()) {
       // The first T-pose is the reference; others that differ by more than a degree at some
@@ -326,7 +436,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     }
 
     // Split the searchable frames into runs free of corrupt (head-flipped) frames.
-    const JointIndex head = find_head_joint(skeleton);
+    const JointIndex head = find_head_joint(contents.skeleton);
     std::vector<std::pair<int, int>> runs;  // [begin, end) file frames
     for (int f = first_frame; f < clip.frame_count;) {
       if (head_is_flipped(all[static_cast<std::size_t>(f)], head, max_head_rad)) {
@@ -374,6 +484,16 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   }
 
   if (contents.root_translations.empty()) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
+  // The calibration T-pose when the clips hold none, or the one given (docs/run.md).
+  if (!options.tpose_from.empty()) {
+    if (!canonical_tpose) canonical_tpose = calibration ? *calibration : skeleton_tpose(contents.skeleton, limbs);
+    const JointMap builtin = JointMap::builtin_for(contents.skeleton);
+    calibration = read_given_tpose(options.tpose_from, contents.skeleton, *canonical_tpose, canonical_map ? &*canonical_map : &builtin);
+    report.calibration_source = TPoseSource::kGivenFrame;
+  } else if (!calibration && limbs.complete(contents.skeleton)) {
+    calibration = skeleton_tpose(contents.skeleton, limbs, &report.calibration_source);
+  }
+  contents.calibration_pose_source = static_cast<std::uint32_t>(report.calibration_source);
   const auto d = static_cast<std::size_t>(contents.sensor_set.feature_dimension());
 
   // Direction the pelvis faces in its own frame, from the calibration T-pose (or the first pose).

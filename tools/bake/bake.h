@@ -16,6 +16,7 @@
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
+#include "calibration_tpose.h"
 #include "global_model_fit.h"
 
 namespace sparsecap::bake {
@@ -56,7 +57,21 @@ std::vector<std::string> sensor_preset_names();
 SensorSet make_sensor_set(const Skeleton& skeleton, const std::string& preset, const std::vector<std::string>& sensors,
                           const MetricWeights& weights);
 
+/// The limb joints of the sensor preset that fits the skeleton (pelvis, hands, ankles and head of
+/// cmu-daz, cmu-iclone or cmu-hahne); joints of an incomplete fit are kNoJoint.
+LimbJoints preset_limbs(const Skeleton& skeleton);
+
 struct BakeOptions {
+  /// The canonical skeleton every clip is retargeted onto (retarget.h): "" the first clip's,
+  /// "mean" the mean of the clips' (all of the first clip's hierarchy), or a BVH file's.
+  std::string skeleton;
+  /// How clips of another hierarchy correspond to the canonical one: "" none (they are
+  /// refused), "builtin" (the shared families' maps), or a joint map file (retarget.h).
+  std::string joint_map;
+  /// "FILE.bvh:FRAME": the calibration T-pose is that frame, retargeted onto the canonical
+  /// skeleton (over the clips' frame-0 T-poses). Empty: the clips' frame-0 T-poses, else the
+  /// canonical skeleton's rest pose when it is a T-pose, else a synthesised one.
+  std::string tpose_from;
   std::string preset;
   std::vector<std::string> sensors;
   MetricWeights weights{};
@@ -87,6 +102,13 @@ struct BakeClipReport {
   int source_frames = 0;
   int dropped_head_frames = 0;
   std::size_t poses = 0;
+  /// Retargeting (retarget.h): false when the clip's skeleton is the canonical one (within
+  /// 0.1 mm); then scale is 1 and the spreads 0.
+  bool retargeted = false;
+  bool through_map = false;
+  int folded_root_joints = 0;
+  float scale = 1.0f;
+  float bone_spread = 0.0f, bone_spread_scaled = 0.0f;
 };
 
 struct BakeReport {
@@ -95,6 +117,10 @@ struct BakeReport {
   int feature_dimension = 0;
   int dropped_head_frames = 0;
   bool have_calibration_pose = false;
+  /// Where CALI came from.
+  TPoseSource calibration_source = TPoseSource::kClipFrame;
+  /// The canonical skeleton: "the first clip's (NAME)", "the mean of N clips", or the file.
+  std::string canonical_skeleton;
   /// Distinct T-poses kept (the first as CALI, the others in CALX).
   int calibration_poses = 0;
   double seconds_read = 0.0;
@@ -108,8 +134,11 @@ struct BakeReport {
   std::vector<std::string> warnings;
 };
 
-/// Bakes the sources into blob bytes; BakeError naming the clip on an unreadable or malformed
-/// file, a clip whose skeleton differs from the first clip's, or nothing left to bake.
+/// Bakes the sources into blob bytes, every clip retargeted onto the canonical skeleton
+/// (retarget.h); BakeError naming the clip on an unreadable or malformed file, a clip whose
+/// hierarchy differs from the canonical one without a joint map relating them (naming the first
+/// joint that differs), an unreadable --skeleton, --joint-map or --tpose-from, or nothing left
+/// to bake.
 tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const BakeOptions& options,
                                BakeReport* out_report = nullptr);
 

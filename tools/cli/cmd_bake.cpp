@@ -1,6 +1,7 @@
 // sparsecap-tool bake: BVH clips (files or a clips.tsv manifest) into a motion database blob.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -28,6 +29,7 @@ struct BakeArgs {
   bool files_tpose = false;
   std::string units;
   double fps = 0.0;
+  std::string skeleton, joint_map, tpose_from;
   int pca_dimension = 0;
   int leaf_size = 16;
   int global_features = 2000;
@@ -62,6 +64,9 @@ int run_bake(const BakeArgs& a) {
     }
   }
   bake::BakeOptions options;
+  options.skeleton = a.skeleton;
+  options.joint_map = a.joint_map;
+  options.tpose_from = a.tpose_from;
   options.preset = a.preset;
   options.sensors = a.sensors;
   if (!a.weights.empty()) {
@@ -118,6 +123,27 @@ int run_bake(const BakeArgs& a) {
   }
   std::printf("baked %s: %zu clips, %zu poses, %d corrupt frames dropped, %d distinct calibration T-poses kept\n",
               a.output.c_str(), report.clips.size(), report.poses, report.dropped_head_frames, report.calibration_poses);
+  std::printf("  skeleton: %s; calibration T-pose: %s\n", report.canonical_skeleton.c_str(),
+              report.have_calibration_pose ? bake::to_string(report.calibration_source) : "none");
+  {
+    int retargeted = 0;
+    float low = 1.0f, high = 1.0f, spread = 0.0f, spread_scaled = 0.0f;
+    for (const bake::BakeClipReport& c : report.clips) {
+      if (!c.retargeted) continue;
+      ++retargeted;
+      low = std::min(low, c.scale);
+      high = std::max(high, c.scale);
+      spread = std::max(spread, c.bone_spread);
+      spread_scaled = std::max(spread_scaled, c.bone_spread_scaled);
+      std::printf("  retargeted %s: scale %.4f, bones differ by up to %.1f %% (%.1f %% after scaling)%s%s\n", c.name.c_str(),
+                  static_cast<double>(c.scale), 100.0 * c.bone_spread, 100.0 * c.bone_spread_scaled,
+                  c.through_map ? ", through the joint map" : "",
+                  c.folded_root_joints > 0 ? (", " + std::to_string(c.folded_root_joints) + " joint(s) above the root folded in").c_str() : "");
+    }
+    std::printf("  retargeting: %d of %zu clips, scales %.4f..%.4f, bone-length spread up to %.1f %% (%.1f %% after scaling)\n",
+                retargeted, report.clips.size(), static_cast<double>(low), static_cast<double>(high), 100.0 * spread,
+                100.0 * spread_scaled);
+  }
   std::printf("  features D=%d, tree on d=%d PCA dims (%.1f%% variance), %u nodes, depth %u, %d animated joints\n",
               report.feature_dimension, report.build.pca_dimension,
               100.0 * report.build.explained_variance, report.build.node_count, report.build.tree_depth,
@@ -165,6 +191,13 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   cmd->add_flag("--tpose", args->files_tpose, "BVH files: frame 0 is a T-pose (calibration reference)")->needs(files);
   cmd->add_option("--fps", args->fps, "BVH files: true frame rate, overriding the headers")->needs(files);
   cmd->add_option("--units", args->units, "BVH files: m, cm, mm, in, cmu or metres per unit (default: guessed)")->needs(files);
+  cmd->add_option("--skeleton", args->skeleton,
+                  "Canonical skeleton every clip is retargeted onto: FILE.bvh, or mean (default: the first clip's)");
+  cmd->add_option("--joint-map", args->joint_map,
+                  "How joints of another hierarchy correspond: a joint map file (JOINT BONE lines) or builtin");
+  cmd->add_option("--tpose-from", args->tpose_from,
+                  "Calibration T-pose FILE.bvh:FRAME (default: the clips' frame-0 T-poses, else the rest pose when it "
+                  "is a T-pose, else a synthesised one)");
   cmd->add_option("--pca-dim", args->pca_dimension, "Dimensions the kd-tree splits on (0: by explained variance)");
   cmd->add_option("--leaf-size", args->leaf_size, "Most points per kd-tree leaf")->check(CLI::Range(1, 256));
   cmd->add_option("--global-features", args->global_features,

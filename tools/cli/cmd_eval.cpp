@@ -10,6 +10,8 @@
 
 #include <fnmatch.h>
 
+#include "../bake/bake.h"
+#include "../bake/retarget.h"
 #include "commands.h"
 #include "evaluate.h"
 #include "recordings.h"
@@ -45,6 +47,7 @@ struct EvalArgs {
   float own_tpose_prior_deg = -1.0f;
   int k = 8;
   std::string calibration = "mark";
+  std::string joint_map;
   bool input_filter = false;
   std::vector<float> input_filter_process;
   std::string input_filter_kind = "kalman";
@@ -78,6 +81,37 @@ bool matches(const std::string& path, const std::string& globs) {
     start = end + 1;
   }
   return false;
+}
+
+/// The test clip as the blob's skeleton plays it when its hierarchy differs (joints folded above
+/// the root, or another family through the joint map; bake/retarget.h); unchanged when it has
+/// the blob's hierarchy (its own bone lengths are then the performer's).
+sim::SimulationSource fit_to_blob(const BlobView& blob, sim::SimulationSource source, const std::string& name,
+                                  const std::string& joint_map) {
+  Skeleton skeleton;
+  if (blob.load_skeleton(&skeleton) != Result::ok) return source;
+  const std::string difference = bake::hierarchy_difference(skeleton, source.skeleton);
+  if (difference.empty() && source.skeleton.joint_count() == skeleton.joint_count()) return source;
+  std::optional<bake::JointMap> canonical_map, clip_map;
+  std::optional<Pose> canonical_tpose, clip_tpose;
+  if (!difference.empty() && !joint_map.empty()) {
+    canonical_map = joint_map == "builtin" ? bake::JointMap::builtin_for(skeleton) : bake::read_joint_map(joint_map);
+    clip_map = joint_map == "builtin" ? bake::JointMap::builtin_for(source.skeleton) : *canonical_map;
+    Pose database_tpose;
+    canonical_tpose = blob.load_calibration_pose(&database_tpose) == Result::ok
+                          ? database_tpose
+                          : bake::skeleton_tpose(skeleton, bake::preset_limbs(skeleton));
+    clip_tpose = source.tpose ? *source.tpose : bake::skeleton_tpose(source.skeleton, bake::preset_limbs(source.skeleton));
+  }
+  const bake::Retargeter retarget(skeleton, source.skeleton, canonical_map ? &*canonical_map : nullptr,
+                                  clip_map ? &*clip_map : nullptr, canonical_tpose ? &*canonical_tpose : nullptr,
+                                  clip_tpose ? &*clip_tpose : nullptr, bake::preset_limbs(skeleton).lfoot, name);
+  for (Pose& p : source.motion) p = retarget.apply(p);
+  if (source.tpose) source.tpose = retarget.apply(*source.tpose);
+  source.skeleton = skeleton;
+  std::printf("eval: %s: retargeted onto the database skeleton (scale %.4f%s)\n", name.c_str(), double{retarget.scale()},
+              retarget.through_map() ? ", through the joint map" : "");
+  return source;
 }
 
 /// The per-joint table of rows over the blob's body joints (nothing when the blob has no
@@ -315,7 +349,8 @@ int run_eval(const EvalArgs& a) {
   const std::vector<TestClip> tests = select_tests(a);
   for (std::size_t i = 0; i < tests.size(); ++i) {
     const TestClip& t = tests[i];
-    const sim::SimulationSource source = sim::load_simulation_source(t.file, t.metres_per_unit, t.fps, t.tpose);
+    const sim::SimulationSource source =
+        fit_to_blob(db.view(), sim::load_simulation_source(t.file, t.metres_per_unit, t.fps, t.tpose), t.name, a.joint_map);
     sim::SimulationOptions clip_options = sim_options;
     clip_options.seed = sim_options.seed + i;  // one stream per clip, printed below
     sim::Recording recording;
@@ -387,6 +422,8 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--calibration", a->calibration,
                   "How the simulated performer calibrates: free (nothing known), mark (T-pose on a surveyed floor "
                   "mark; body scale fitted; default), mark-known-scale (also a measured body scale)");
+  cmd->add_option("--joint-map", a->joint_map,
+                  "Test clips of another hierarchy than the blob's: a joint map file or builtin (bake --joint-map)");
   cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)")->capture_default_str();
   cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
   cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");

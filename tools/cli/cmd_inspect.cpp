@@ -71,6 +71,13 @@ void print_contents(const BlobView& v, int clips) {
   std::printf("poses: %u in %u clips; %u joints, %u animated (%u bytes per pose record); %s calibration pose\n",
               in.pose_count, in.clip_count, in.joint_count, in.animated_joint_count, v.pose_record_size(),
               v.has_calibration_pose() ? "with" : "without");
+  if (v.has_calibration_pose()) {
+    static const char* const kSources[] = {"a clip's T-pose frame", "a given frame (bake --tpose-from)",
+                                           "the skeleton's rest pose (a T-pose)",
+                                           "synthesised from the skeleton (arms horizontal, palms down, legs straight)"};
+    const std::uint32_t source = (in.flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
+    std::printf("calibration T-pose: %s\n", kSources[source]);
+  }
   std::printf("features: D = %u (rows of %u floats); PCA d = %u keeps %.1f%% of the variance (total %.4g); tree splits on m = %u\n",
               in.feature_dimension, in.feature_stride, in.pca_dimension, 100.0 * in.explained_variance, in.total_variance,
               in.tree_dimension);

@@ -5,6 +5,8 @@
 #include <cstring>
 
 #include <lo/lo.h>
+
+#include "sparsecap/platform/humanoid_bone_map.h"
 #include <netdb.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -43,13 +45,7 @@ lo_message transform_message(const char* name) {
 }  // namespace
 
 std::vector<std::pair<std::string, std::string>> default_vmc_bone_map() {
-  return {{"hip", "Hips"},           {"abdomen", "Spine"},         {"chest", "Chest"},
-          {"neck", "Neck"},          {"head", "Head"},             {"lCollar", "LeftShoulder"},
-          {"lShldr", "LeftUpperArm"}, {"lForeArm", "LeftLowerArm"}, {"lHand", "LeftHand"},
-          {"rCollar", "RightShoulder"}, {"rShldr", "RightUpperArm"}, {"rForeArm", "RightLowerArm"},
-          {"rHand", "RightHand"},    {"lThigh", "LeftUpperLeg"},   {"lShin", "LeftLowerLeg"},
-          {"lFoot", "LeftFoot"},     {"rThigh", "RightUpperLeg"},  {"rShin", "RightLowerLeg"},
-          {"rFoot", "RightFoot"}};
+  return platform::family_bone_maps().front().bones;
 }
 
 Vec3 to_unity_position(const Vec3& p) { return {-p.x(), p.y(), p.z()}; }
@@ -77,7 +73,7 @@ std::string VmcSender::init(const Skeleton& skeleton, const Pose& tpose,
                             int port) {
   release();
   if (tpose.joint_count != skeleton.joint_count()) return "the VMC rest T-pose is not a pose of the skeleton";
-  std::vector<std::pair<std::string, std::string>> map = default_vmc_bone_map();
+  std::vector<std::pair<std::string, std::string>> map = platform::bone_map_for(skeleton).bones;
   for (const auto& [joint, bone] : overrides) {
     bool replaced = false;
     for (auto& entry : map) {

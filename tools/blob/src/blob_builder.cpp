@@ -343,6 +343,7 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   if (cursor != n) bad_input("clips cover " + std::to_string(cursor) + " poses, not " + std::to_string(n));
   if (c.calibration_pose && c.calibration_pose->joint_count != joints) bad_input("calibration pose joint count");
   if (!c.more_calibration_poses.empty() && !c.calibration_pose) bad_input("further calibration poses without the first");
+  if (c.calibration_pose_source > 3 || (c.calibration_pose_source != 0 && !c.calibration_pose)) bad_input("a calibration pose source out of 0..3 or without the pose");
   if (c.more_calibration_poses.size() > blob::kMaxExtraCalibrationPoses) bad_input("more than 16 further calibration poses");
   for (const Pose& p : c.more_calibration_poses) {
     if (p.joint_count != joints) bad_input("calibration pose joint count");
@@ -483,7 +484,9 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     info.leaf_count = tree.leaves;
     info.tree_depth = tree.depth;
     info.max_leaf_size = static_cast<std::uint32_t>(o.leaf_size);
-    info.flags = c.calibration_pose ? blob::kInfoFlagHasCalibrationPose : 0u;
+    info.flags = c.calibration_pose ? blob::kInfoFlagHasCalibrationPose |
+                                          (c.calibration_pose_source << blob::kInfoCalibrationSourceShift)
+                                    : 0u;
     info.explained_variance = static_cast<float>(pca.explained);
     info.total_variance = static_cast<float>(pca.total_variance);
     for (int i = 0; i < d; ++i) {

@@ -144,6 +144,11 @@ inline constexpr std::uint16_t kSectionFlagRequired = 1u << 0;
 
 /// DatabaseInfo::flags bit: the blob holds a CALI section.
 inline constexpr std::uint32_t kInfoFlagHasCalibrationPose = 1u << 0;
+/// DatabaseInfo::flags bits 1-2 (only with CALI): where the bake took CALI from, 0 a clip's
+/// T-pose frame (every blob baked before these bits), 1 a given frame, 2 the skeleton's rest
+/// pose, 3 a pose synthesised from the skeleton (tools/bake/calibration_tpose.h). Informative.
+inline constexpr std::uint32_t kInfoCalibrationSourceShift = 1;
+inline constexpr std::uint32_t kInfoFlagCalibrationSourceMask = 3u << kInfoCalibrationSourceShift;
 
 /// The first 128 bytes of a blob.
 struct FileHeader {

@@ -55,7 +55,8 @@ class VmcSender {
   VmcSender(const VmcSender&) = delete;
   VmcSender& operator=(const VmcSender&) = delete;
 
-  /// Maps the skeleton's joints to bones (default_vmc_bone_map() with overrides applied in order;
+  /// Maps the skeleton's joints to bones (the family map that fits it, platform/humanoid_bone_map.h: cmu-daz's
+  /// default_vmc_bone_map(), cmu-iclone's or cmu-hahne's; with overrides applied in order;
   /// an override to "" drops the joint; joints the skeleton lacks are skipped), takes tpose (a
   /// pose of skeleton: the rest every rotation is sent relative to), builds the messages and
   /// the bundles (status only; the pose split into bundles of at most kVmcMaxBundleBytes),

@@ -83,6 +83,10 @@ struct BlobContents {
   std::vector<BlobClip> clips;
   /// The database's T-pose reference, if any (only its rotations and root translation are kept).
   std::optional<Pose> calibration_pose;
+  /// Where calibration_pose came from (INFO flags bits 1-2, docs/blob-format.md): 0 a clip's
+  /// T-pose frame (and every blob that does not say), 1 a given frame, 2 the skeleton's rest
+  /// pose, 3 synthesised. Must be 0 without calibration_pose.
+  std::uint32_t calibration_pose_source = 0;
   /// Further calibration T-poses (CALX, format 1.1; at most blob::kMaxExtraCalibrationPoses;
   /// needs calibration_pose). Empty: the blob is written as format 1.0.
   std::vector<Pose> more_calibration_poses;

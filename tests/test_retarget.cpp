@@ -1,0 +1,241 @@
+// Retargeting at bake time and the calibration T-pose of clips without one (tools/bake/
+// retarget.h, calibration_tpose.h) on the shared clips: a scaled body keeps its rotations and
+// foot contacts, other hierarchies are refused naming the joint, the cmu-iclone family bakes
+// into one database with a synthesised T-pose, families mix through the joint map.
+#include <doctest/doctest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "../tools/bake/bake.h"
+#include "../tools/bake/retarget.h"
+#include "bvh_test_helpers.h"
+#include "sparsecap/core/blob.h"
+#include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/tools/bvh.h"
+#include "sparsecap/tools/bvh_pose.h"
+#include "sparsecap/tools/clip_manifest.h"
+#include "test_support.h"
+
+using namespace sparsecap;
+
+namespace {
+
+std::vector<bake::BakeSource> sources(const std::vector<std::string>& includes) {
+  const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+  REQUIRE(m.ok());
+  return bake::select_sources(m.manifest, includes, {});
+}
+
+tools::BvhClip read_clip(const std::filesystem::path& file) {
+  const tools::BvhReadResult r = tools::read_bvh_file(file, {});
+  REQUIRE(r.ok());
+  return r.clip;
+}
+
+Skeleton skeleton_of(const tools::BvhClip& clip) {
+  Skeleton s;
+  REQUIRE(tools::bvh_to_skeleton(clip, 0.01f, s) == Result::ok);
+  return s;
+}
+
+std::vector<Vec3> world_positions(const Skeleton& skeleton, const Pose& pose) {
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  ForwardKinematicsJob fk{&skeleton, &pose, world};
+  REQUIRE(fk.run() == Result::ok);
+  std::vector<Vec3> out;
+  for (const Transform& t : world) out.push_back(t.translation);
+  return out;
+}
+
+BlobView verify(const tools::BlobBytes& bytes) {
+  BlobView view;
+  REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
+  return view;
+}
+
+// The clip with every OFFSET, End Site and position channel times factor: the same motion
+// played by a body `factor` times as large.
+tools::BvhClip scaled_clip(tools::BvhClip clip, float factor) {
+  std::vector<bool> is_position(static_cast<std::size_t>(clip.channel_count()), false);
+  std::size_t column = 0;
+  for (tools::BvhJoint& joint : clip.joints) {
+    joint.offset *= factor;
+    joint.end_site_offset *= factor;
+    for (const tools::BvhChannel c : joint.channels) {
+      is_position[column++] = c == tools::BvhChannel::kXposition || c == tools::BvhChannel::kYposition ||
+                              c == tools::BvhChannel::kZposition;
+    }
+  }
+  for (std::size_t i = 0; i < clip.motion.size(); ++i) {
+    if (is_position[i % is_position.size()]) clip.motion[i] *= factor;
+  }
+  return clip;
+}
+
+}  // namespace
+
+TEST_CASE("a clip scaled by 1.1 and retargeted keeps its joint rotations exactly and its foot contacts within 1 mm") {
+  const tools::BvhClip original = read_clip(test::mocap_dir() / "cmu-iclone/001/001_01.bvh");
+  const tools::BvhClip scaled = scaled_clip(original, 1.1f);
+  const Skeleton canonical = skeleton_of(original), big = skeleton_of(scaled);
+  const bake::LimbJoints limbs = bake::preset_limbs(canonical);
+  REQUIRE(limbs.complete(canonical));
+  CHECK(bake::hierarchy_difference(canonical, big).empty());
+  const bake::Retargeter retarget(canonical, big, nullptr, nullptr, nullptr, nullptr, limbs.lfoot, "scaled");
+  CHECK(retarget.scale() == doctest::Approx(1.0 / 1.1).epsilon(1e-5));
+  CHECK(retarget.bone_spread() == doctest::Approx(0.1).epsilon(1e-3));
+  CHECK(retarget.bone_spread_scaled() < 1e-4f);
+  float worst_foot_m = 0.0f;
+  for (int f = 0; f < original.frame_count; f += 7) {
+    Pose a, b;
+    REQUIRE(tools::bvh_frame_to_pose(original, f, 0.01f, a) == Result::ok);
+    REQUIRE(tools::bvh_frame_to_pose(scaled, f, 0.01f, b) == Result::ok);
+    const Pose r = retarget.apply(b);
+    for (int j = 0; j < canonical.joint_count(); ++j) {
+      const auto k = static_cast<std::size_t>(j);
+      CHECK(test::bitwise_equal(std::span<const float>(r.local_rotations[k].coeffs().data(), 4),
+                                std::span<const float>(b.local_rotations[k].coeffs().data(), 4)));
+    }
+    const std::vector<Vec3> pa = world_positions(canonical, a), pr = world_positions(canonical, r);
+    for (JointIndex foot : {limbs.lfoot, limbs.rfoot}) {
+      worst_foot_m = std::max(worst_foot_m, (pa[static_cast<std::size_t>(foot)] - pr[static_cast<std::size_t>(foot)]).norm());
+    }
+  }
+  CHECK(worst_foot_m < 1e-3f);
+
+  // Through the bake: the scaled copy joins the original's database with its scale reported.
+  const std::filesystem::path file = std::filesystem::temp_directory_path() / "sparsecap_retarget_scaled.bvh";
+  REQUIRE(!tools::write_bvh_file(file, scaled));
+  std::vector<bake::BakeSource> src = sources({"cmu-iclone/001/001_01.bvh"});
+  src.push_back({"scaled", file, 60.0, false, 0.01f});
+  bake::BakeReport report;
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  (void)verify(bake::bake_database(src, options, &report));
+  std::filesystem::remove(file);
+  REQUIRE(report.clips.size() == 2);
+  CHECK_FALSE(report.clips[0].retargeted);
+  CHECK(report.clips[1].retargeted);
+  CHECK(report.clips[1].scale == doctest::Approx(1.0 / 1.1).epsilon(1e-5));
+}
+
+TEST_CASE("a clip of another hierarchy without a joint map is refused naming the first joint that differs") {
+  std::vector<bake::BakeSource> src = sources({"cmu-iclone/001/001_01.bvh"});
+  src.push_back(sources({"cmu-daz/088/88_01.bvh"})[0]);
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  try {
+    (void)bake::bake_database(src, options);
+    FAIL("a mixed database baked without a joint map");
+  } catch (const bake::BakeError& e) {
+    const std::string what = e.what();
+    CHECK(what.find("cmu-daz/088/88_01.bvh") != std::string::npos);
+    CHECK(what.find("first joint that differs is the root") != std::string::npos);
+    CHECK(what.find("'CC_Base_Hip'") != std::string::npos);
+    CHECK(what.find("--joint-map") != std::string::npos);
+  }
+  // A joint renamed deep in the tree is the one named.
+  tools::BvhClip clip = read_clip(test::mocap_dir() / "cmu-iclone/001/001_01.bvh");
+  const Skeleton canonical = skeleton_of(clip);
+  for (tools::BvhJoint& j : clip.joints) {
+    if (j.name == "CC_Base_L_Forearm") j.name = "CC_Base_L_Elbow";
+  }
+  const std::string difference = bake::hierarchy_difference(canonical, skeleton_of(clip));
+  CHECK(difference.find("'CC_Base_L_Forearm'") != std::string::npos);
+  CHECK(difference.find("'CC_Base_L_Elbow'") != std::string::npos);
+}
+
+TEST_CASE("every cmu-iclone clip bakes into one database, calibrated from a synthesised T-pose") {
+  const auto src = sources({"cmu-iclone/*"});
+  REQUIRE(src.size() == 35);
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  bake::BakeReport report;
+  const tools::BlobBytes bytes = bake::bake_database(src, options, &report);
+  const BlobView view = verify(bytes);
+  CHECK(report.calibration_source == bake::TPoseSource::kSynthesised);
+  const std::uint32_t source = (view.info().flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
+  CHECK(source == 3u);
+  int folded = 0;
+  for (const bake::BakeClipReport& c : report.clips) folded += c.folded_root_joints;
+  CHECK(folded == 3);  // 002_01..03 carry RL_BoneRoot above CC_Base_Hip
+  Skeleton skeleton;
+  Pose tpose;
+  REQUIRE(view.load_skeleton(&skeleton) == Result::ok);
+  REQUIRE(view.load_calibration_pose(&tpose) == Result::ok);
+  const bake::LimbJoints limbs = bake::preset_limbs(skeleton);
+  std::string why;
+  CHECK_MESSAGE(bake::is_tpose(skeleton, tpose, limbs, {2.0f, 2.0f}, &why), why);
+  // Palms down: each thumb lies forward (+Z) of its hand, the feet on the floor.
+  const std::vector<Vec3> p = world_positions(skeleton, tpose);
+  for (const char* thumb_hand : {"CC_Base_L_Thumb1:CC_Base_L_Hand", "CC_Base_R_Thumb1:CC_Base_R_Hand"}) {
+    const std::string pair = thumb_hand;
+    const JointIndex thumb = skeleton.find(pair.substr(0, pair.find(':')));
+    const JointIndex hand = skeleton.find(pair.substr(pair.find(':') + 1));
+    REQUIRE(thumb != kNoJoint);
+    CHECK(p[static_cast<std::size_t>(thumb)].z() > p[static_cast<std::size_t>(hand)].z() + 0.01f);
+  }
+  float lowest = 1.0f;
+  for (const Vec3& v : p) lowest = std::min(lowest, v.y());
+  CHECK(lowest == doctest::Approx(0.0).epsilon(1e-4));
+  CHECK(p[static_cast<std::size_t>(limbs.head)].y() > 1.4f);  // standing up
+  CHECK(p[static_cast<std::size_t>(limbs.lhand)].x() > 0.5f);  // left on +X
+}
+
+TEST_CASE("a cmu-daz bake says nothing new: its T-pose is a clip's frame") {
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  bake::BakeReport report;
+  const tools::BlobBytes bytes = bake::bake_database(sources({"cmu-daz/088/88_01.bvh"}), options, &report);
+  const BlobView view = verify(bytes);
+  CHECK(report.calibration_source == bake::TPoseSource::kClipFrame);
+  CHECK(view.info().flags == blob::kInfoFlagHasCalibrationPose);
+  for (const bake::BakeClipReport& c : report.clips) CHECK_FALSE(c.retargeted);
+}
+
+TEST_CASE("families mix through the built-in joint map: cmu-iclone clips on the cmu-daz skeleton") {
+  std::vector<bake::BakeSource> src = sources({"cmu-daz/088/88_01.bvh"});
+  src.push_back(sources({"cmu-iclone/003/003_01.bvh"})[0]);
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  options.joint_map = "builtin";
+  bake::BakeReport report;
+  const tools::BlobBytes bytes = bake::bake_database(src, options, &report);
+  const BlobView view = verify(bytes);
+  REQUIRE(report.clips.size() == 2);
+  CHECK(report.clips[1].through_map);
+  CHECK(view.info().joint_count == 43u);
+  // Walking on the daz body: feet as high above the floor as in the clip (at daz size) and
+  // the head above the hips.
+  Skeleton skeleton;
+  REQUIRE(view.load_skeleton(&skeleton) == Result::ok);
+  const bake::LimbJoints limbs = bake::preset_limbs(skeleton);
+  const tools::BvhClip iclone = read_clip(test::mocap_dir() / "cmu-iclone/003/003_01.bvh");
+  const Skeleton iclone_skeleton = skeleton_of(iclone);
+  const bake::LimbJoints iclone_limbs = bake::preset_limbs(iclone_skeleton);
+  const blob::ClipRecord& clip = view.clips()[view.clips().size() - 1];
+  for (std::uint32_t i = 0; i < clip.pose_count; i += 20) {
+    CAPTURE(i);
+    Pose pose, source;
+    REQUIRE(view.load_pose(clip.first_pose + i, &pose) == Result::ok);
+    REQUIRE(tools::bvh_frame_to_pose(iclone, static_cast<int>(clip.source_frame_offset + i), 0.01f, source) == Result::ok);
+    const std::vector<Vec3> p = world_positions(skeleton, pose), q = world_positions(iclone_skeleton, source);
+    for (const auto& [foot, iclone_foot] : {std::pair{limbs.lfoot, iclone_limbs.lfoot}, std::pair{limbs.rfoot, iclone_limbs.rfoot}}) {
+      CHECK(std::abs(p[static_cast<std::size_t>(foot)].y() - report.clips[1].scale * q[static_cast<std::size_t>(iclone_foot)].y()) < 0.06f);
+    }
+    CHECK(p[static_cast<std::size_t>(limbs.head)].y() > p[static_cast<std::size_t>(limbs.pelvis)].y() + 0.3f);
+  }
+}
+
+TEST_CASE("joint map files: JOINT BONE lines, comments, and errors that name the line") {
+  const bake::JointMap map = bake::parse_joint_map("# daz\nhip Hips\nlHand = LeftHand  # the left hand\n\n", "m.txt");
+  CHECK(map.bone_of("hip") == "Hips");
+  CHECK(map.bone_of("lHand") == "LeftHand");
+  CHECK(map.bone_of("rHand").empty());
+  CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip\n", "m.txt"), doctest::Contains("m.txt:1"), bake::BakeError);
+  CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip Hips\nhip Spine\n", "m.txt"), doctest::Contains("m.txt:2"), bake::BakeError);
+  CHECK_THROWS_AS(bake::parse_joint_map("# nothing\n", "m.txt"), bake::BakeError);
+}
