@@ -6,7 +6,8 @@
 # listening, then prints the rate, the latency and the accuracy against the clip it played,
 # and leaves the recorded take.
 # Usage: scripts/demo.sh   Environment: DEMO_SECONDS (default 10), DEMO_TAKE (default
-# build/demo-take.bvh), SPARSECAP_SKIP_INSTALL=1, BUILD_ROOT (default build/).
+# build/demo-take.bvh), LIVE_FAMILY (cmu-daz, the default, or cmu-iclone: scripts/live-common.sh),
+# SPARSECAP_SKIP_INSTALL=1, BUILD_ROOT (default build/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/live-common.sh

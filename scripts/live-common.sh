@@ -4,8 +4,11 @@
 #   live_start BUILD_DIR          a scratch folder $work (removed at exit, when the processes in
 #                                 $pids are stopped too), then live_prepare BUILD_DIR $work
 #   live_prepare BUILD_DIR WORK   sets LIVE_CLIP, LIVE_DB and LIVE_MOTION (a description):
-#     with the shared motion capture ($SPARSECAP_SHARED/mocap, default ../shared/mocap): the clip cmu-daz/088/88_11.bvh (test B of the evaluation) and a
-#     database of cmu-daz/088/88_0* (which leaves it out);
+#     with the shared motion capture ($SPARSECAP_SHARED/mocap, default ../shared/mocap), by
+#     LIVE_FAMILY (default cmu-daz): cmu-daz: the clip cmu-daz/088/88_11.bvh (test B of the
+#     evaluation) and a database of cmu-daz/088/88_0* (which leaves it out); cmu-iclone: the clip
+#     cmu-iclone/003/003_01.bvh and a database of every other cmu-iclone subject (cross-subject,
+#     calibrated from the synthesised T-pose);
 #     without: motion the project makes itself, `sparsecap-tool synth-clip` (a 120 s clip, seed
 #     1, baked into the database; a different 60 s clip, seed 2, played).
 
@@ -19,7 +22,15 @@ live_build() {
 
 live_prepare() {
   local build=$1 work=$2 tool=$1/tools/sparsecap-tool mocap=${SPARSECAP_SHARED:-../shared}/mocap
-  if [ -f "$mocap/clips.tsv" ]; then
+  local family=${LIVE_FAMILY:-cmu-daz}
+  if [ -f "$mocap/clips.tsv" ] && [ "$family" = cmu-iclone ]; then
+    LIVE_CLIP=$mocap/cmu-iclone/003/003_01.bvh
+    LIVE_MOTION="shared clip cmu-iclone/003/003_01.bvh, database cmu-iclone/* without subject 003"
+    "$tool" bake -o "$work/db.blob" --manifest "$mocap/clips.tsv" --include 'cmu-iclone/*' --exclude 'cmu-iclone/003/*' >/dev/null 2>&1
+  elif [ "$family" != cmu-daz ] && [ "$family" != cmu-iclone ]; then
+    echo "LIVE_FAMILY must be cmu-daz or cmu-iclone, not '$family'" >&2
+    return 1
+  elif [ -f "$mocap/clips.tsv" ]; then
     LIVE_CLIP=$mocap/cmu-daz/088/88_11.bvh
     LIVE_MOTION="shared clip cmu-daz/088/88_11.bvh, database cmu-daz/088/88_0*"
     "$tool" bake -o "$work/db.blob" --manifest "$mocap/clips.tsv" --include 'cmu-daz/088/88_0*' >/dev/null 2>&1

@@ -484,7 +484,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   }
 
   if (contents.root_translations.empty()) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
-  // The calibration T-pose when the clips hold none, or the one given (docs/run.md).
+  // The calibration T-pose when the clips hold none, or the one given (docs/retargeting.md).
   if (!options.tpose_from.empty()) {
     if (!canonical_tpose) canonical_tpose = calibration ? *calibration : skeleton_tpose(contents.skeleton, limbs);
     const JointMap builtin = JointMap::builtin_for(contents.skeleton);

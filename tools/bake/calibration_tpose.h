@@ -1,5 +1,5 @@
-// The calibration T-pose of a skeleton whose clips hold none (docs/run.md, "Calibration
-// T-pose"): the skeleton's rest pose when it is a T-pose, else one synthesised from the
+// The calibration T-pose of a skeleton whose clips hold none (docs/retargeting.md, "The
+// calibration T-pose"): the skeleton's rest pose when it is a T-pose, else one synthesised from the
 // skeleton: arms horizontal and sideways, palms down, legs straight down, spine and head up,
 // facing +Z with the character's left on +X. Host-side: allocates freely, never throws.
 #pragma once
@@ -60,7 +60,7 @@ bool is_tpose(const Skeleton& skeleton, const Pose& pose, const LimbJoints& limb
 /// pose unchanged when limbs is incomplete.
 Pose synthesise_tpose(const Skeleton& skeleton, const LimbJoints& limbs);
 
-/// The rule of docs/run.md for a skeleton without a T-pose frame: its rest pose (feet on the
+/// The rule of docs/retargeting.md for a skeleton without a T-pose frame: its rest pose (feet on the
 /// floor) when is_tpose, else synthesise_tpose. out_source receives kRestPose or kSynthesised.
 Pose skeleton_tpose(const Skeleton& skeleton, const LimbJoints& limbs, TPoseSource* out_source = nullptr);
 

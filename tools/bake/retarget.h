@@ -1,4 +1,4 @@
-// Retargeting at bake time (docs/run.md, "One database, many bodies"): clips of other bodies
+// Retargeting at bake time (docs/retargeting.md): clips of other bodies
 // become poses of the database's one canonical skeleton before anything else of the bake sees
 // them. Host-side: allocates freely; failures throw BakeError (bake.h) naming the clip and the
 // first joint that differs.

@@ -68,7 +68,8 @@ int run_sim_is900(const SimIs900Args& a) {
   if (a.recording.empty()) {
     std::printf("sim-is900: %s, %zu frames at %.1f Hz (clip %.1f fps%s, T-pose %s), %s, seed %llu\n", a.clip.c_str(),
                 playback.frames.size(), playback.rate_hz, playback.clip_fps,
-                playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0" : "rest pose",
+                playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0"
+                : playback.tpose_synthesised ? "synthesised" : "rest pose",
                 a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
   } else {
     std::printf("sim-is900: recording %s, %zu steps at %.2f Hz (its own time line), %s\n", a.recording.c_str(), playback.frames.size(),

@@ -6,6 +6,7 @@
 #include <string_view>
 
 #include "sparsecap/core/sensor_features.h"
+#include "sparsecap/platform/humanoid_bone_map.h"
 
 namespace sparsecap::eval {
 namespace {
@@ -91,8 +92,18 @@ MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<J
                                                   "lShin",   "rShin",   "lFoot",    "rFoot"};
   bool daz = true;
   for (std::string_view name : kDazBody) daz = daz && skeleton.find(name) != kNoJoint;
+  // Other shared families: the 19 joints their humanoid bone map names (the same bones).
+  const platform::HumanoidBoneMap& family = platform::bone_map_for(skeleton);
+  std::size_t named = 0;
+  for (const auto& entry : family.bones) named += skeleton.find(entry.first) != kNoJoint ? 1 : 0;
   if (daz) {
     for (std::string_view name : kDazBody) out.body.push_back(skeleton.find(name));
+  } else if (named == family.bones.size()) {
+    for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
+      for (const auto& entry : family.bones) {
+        if (skeleton.name(j) == entry.first) out.body.push_back(j);
+      }
+    }
   } else {
     for (int j = 0; j < skeleton.joint_count(); ++j) {
       const std::string_view name = skeleton.name(static_cast<JointIndex>(j));

@@ -35,8 +35,9 @@ struct MetricJoints {
   float max_truth_head_rotation_rad = 2.0943951f;  // 120 degrees, as the bake drops them
 };
 
-/// The 19 body joints of evaluation.md when the skeleton has the cmu-daz names; otherwise every
-/// joint that is neither a finger, toe, eye nor face bone. end_effectors and feet come from the
+/// The 19 body joints of evaluation.md when the skeleton has the cmu-daz names; the 19 its
+/// family's humanoid bone map names (platform/humanoid_bone_map.h: cmu-iclone, cmu-hahne) when
+/// it has them all; otherwise every joint that is neither a finger, toe, eye nor face bone. end_effectors and feet come from the
 /// given sensor joints (every sensor joint except the root; feet are those whose name holds
 /// "Foot", "Ankle" or "foot").
 MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints);

@@ -5,6 +5,7 @@
 #include <system_error>
 
 #include "bake.h"
+#include "calibration_tpose.h"
 #include "motion_ops.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -47,8 +48,19 @@ ClipPlayback simulate_clip_playback(const std::filesystem::path& clip, const Cli
   const std::vector<Pose> motion =
       out.rate_hz == source.rate_hz ? source.motion : bake::resample(source.motion, source.rate_hz, out.rate_hz);
   const SensorSet set = bake::make_sensor_set(source.skeleton, options.preset, {}, MetricWeights{});
-  const sim::Simulation simulation = sim::simulate(source.skeleton, source.tpose ? &*source.tpose : nullptr, motion,
-                                                   out.rate_hz, set, options.simulation);
+  std::optional<Pose> hold = source.tpose;
+  if (!hold && !motion.empty()) {
+    const bake::LimbJoints limbs = bake::preset_limbs(source.skeleton);
+    if (limbs.complete(source.skeleton)) {
+      bake::TPoseSource from = bake::TPoseSource::kRestPose;
+      hold = bake::skeleton_tpose(source.skeleton, limbs, &from);
+      out.tpose_synthesised = from == bake::TPoseSource::kSynthesised;
+      hold->local_translations[0].x() = motion.front().local_translations[0].x();
+      hold->local_translations[0].z() = motion.front().local_translations[0].z();
+    }
+  }
+  const sim::Simulation simulation = sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, out.rate_hz, set,
+                                                   options.simulation);
   out.frames = sim::to_tracker_frames(simulation.recording, set);
   for (int i = 0; i < set.count; ++i) out.sensor_names.emplace_back(set.sensors[static_cast<std::size_t>(i)].name_view());
   out.arms_down_frames = simulation.truth.arms_down_steps;

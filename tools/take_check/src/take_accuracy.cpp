@@ -7,6 +7,7 @@
 
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/live/vmc_sender.h"
+#include "sparsecap/platform/humanoid_bone_map.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 
@@ -15,7 +16,7 @@ namespace sparsecap::take_check {
 BodyJoints body_joints(const Skeleton& skeleton) {
   BodyJoints m;
   std::vector<int> listed(static_cast<std::size_t>(skeleton.joint_count()), -1);
-  const auto map = live::default_vmc_bone_map();
+  const auto& map = platform::bone_map_for(skeleton).bones;
   for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
     for (const auto& [joint, bone] : map) {
       if (skeleton.name(j) != joint) continue;
@@ -86,7 +87,7 @@ std::vector<PelvisFramePositions> bvh_positions(const std::filesystem::path& pat
   Skeleton skeleton;
   if (tools::bvh_to_skeleton(read.clip, 0.01f, skeleton) != Result::ok) throw std::runtime_error(path.string() + ": unusable skeleton");
   const BodyJoints joints = body_joints(skeleton);
-  if (joints.joints.empty() || joints.parent.front() != -1) throw std::runtime_error(path.string() + ": no cmu-daz body joints");
+  if (joints.joints.empty() || joints.parent.front() != -1) throw std::runtime_error(path.string() + ": no body joints of a known skeleton family (platform/humanoid_bone_map.h)");
   std::vector<PelvisFramePositions> out;
   Pose pose;
   for (int f = 0; f < read.clip.frame_count; ++f) {

@@ -21,8 +21,8 @@ struct ClipPlaybackOptions {
   double rate_hz = 0.0;
   /// Sensor simulation (seed, offsets, noise, T-pose hold); its defaults are evaluation.md's.
   sim::SimulationOptions simulation{};
-  /// Sensor preset of tools/bake/bake.h.
-  std::string preset = "cmu-daz";
+  /// Sensor preset of tools/bake/bake.h; empty: the one that fits the clip's skeleton.
+  std::string preset;
 };
 
 struct ClipPlayback {
@@ -31,10 +31,14 @@ struct ClipPlayback {
   std::vector<std::string> sensor_names;
   double rate_hz = 0.0;
   /// The clip's true rate and T-pose flag, from the clips.tsv found in the clip's folder or
-  /// above (from_manifest), else the header's rate and no T-pose frame.
+  /// above (from_manifest), else the header's rate and no T-pose frame. Without a T-pose frame
+  /// the performer holds the T-pose a bake gives such a skeleton (tools/bake/calibration_tpose.h:
+  /// the rest pose when it is a T-pose, else a synthesised one), where the motion starts.
   double clip_fps = 0.0;
   bool frame0_is_tpose = false;
   bool from_manifest = false;
+  /// Without a T-pose frame: the held T-pose was synthesised (the rest pose is no T-pose).
+  bool tpose_synthesised = false;
   /// Frames of the arms-down hold and of the raise into the T-pose (0 without an arms-down
   /// hold); they come first.
   int arms_down_frames = 0;
