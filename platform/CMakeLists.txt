@@ -8,6 +8,7 @@ add_library(sparsecap_platform STATIC
   src/bvh_writer.cpp
   src/calibration_report.cpp
   src/session_start.cpp
+  src/humanoid_bone_map.cpp
 )
 add_library(sparsecap::platform ALIAS sparsecap_platform)
 target_include_directories(sparsecap_platform PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

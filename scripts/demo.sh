@@ -9,6 +9,7 @@
 # and, with chromium, a screenshot of it is saved as build/demo-console.png.
 # Usage: scripts/demo.sh   Environment: DEMO_SECONDS (default 10), DEMO_TAKE (default
 # build/demo-take.bvh), DEMO_HTTP (the console's address, default 127.0.0.1:8765),
+# LIVE_FAMILY (cmu-daz, the default, or cmu-iclone: scripts/live-common.sh),
 # SPARSECAP_SKIP_INSTALL=1, BUILD_ROOT (default build/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
