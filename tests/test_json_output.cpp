@@ -11,7 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "frame_bench.h"
+#include "sparsecap/bench/frame_bench.h"
 #include "sparsecap/eval/report.h"
 #include "sparsecap/tools/json_rows.h"
 

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "../tools/bake/bake.h"
-#include "../tools/bake/retarget.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/retarget.h"
 #include "bvh_test_helpers.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/forward_kinematics.h"

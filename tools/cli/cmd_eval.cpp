@@ -10,8 +10,8 @@
 
 #include <fnmatch.h>
 
-#include "../bake/bake.h"
-#include "../bake/retarget.h"
+#include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/retarget.h"
 #include "commands.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/eval/simulated_take.h"
