@@ -19,7 +19,7 @@ host_packages=(
   libeigen3-dev libnanoflann-dev libxxhash-dev nlohmann-json3-dev doctest-dev libcli11-dev libserialport-dev
   liblo-dev liblo-tools libtomlplusplus-dev
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user
-  valgrind python3
+  valgrind python3 clang-format-14 git
   libcpp-httplib-dev chromium
 )
 # liblo-dev cannot be installed for two architectures at once: a cross build takes the host's

@@ -8,6 +8,7 @@
 #   armhf    cross build for 32-bit ARM boards, board-only (no tools, no tests): core, hal,
 #            platform and the `sparsecap` program
 #   fuzz     clang libFuzzer targets, each run for a bounded time from the committed corpus
+#   format   every tracked C++ file as .clang-format says (clang-format-14; seconds, run first)
 # Usage: scripts/test.sh [CONFIG...]   (default: all of them, in that order)
 # Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 36: five
 # targets, the 3 minutes three targets had at 60 s) is the time each fuzz target runs; BUILD_ROOT (default build/) holds the build trees.
@@ -15,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 configs=("$@")
-[ ${#configs[@]} -gt 0 ] || configs=(release asan aarch64 armhf fuzz)
+[ ${#configs[@]} -gt 0 ] || configs=(format release asan aarch64 armhf fuzz)
 build_root=${BUILD_ROOT:-build}
 fuzz_seconds=${FUZZ_SECONDS:-36}
 # One more job than cores: the compiles are memory-light and some time goes to I/O.
@@ -48,6 +49,10 @@ run_ctest() {  # name
 mkdir -p "$build_root"
 for config in "${configs[@]}"; do
   case $config in
+    format)
+      step "format: clang-format-14 --dry-run over the tracked C++ files"
+      git ls-files -z '*.cpp' '*.h' | xargs -0 -P "$jobs" -n 16 clang-format-14 --style=file --dry-run --Werror ||
+        { echo "test.sh: files differ from .clang-format: run clang-format-14 -i on them"; exit 1; } ;;
     release)
       configure_build release -DCMAKE_BUILD_TYPE=Release
       run_ctest release
@@ -89,7 +94,7 @@ for config in "${configs[@]}"; do
         grep -E "stat::number_of_executed_units|Done" "$work.log" | tail -2
         rm -rf "$work" "$work.log"
       done ;;
-    *) echo "test.sh: unknown configuration '$config' (release asan aarch64 armhf fuzz)" >&2; exit 2 ;;
+    *) echo "test.sh: unknown configuration '$config' (format release asan aarch64 armhf fuzz)" >&2; exit 2 ;;
   esac
 done
 step "all configurations passed: ${configs[*]}"

@@ -21,12 +21,14 @@
 #include <string>
 #include <vector>
 
+#include "sparsecap/core/reconstructor.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/eval/simulated_take.h"
-#include "sparsecap/bench/heap_counter.h"
-#include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/clip_manifest.h"
+
+// Last: it defines the counting malloc family, which the headers above must declare first.
+#include "sparsecap/bench/heap_counter.h"
 
 namespace {
 
@@ -52,8 +54,8 @@ long mapping_rss_kb(const std::string& path) {
   while (std::getline(in, line)) {
     // A mapping's header line starts with its address range "start-end"; field lines with "Name:".
     const std::string first = line.substr(0, line.find(' '));
-    const bool header = first.find('-') != std::string::npos &&
-                        first.find_first_not_of("0123456789abcdef-") == std::string::npos;
+    const bool header =
+        first.find('-') != std::string::npos && first.find_first_not_of("0123456789abcdef-") == std::string::npos;
     if (header) {
       inside = line.size() >= path.size() && line.compare(line.size() - path.size(), path.size(), path) == 0;
       found = found || inside;
@@ -106,7 +108,8 @@ int run(const std::string& db_path, const std::string& manifest_path, const std:
   const long rss_open = status_kb("VmRSS");
   const long blob_open = mapping_rss_kb(db_path);
   Result initialised = Result::ok;
-  const heap_counter::Counted init_heap = heap_counter::count([&] { initialised = reconstructor.init(db.view(), config); });
+  const heap_counter::Counted init_heap =
+      heap_counter::count([&] { initialised = reconstructor.init(db.view(), config); });
   if (failed(initialised)) {
     std::fprintf(stderr, "sparsecap-footprint: the reconstructor rejected the blob (%s)\n", describe(initialised));
     return 1;
@@ -127,8 +130,8 @@ int run(const std::string& db_path, const std::string& manifest_path, const std:
   }
   const sim::SimulationSource source =
       sim::load_simulation_source(clip->file, clip->metres_per_unit(), clip->true_fps, clip->frame0_is_tpose);
-  const eval::EvalTake take =
-      eval::simulated_take(db.view(), source, 60.0, {}, input_clip, "footprint", nullptr, eval::CalibrationProtocol::kMark);
+  const eval::EvalTake take = eval::simulated_take(db.view(), source, 60.0, {}, input_clip, "footprint", nullptr,
+                                                   eval::CalibrationProtocol::kMark);
   // The T-pose hold first, on the ordinary stack (not measured).
   {
     ReconstructedFrame out;
@@ -150,19 +153,21 @@ int run(const std::string& db_path, const std::string& manifest_path, const std:
   const long rss_loop = status_kb("VmRSS");
   const long blob_loop = mapping_rss_kb(db_path);
 
-  std::printf("footprint: %s, %u poses (%.1f MB mapped, %s verification), KCCA k = %d, %d frames of %s\n", db_path.c_str(),
-              db.view().pose_count(), static_cast<double>(db.view().bytes().size()) / 1e6,
+  std::printf("footprint: %s, %u poses (%.1f MB mapped, %s verification), KCCA k = %d, %d frames of %s\n",
+              db_path.c_str(), db.view().pose_count(), static_cast<double>(db.view().bytes().size()) / 1e6,
               verify == BlobVerifyLevel::kFull ? "full" : "structure", config.k, frames, input_clip.c_str());
   std::printf("  heap at start-up: open %lld B in %ld allocations, init %lld B in %ld allocations, total %lld B\n",
               open_heap.bytes, open_heap.allocations, init_heap.bytes, init_heap.allocations,
               open_heap.bytes + init_heap.bytes);
-  std::printf("  heap in the frame loop: %lld B in %ld allocations (%d failed steps)\n", loop_heap.bytes, loop_heap.allocations,
-              loop.failures);
+  std::printf("  heap in the frame loop: %lld B in %ld allocations (%d failed steps)\n", loop_heap.bytes,
+              loop_heap.allocations, loop.failures);
   std::printf("  stack high-water mark of the frame loop: %zu B\n", stack_high_water);
-  std::printf("  resident (VmRSS): start %ld kB, blob open %ld kB, initialised %ld kB, after the loop %ld kB; peak (VmHWM) %ld kB\n",
-              rss_start, rss_open, rss_init, rss_loop, status_kb("VmHWM"));
-  std::printf("  of which private (RssAnon) %ld kB and file pages (RssFile) %ld kB after the loop\n", status_kb("RssAnon"),
-              status_kb("RssFile"));
+  std::printf(
+      "  resident (VmRSS): start %ld kB, blob open %ld kB, initialised %ld kB, after the loop %ld kB; peak (VmHWM) %ld "
+      "kB\n",
+      rss_start, rss_open, rss_init, rss_loop, status_kb("VmHWM"));
+  std::printf("  of which private (RssAnon) %ld kB and file pages (RssFile) %ld kB after the loop\n",
+              status_kb("RssAnon"), status_kb("RssFile"));
   std::printf("  resident part of the blob mapping: after open %ld kB, after the loop %ld kB\n", blob_open, blob_loop);
   return loop_heap.allocations == 0 && loop.failures == 0 ? 0 : 1;
 }
