@@ -19,10 +19,10 @@ class AlignedBlob {
  public:
   explicit AlignedBlob(std::span<const std::byte> bytes, std::size_t misalignment = 0)
       : size_(bytes.size()), misalignment_(misalignment) {
-    storage_ = static_cast<std::byte*>(::operator new(size_ + misalignment_ + 1, std::align_val_t{64}));
+    storage_ = static_cast<std::byte*>(::operator new (size_ + misalignment_ + 1, std::align_val_t{64}));
     if (size_ > 0) std::memcpy(storage_ + misalignment_, bytes.data(), size_);
   }
-  ~AlignedBlob() { ::operator delete(storage_, std::align_val_t{64}); }
+  ~AlignedBlob() { ::operator delete (storage_, std::align_val_t{64}); }
   AlignedBlob(const AlignedBlob&) = delete;
   AlignedBlob& operator=(const AlignedBlob&) = delete;
 
@@ -83,7 +83,8 @@ inline void refresh_checksums(std::span<std::byte> b) {
         write_at(b, at, e);
       }
     }
-    h.section_table_checksum = blob::blob_hash64({b.data() + h.section_table_offset, static_cast<std::size_t>(table_size)});
+    h.section_table_checksum =
+        blob::blob_hash64({b.data() + h.section_table_offset, static_cast<std::size_t>(table_size)});
   }
   write_at(b, 0, h);
   h.header_checksum = blob::blob_hash64({b.data(), offsetof(blob::FileHeader, header_checksum)});

@@ -19,14 +19,16 @@ inline void check_frame_loop_allocates_nothing(const BlobView& view, eval::EvalT
   for (std::size_t f = 0; f < take.frames.size(); ++f) {
     if (f % 97 < 30) take.frames[f].tracked &= ~(1u << 2);
   }
-  for (ReconstructionMethod method : {ReconstructionMethod::kIkOnly, ReconstructionMethod::kBlend,
-                                      ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
-                                      ReconstructionMethod::kGlobalKernelCca, ReconstructionMethod::kGlobalKernelRidge}) {
+  for (ReconstructionMethod method :
+       {ReconstructionMethod::kIkOnly, ReconstructionMethod::kBlend, ReconstructionMethod::kLocalLinear,
+        ReconstructionMethod::kKernelCca, ReconstructionMethod::kGlobalKernelCca,
+        ReconstructionMethod::kGlobalKernelRidge}) {
     CAPTURE(method_name(method));
     ReconstructorConfig config;
     config.method = method;
     // The paper's pipeline and the product's (krr with the input filter).
-    config.input_filter = method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge;
+    config.input_filter =
+        method == ReconstructionMethod::kKernelCca || method == ReconstructionMethod::kGlobalKernelRidge;
     Reconstructor reconstructor;
     REQUIRE(reconstructor.init(view, config) == Result::ok);
     const int frames =

@@ -21,11 +21,10 @@ extern char** environ;
 
 namespace sparsecap::test {
 
-double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log, const std::filesystem::path& stdin_path) {
+pid_t spawn_program(const std::vector<std::string>& args, const std::filesystem::path& log,
+                    const std::filesystem::path& stdin_path) {
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   // Not the test's terminal: a daemon reading keys would change its mode.
@@ -153,7 +152,8 @@ void VmcReceiver::pump_until(double until_s) {
   while (now_s() < until_s) (void)lo_server_recv_noblock(static_cast<lo_server>(server_), 5);
 }
 
-bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame, take_check::PelvisFramePositions* out) {
+bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame,
+                      take_check::PelvisFramePositions* out) {
   std::vector<Transform> world;
   for (std::size_t b = 0; b < joints.bones.size(); ++b) {
     const auto it = frame.bones.find(joints.bones[b]);

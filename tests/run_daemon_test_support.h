@@ -62,6 +62,7 @@ class VmcReceiver {
 
 /// Pelvis-frame positions of the body joints (parents first, as take_check::body_joints) from
 /// the bones of one frame; false when a bone is missing.
-bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame, take_check::PelvisFramePositions* out);
+bool positions_of_vmc(const take_check::BodyJoints& joints, const VmcFrame& frame,
+                      take_check::PelvisFramePositions* out);
 
 }  // namespace sparsecap::test

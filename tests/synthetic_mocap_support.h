@@ -34,8 +34,8 @@ struct SyntheticMocap {
 /// temporary folder and removed.
 inline const SyntheticMocap& synthetic_mocap() {
   static const SyntheticMocap db = [] {
-    const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                      ("sparsecap-synthetic-mocap-" + std::to_string(::getpid()));
+    const std::filesystem::path dir =
+        std::filesystem::temp_directory_path() / ("sparsecap-synthetic-mocap-" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     std::vector<bake::BakeSource> sources;
     for (std::uint64_t seed = 1; seed <= 4; ++seed) {

@@ -80,7 +80,8 @@ TEST_CASE("a small cmu-daz database: trimming, mirroring, calibration pose, feat
   ForwardKinematicsJob fk{&skeleton, &tpose, world};
   REQUIRE(fk.run() == Result::ok);
   const float hands = (world[static_cast<std::size_t>(skeleton.find("lHand"))].translation -
-                       world[static_cast<std::size_t>(skeleton.find("rHand"))].translation).norm();
+                       world[static_cast<std::size_t>(skeleton.find("rHand"))].translation)
+                          .norm();
   CHECK(hands == doctest::Approx(1.244).epsilon(0.01));
   // In the heading frame of the T-pose the left hand is at +X (the character faces +Z).
   const Transform heading = world_from_heading({world[0].translation, world[0].rotation}, set.pelvis_forward_local);
@@ -93,7 +94,8 @@ TEST_CASE("a small cmu-daz database: trimming, mirroring, calibration pose, feat
   for (int trial = 0; trial < 50; ++trial) {
     const auto pose = static_cast<std::uint32_t>(rng() % view.pose_count());
     std::uint32_t p1 = 0, p2 = 0;
-    if (view.pose_in_same_clip(pose, -1, &p1) != Result::ok || view.pose_in_same_clip(pose, -2, &p2) != Result::ok) continue;
+    if (view.pose_in_same_clip(pose, -1, &p1) != Result::ok || view.pose_in_same_clip(pose, -2, &p2) != Result::ok)
+      continue;
     std::array<std::array<SensorSample, kMaxSensors>, 3> samples{};
     const std::uint32_t ids[3] = {pose, p1, p2};
     for (int h = 0; h < 3; ++h) {
@@ -108,8 +110,8 @@ TEST_CASE("a small cmu-daz database: trimming, mirroring, calibration pose, feat
     }
     const auto n = static_cast<std::size_t>(set.count);
     std::vector<float> raw(d), standardised(d);
-    SensorFeatureJob features{&set, {samples[0].data(), n}, {samples[1].data(), n}, {samples[2].data(), n},
-                              1.0f / 60.0f, raw};
+    SensorFeatureJob features{
+        &set, {samples[0].data(), n}, {samples[1].data(), n}, {samples[2].data(), n}, 1.0f / 60.0f, raw};
     REQUIRE(features.run() == Result::ok);
     REQUIRE(view.standardise(raw, standardised) == Result::ok);
     const float* stored = view.feature_row(view.inverse_permutation()[pose]);

@@ -56,8 +56,9 @@ TEST_CASE("opening a database and 10k queries allocate nothing") {
   REQUIRE(opened == Result::ok);
   test::start_counting_allocations();
   for (int i = 0; i < 10000; ++i) {
-    const std::span<const float> q(queries.data() + (static_cast<std::size_t>(i) % query_count) * static_cast<std::size_t>(dim),
-                                   static_cast<std::size_t>(dim));
+    const std::span<const float> q(
+        queries.data() + (static_cast<std::size_t>(i) % query_count) * static_cast<std::size_t>(dim),
+        static_cast<std::size_t>(dim));
     KnnSearchJob job;
     job.blob = &db.view();
     job.query = q;

@@ -215,7 +215,8 @@ tools::GlobalModelContents golden_v1_2_model(const tools::BlobContents& contents
   constexpr int kFeatures = 16;
   const int dim = contents.feature_dimension();
   g.joints = {1, 2, 4};
-  for (const JointIndex j : g.joints) g.mean_rotations.push_back(contents.calibration_pose->local_rotations[static_cast<std::size_t>(j)]);
+  for (const JointIndex j : g.joints)
+    g.mean_rotations.push_back(contents.calibration_pose->local_rotations[static_cast<std::size_t>(j)]);
   for (int r = 0; r < kFeatures; ++r) {
     for (int k = 0; k < dim; ++k) g.projection.push_back(0.25f * static_cast<float>((r * 7 + k * 3) % 11 - 5) / 5.0f);
     g.phases.push_back(0.375f * static_cast<float>(r));
@@ -275,12 +276,15 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
       y[c] = g.coefficients[features * outputs + o];
       for (std::size_t r = 0; r < features; ++r) {
         double dot = g.phases[r];
-        for (int k = 0; k < dim; ++k) dot += double{g.projection[r * static_cast<std::size_t>(dim) + static_cast<std::size_t>(k)]} * x[static_cast<std::size_t>(k)];
+        for (int k = 0; k < dim; ++k)
+          dot += double{g.projection[r * static_cast<std::size_t>(dim) + static_cast<std::size_t>(k)]} *
+                 x[static_cast<std::size_t>(k)];
         y[c] += std::cos(dot) * g.coefficients[r * outputs + o];
       }
     }
     const Quat expected = (g.mean_rotations[i] * rotation_exp(Vec3(static_cast<float>(y[0]), static_cast<float>(y[1]),
-                                                                     static_cast<float>(y[2])))).normalized();
+                                                                   static_cast<float>(y[2]))))
+                              .normalized();
     CHECK(rotation_angle_between(pose.local_rotations[static_cast<std::size_t>(g.joints[i])], expected) < 1e-4f);
   }
   // A joint outside the model keeps its rotation.

@@ -14,8 +14,8 @@
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
 #include "sparsecap/core/sensor_features.h"
-#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/blob_builder.h"
+#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/synthetic_database.h"
 
 namespace {
@@ -50,7 +50,9 @@ struct Fixture {
     }
   }
   std::size_t query_count() const { return queries.size() / static_cast<std::size_t>(dim); }
-  std::span<const float> query(std::size_t i) const { return {queries.data() + i * static_cast<std::size_t>(dim), static_cast<std::size_t>(dim)}; }
+  std::span<const float> query(std::size_t i) const {
+    return {queries.data() + i * static_cast<std::size_t>(dim), static_cast<std::size_t>(dim)};
+  }
 };
 
 std::vector<Neighbour> brute(const BlobView& v, std::span<const float> q, int k) {
@@ -109,7 +111,8 @@ void check_exact(const Fixture& f) {
     // index sets except where distances tie within it.
     std::vector<std::uint32_t> index(kMaxNeighbours);
     std::vector<float> dist(kMaxNeighbours);
-    REQUIRE(tree.knnSearch(q.data(), kMaxNeighbours, index.data(), dist.data()) == static_cast<std::size_t>(kMaxNeighbours));
+    REQUIRE(tree.knnSearch(q.data(), kMaxNeighbours, index.data(), dist.data()) ==
+            static_cast<std::size_t>(kMaxNeighbours));
     for (int k = 1; k <= kMaxNeighbours; ++k) {
       const float kth = truth[static_cast<std::size_t>(k - 1)].distance_sq;
       const float tolerance = 1e-5f * std::max(kth, 1e-6f);
@@ -117,7 +120,8 @@ void check_exact(const Fixture& f) {
       bool same = true;
       for (int j = 0; j < k; ++j) {
         const std::uint32_t p = index[static_cast<std::size_t>(j)];
-        const bool in_truth = std::any_of(truth.begin(), truth.begin() + k, [p](const Neighbour& n) { return n.pose == p; });
+        const bool in_truth =
+            std::any_of(truth.begin(), truth.begin() + k, [p](const Neighbour& n) { return n.pose == p; });
         if (!in_truth) {
           same = false;
           CHECK(std::fabs(dist[static_cast<std::size_t>(j)] - kth) <= tolerance);  // a tie at the k-th distance
@@ -127,7 +131,8 @@ void check_exact(const Fixture& f) {
       ++checked;
     }
   }
-  MESSAGE("nanoflann gave the identical index set in " << nanoflann_exact_sets << " of " << checked << " (k, query) pairs");
+  MESSAGE("nanoflann gave the identical index set in " << nanoflann_exact_sets << " of " << checked
+                                                       << " (k, query) pairs");
   CHECK(nanoflann_exact_sets * 100 >= checked * 95);
 }
 
@@ -296,8 +301,10 @@ TEST_CASE("BlobView gives back what the builder was given") {
   CHECK(sensors.count == c.sensor_set.count);
   CHECK(sensors.feature_dimension() == v.feature_dimension());
   for (int s = 0; s < sensors.count; ++s) {
-    CHECK(sensors.sensors[static_cast<std::size_t>(s)].name_view() == c.sensor_set.sensors[static_cast<std::size_t>(s)].name_view());
-    CHECK(sensors.sensors[static_cast<std::size_t>(s)].joint == c.sensor_set.sensors[static_cast<std::size_t>(s)].joint);
+    CHECK(sensors.sensors[static_cast<std::size_t>(s)].name_view() ==
+          c.sensor_set.sensors[static_cast<std::size_t>(s)].name_view());
+    CHECK(sensors.sensors[static_cast<std::size_t>(s)].joint ==
+          c.sensor_set.sensors[static_cast<std::size_t>(s)].joint);
   }
   for (const std::uint32_t pose : {0u, 1u, 699u, 700u, 2999u}) {
     Pose p;
@@ -307,11 +314,14 @@ TEST_CASE("BlobView gives back what the builder was given") {
     for (int j = 0; j < 12; ++j) {
       const Quat& expected = c.rotations[pose * 12 + static_cast<std::size_t>(j)];
       CHECK(rotation_angle_between(p.local_rotations[static_cast<std::size_t>(j)], expected) < 1e-3f);
-      if (j > 0) CHECK((p.local_translations[static_cast<std::size_t>(j)] - c.skeleton.rest_offset(static_cast<JointIndex>(j))).norm() == 0.0f);
+      if (j > 0)
+        CHECK((p.local_translations[static_cast<std::size_t>(j)] - c.skeleton.rest_offset(static_cast<JointIndex>(j)))
+                  .norm() == 0.0f);
     }
     // The feature row of the pose is the builder's input row.
     const float* row = v.feature_row(v.inverse_permutation()[pose]);
-    for (int j = 0; j < v.feature_dimension(); ++j) CHECK(row[j] == c.features[pose * 60 + static_cast<std::size_t>(j)]);
+    for (int j = 0; j < v.feature_dimension(); ++j)
+      CHECK(row[j] == c.features[pose * 60 + static_cast<std::size_t>(j)]);
   }
   Pose p;
   CHECK(v.load_pose(3000, &p) == Result::invalid_argument);
@@ -338,9 +348,11 @@ TEST_CASE("BlobView gives back what the builder was given") {
   CHECK(other == 700);
   // Standardisation.
   std::vector<float> raw(60), standard(60);
-  for (int j = 0; j < 60; ++j) raw[static_cast<std::size_t>(j)] = c.normalisation_mean[static_cast<std::size_t>(j)] + 1.0f;
+  for (int j = 0; j < 60; ++j)
+    raw[static_cast<std::size_t>(j)] = c.normalisation_mean[static_cast<std::size_t>(j)] + 1.0f;
   REQUIRE(v.standardise(raw, standard) == Result::ok);
-  for (int j = 0; j < 60; ++j) CHECK(standard[static_cast<std::size_t>(j)] == doctest::Approx(c.normalisation_scale[static_cast<std::size_t>(j)]));
+  for (int j = 0; j < 60; ++j)
+    CHECK(standard[static_cast<std::size_t>(j)] == doctest::Approx(c.normalisation_scale[static_cast<std::size_t>(j)]));
   CHECK(v.standardise(std::span<const float>(raw).first(59), standard) == Result::invalid_argument);
   CHECK(v.find_section(blob::SectionId::kFeatures) != nullptr);
   CHECK(v.unknown_section_count() == 0);
@@ -533,9 +545,9 @@ TEST_CASE("masked brute force validates its mask") {
   };
   CHECK(valid({0, 1, 5}));
   CHECK(valid({static_cast<std::uint16_t>(f.dim - 1)}));
-  CHECK_FALSE(valid({1, 0}));                                   // not increasing
-  CHECK_FALSE(valid({2, 2}));                                   // repeated
-  CHECK_FALSE(valid({0, static_cast<std::uint16_t>(f.dim)}));   // past the feature dimension
+  CHECK_FALSE(valid({1, 0}));                                  // not increasing
+  CHECK_FALSE(valid({2, 2}));                                  // repeated
+  CHECK_FALSE(valid({0, static_cast<std::uint16_t>(f.dim)}));  // past the feature dimension
   // One masked dimension: the distance is that dimension's squared difference alone.
   const std::vector<std::uint16_t> one = {3};
   const std::vector<Neighbour> got = masked(f.view, f.query(0), 1, one);

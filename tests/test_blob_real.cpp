@@ -11,8 +11,8 @@
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
-#include "sparsecap/tools/nanoflann_points.h"
 #include "sparsecap/tools/clip_manifest.h"
+#include "sparsecap/tools/nanoflann_points.h"
 #include "test_support.h"
 
 using namespace sparsecap;
@@ -102,7 +102,8 @@ TEST_CASE("real cmu-daz blob: exact kNN == brute force == nanoflann for k = 1..3
     }
     std::array<std::uint32_t, kMaxNeighbours> index;
     std::array<float, kMaxNeighbours> dist;
-    REQUIRE(tree.knnSearch(q.data(), kMaxNeighbours, index.data(), dist.data()) == static_cast<std::size_t>(kMaxNeighbours));
+    REQUIRE(tree.knnSearch(q.data(), kMaxNeighbours, index.data(), dist.data()) ==
+            static_cast<std::size_t>(kMaxNeighbours));
     for (int j = 0; j < kMaxNeighbours; ++j) {
       const auto s = static_cast<std::size_t>(j);
       const float tolerance = 1e-5f * std::max(truth[s].distance_sq, 1e-6f);
@@ -118,8 +119,9 @@ TEST_CASE("real cmu-daz blob: exact kNN == brute force == nanoflann for k = 1..3
       approx.out_neighbours = got;
       REQUIRE(approx.run() == Result::ok);
       for (int j = 0; j < 8; ++j) {
-        const bool hit = std::any_of(truth.begin(), truth.begin() + 8,
-                                     [&](const Neighbour& n) { return n.pose == got[static_cast<std::size_t>(j)].pose; });
+        const bool hit = std::any_of(truth.begin(), truth.begin() + 8, [&](const Neighbour& n) {
+          return n.pose == got[static_cast<std::size_t>(j)].pose;
+        });
         (budget == 64 ? hits : hits_256) += hit ? 1 : 0;
       }
     }

@@ -15,8 +15,8 @@
 #include <random>
 #include <string>
 
-#include "sparsecap/bake/global_model_fit.h"
 #include "blob_test_support.h"
+#include "sparsecap/bake/global_model_fit.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
 #include "sparsecap/platform/database.h"
@@ -85,8 +85,8 @@ Outcome verify_bytes(std::span<const std::byte> bytes, BlobVerifyLevel level = B
 }
 
 /// A copy of the good blob, edited, checksums refreshed (unless told not to), verified.
-Outcome verify_edited(const std::function<void(std::span<std::byte>)>& edit, BlobVerifyLevel level = BlobVerifyLevel::kFull,
-                      bool refresh = true) {
+Outcome verify_edited(const std::function<void(std::span<std::byte>)>& edit,
+                      BlobVerifyLevel level = BlobVerifyLevel::kFull, bool refresh = true) {
   AlignedBlob copy(good());
   edit(copy.bytes());
   if (refresh) test::refresh_checksums(copy.bytes());
@@ -110,18 +110,22 @@ Outcome verify_edited(const std::function<void(std::span<std::byte>)>& edit, Blo
 }
 
 std::uint64_t data_offset(SectionId id) { return entry_of(good(), id).offset; }
-blob::DatabaseInfo info_of(std::span<const std::byte> b) { return read_at<blob::DatabaseInfo>(b, entry_of(b, SectionId::kInfo).offset); }
-void set_info(std::span<std::byte> b, const blob::DatabaseInfo& info) { write_at(b, entry_of(b, SectionId::kInfo).offset, info); }
+blob::DatabaseInfo info_of(std::span<const std::byte> b) {
+  return read_at<blob::DatabaseInfo>(b, entry_of(b, SectionId::kInfo).offset);
+}
+void set_info(std::span<std::byte> b, const blob::DatabaseInfo& info) {
+  write_at(b, entry_of(b, SectionId::kInfo).offset, info);
+}
 
-#define CHECK_REJECTS(outcome_expr, expected_code, expected_section)                                   \
-  do {                                                                                                 \
-    const Outcome outcome_ = (outcome_expr);                                                           \
-    char text_[256];                                                                                   \
-    format_blob_error(outcome_.detail, text_);                                                         \
-    INFO(text_);                                                                                       \
-    CHECK(outcome_.result == (expected_code));                                                         \
-    CHECK(outcome_.detail.code == (expected_code));                                                    \
-    CHECK(outcome_.detail.section == static_cast<std::uint32_t>(expected_section));                    \
+#define CHECK_REJECTS(outcome_expr, expected_code, expected_section)                \
+  do {                                                                              \
+    const Outcome outcome_ = (outcome_expr);                                        \
+    char text_[256];                                                                \
+    format_blob_error(outcome_.detail, text_);                                      \
+    INFO(text_);                                                                    \
+    CHECK(outcome_.result == (expected_code));                                      \
+    CHECK(outcome_.detail.code == (expected_code));                                 \
+    CHECK(outcome_.detail.section == static_cast<std::uint32_t>(expected_section)); \
   } while (false)
 
 }  // namespace
@@ -145,12 +149,18 @@ TEST_CASE("buffers that are empty, misaligned or not given are rejected") {
 
 TEST_CASE("truncation at and inside every section is blob_truncated") {
   const blob::FileHeader h = test::header_of(good());
-  std::vector<std::uint64_t> lengths = {1, 8, 64, 127, 128, h.section_table_offset + 1,
-                                        h.section_table_offset + h.section_count * 64 - 1, good().size() - 1};
+  std::vector<std::uint64_t> lengths = {1,
+                                        8,
+                                        64,
+                                        127,
+                                        128,
+                                        h.section_table_offset + 1,
+                                        h.section_table_offset + h.section_count * 64 - 1,
+                                        good().size() - 1};
   for (const SectionId id : blob::kKnownSections) {
     const blob::SectionEntry e = entry_of(good(), id);
-    for (const std::uint64_t at : {e.offset - 1, e.offset, e.offset + 1, e.offset + e.size / 2, e.offset + e.size - 1,
-                                   e.offset + e.size}) {
+    for (const std::uint64_t at :
+         {e.offset - 1, e.offset, e.offset + 1, e.offset + e.size / 2, e.offset + e.size - 1, e.offset + e.size}) {
       if (at < good().size()) lengths.push_back(at);
     }
   }
@@ -182,7 +192,8 @@ TEST_CASE("a flipped byte anywhere in a section is a checksum mismatch of that s
 TEST_CASE("a flipped byte in the header or the section table") {
   for (std::size_t at = 0; at < sizeof(blob::FileHeader); ++at) {
     INFO("header byte " << at);
-    const Outcome o = verify_edited([at](std::span<std::byte> b) { b[at] ^= std::byte{0x01}; }, BlobVerifyLevel::kFull, false);
+    const Outcome o =
+        verify_edited([at](std::span<std::byte> b) { b[at] ^= std::byte{0x01}; }, BlobVerifyLevel::kFull, false);
     if (at < 8) {
       CHECK(o.result == Result::blob_bad_magic);
     } else if (at < 10) {
@@ -195,8 +206,9 @@ TEST_CASE("a flipped byte in the header or the section table") {
   }
   const blob::FileHeader h = test::header_of(good());
   for (std::uint64_t at = h.section_table_offset; at < h.section_table_offset + h.section_count * 64; at += 7) {
-    CHECK_REJECTS(verify_edited([at](std::span<std::byte> b) { b[at] ^= std::byte{0x80}; }, BlobVerifyLevel::kFull, false),
-                  Result::blob_checksum_mismatch, 0);
+    CHECK_REJECTS(
+        verify_edited([at](std::span<std::byte> b) { b[at] ^= std::byte{0x80}; }, BlobVerifyLevel::kFull, false),
+        Result::blob_checksum_mismatch, 0);
   }
   // Padding is covered by no checksum, but must be zero.
   std::uint64_t padding = 0;
@@ -205,8 +217,8 @@ TEST_CASE("a flipped byte in the header or the section table") {
     if ((e.offset + e.size) % 64 != 0) padding = e.offset + e.size;
   }
   REQUIRE(padding != 0);
-  CHECK(verify_edited([padding](std::span<std::byte> b) { b[padding] = std::byte{1}; }, BlobVerifyLevel::kFull, false).result ==
-        Result::blob_bad_value);
+  CHECK(verify_edited([padding](std::span<std::byte> b) { b[padding] = std::byte{1}; }, BlobVerifyLevel::kFull, false)
+            .result == Result::blob_bad_value);
 }
 
 TEST_CASE("random corruption never crashes and single flips never pass") {
@@ -215,7 +227,8 @@ TEST_CASE("random corruption never crashes and single flips never pass") {
   std::uniform_int_distribution<int> value(0, 255);
   for (int i = 0; i < 300; ++i) {
     const std::size_t at = where(rng);
-    const Outcome o = verify_edited([&](std::span<std::byte> b) { b[at] ^= std::byte{1}; }, BlobVerifyLevel::kFull, false);
+    const Outcome o =
+        verify_edited([&](std::span<std::byte> b) { b[at] ^= std::byte{1}; }, BlobVerifyLevel::kFull, false);
     INFO("byte " << at);
     CHECK(failed(o.result));
   }
@@ -270,7 +283,8 @@ TEST_CASE("header fields") {
   CHECK_REJECTS(header_edit([](H& h) { h.section_table_offset = 136; }), Result::blob_misaligned, 0);
   CHECK_REJECTS(header_edit([](H& h) { h.section_table_offset = 192; }), Result::blob_bad_section_table, 0);
   CHECK_REJECTS(header_edit([](H& h) { h.section_table_offset = 1ull << 62; }), Result::blob_section_out_of_range, 0);
-  CHECK_REJECTS(header_edit([](H& h) { h.section_table_offset = ~std::uint64_t{63}; }), Result::blob_section_out_of_range, 0);
+  CHECK_REJECTS(header_edit([](H& h) { h.section_table_offset = ~std::uint64_t{63}; }),
+                Result::blob_section_out_of_range, 0);
   // A table checksum that disagrees, in a header whose own checksum agrees.
   const Outcome table = verify_edited(
       [](std::span<std::byte> b) {
@@ -295,36 +309,46 @@ TEST_CASE("section table: bad offsets, sizes, counts, ids and versions") {
     });
   };
   CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.offset += 4; }), Result::blob_misaligned, SectionId::kFeatures);
-  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.offset -= 64; }), Result::blob_bad_section_table, SectionId::kFeatures);
-  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.offset += 64; }), Result::blob_bad_section_table, SectionId::kFeatures);
+  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.offset -= 64; }), Result::blob_bad_section_table,
+                SectionId::kFeatures);
+  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.offset += 64; }), Result::blob_bad_section_table,
+                SectionId::kFeatures);
   CHECK_REJECTS(edit(SectionId::kFeatures, [size](E& e) { e.offset = blob::round_up(size, 64) + 64; }),
                 Result::blob_section_out_of_range, SectionId::kFeatures);
   CHECK_REJECTS(edit(SectionId::kPoses, [](E& e) { e.offset = ~std::uint64_t{63}; }), Result::blob_section_out_of_range,
                 SectionId::kPoses);
-  CHECK_REJECTS(edit(SectionId::kPoses, [](E& e) {
-                  e.element_count = 1ull << 40;
-                  e.size = e.element_count * e.element_size;
-                }),
+  CHECK_REJECTS(edit(SectionId::kPoses,
+                     [](E& e) {
+                       e.element_count = 1ull << 40;
+                       e.size = e.element_count * e.element_size;
+                     }),
                 Result::blob_section_out_of_range, SectionId::kPoses);
   // Sizes whose product overflows 64 bits.
-  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) {
-                  e.element_count = 1ull << 60;
-                  e.element_size = 256;
-                  e.size = 0;
-                }),
+  CHECK_REJECTS(edit(SectionId::kFeatures,
+                     [](E& e) {
+                       e.element_count = 1ull << 60;
+                       e.element_size = 256;
+                       e.size = 0;
+                     }),
                 Result::blob_bad_section_table, SectionId::kFeatures);
-  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.size += 64; }), Result::blob_bad_section_table, SectionId::kFeatures);
-  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.element_size = 0; }), Result::blob_bad_section_table, SectionId::kFeatures);
+  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.size += 64; }), Result::blob_bad_section_table,
+                SectionId::kFeatures);
+  CHECK_REJECTS(edit(SectionId::kFeatures, [](E& e) { e.element_size = 0; }), Result::blob_bad_section_table,
+                SectionId::kFeatures);
   CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.id = static_cast<std::uint32_t>(SectionId::kFeatures); }),
                 Result::blob_bad_section_table, SectionId::kFeatures);
-  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.version = 2; }), Result::blob_bad_version, SectionId::kTreeNodes);
-  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.reserved[3] = 1; }), Result::blob_bad_section_table, SectionId::kTreeNodes);
-  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.flags = 6; }), Result::blob_bad_section_table, SectionId::kTreeNodes);
+  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.version = 2; }), Result::blob_bad_version,
+                SectionId::kTreeNodes);
+  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.reserved[3] = 1; }), Result::blob_bad_section_table,
+                SectionId::kTreeNodes);
+  CHECK_REJECTS(edit(SectionId::kTreeNodes, [](E& e) { e.flags = 6; }), Result::blob_bad_section_table,
+                SectionId::kTreeNodes);
   // Element counts and sizes that disagree with INFO (the table itself is consistent).
-  CHECK_REJECTS(edit(SectionId::kPermutation, [](E& e) {
-                  e.element_size = 2;
-                  e.element_count *= 2;
-                }),
+  CHECK_REJECTS(edit(SectionId::kPermutation,
+                     [](E& e) {
+                       e.element_size = 2;
+                       e.element_count *= 2;
+                     }),
                 Result::blob_bad_count, SectionId::kPermutation);
   // An unknown section: an error in a blob of this minor version...
   static constexpr std::uint32_t extra = blob::fourcc('X', 'T', 'R', 'A');
@@ -350,7 +374,8 @@ TEST_CASE("section table: bad offsets, sizes, counts, ids and versions") {
   CHECK_REJECTS(newer(SectionId::kCalibrationPoses, true, false), Result::blob_unsupported_section, extra);
   CHECK(newer(SectionId::kCalibrationPoses, false, false).result == Result::ok);
   // CALI unknown leaves CALX without its first pose: rejected.
-  CHECK_REJECTS(newer(SectionId::kCalibrationPose, false, true), Result::blob_missing_section, SectionId::kCalibrationPose);
+  CHECK_REJECTS(newer(SectionId::kCalibrationPose, false, true), Result::blob_missing_section,
+                SectionId::kCalibrationPose);
   CHECK_REJECTS(newer(SectionId::kFeatures, false, false), Result::blob_missing_section, SectionId::kFeatures);
   {
     AlignedBlob copy(good());
@@ -426,7 +451,8 @@ TEST_CASE("skeleton, sensor set, normalisation and projection") {
   CHECK_REJECTS(joint_edit(2, [](J& r) { r.name.fill('a'); }), Result::blob_bad_skeleton, sk);
   CHECK_REJECTS(joint_edit(2, [](J& r) { r.name.fill('\0'); }), Result::blob_bad_skeleton, sk);
   CHECK_REJECTS(joint_edit(2, [](J& r) { r.name[r.name.size() - 1] = 'x'; }), Result::blob_bad_skeleton, sk);
-  CHECK_REJECTS(joint_edit(2, [](J& r) { std::snprintf(r.name.data(), r.name.size(), "hip"); }), Result::blob_bad_skeleton, sk);
+  CHECK_REJECTS(joint_edit(2, [](J& r) { std::snprintf(r.name.data(), r.name.size(), "hip"); }),
+                Result::blob_bad_skeleton, sk);
   CHECK_REJECTS(joint_edit(2, [](J& r) { r.rest_offset[1] = kNaN; }), Result::blob_bad_skeleton, sk);
   CHECK_REJECTS(joint_edit(1, [](J& r) { r.has_end_site = 2; }), Result::blob_bad_skeleton, sk);
 
@@ -461,11 +487,14 @@ TEST_CASE("skeleton, sensor set, normalisation and projection") {
   CHECK_REJECTS(float_edit(norm + 4 * static_cast<std::uint64_t>(stride + 2), -1.0f), Result::blob_bad_value,
                 SectionId::kNormalisation);
   if (stride > dim) {
-    CHECK_REJECTS(float_edit(norm + 4 * static_cast<std::uint64_t>(dim), 1.0f), Result::blob_bad_value, SectionId::kNormalisation);
+    CHECK_REJECTS(float_edit(norm + 4 * static_cast<std::uint64_t>(dim), 1.0f), Result::blob_bad_value,
+                  SectionId::kNormalisation);
   }
   const std::uint64_t proj = data_offset(SectionId::kProjection);
-  CHECK_REJECTS(float_edit(proj + 4 * static_cast<std::uint64_t>(stride), 3.0f), Result::blob_bad_value, SectionId::kProjection);
-  CHECK_REJECTS(float_edit(proj + 4, std::numeric_limits<float>::infinity()), Result::blob_bad_value, SectionId::kProjection);
+  CHECK_REJECTS(float_edit(proj + 4 * static_cast<std::uint64_t>(stride), 3.0f), Result::blob_bad_value,
+                SectionId::kProjection);
+  CHECK_REJECTS(float_edit(proj + 4, std::numeric_limits<float>::infinity()), Result::blob_bad_value,
+                SectionId::kProjection);
 }
 
 TEST_CASE("kd-tree: out-of-range and cyclic children, overlapping or missing points, bad splits") {
@@ -512,7 +541,9 @@ TEST_CASE("kd-tree: out-of-range and cyclic children, overlapping or missing poi
   CHECK_REJECTS(edit(second_leaf, [](N& n) { n.begin += 1; }), Result::blob_bad_tree, t);
   // (This one may be caught first by the split bounds, in REDU: a bad tree either way.)
   CHECK(edit(leaf, [](N& n) { n.end += 1; }).result == Result::blob_bad_tree);
-  CHECK_REJECTS(edit(leaf, [](N& n) { n.end += 1; }, BlobVerifyLevel::kStructure), Result::blob_bad_tree, t);
+  CHECK_REJECTS(edit(
+                    leaf, [](N& n) { n.end += 1; }, BlobVerifyLevel::kStructure),
+                Result::blob_bad_tree, t);
   CHECK_REJECTS(edit(info.node_count - 1, [](N& n) { n.end -= 1; }), Result::blob_bad_tree, t);
   CHECK_REJECTS(edit(leaf, [](N& n) { n.end = n.begin; }), Result::blob_bad_tree, t);
   CHECK_REJECTS(edit(leaf, [](N& n) { n.right_child = 3; }), Result::blob_bad_tree, t);
@@ -550,7 +581,11 @@ TEST_CASE("permutation, animated joints, clips, calibration pose") {
   using A = blob::AnimatedJointRecord;
   CHECK_REJECTS(anim_edit(1, [](A& r) { r.slot = 3; }), Result::blob_bad_count, SectionId::kAnimatedJoints);
   CHECK_REJECTS(anim_edit(5, [](A& r) { r.slot = 4; }), Result::blob_bad_count, SectionId::kAnimatedJoints);
-  CHECK_REJECTS(anim_edit(5, [](A& r) { r.constant_rotation = {2, 0, 0, 0}; }), Result::blob_bad_value, SectionId::kAnimatedJoints);
+  CHECK_REJECTS(anim_edit(5,
+                          [](A& r) {
+                            r.constant_rotation = {2, 0, 0, 0};
+                          }),
+                Result::blob_bad_value, SectionId::kAnimatedJoints);
   CHECK_REJECTS(anim_edit(5, [](A& r) { r.reserved = 9; }), Result::blob_bad_value, SectionId::kAnimatedJoints);
 
   const std::uint64_t clips = data_offset(SectionId::kClips);
@@ -587,14 +622,16 @@ TEST_CASE("NaN and infinity in the arrays the search uses; non-unit pose quatern
   };
   const std::uint64_t feat = data_offset(SectionId::kFeatures) + 4 * (info.feature_stride * 17ull + 5);
   const std::uint64_t red = data_offset(SectionId::kReducedPoints) + 4 * (info.reduced_stride * 33ull + 1);
-  const std::uint64_t residual = data_offset(SectionId::kReducedPoints) + 4 * (info.reduced_stride * 33ull + info.pca_dimension);
+  const std::uint64_t residual =
+      data_offset(SectionId::kReducedPoints) + 4 * (info.reduced_stride * 33ull + info.pca_dimension);
   const std::uint64_t pose = data_offset(SectionId::kPoses) + blob::pose_record_size(info.animated_joint_count) * 41ull;
   const float inf = std::numeric_limits<float>::infinity();
   CHECK_REJECTS(float_edit(feat, kNaN, BlobVerifyLevel::kFull), Result::blob_bad_value, SectionId::kFeatures);
   CHECK_REJECTS(float_edit(feat, -inf, BlobVerifyLevel::kFull), Result::blob_bad_value, SectionId::kFeatures);
   if (info.feature_stride > info.feature_dimension) {
-    CHECK_REJECTS(float_edit(data_offset(SectionId::kFeatures) + 4ull * info.feature_dimension, 1.0f, BlobVerifyLevel::kFull),
-                  Result::blob_bad_value, SectionId::kFeatures);
+    CHECK_REJECTS(
+        float_edit(data_offset(SectionId::kFeatures) + 4ull * info.feature_dimension, 1.0f, BlobVerifyLevel::kFull),
+        Result::blob_bad_value, SectionId::kFeatures);
   }
   CHECK_REJECTS(float_edit(red, kNaN, BlobVerifyLevel::kFull), Result::blob_bad_value, SectionId::kReducedPoints);
   CHECK_REJECTS(float_edit(residual, -1.0f, BlobVerifyLevel::kFull), Result::blob_bad_value, SectionId::kReducedPoints);
@@ -606,8 +643,9 @@ TEST_CASE("NaN and infinity in the arrays the search uses; non-unit pose quatern
 }
 
 TEST_CASE("error details format into caller buffers") {
-  const Outcome o = verify_edited([](std::span<std::byte> b) { b[data_offset(SectionId::kFeatures) + 3] ^= std::byte{1}; },
-                                  BlobVerifyLevel::kFull, false);
+  const Outcome o =
+      verify_edited([](std::span<std::byte> b) { b[data_offset(SectionId::kFeatures) + 3] ^= std::byte{1}; },
+                    BlobVerifyLevel::kFull, false);
   REQUIRE(o.result == Result::blob_checksum_mismatch);
   char text[256];
   const std::size_t n = format_blob_error(o.detail, text);
@@ -624,11 +662,13 @@ TEST_CASE("error details format into caller buffers") {
 }
 
 TEST_CASE("platform: mapping and opening blob files") {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("sparsecap-test-blob-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("sparsecap-test-blob-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto write = [&](const std::string& name, std::span<const std::byte> bytes) {
     const std::filesystem::path p = dir / name;
-    std::ofstream(p, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    std::ofstream(p, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
     return p.string();
   };
   const std::string good_path = write("good.blob", good());
@@ -679,21 +719,25 @@ TEST_CASE("further calibration poses (CALX): read back, and only in a blob of mi
   REQUIRE(view.load_calibration_pose(1, &second) == Result::ok);
   CHECK(view.load_calibration_pose(2, &none) == Result::not_found);
   CHECK(view.load_calibration_pose(-1, &none) == Result::not_found);
-  CHECK(rotation_angle_between(first.local_rotations[1], second.local_rotations[1]) == doctest::Approx(0.1f).epsilon(1e-3));
+  CHECK(rotation_angle_between(first.local_rotations[1], second.local_rotations[1]) ==
+        doctest::Approx(0.1f).epsilon(1e-3));
   CHECK(rotation_angle_between(first.local_rotations[2], second.local_rotations[2]) < 1e-6f);
   CHECK((second.local_translations[0] - first.local_translations[0]).norm() == 0.0f);
 
   // The same bytes stamped 1.0: CALX is not a section of that minor.
   using H = blob::FileHeader;
-  const Outcome old = verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 0); });
+  const Outcome old =
+      verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 0); });
   CHECK_REJECTS(old, Result::blob_bad_section_table, blob::SectionId::kCalibrationPoses);
   // A count beyond the cap.
-  const std::uint64_t count_at = test::entry_offset(good(), SectionId::kCalibrationPoses) + offsetof(blob::SectionEntry, element_count);
+  const std::uint64_t count_at =
+      test::entry_offset(good(), SectionId::kCalibrationPoses) + offsetof(blob::SectionEntry, element_count);
   const Outcome many = verify_edited([&](std::span<std::byte> b) { write_at<std::uint64_t>(b, count_at, 17); });
   CHECK(many.result != Result::ok);
 }
 
-TEST_CASE("the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, checked, only in a blob of minor 2 or later") {
+TEST_CASE(
+    "the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, checked, only in a blob of minor 2 or later") {
   BlobView view;
   REQUIRE(verify_blob(good(), BlobVerifyLevel::kStructure, &view) == Result::ok);
   REQUIRE(view.has_global_model());
@@ -706,7 +750,8 @@ TEST_CASE("the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, chec
   CHECK(g.joints.front().joint >= 1);
 
   using H = blob::FileHeader;
-  const Outcome old = verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 1); });
+  const Outcome old =
+      verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 1); });
   CHECK_REJECTS(old, Result::blob_bad_section_table, SectionId::kGlobalModel);
 
   // One of the five missing: its id renamed to one this reader does not know (a newer minor's).
@@ -715,7 +760,8 @@ TEST_CASE("the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, chec
     write_at<std::uint16_t>(b, offsetof(H, format_minor), blob::kFormatMinor + 1);
     const H h = test::header_of(b);
     for (std::uint32_t i = 0; i < h.section_count; ++i) {  // an unknown section must not be required
-      write_at<std::uint16_t>(b, h.section_table_offset + i * sizeof(blob::SectionEntry) + offsetof(blob::SectionEntry, flags), 0);
+      write_at<std::uint16_t>(
+          b, h.section_table_offset + i * sizeof(blob::SectionEntry) + offsetof(blob::SectionEntry, flags), 0);
     }
   });
   CHECK_REJECTS(missing, Result::blob_missing_section, SectionId::kGlobalMeanPose);
@@ -737,9 +783,8 @@ TEST_CASE("the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA): read back, chec
     write_at<float>(b, record_at + offsetof(blob::GlobalModelRecord, bandwidth), -1.0f);
   });
   CHECK_REJECTS(bandwidth, Result::blob_bad_value, SectionId::kGlobalModel);
-  const Outcome ridge = verify_edited([&](std::span<std::byte> b) {
-    write_at<float>(b, record_at + offsetof(blob::GlobalModelRecord, ridge), kNaN);
-  });
+  const Outcome ridge = verify_edited(
+      [&](std::span<std::byte> b) { write_at<float>(b, record_at + offsetof(blob::GlobalModelRecord, ridge), kNaN); });
   CHECK_REJECTS(ridge, Result::blob_bad_value, SectionId::kGlobalModel);
   const Outcome reserved = verify_edited([&](std::span<std::byte> b) {
     write_at<std::uint8_t>(b, record_at + offsetof(blob::GlobalModelRecord, reserved) + 5, 1);

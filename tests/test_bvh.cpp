@@ -190,7 +190,8 @@ std::vector<Pose> random_poses(const Skeleton& skeleton, int count, std::mt19937
   std::vector<Pose> poses;
   for (int f = 0; f < count; ++f) {
     Pose pose = Pose::rest(skeleton);
-    for (int j = 0; j < skeleton.joint_count(); ++j) pose.local_rotations[static_cast<std::size_t>(j)] = random_quat(rng);
+    for (int j = 0; j < skeleton.joint_count(); ++j)
+      pose.local_rotations[static_cast<std::size_t>(j)] = random_quat(rng);
     pose.local_translations[0] = Vec3(along(rng), along(rng), along(rng));
     poses.push_back(pose);
   }
@@ -529,8 +530,8 @@ TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/
   const std::vector<Pose> poses = random_poses(skeleton, 50, rng, 3.0f);
   const double frame_time = 4.13 / 247.0;
   BvhClip clip;
-  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, poses, clip) ==
-          Result::ok);
+  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, poses,
+                         clip) == Result::ok);
   // The same writer with the take's fixed-width Frames: and Frame Time: fields.
   REQUIRE_FALSE(check_bvh_clip(clip).has_value());
   std::string expected;
@@ -557,8 +558,8 @@ TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/
   std::filesystem::remove(path);
   std::vector<Pose> broken = poses;
   broken[7].local_translations[0].y() = std::numeric_limits<float>::infinity();
-  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, broken, clip) ==
-          Result::ok);
+  REQUIRE(bvh_from_poses(skeleton, default_bvh_channel_layout(skeleton), kMetresPerCentimetre, frame_time, broken,
+                         clip) == Result::ok);
   const auto clip_error = check_bvh_clip(clip);
   REQUIRE(clip_error.has_value());
   const auto take_error = platform::write_bvh_take(path, skeleton, frame_time, broken);
@@ -659,7 +660,8 @@ TEST_CASE("a recording cut by power loss: strict by default, trusted lines on re
   CHECK(mid_value.clip.frame_count == 3);
   CHECK(mid_value.warnings[0].find("line 22") != std::string::npos);
   CHECK_FALSE(read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -").ok());
-  CHECK_FALSE(read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -\n", trust).ok());  // a whole line with a bad value is not a cut
+  CHECK_FALSE(
+      read_bvh(join(lines) + "1 1 1 1 1 1 1 1 1\n2 2 -\n", trust).ok());  // a whole line with a bad value is not a cut
 
   // A count never updated (0) with frames after it.
   lines[16] = "Frames: 0";

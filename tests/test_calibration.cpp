@@ -25,15 +25,15 @@
 #include <string>
 #include <vector>
 
+#include "calibration_test_support.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/motion_ops.h"
-#include "calibration_test_support.h"
-#include "sparsecap/eval/evaluate.h"
-#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/calibration.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/eval/evaluate.h"
+#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/sim/sensor_simulator.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -108,13 +108,15 @@ CalibrationFrame true_frame(const sim::Simulation& s, const Database& db, float*
   CalibrationFrame f;
   f.facing_yaw_rad = -s.truth.room.yaw_rad;
   f.scale = s.truth.body_scale;
-  const Quat model_from_tracker = Quat(Eigen::AngleAxisf(f.facing_yaw_rad, Vec3::UnitY())) * is900_from_model_axes().conjugate();
+  const Quat model_from_tracker =
+      Quat(Eigen::AngleAxisf(f.facing_yaw_rad, Vec3::UnitY())) * is900_from_model_axes().conjugate();
   const auto database_joint = [&](int i) -> Vec3 {
     return world[static_cast<std::size_t>(db.set.sensors[static_cast<std::size_t>(i)].joint)].translation +
            Vec3(0.0f, -lowest, 0.0f);
   };
   const auto true_joint = [&](int i) -> Vec3 {
-    return model_from_tracker * (s.truth.tracker_from_model * s.truth.sensor_joints[0][static_cast<std::size_t>(i)].translation);
+    return model_from_tracker *
+           (s.truth.tracker_from_model * s.truth.sensor_joints[0][static_cast<std::size_t>(i)].translation);
   };
   f.translation = f.scale * database_joint(0) - true_joint(0);
   float worst = 0.0f;
@@ -132,7 +134,7 @@ struct Trial {
   CalibrationQuality quality{};
   test::OffsetError offsets{};
   float scale_error_percent = 0.0f;
-  test::JointError joints{};        // later frames, fully fitted calibration
+  test::JointError joints{};          // later frames, fully fitted calibration
   test::OffsetError gauge_offsets{};  // offsets given the true shared frame
   test::JointError gauge_joints{};
 };
@@ -175,7 +177,8 @@ Trial run_trial(const sim::SimulationOptions& options, const Database& db = data
   // for performers who do not; test_hold_detection measures that side).
   CalibrationOptions exact;
   exact.own_tpose_rms_rad = 0.0f;
-  const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), exact, {}, &frame, &given, nullptr};
+  const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), exact, {},
+                           &frame,       &given,    nullptr};
   REQUIRE(job.run() == Result::ok);
   t.gauge_offsets = test::offset_error(given, s.truth);
   t.gauge_joints = test::joint_error(given, s, frames, motion_start);
@@ -311,7 +314,8 @@ TEST_CASE("the simulator: an arms-down hold before the T-pose") {
     for (const int hand : hands) {
       smallest_drop_m = std::min(smallest_drop_m, t.sensor_joints[held][at(hand)].translation.y() -
                                                       t.sensor_joints[k][at(hand)].translation.y());
-      worst_length_change_m = std::max(worst_length_change_m, std::abs(hand_to_shoulder_m(k, hand) - hand_to_shoulder_m(held, hand)));
+      worst_length_change_m =
+          std::max(worst_length_change_m, std::abs(hand_to_shoulder_m(k, hand) - hand_to_shoulder_m(held, hand)));
     }
     for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
       if (j == shoulder_of(hands[0]) || j == shoulder_of(hands[1])) continue;
@@ -401,14 +405,15 @@ TEST_CASE("calibration recovers offsets and scale: body scale 0.9, 1.0 and 1.1, 
       CHECK(t.calibrated_at <= 186);
       CHECK(t.quality.passed);
       char line[256];
-      std::snprintf(line, sizeof line,
-                    "seed %llu scale %.1f: fitted offsets %.2f cm %.2f deg, scale %.2f %%, joints max %.2f mean %.2f cm | "
-                    "given the true frame: offsets %.2f cm %.2f deg, joints max %.2f mean %.2f cm",
-                    static_cast<unsigned long long>(seed), static_cast<double>(scale), static_cast<double>(t.offsets.cm),
-                    static_cast<double>(t.offsets.deg), static_cast<double>(t.scale_error_percent),
-                    static_cast<double>(t.joints.max_cm), static_cast<double>(t.joints.mean_cm),
-                    static_cast<double>(t.gauge_offsets.cm), static_cast<double>(t.gauge_offsets.deg),
-                    static_cast<double>(t.gauge_joints.max_cm), static_cast<double>(t.gauge_joints.mean_cm));
+      std::snprintf(
+          line, sizeof line,
+          "seed %llu scale %.1f: fitted offsets %.2f cm %.2f deg, scale %.2f %%, joints max %.2f mean %.2f cm | "
+          "given the true frame: offsets %.2f cm %.2f deg, joints max %.2f mean %.2f cm",
+          static_cast<unsigned long long>(seed), static_cast<double>(scale), static_cast<double>(t.offsets.cm),
+          static_cast<double>(t.offsets.deg), static_cast<double>(t.scale_error_percent),
+          static_cast<double>(t.joints.max_cm), static_cast<double>(t.joints.mean_cm),
+          static_cast<double>(t.gauge_offsets.cm), static_cast<double>(t.gauge_offsets.deg),
+          static_cast<double>(t.gauge_joints.max_cm), static_cast<double>(t.gauge_joints.mean_cm));
       MESSAGE(line);
       // What the T-pose determines: exact to the noise.
       CHECK(t.gauge_offsets.cm < 1.0f);
@@ -511,8 +516,8 @@ TEST_CASE("a database T-pose that differs from the performer's shows in the offs
   const Trial t = run_trial(o, other, 0.06f);
   REQUIRE(t.calibrated);
   CHECK(t.quality.passed);
-  MESSAGE("seed " << o.seed << ", database 88_01: offsets " << t.offsets.cm << " cm " << t.offsets.deg << " deg, scale " << t.scale_error_percent
-                                     << " %, joints max " << t.joints.max_cm << " cm");
+  MESSAGE("seed " << o.seed << ", database 88_01: offsets " << t.offsets.cm << " cm " << t.offsets.deg << " deg, scale "
+                  << t.scale_error_percent << " %, joints max " << t.joints.max_cm << " cm");
   CHECK(t.offsets.cm < 10.0f);
   CHECK(t.scale_error_percent < 5.0f);
 }
@@ -672,8 +677,7 @@ TEST_CASE("the arms-down hold measures the shoulders and pins the body scale") {
   }
   MESSAGE("scale error over " << trials << " trials: mean " << sum_with / trials << " % with the arms-down hold (worst "
                               << worst_with << " %, offsets within " << worst_offsets_with << " cm and "
-                              << worst_degrees_with << " deg), "
-                              << sum_without / trials << " % from the T-pose alone");
+                              << worst_degrees_with << " deg), " << sum_without / trials << " % from the T-pose alone");
   CHECK(worst_with < 0.5f);
   // The reconstruction issue's bar, now with the scale fitted: within 1 cm, 1 degree and 1 %.
   CHECK(worst_offsets_with < 1.0f);
@@ -696,13 +700,15 @@ TEST_CASE("an arms-down hold that is not a rigid swing is left out, and the T-po
 
   const auto calibrate = [&](const TPoseSamples& arms_down, CalibrationQuality* q) {
     Calibration c;
-    const CalibrationJob job{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, nullptr, &c, q, &arms_down};
+    const CalibrationJob job{&db.skeleton, &db.tpose, &db.set,   &detector.tpose_samples(), {}, {}, nullptr,
+                             &c,           q,         &arms_down};
     REQUIRE(job.run() == Result::ok);
     return c;
   };
   CalibrationQuality plain_quality;
   Calibration plain;
-  const CalibrationJob alone{&db.skeleton, &db.tpose, &db.set, &detector.tpose_samples(), {}, {}, nullptr, &plain, &plain_quality};
+  const CalibrationJob alone{&db.skeleton, &db.tpose, &db.set,       &detector.tpose_samples(), {}, {},
+                             nullptr,      &plain,    &plain_quality};
   REQUIRE(alone.run() == Result::ok);
 
   // The T-pose itself as the "arms-down" hold: no swing.
@@ -725,7 +731,8 @@ TEST_CASE("an arms-down hold that is not a rigid swing is left out, and the T-po
   TPoseSamples slid = detector.arms_down_samples();
   const int hand = db.set.find("lhand");
   const Quat turn = (slid.mean[static_cast<std::size_t>(hand)].orientation *
-                     detector.tpose_samples().mean[static_cast<std::size_t>(hand)].orientation.conjugate()).normalized();
+                     detector.tpose_samples().mean[static_cast<std::size_t>(hand)].orientation.conjugate())
+                        .normalized();
   slid.mean[static_cast<std::size_t>(hand)].position += 0.05f * turn.vec().normalized();
   c = calibrate(slid, &q);
   CHECK(q.arm_pivots == 0);
@@ -736,9 +743,11 @@ TEST_CASE("an arms-down hold that is not a rigid swing is left out, and the T-po
   TPoseSamples bent = detector.arms_down_samples();
   for (const char* name : {"lhand", "rhand"}) {
     const auto k = static_cast<std::size_t>(db.set.find(name));
-    const Quat swing = (bent.mean[k].orientation * detector.tpose_samples().mean[k].orientation.conjugate()).normalized();
-    bent.mean[k].orientation = (Quat(Eigen::AngleAxisf(degrees_to_radians(20.0f), swing.vec().normalized())) *
-                                bent.mean[k].orientation).normalized();
+    const Quat swing =
+        (bent.mean[k].orientation * detector.tpose_samples().mean[k].orientation.conjugate()).normalized();
+    bent.mean[k].orientation =
+        (Quat(Eigen::AngleAxisf(degrees_to_radians(20.0f), swing.vec().normalized())) * bent.mean[k].orientation)
+            .normalized();
   }
   c = calibrate(bent, &q);
   MESSAGE("bent elbows: " << q.arm_pivots << " pivots, scale " << c.scale << " against " << plain.scale << ": "

@@ -66,7 +66,8 @@ sim::Simulation simulate_humanoid(const sim::SimulationOptions& o) {
 /// The mean readings of the first `steps` frames (the hold).
 TPoseSamples hold_samples(const std::vector<TrackerFrame>& frames, int steps) {
   TPoseSamples s;
-  REQUIRE(average_tpose_frames({frames.data(), static_cast<std::size_t>(steps)}, {}, frames[0].sensor_count, &s) == Result::ok);
+  REQUIRE(average_tpose_frames({frames.data(), static_cast<std::size_t>(steps)}, {}, frames[0].sensor_count, &s) ==
+          Result::ok);
   return s;
 }
 
@@ -124,7 +125,8 @@ TEST_CASE("apply and its inverses") {
                           Vec3(0.4f, 2.0f, -1.0f)};
   c.scale = 1.1f;
   c.sensor_from_joint[1] = {Quat(Eigen::AngleAxisf(0.2f, Vec3(1, 2, 3).normalized())), Vec3(0.02f, -0.03f, 0.04f)};
-  const TrackerSample reading{Vec3(0.5f, -0.2f, -1.3f), Quat(Eigen::AngleAxisf(1.0f, Vec3(0, 1, 1).normalized())), true};
+  const TrackerSample reading{Vec3(0.5f, -0.2f, -1.3f), Quat(Eigen::AngleAxisf(1.0f, Vec3(0, 1, 1).normalized())),
+                              true};
   const SensorSample joint = c.apply(1, reading);
   const TrackerSample back = c.tracker_sample_from_joint(1, joint);
   CHECK((back.position - reading.position).norm() < 1e-5f);
@@ -241,8 +243,10 @@ TEST_CASE("known scale, one sensor, bad input, a pose that is not the T-pose") {
 
   // Standing with the arms down: the fit explains it only with huge offsets, and says so.
   Pose arms_down = h.tpose;
-  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("lShldr"))] = Quat(Eigen::AngleAxisf(-1.4f, Vec3::UnitZ()));
-  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("rShldr"))] = Quat(Eigen::AngleAxisf(1.4f, Vec3::UnitZ()));
+  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("lShldr"))] =
+      Quat(Eigen::AngleAxisf(-1.4f, Vec3::UnitZ()));
+  arms_down.local_rotations[static_cast<std::size_t>(h.skeleton.find("rShldr"))] =
+      Quat(Eigen::AngleAxisf(1.4f, Vec3::UnitZ()));
   const sim::Simulation down = sim::simulate(h.skeleton, &arms_down, h.motion, 60.0, h.set, o);
   const std::vector<TrackerFrame> down_frames = sim::to_tracker_frames(down.recording, h.set);
   const TPoseSamples down_samples = hold_samples(down_frames, down.truth.hold_steps);
@@ -252,8 +256,8 @@ TEST_CASE("known scale, one sensor, bad input, a pose that is not the T-pose") {
   MESSAGE("arms down: " << std::string(q.failure) << "; largest offset " << q.max_offset_translation_m << " m");
 
   // Moving samples fail the stillness check.
-  const TPoseSamples moving = hold_samples(std::vector<TrackerFrame>(frames.begin() + s.truth.hold_steps, frames.end()),
-                                           60);
+  const TPoseSamples moving =
+      hold_samples(std::vector<TrackerFrame>(frames.begin() + s.truth.hold_steps, frames.end()), 60);
   CalibrationJob moved{&h.skeleton, &h.tpose, &h.set, &moving, {}, {}, nullptr, &c, &q};
   REQUIRE(moved.run() == Result::ok);
   CHECK_FALSE(q.passed);
@@ -312,7 +316,8 @@ TEST_CASE("the detector: waiting, holding, calibrated; reset; bad steps") {
   const std::vector<TrackerFrame> short_frames = sim::to_tracker_frames(short_hold.recording, h.set);
   calibrated_at = -1;
   for (std::size_t k = 0; k < short_frames.size() && calibrated_at < 0; ++k) {
-    REQUIRE(detector.feed(short_frames[k].time_s, std::span<const TrackerSample>(short_frames[k].samples.data(), 5)) == Result::ok);
+    REQUIRE(detector.feed(short_frames[k].time_s, std::span<const TrackerSample>(short_frames[k].samples.data(), 5)) ==
+            Result::ok);
     if (detector.state() == TPoseState::kCalibrated) calibrated_at = static_cast<int>(k);
   }
   CHECK(calibrated_at >= 60);  // at the break, in the blend after the 60 hold steps
@@ -338,7 +343,8 @@ TEST_CASE("stillness on the smoothed signal: noise and tremor average out, drift
     const Vec3 noise(static_cast<float>(0.003 * rng.normal()), static_cast<float>(0.003 * rng.normal()),
                      static_cast<float>(0.003 * rng.normal()));
     noisy[static_cast<std::size_t>(k)].samples[0] = {noise + tremor, Quat::Identity(), true};
-    drifting[static_cast<std::size_t>(k)].samples[0] = {Vec3(0.03f * static_cast<float>(t), 0.0f, 0.0f), Quat::Identity(), true};
+    drifting[static_cast<std::size_t>(k)].samples[0] = {Vec3(0.03f * static_cast<float>(t), 0.0f, 0.0f),
+                                                        Quat::Identity(), true};
   }
   TPoseSamples raw, smooth, drift;
   REQUIRE(average_tpose_frames(noisy, {}, 1, &raw, 0.0) == Result::ok);
@@ -393,8 +399,8 @@ TEST_CASE("calibration apply, the calibration job and the detector's feed alloca
   const CalibrationJob job{&h.skeleton, &h.tpose, &h.set, &samples, {}, {}, nullptr, &again, &q};
   ok = ok && job.run() == Result::ok;
   CalibrationQuality with_pivots;
-  const CalibrationJob pivots{&h.skeleton, &h.tpose, &h.set, &detector->tpose_samples(), {}, {}, nullptr, &again, &with_pivots,
-                              &detector->arms_down_samples()};
+  const CalibrationJob pivots{&h.skeleton, &h.tpose, &h.set,       &detector->tpose_samples(),    {}, {},
+                              nullptr,     &again,   &with_pivots, &detector->arms_down_samples()};
   ok = ok && pivots.run() == Result::ok;
   const long allocations = test::stop_counting_allocations();
   Eigen::internal::set_is_malloc_allowed(true);

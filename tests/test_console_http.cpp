@@ -14,11 +14,11 @@
 #include <vector>
 
 #include <arpa/inet.h>
-#include <csignal>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
+#include <csignal>
 
 #include "run_daemon_test_support.h"
 
@@ -92,33 +92,40 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string tool = SPARSECAP_TOOL_PROGRAM;
-  auto run = [&](const std::vector<std::string>& args) { CHECK(sparsecap::test::wait_program(sparsecap::test::spawn_program(args, dir / "prep.log"), 120.0) == 0); };
+  auto run = [&](const std::vector<std::string>& args) {
+    CHECK(sparsecap::test::wait_program(sparsecap::test::spawn_program(args, dir / "prep.log"), 120.0) == 0);
+  };
   run({tool, "synth-clip", "-o", (dir / "db.bvh").string(), "--seconds", "60", "--seed", "1"});
   run({tool, "synth-clip", "-o", (dir / "play.bvh").string(), "--seconds", "30", "--seed", "2"});
-  run({tool, "bake", "-o", (dir / "db.blob").string(), "--tpose", "--fps", "60", "--units", "cm", (dir / "db.bvh").string()});
+  run({tool, "bake", "-o", (dir / "db.blob").string(), "--tpose", "--fps", "60", "--units", "cm",
+       (dir / "db.bvh").string()});
   std::ofstream(dir / "token") << kToken << "\n";
   fs::create_directories(dir / "takes");
   std::ofstream(dir / "secret.bvh") << "outside the take folder\n";
 
-  const pid_t emulator = sparsecap::test::spawn_program(
-      {tool, "sim-is900", "--clip", (dir / "play.bvh").string(), "--link", (dir / "is900").string(), "--seed", "11", "--tpose-hold", "3"},
-      dir / "sim.log");
+  const pid_t emulator =
+      sparsecap::test::spawn_program({tool, "sim-is900", "--clip", (dir / "play.bvh").string(), "--link",
+                                      (dir / "is900").string(), "--seed", "11", "--tpose-hold", "3"},
+                                     dir / "sim.log");
   const pid_t daemon = sparsecap::test::spawn_program(
       {SPARSECAP_PROGRAM, "run", "--db", (dir / "db.blob").string(), "--port", (dir / "is900").string(), "--record",
-       (dir / "takes").string() + "/", "--http", "127.0.0.1:0", "--http-token-file", (dir / "token").string(), "--status", "off",
-       "--control", "off", "--no-mlock", "--seconds", "60"},
+       (dir / "takes").string() + "/", "--http", "127.0.0.1:0", "--http-token-file", (dir / "token").string(),
+       "--status", "off", "--control", "off", "--no-mlock", "--seconds", "60"},
       dir / "run.log");
   int port = 0;
   for (const double end = sparsecap::test::now_s() + 20.0; port == 0 && sparsecap::test::now_s() < end;) {
     std::ifstream log(dir / "run.log");
     const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
     std::smatch m;
-    if (std::regex_search(text, m, std::regex("console on http://127\\.0\\.0\\.1:(\\d+)/"))) port = std::stoi(m[1]);
-    else usleep(50000);
+    if (std::regex_search(text, m, std::regex("console on http://127\\.0\\.0\\.1:(\\d+)/")))
+      port = std::stoi(m[1]);
+    else
+      usleep(50000);
   }
   REQUIRE(port > 0);
   // Streaming first.
-  for (const double end = sparsecap::test::now_s() + 20.0; frames_now(port) < 60 && sparsecap::test::now_s() < end;) usleep(100000);
+  for (const double end = sparsecap::test::now_s() + 20.0; frames_now(port) < 60 && sparsecap::test::now_s() < end;)
+    usleep(100000);
   const double t0 = sparsecap::test::now_s();
   const long frames0 = frames_now(port);
   REQUIRE(frames0 >= 60);
@@ -134,7 +141,8 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
   CHECK(status_of(port, "GARBAGE\r\n\r\n") == 400);
   CHECK(status_of(port, "GET\r\n\r\n") == 400);
   CHECK(status_of(port, "GET / HTTP/9.9 extra\r\n\r\n") == 400);
-  CHECK(status_of(port, std::string("\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03", 11) + "\r\n\r\n") == 400);  // a TLS hello
+  CHECK(status_of(port, std::string("\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03", 11) + "\r\n\r\n") ==
+        400);  // a TLS hello
   // A header line over the library's 8 KiB, too many header lines, a body over the limit.
   CHECK(status_of(port, get("/api/state", "X-Big: " + std::string(20000, 'a') + "\r\n")) == 400);
   std::string many;
@@ -143,17 +151,20 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
   CHECK(status_of(port, "POST /api/calibrate HTTP/1.1\r\nHost: box\r\nAuthorization: Bearer " + kToken +
                             "\r\nContent-Length: 100000\r\nConnection: close\r\n\r\n" + std::string(5000, 'x')) == 413);
   // Path traversal and names outside the take folder: 404.
-  for (const char* target : {"/takes/../secret.bvh", "/takes/..%2fsecret.bvh", "/takes/%2e%2e/secret.bvh", "/takes//etc/passwd",
-                             "/takes/%2fetc%2fpasswd", "/takes/../../../../etc/passwd", "/takes/.hidden.bvh", "/takes/take-999.bvh"}) {
+  for (const char* target :
+       {"/takes/../secret.bvh", "/takes/..%2fsecret.bvh", "/takes/%2e%2e/secret.bvh", "/takes//etc/passwd",
+        "/takes/%2fetc%2fpasswd", "/takes/../../../../etc/passwd", "/takes/.hidden.bvh", "/takes/take-999.bvh"}) {
     CHECK_MESSAGE(status_of(port, get(target)) == 404, target);
   }
-  CHECK(status_of(port, post("/api/take/delete?name=..%2fsecret.bvh", "Authorization: Bearer " + kToken + "\r\n")) == 404);
+  CHECK(status_of(port, post("/api/take/delete?name=..%2fsecret.bvh", "Authorization: Bearer " + kToken + "\r\n")) ==
+        404);
   CHECK(fs::exists(dir / "secret.bvh"));
   // Control: POST only, and only with the token.
   CHECK(status_of(port, get("/api/calibrate")) == 405);
   CHECK(status_of(port, post("/api/calibrate")) == 401);
   CHECK(status_of(port, post("/api/calibrate", "Authorization: Bearer wrong-token-wrong-token\r\n")) == 401);
-  CHECK(status_of(port, post("/api/calibrate", "Authorization: Bearer " + kToken.substr(0, kToken.size() - 1) + "\r\n")) == 401);
+  CHECK(status_of(port, post("/api/calibrate",
+                             "Authorization: Bearer " + kToken.substr(0, kToken.size() - 1) + "\r\n")) == 401);
   CHECK(status_of(port, post("/api/calibrate", "Authorization: " + kToken + "\r\n")) == 401);
   CHECK(status_of(port, post("/api/calibrate", "Authorization: Bearer " + kToken + "\r\n")) == 200);
   // Slowloris: a request trickling in a byte at a time is dropped by the request deadline (5 s).
@@ -196,6 +207,7 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
   (void)sparsecap::test::stop_program(emulator, SIGTERM);
   const double summary_rate = sparsecap::test::summary_value(dir / "run.log", "rate_hz");
   CHECK(summary_rate > 45.0);
-  CHECK(sparsecap::test::summary_value(dir / "run.log", "calibration_requests") >= 1);  // the authorised request arrived
+  CHECK(sparsecap::test::summary_value(dir / "run.log", "calibration_requests") >=
+        1);  // the authorised request arrived
   fs::remove_all(dir);
 }

@@ -45,7 +45,9 @@ int connect_to(int port, int receive_buffer = 0) {
   return fd;
 }
 
-void send_text(int fd, const std::string& text) { REQUIRE(::send(fd, text.data(), text.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(text.size())); }
+void send_text(int fd, const std::string& text) {
+  REQUIRE(::send(fd, text.data(), text.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(text.size()));
+}
 
 /// Reads until EOF or timeout; returns the bytes read, *eof whether the peer closed.
 std::string read_for(int fd, double seconds, bool* eof = nullptr) {
@@ -81,7 +83,8 @@ TEST_CASE("the snapshot buffer hands whole snapshots from one writer to many rea
         buffer.read(&s);
         ++reads;
         // Every field the writer sets carries the same number: a mix of two publications shows.
-        if (s.received != s.sequence || s.reconstructed != s.sequence || s.time_s != static_cast<double>(s.sequence)) ++torn;
+        if (s.received != s.sequence || s.reconstructed != s.sequence || s.time_s != static_cast<double>(s.sequence))
+          ++torn;
         if (s.sequence < last) ++torn;  // never an older one after a newer
         last = s.sequence;
       }
@@ -106,7 +109,8 @@ TEST_CASE("the security helpers: token comparison, take names, addresses") {
   CHECK_FALSE(console::constant_time_equal("", "x"));
   CHECK(console::is_take_name("take-001.bvh"));
   CHECK(console::is_take_name("show_2.take-002.bvh"));
-  for (const char* bad : {"../take.bvh", "..bvh", ".hidden.bvh", "/etc/passwd", "a/b.bvh", "take.txt", "a..b.bvh", "take%2f.bvh", "", ".bvh"}) {
+  for (const char* bad : {"../take.bvh", "..bvh", ".hidden.bvh", "/etc/passwd", "a/b.bvh", "take.txt", "a..b.bvh",
+                          "take%2f.bvh", "", ".bvh"}) {
     CHECK_MESSAGE(!console::is_take_name(bad), bad);
   }
   std::string host;
@@ -117,7 +121,8 @@ TEST_CASE("the security helpers: token comparison, take names, addresses") {
   CHECK((host == "0.0.0.0" && port == 9000));
   CHECK(console::parse_http_address("[::1]:9000", &host, &port));
   CHECK(host == "::1");
-  for (const char* bad : {"", ":80", "host:", "host:99999", "host:8x", "-1"}) CHECK_MESSAGE(!console::parse_http_address(bad, &host, &port), bad);
+  for (const char* bad : {"", ":80", "host:", "host:99999", "host:8x", "-1"})
+    CHECK_MESSAGE(!console::parse_http_address(bad, &host, &port), bad);
   CHECK(console::is_loopback_host("127.0.0.1"));
   CHECK(console::is_loopback_host("127.1.2.3"));
   CHECK(console::is_loopback_host("localhost"));
@@ -137,7 +142,8 @@ TEST_CASE("the frame loop publishes allocation-free at 120 Hz while clients read
   test::make_humanoid(skeleton, set);
   Pose tpose = Pose::rest(skeleton);
   std::vector<Pose> motion(240, tpose);
-  for (std::size_t f = 0; f < motion.size(); ++f) motion[f].local_translations[0] += Vec3(0.0f, 0.0f, 0.005f * static_cast<float>(f));
+  for (std::size_t f = 0; f < motion.size(); ++f)
+    motion[f].local_translations[0] += Vec3(0.0f, 0.0f, 0.005f * static_cast<float>(f));
   sim::SimulationOptions so;
   so.seed = 3;
   so.tpose_hold_s = 1.5;
@@ -239,18 +245,18 @@ TEST_CASE("the frame loop publishes allocation-free at 120 Hz while clients read
   for (std::thread& t : clients) t.join();
   server.stop();
 
-  MESSAGE("frame loop: " << turns << " turns in " << loop_s << " s, worst publication " << 1e3 * worst_turn_s << " ms, latest start "
-                         << 1e3 * late_s << " ms; events read " << event_bytes[0].load() << "/" << event_bytes[1].load() << "/"
-                         << event_bytes[2].load() << " bytes, " << polls.load() << " polls; the stalled client had " << stalled_bytes
-                         << " bytes waiting");
+  MESSAGE("frame loop: " << turns << " turns in " << loop_s << " s, worst publication " << 1e3 * worst_turn_s
+                         << " ms, latest start " << 1e3 * late_s << " ms; events read " << event_bytes[0].load() << "/"
+                         << event_bytes[1].load() << "/" << event_bytes[2].load() << " bytes, " << polls.load()
+                         << " polls; the stalled client had " << stalled_bytes << " bytes waiting");
   CHECK(test::count_probe_allocations() == 2);  // the counter works
   CHECK(allocations == 0);
-  CHECK(cal.active());                       // the calibration ran in the loop too
-  CHECK(loop_s < 6.0 + 0.3);                 // kept its pace
-  CHECK(worst_turn_s < 0.004);               // no publication near a frame period
+  CHECK(cal.active());                                  // the calibration ran in the loop too
+  CHECK(loop_s < 6.0 + 0.3);                            // kept its pace
+  CHECK(worst_turn_s < 0.004);                          // no publication near a frame period
   for (auto& b : event_bytes) CHECK(b.load() > 20000);  // each reader got a stream of snapshots
   CHECK(polls.load() > 5);
-  CHECK(eof);                                // the stalled client was dropped
+  CHECK(eof);  // the stalled client was dropped
 }
 
 TEST_CASE("the fuzz corpus's connections are answered from memory, each with a status line") {
@@ -270,10 +276,15 @@ TEST_CASE("the fuzz corpus's connections are answered from memory, each with a s
   }
   CHECK(inputs >= 5);
   // What a few of them must get.
-  auto status = [&](const std::string& request) { return server.serve_bytes(options, &publisher, request).substr(0, 12); };
+  auto status = [&](const std::string& request) {
+    return server.serve_bytes(options, &publisher, request).substr(0, 12);
+  };
   CHECK(status("GET /takes/..%2f..%2fetc%2fpasswd HTTP/1.1\r\n\r\n") == "HTTP/1.1 404");
   CHECK(status("POST /api/calibrate HTTP/1.1\r\nContent-Length: 0\r\n\r\n") == "HTTP/1.1 401");
-  CHECK(status("POST /api/calibrate HTTP/1.1\r\nAuthorization: Bearer fuzz-token-0123456789\r\nContent-Length: 0\r\n\r\n") == "HTTP/1.1 200");
+  CHECK(
+      status(
+          "POST /api/calibrate HTTP/1.1\r\nAuthorization: Bearer fuzz-token-0123456789\r\nContent-Length: 0\r\n\r\n") ==
+      "HTTP/1.1 200");
   CHECK(publisher.take_requests().calibrate);
   CHECK(status("GARBAGE\r\n\r\n") == "HTTP/1.1 400");
 }

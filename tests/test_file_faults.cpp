@@ -63,7 +63,8 @@ Skeleton two_joints() {
 TEST_CASE("every reader refuses a FIFO, a device, a folder and a file over its limit, at once and by name") {
   SpecialFiles files;
   const double start = now_s();
-  for (const std::string& path : {files.fifo.string(), std::string("/dev/zero"), files.folder.string(), files.sparse.string()}) {
+  for (const std::string& path :
+       {files.fifo.string(), std::string("/dev/zero"), files.folder.string(), files.sparse.string()}) {
     CAPTURE(path);
     std::string text;
     const auto e = platform::read_text_file(path, text);
@@ -84,9 +85,7 @@ TEST_CASE("every reader refuses a FIFO, a device, a folder and a file over its l
   CHECK(platform::read_text_file(files.folder, text)->message == "is a directory: not read");
   CHECK(platform::read_text_file(files.sparse, text)->message ==
         "is 2147483648 bytes, more than the limit of " + std::to_string(platform::kMaxTextFileBytes));
-  {
-    std::ofstream(files.dir / "small") << "0123456789";
-  }
+  { std::ofstream(files.dir / "small") << "0123456789"; }
   CHECK(platform::read_text_file(files.dir / "small", text, 9)->message == "is 10 bytes, more than the limit of 9");
   CHECK(platform::read_text_file(files.dir / "small", text, 10) == std::nullopt);
   CHECK(text == "0123456789");
@@ -99,7 +98,8 @@ TEST_CASE("every reader refuses a FIFO, a device, a folder and a file over its l
 }
 
 TEST_CASE("a BVH header over a hierarchy without channels cannot promise more frames than lines") {
-  const std::string hierarchy = "HIERARCHY\nROOT a\n{\n\tOFFSET 0 0 0\n\tCHANNELS 0\n\tEnd Site\n\t{\n\t\tOFFSET 0 1 0\n\t}\n}\nMOTION\n";
+  const std::string hierarchy =
+      "HIERARCHY\nROOT a\n{\n\tOFFSET 0 0 0\n\tCHANNELS 0\n\tEnd Site\n\t{\n\t\tOFFSET 0 1 0\n\t}\n}\nMOTION\n";
   const double start = now_s();
   const tools::BvhReadResult lying = tools::read_bvh(hierarchy + "Frames: 10000000\nFrame Time: 0.01\n\n\n\n");
   CHECK(now_s() - start < 0.5);
@@ -126,8 +126,8 @@ TEST_CASE("an impossible sample is untracked for that step, counted, and holds t
   const float inf = std::numeric_limits<float>::infinity();
   double t = 0.0;
   for (const Case& c : {Case{Vec3(3.4e38f, 0, 0), false}, Case{Vec3(1, 1e30f, 1), false}, Case{Vec3(inf, 0, 0), false},
-                       Case{Vec3(150, 0, 0), false}, Case{Vec3(1, 2, 5), false},  // 6 m in 1/60 s: no body moves so
-                       Case{Vec3(1.2f, 2, -1), true}}) {
+                        Case{Vec3(150, 0, 0), false}, Case{Vec3(1, 2, 5), false},  // 6 m in 1/60 s: no body moves so
+                        Case{Vec3(1.2f, 2, -1), true}}) {
     t += 1.0 / 60.0;
     f.time_s = t;
     f.samples[0].position = c.position;
@@ -193,8 +193,10 @@ TEST_CASE("replay's frame time is the median step, and gaps are reported") {
 TEST_CASE("a take path is checked at start: a missing folder, /dev/full, a directory") {
   const std::filesystem::path dir = std::filesystem::temp_directory_path();
   CHECK(live::BvhRecorder::check_path((dir / "sparsecap-take-ok.bvh").string()) == "");
-  CHECK(live::BvhRecorder::check_path("/nonexistent-sparsecap/take.bvh").find("No such file or directory") != std::string::npos);
-  CHECK(live::BvhRecorder::check_path("/dev/full") == "/dev/full: is a character device (a take must be a regular file)");
+  CHECK(live::BvhRecorder::check_path("/nonexistent-sparsecap/take.bvh").find("No such file or directory") !=
+        std::string::npos);
+  CHECK(live::BvhRecorder::check_path("/dev/full") ==
+        "/dev/full: is a character device (a take must be a regular file)");
   CHECK(live::BvhRecorder::check_path(dir.string()).find("is a directory") != std::string::npos);
 }
 
@@ -202,7 +204,8 @@ namespace {
 
 /// Writes frames until the file cannot grow, then `after` more once it can: the take must
 /// read back with a plain BVH reader (exact count, no torn line), holding every frame written.
-void check_fill_and_resume(const std::string& path, const std::function<void()>& fill, const std::function<void()>& free_space) {
+void check_fill_and_resume(const std::string& path, const std::function<void()>& fill,
+                           const std::function<void()>& free_space) {
   const Skeleton skeleton = two_joints();
   live::BvhRecorder recorder;
   REQUIRE(recorder.open(path, skeleton, 1.0 / 60.0, 0.05, live::BvhRecorder::SyncMode::in_frame_loop) == "");
@@ -235,10 +238,11 @@ void check_fill_and_resume(const std::string& path, const std::function<void()>&
 TEST_CASE("the file size limit (EFBIG) during a take: no partial line, the take goes on when it can") {
   const std::string path =
       (std::filesystem::temp_directory_path() / ("sparsecap-efbig-" + std::to_string(::getpid()) + ".bvh")).string();
-  struct sigaction ignore {}, previous {};
+  struct sigaction ignore {
+  }, previous{};
   ignore.sa_handler = SIG_IGN;
   sigaction(SIGXFSZ, &ignore, &previous);  // as the daemon does
-  rlimit saved {};
+  rlimit saved{};
   REQUIRE(::getrlimit(RLIMIT_FSIZE, &saved) == 0);
   check_fill_and_resume(
       path,
@@ -253,7 +257,8 @@ TEST_CASE("the file size limit (EFBIG) during a take: no partial line, the take 
 }
 
 TEST_CASE("a full disk (a 200 KiB tmpfs) during a take: no partial line, the same take goes on when space returns") {
-  const std::filesystem::path mount = std::filesystem::temp_directory_path() / ("sparsecap-tmpfs-" + std::to_string(::getpid()));
+  const std::filesystem::path mount =
+      std::filesystem::temp_directory_path() / ("sparsecap-tmpfs-" + std::to_string(::getpid()));
   std::filesystem::create_directories(mount);
   if (::geteuid() != 0 || ::mount("tmpfs", mount.c_str(), "tmpfs", 0, "size=200k") != 0) {
     MESSAGE("skipped: mounting a tmpfs needs root (the EFBIG case covers the same path)");

@@ -3,9 +3,9 @@
 // test_frame_loop_alloc_synthetic.cpp).
 #include <doctest/doctest.h>
 
+#include "frame_loop_alloc_check.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/motion_ops.h"
-#include "frame_loop_alloc_check.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -20,7 +20,8 @@ TEST_CASE("10,000 frames of every method allocate nothing after init") {
   bake::BakeOptions bake_options;
   bake_options.fit_global_model = true;  // for the krr method
   bake_options.global_model.feature_count = 256;
-  const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), bake_options);
+  const tools::BlobBytes bytes =
+      bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), bake_options);
   BlobView view;
   REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
   Skeleton skeleton;

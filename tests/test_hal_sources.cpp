@@ -49,14 +49,14 @@ struct DeviceModel {
   bool continuous = false;
   std::map<char, std::vector<std::uint8_t>> lists;  ///< per station; absent: the saved 2,4,1
   bool short_status = false;
-  int ignore_units = 0;            ///< `u`/`U` commands to ignore
+  int ignore_units = 0;  ///< `u`/`U` commands to ignore
   bool answer_list_query = true;
   bool in_flight_after_stop = false;  ///< after `c`, half a record still comes out
   double rate_hz = 100.0;
   double next_frame_s = 0.0;
   double mz_s = 0.0;
   std::uint64_t frame = 0;
-  long reboot_after_frames = -1;  ///< after this many frames: reboot into the saved configuration
+  long reboot_after_frames = -1;      ///< after this many frames: reboot into the saved configuration
   std::vector<std::string> commands;  ///< as received, line commands without CR
   std::string line;
   bool in_line = false;
@@ -68,7 +68,8 @@ struct DeviceModel {
   }
   static Quat orientation(char station, std::uint64_t k) {
     const int slot = is900_station_slot(static_cast<std::uint8_t>(station));
-    return Quat(Eigen::AngleAxisf(0.01f * static_cast<float>(k % 500) + 0.1f * static_cast<float>(slot), Vec3::UnitZ()));
+    return Quat(
+        Eigen::AngleAxisf(0.01f * static_cast<float>(k % 500) + 0.1f * static_cast<float>(slot), Vec3::UnitZ()));
   }
   static bool lost(char station, std::uint64_t k) { return station == '4' && k % 7 == 3; }
 
@@ -110,8 +111,8 @@ struct DeviceModel {
       v.continuous = continuous;
       std::array<std::uint8_t, 64> buf{};
       int n = 0;
-      REQUIRE(encode_is900_status_record(v, short_status ? Is900StatusLength::short_ : Is900StatusLength::full, buf, &n) ==
-              Result::ok);
+      REQUIRE(encode_is900_status_record(v, short_status ? Is900StatusLength::short_ : Is900StatusLength::full, buf,
+                                         &n) == Result::ok);
       out.insert(out.end(), buf.begin(), buf.begin() + n);
     } else if (c == "u" || c == "U") {
       if (ignore_units > 0) {
@@ -260,7 +261,8 @@ const std::string kBringup = "cSuSO1,2,11,21,40,1\rO1\rO4,2,11,21,40,1\rO4\rfMT\
 
 /// The frame carries the values the model sent for one update k (found from sensor 0).
 void check_frame_values(const SourceFrame& f, const std::vector<char>& stations) {
-  const float x0 = f.frame.samples[0].position.x() - 0.1f * static_cast<float>(is900_station_slot(static_cast<std::uint8_t>(stations[0])));
+  const float x0 = f.frame.samples[0].position.x() -
+                   0.1f * static_cast<float>(is900_station_slot(static_cast<std::uint8_t>(stations[0])));
   const auto k = static_cast<std::uint64_t>(std::lround(x0 / 0.001f));
   for (std::size_t s = 0; s < stations.size(); ++s) {
     const TrackerSample& sample = f.frame.samples[s];
@@ -280,8 +282,10 @@ std::vector<SourceFrame> read_frames(TrackerSource& src, Clock& clock, int n, do
   while (static_cast<int>(frames.size()) < n && clock.now_s() < end) {
     SourceFrame f;
     const Result r = src.read_frame(0.1, &f);
-    if (r == Result::ok) frames.push_back(f);
-    else if (r != Result::timeout) break;
+    if (r == Result::ok)
+      frames.push_back(f);
+    else if (r != Result::timeout)
+      break;
   }
   return frames;
 }
@@ -305,7 +309,8 @@ struct Rig {
 };
 
 std::string temp_path(const char* name) {
-  return (std::filesystem::temp_directory_path() / (std::string("sparsecap_") + std::to_string(::getpid()) + "_" + name))
+  return (std::filesystem::temp_directory_path() /
+          (std::string("sparsecap_") + std::to_string(::getpid()) + "_" + name))
       .string();
 }
 
@@ -388,8 +393,8 @@ TEST_CASE("IS-900 bring-up sends the commands in order and streams frames") {
     REQUIRE(frames.size() == 50);
     CHECK(src.state() == SourceState::streaming);
     CHECK(r.link.written == kBringup);
-    const std::vector<std::string> expected{"c", "S", "u", "S", "O1,2,11,21,40,1\r", "O1\r", "O4,2,11,21,40,1\r", "O4\r",
-                                            "f", "MT\r", "MZ\r", "C"};
+    const std::vector<std::string> expected{
+        "c", "S", "u", "S", "O1,2,11,21,40,1\r", "O1\r", "O4,2,11,21,40,1\r", "O4\r", "f", "MT\r", "MZ\r", "C"};
     CHECK(r.link.writes == expected);
     CHECK(r.dev.centimetres);
     CHECK(r.dev.binary);
@@ -872,8 +877,8 @@ TEST_CASE("IS-900 driver over a real pseudo-terminal with a device thread") {
   device.join();
 #endif
   INFO("state ", describe(src.state()), ", last error '", src.last_error(), "', bytes ", stats.bytes_received,
-       ", sent ", stats.bytes_sent, ", bring-ups ", stats.bringups, ", link losses ", stats.link_losses,
-       ", rejected ", stats.rejected);
+       ", sent ", stats.bytes_sent, ", bring-ups ", stats.bringups, ", link losses ", stats.link_losses, ", rejected ",
+       stats.rejected);
   REQUIRE(frames.size() == 30);
   CHECK(stats.bringups == 1);
   CHECK(stats.units_mismatches == 0);

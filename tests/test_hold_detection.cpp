@@ -14,11 +14,11 @@
 #include <string>
 #include <vector>
 
-#include "sparsecap/bake/bake.h"
 #include "calibration_test_support.h"
-#include "sparsecap/eval/recordings.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/eval/recordings.h"
 #include "sparsecap/replay/recording.h"
 #include "sparsecap/replay/session.h"
 #include "sparsecap/sim/sensor_simulator.h"
@@ -44,7 +44,8 @@ const Database& database() {
     const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
     REQUIRE(m.ok());
     Database d;
-    d.bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/014/14_04.bvh", "cmu-daz/088/88_01.bvh"}, {}), {});
+    d.bytes = bake::bake_database(
+        bake::select_sources(m.manifest, {"cmu-daz/014/14_04.bvh", "cmu-daz/088/88_01.bvh"}, {}), {});
     REQUIRE(verify_blob(d.bytes, BlobVerifyLevel::kFull, &d.view) == Result::ok);
     REQUIRE(d.view.load_skeleton(&d.skeleton) == Result::ok);
     REQUIRE(d.view.load_sensor_set(&d.set) == Result::ok);
@@ -136,7 +137,8 @@ TEST_CASE("on demand: the still window at the requested time, and a truthful rea
   const sim::Simulation s =
       sim::simulate(performer().skeleton, &*performer().tpose, performer().motion, performer().rate_hz, db.set, o);
   const std::vector<TrackerFrame> frames = frames_of(s, db.set);
-  const double hold_end_s = static_cast<double>(s.truth.tpose_hold_start_step() + s.truth.hold_steps) / performer().rate_hz;
+  const double hold_end_s =
+      static_cast<double>(s.truth.tpose_hold_start_step() + s.truth.hold_steps) / performer().rate_hz;
 
   // Asked for 2 s into the 3 s hold: calibrated at 2 s, not at the hands-free 0.75 s.
   REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
@@ -162,7 +164,8 @@ TEST_CASE("on demand: the still window at the requested time, and a truthful rea
   }
   REQUIRE(first_hands_free >= 0);
   CHECK(detector.last_rejection() == TPoseRejection::kNoHoldAtRequest);
-  CHECK(frames[static_cast<std::size_t>(first_hands_free)].time_s > in_motion + TPoseDetectorOptions{}.on_demand_wait_s - 0.05);
+  CHECK(frames[static_cast<std::size_t>(first_hands_free)].time_s >
+        in_motion + TPoseDetectorOptions{}.on_demand_wait_s - 0.05);
   std::array<char, 200> why{};
   CHECK(format_check(detector.best_check(), db.set, why) > 0);
   MESSAGE("no hold in motion: " << std::string(why.data()));
@@ -184,7 +187,8 @@ TEST_CASE("no false hold in the motion of any shared cmu-daz clip") {
   std::string where;
   for (const tools::ClipManifestEntry& e : m.manifest.clips) {
     if (e.family() != "cmu-daz") continue;
-    const sim::SimulationSource source = sim::load_simulation_source(e.file, e.metres_per_unit(), e.true_fps, e.frame0_is_tpose);
+    const sim::SimulationSource source =
+        sim::load_simulation_source(e.file, e.metres_per_unit(), e.true_fps, e.frame0_is_tpose);
     if (!source.skeleton.same_structure(db.skeleton, 1.0f)) continue;  // same joints and parents
     // The motion alone (no hold), at 60 Hz, with the realistic noise.
     sim::SimulationOptions o = realistic(static_cast<std::uint64_t>(clips) + 100, 0.0f);
@@ -209,7 +213,8 @@ TEST_CASE("no false hold in the motion of any shared cmu-daz clip") {
     steps += frames.size();
     ++clips;
   }
-  MESSAGE("motion of " << clips << " cmu-daz clips, " << steps << " steps at 60 Hz: " << false_holds << " false holds" << where);
+  MESSAGE("motion of " << clips << " cmu-daz clips, " << steps << " steps at 60 Hz: " << false_holds << " false holds"
+                       << where);
   CHECK(clips >= 50);
   CHECK(false_holds == 0);
 }

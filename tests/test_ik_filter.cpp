@@ -11,27 +11,27 @@
 #include <cstdio>
 #include <cstdlib>
 #define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x)                                                          \
-  do {                                                                           \
-    if (!(x)) {                                                                  \
+#define eigen_assert(x)                                                                    \
+  do {                                                                                     \
+    if (!(x)) {                                                                            \
       std::fprintf(stderr, "%s:%d: Eigen assertion failed: %s\n", __FILE__, __LINE__, #x); \
-      std::abort();                                                              \
-    }                                                                            \
+      std::abort();                                                                        \
+    }                                                                                      \
   } while (0)
 #include <doctest/doctest.h>
 
 #include <array>
-#include <ctime>
 #include <cmath>
+#include <ctime>
 #include <random>
 #include <string>
 
 #include "counting_allocator.h"
-#include "sparsecap/sim/humanoid.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/core/temporal_filter.h"
 #include "sparsecap/core/two_bone_ik.h"
+#include "sparsecap/sim/humanoid.h"
 
 using namespace sparsecap;
 
@@ -96,7 +96,8 @@ constexpr const char* kLimbEnds[] = {"lHand", "rHand", "lFoot", "rFoot"};
 // A random, plausible body pose: every joint turned by up to max_angle.
 Pose random_body_pose(const Skeleton& s, std::mt19937& rng, float max_angle) {
   Pose pose = Pose::rest(s);
-  for (int j = 0; j < s.joint_count(); ++j) pose.local_rotations[static_cast<std::size_t>(j)] = random_small_quat(rng, max_angle);
+  for (int j = 0; j < s.joint_count(); ++j)
+    pose.local_rotations[static_cast<std::size_t>(j)] = random_small_quat(rng, max_angle);
   pose.local_translations[0] = Vec3(0.3f, 1.0f, -0.2f);
   return pose;
 }
@@ -108,7 +109,8 @@ Transform reachable_target(const Skeleton& s, const Pose& pose, const LimbChain&
   Pose moved = pose;
   for (JointIndex j : {chain.root, chain.mid, chain.end}) {
     const auto i = static_cast<std::size_t>(j);
-    moved.local_rotations[i] = max_angle >= kPi ? random_quat(rng) : random_small_quat(rng, max_angle) * moved.local_rotations[i];
+    moved.local_rotations[i] =
+        max_angle >= kPi ? random_quat(rng) : random_small_quat(rng, max_angle) * moved.local_rotations[i];
   }
   return fk(s, moved)[static_cast<std::size_t>(chain.end)];
 }
@@ -253,7 +255,8 @@ TEST_CASE("IK on a hand-built arm meets position and rotation") {
     CHECK(r.report.position_error_m < 1e-4f);
     // The job's world span matches a fresh FK of the new pose.
     for (int j = 0; j < s.joint_count(); ++j) {
-      CHECK((r.world[static_cast<std::size_t>(j)].translation - w[static_cast<std::size_t>(j)].translation).norm() < 1e-6f);
+      CHECK((r.world[static_cast<std::size_t>(j)].translation - w[static_cast<std::size_t>(j)].translation).norm() <
+            1e-6f);
     }
     // Bone lengths unchanged.
     const ChainGeometry g = geometry(w, arm);
@@ -280,7 +283,8 @@ TEST_CASE("IK on random reachable targets of random chains, swivel kept") {
     REQUIRE(r.result == Result::ok);
     const World w = fk(rc.skeleton, rc.pose);
     const float position_error = (w[at(rc.chain.end)].translation - target.translation).norm();
-    const float rotation_error = radians_to_degrees(rotation_angle_between(w[at(rc.chain.end)].rotation, target.rotation));
+    const float rotation_error =
+        radians_to_degrees(rotation_angle_between(w[at(rc.chain.end)].rotation, target.rotation));
     worst_position = std::max(worst_position, position_error);
     worst_rotation_deg = std::max(worst_rotation_deg, rotation_error);
     CHECK(position_error < 1e-4f);
@@ -295,7 +299,8 @@ TEST_CASE("IK on random reachable targets of random chains, swivel kept") {
     if (side_before.norm() > 1e-2f * g.l1) {
       ++swivel_checked;
       CHECK(side_before.dot(side_after) > 0.0f);
-      const float deg = radians_to_degrees(std::acos(std::clamp(side_before.normalized().dot(side_after.normalized()), -1.0f, 1.0f)));
+      const float deg =
+          radians_to_degrees(std::acos(std::clamp(side_before.normalized().dot(side_after.normalized()), -1.0f, 1.0f)));
       worst_swivel_deg = std::max(worst_swivel_deg, deg);
       CHECK(deg < 0.5f);
     }
@@ -455,7 +460,8 @@ TEST_CASE("IK degenerate chains and targets give finite results") {
     REQUIRE(r.result == Result::ok);
     CHECK(all_finite(pose));
     CHECK(r.report.clamped);
-    CHECK((fk(s, pose)[at(arm.end)].translation - (shoulder + Vec3(0.999f * (rest.l1 + rest.l2), 0, 0))).norm() < 1e-4f);
+    CHECK((fk(s, pose)[at(arm.end)].translation - (shoulder + Vec3(0.999f * (rest.l1 + rest.l2), 0, 0))).norm() <
+          1e-4f);
   }
   SUBCASE("straight chain, target off the line: the mid joint's current side is used") {
     Pose pose = Pose::rest(s);
@@ -550,7 +556,8 @@ TEST_CASE("IK stays finite on random degenerate chains, targets and poles") {
     }
     s = z;
     if (pick(rng) < 2) {
-      for (int j = rc.chain.root + 1; j < s.joint_count(); ++j) rc.pose.local_rotations[static_cast<std::size_t>(j)] = Quat::Identity();
+      for (int j = rc.chain.root + 1; j < s.joint_count(); ++j)
+        rc.pose.local_rotations[static_cast<std::size_t>(j)] = Quat::Identity();
     }
     const World w0 = fk(s, rc.pose);
     const Vec3 a = w0[at(rc.chain.root)].translation;
@@ -558,11 +565,21 @@ TEST_CASE("IK stays finite on random degenerate chains, targets and poles") {
     const Vec3 b = w0[at(rc.chain.mid)].translation;
     Vec3 t;
     switch (pick(rng)) {
-      case 0: t = a; break;                                   // on the root
-      case 1: t = a + (c - a) * 0.5f; break;                  // along the current chain
-      case 2: t = a + (c - a) * 3.0f; break;                  // beyond, along the chain
-      case 3: t = a + (b - a) * 0.7f; break;                  // along the upper bone
-      default: t = a + random_unit(rng) * std::uniform_real_distribution<float>(0.0f, 1.5f)(rng); break;
+      case 0:
+        t = a;
+        break;  // on the root
+      case 1:
+        t = a + (c - a) * 0.5f;
+        break;  // along the current chain
+      case 2:
+        t = a + (c - a) * 3.0f;
+        break;  // beyond, along the chain
+      case 3:
+        t = a + (b - a) * 0.7f;
+        break;  // along the upper bone
+      default:
+        t = a + random_unit(rng) * std::uniform_real_distribution<float>(0.0f, 1.5f)(rng);
+        break;
     }
     TwoBoneIkOptions options;
     options.swivel = static_cast<SwivelSource>(pick(rng) % 3);
@@ -601,7 +618,8 @@ TEST_CASE("IK rejects bad input and changes nothing") {
     CHECK_FALSE(job.validate());
     CHECK(job.run() == Result::invalid_argument);
     for (int j = 0; j < s.joint_count(); ++j) {
-      CHECK((pose.local_rotations[static_cast<std::size_t>(j)].coeffs() == original.local_rotations[static_cast<std::size_t>(j)].coeffs()));
+      CHECK((pose.local_rotations[static_cast<std::size_t>(j)].coeffs() ==
+             original.local_rotations[static_cast<std::size_t>(j)].coeffs()));
     }
   };
   Pose dummy = original;
@@ -651,7 +669,8 @@ TEST_CASE("IK rejects bad input and changes nothing") {
   expect_invalid(j);
 
   LimbTargetList list;
-  for (int i = 0; i < kMaxSensors; ++i) CHECK(list.add(LimbTarget{arm, Vec3::Zero(), Quat::Identity(), {}}) == Result::ok);
+  for (int i = 0; i < kMaxSensors; ++i)
+    CHECK(list.add(LimbTarget{arm, Vec3::Zero(), Quat::Identity(), {}}) == Result::ok);
   CHECK(list.add(LimbTarget{}) == Result::capacity_exceeded);
   list.targets[3].chain = LimbChain{};
   Pose pose = original;
@@ -857,9 +876,10 @@ TEST_CASE("filter: constant angular velocity passes with the predicted bounded l
   CHECK(fir.translation_frames == doctest::Approx(0.3 * 0.6).epsilon(1e-3));
   CHECK(filtered.rotation_frames < plain.rotation_frames);
 
-  MESSAGE("lag at constant velocity (frames): filtered history " << filtered.rotation_frames << " (rotation), "
-          << filtered.translation_frames << " (root translation); without prediction (beta 0) "
-          << plain.rotation_frames << "; raw-input history " << fir.rotation_frames);
+  MESSAGE("lag at constant velocity (frames): filtered history "
+          << filtered.rotation_frames << " (rotation), " << filtered.translation_frames
+          << " (root translation); without prediction (beta 0) " << plain.rotation_frames << "; raw-input history "
+          << fir.rotation_frames);
 }
 
 TEST_CASE("filter: noise on a constant-velocity sequence is reduced") {
@@ -891,8 +911,10 @@ TEST_CASE("filter: noise on a constant-velocity sequence is reduced") {
         for (int j = 0; j < kJoints; ++j) {
           const auto i = static_cast<std::size_t>(j);
           // Frame-to-frame angular step minus the noise-free step omega * axis.
-          const Vec3 din = rotation_log(in.local_rotations[i] * prev_in.local_rotations[i].conjugate()) - omega * axis[i];
-          const Vec3 dout = rotation_log(out.local_rotations[i] * prev_out.local_rotations[i].conjugate()) - omega * axis[i];
+          const Vec3 din =
+              rotation_log(in.local_rotations[i] * prev_in.local_rotations[i].conjugate()) - omega * axis[i];
+          const Vec3 dout =
+              rotation_log(out.local_rotations[i] * prev_out.local_rotations[i].conjugate()) - omega * axis[i];
           for (int k = 0; k < 3; ++k) {
             in_sum += din[k];
             in_sq += static_cast<double>(din[k]) * din[k];
@@ -922,7 +944,7 @@ TEST_CASE("filter: noise on a constant-velocity sequence is reduced") {
     CHECK(translation_ratio == doctest::Approx(expected).epsilon(0.1));
     const std::string label = history == FilterHistory::kFilteredOutput ? "filtered history" : "raw-input history";
     MESSAGE(label << ": variance of frame-to-frame rotation steps, output / input = " << ratio
-            << "; root translation steps " << translation_ratio);
+                  << "; root translation steps " << translation_ratio);
   }
 }
 
@@ -1079,8 +1101,8 @@ TEST_CASE("IK and filter run() never allocate; timings") {
   const double us_ik = (t1 - t0) / kCalls;
   const double us_filter = (t2 - t1) / kCalls;
   MESSAGE("allocations during " << kCalls << " calls of each job: " << allocations);
-  MESSAGE("multi-limb IK, 4 limbs, 43-joint skeleton, FK and the input pose copy included: " << us_ik
-          << " us/call (thread CPU time)");
+  MESSAGE("multi-limb IK, 4 limbs, 43-joint skeleton, FK and the input pose copy included: "
+          << us_ik << " us/call (thread CPU time)");
   MESSAGE("temporal filter, 43-joint pose: " << us_filter << " us/call (thread CPU time)");
   // Sanity: an operator new and a malloc while counting are seen.
   CHECK(test::count_probe_allocations() == 2);

@@ -10,9 +10,9 @@
 #include <stdexcept>
 #include <string_view>
 
-#include "sparsecap/bake/bake.h"
 #include "is900_emulator_test_support.h"
 #include "is900_test_support.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/is900_emulator/is900_emulator.h"
 #include "sparsecap/sim/recording.h"
 
@@ -78,7 +78,8 @@ struct Bench {
     CHECK(sink.status[1].centimetres == (units == "u"));
     REQUIRE(sink.output_lists.size() == 1);
     CHECK(sink.output_lists[0].station == '3');
-    CHECK(std::vector<int>(sink.output_lists[0].codes.begin(), sink.output_lists[0].codes.begin() + sink.output_lists[0].code_count) ==
+    CHECK(std::vector<int>(sink.output_lists[0].codes.begin(),
+                           sink.output_lists[0].codes.begin() + sink.output_lists[0].code_count) ==
           std::vector<int>{2, 11, 21, 40, 1});
     REQUIRE(sink.station_states.size() == 1);
     CHECK(sink.station_states[0].enabled_mask == 0x1Fu);
@@ -86,9 +87,9 @@ struct Bench {
     CHECK(sink.timestamp_modes[0].mode == 0);
     CHECK(sink.data.empty());
     parser.reset();
-    REQUIRE(parser.configure(test::is900_recommended_config(mode == "f" ? hal::Is900Mode::binary : hal::Is900Mode::ascii,
-                                                            units == "u" ? hal::Is900Units::centimetres
-                                                                         : hal::Is900Units::inches)) == Result::ok);
+    REQUIRE(parser.configure(test::is900_recommended_config(
+                mode == "f" ? hal::Is900Mode::binary : hal::Is900Mode::ascii,
+                units == "u" ? hal::Is900Units::centimetres : hal::Is900Units::inches)) == Result::ok);
     sink = {};
     at_stream = emulator.stats();
     send("C");
@@ -111,7 +112,8 @@ struct Bench {
   /// The clip frame a record stamped ts (ms after MZ) carries.
   const TrackerFrame& frame_of(const hal::Is900DataEvent& e) const {
     const double cycle_s = t_mz + static_cast<double>(e.timestamp) * 1e-3;
-    return emulator.frame_of_cycle(static_cast<std::uint64_t>(std::llround(cycle_s * emulator.options().update_rate_hz)));
+    return emulator.frame_of_cycle(
+        static_cast<std::uint64_t>(std::llround(cycle_s * emulator.options().update_rate_hz)));
   }
   /// True when the record equals the simulator's sample within tolerances.
   bool matches(const hal::Is900DataEvent& e, float position_tol, float quaternion_tol) const {
@@ -122,9 +124,9 @@ struct Bench {
   }
   /// Decoded records equal to the simulator's samples (binary precision by default).
   std::size_t matching_records(float position_tol = 1e-5f, float quaternion_tol = 1e-5f) const {
-    return static_cast<std::size_t>(std::count_if(sink.data.begin(), sink.data.end(), [&](const CollectingSink::Data& d) {
-      return matches(d.event, position_tol, quaternion_tol);
-    }));
+    return static_cast<std::size_t>(
+        std::count_if(sink.data.begin(), sink.data.end(),
+                      [&](const CollectingSink::Data& d) { return matches(d.event, position_tol, quaternion_tol); }));
   }
   std::uint64_t sent_since_stream(std::uint64_t emu::Is900EmulatorStats::*field) const {
     return emulator.stats().*field - at_stream.*field;
@@ -603,8 +605,8 @@ TEST_CASE("VRPN's driver, byte for byte: 4 stations, list 2,11,21,0 (a space las
   // VRPN's own framing: every report good, every station reporting at the emulator's rate.
   VrpnFramer vrpn;
   vrpn.feed(wire);
-  MESSAGE("VRPN framing: reports per station " << vrpn.reports[0] << " " << vrpn.reports[1] << " " << vrpn.reports[2] << " "
-                                               << vrpn.reports[3] << ", resyncs " << vrpn.resyncs);
+  MESSAGE("VRPN framing: reports per station " << vrpn.reports[0] << " " << vrpn.reports[1] << " " << vrpn.reports[2]
+                                               << " " << vrpn.reports[3] << ", resyncs " << vrpn.resyncs);
   CHECK(vrpn.resyncs == 0);
   for (const int n : vrpn.reports) CHECK(n >= 115);  // 60 Hz for 2 s
   // The product's parser frames the same records, no CR LF in them.
@@ -618,7 +620,8 @@ TEST_CASE("VRPN's driver, byte for byte: 4 stations, list 2,11,21,0 (a space las
     CHECK(d.event.has_timestamp);
     ++per_sensor[static_cast<std::size_t>(d.event.sensor_index)];
   }
-  for (int i = 0; i < 4; ++i) CHECK(per_sensor[static_cast<std::size_t>(i)] == vrpn.reports[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < 4; ++i)
+    CHECK(per_sensor[static_cast<std::size_t>(i)] == vrpn.reports[static_cast<std::size_t>(i)]);
   CHECK(b.matching_records() == b.sink.data.size());
 }
 
@@ -652,11 +655,12 @@ TEST_CASE("--stations limits the box: absent stations send nothing and read 0 in
   CHECK(b.sink.data.size() > 150);
   for (const CollectingSink::Data& d : b.sink.data) CHECK(d.event.sensor_index < 3);
   CHECK(b.parser.counters().unknown_station_records == 0);
-  CHECK_THROWS_AS(Is900Emulator(test::is900_emulator_playback().frames, [] {
-                    Is900EmulatorOptions o;
-                    o.stations = 6;
-                    return o;
-                  }()),
+  CHECK_THROWS_AS(Is900Emulator(test::is900_emulator_playback().frames,
+                                [] {
+                                  Is900EmulatorOptions o;
+                                  o.stations = 6;
+                                  return o;
+                                }()),
                   std::invalid_argument);
 }
 

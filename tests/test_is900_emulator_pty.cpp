@@ -37,7 +37,8 @@ void write_all(int fd, std::string_view text) {
 std::size_t read_for(int fd, double seconds, hal::Is900Parser* parser, test::CollectingSink* sink) {
   std::array<std::uint8_t, 1024> buffer{};
   std::size_t total = 0;
-  const Clock::time_point end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  const Clock::time_point end =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   while (Clock::now() < end) {
     pollfd p{fd, POLLIN, 0};
     if (::poll(&p, 1, 10) <= 0) continue;

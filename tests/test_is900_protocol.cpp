@@ -36,9 +36,9 @@ struct Recorder : Is900EventSink {
     char line[256];
     const Quat& q = e.sample.orientation;
     std::snprintf(line, sizeof line, "D %c %d %02x p %a %a %a q %a %a %a %a t %d ts %a b %d j %d %d s %d", e.station,
-                  e.sensor_index, e.status, e.sample.position.x(), e.sample.position.y(), e.sample.position.z(),
-                  q.w(), q.x(), q.y(), q.z(), e.sample.tracked ? 1 : 0, e.timestamp, e.buttons, e.joystick_x,
-                  e.joystick_y, e.tracking_status);
+                  e.sensor_index, e.status, e.sample.position.x(), e.sample.position.y(), e.sample.position.z(), q.w(),
+                  q.x(), q.y(), q.z(), e.sample.tracked ? 1 : 0, e.timestamp, e.buttons, e.joystick_x, e.joystick_y,
+                  e.tracking_status);
     log.emplace_back(line);
   }
   void on_status(const Is900StatusEvent& e) override {
@@ -125,9 +125,9 @@ float from_bytes(std::uint8_t b0, std::uint8_t b1, std::uint8_t b2, std::uint8_t
 }
 
 // The 33-byte example of the protocol notes.
-const Bytes kExample = {0x30, 0x31, 0x20, 0x00, 0x00, 0x20, 0x41, 0x00, 0x00, 0xa0, 0xc1, 0x00, 0x00,
-                        0x16, 0x43, 0x00, 0x00, 0x80, 0x3f, 0,    0,    0,    0,    0,    0,    0,
-                        0,    0,    0,    0,    0,    0x0d, 0x0a};
+const Bytes kExample = {0x30, 0x31, 0x20, 0x00, 0x00, 0x20, 0x41, 0x00, 0x00, 0xa0, 0xc1,
+                        0x00, 0x00, 0x16, 0x43, 0x00, 0x00, 0x80, 0x3f, 0,    0,    0,
+                        0,    0,    0,    0,    0,    0,    0,    0,    0,    0x0d, 0x0a};
 
 }  // namespace
 
@@ -209,8 +209,8 @@ TEST_CASE("records whose last item is a space, not CR LF, are framed by length a
       append(stream, rec);
     }
   }
-  for (const std::vector<std::size_t>& chunks : {std::vector<std::size_t>{1}, std::vector<std::size_t>{7, 3, 36},
-                                                 std::vector<std::size_t>{stream.size()}}) {
+  for (const std::vector<std::size_t>& chunks :
+       {std::vector<std::size_t>{1}, std::vector<std::size_t>{7, 3, 36}, std::vector<std::size_t>{stream.size()}}) {
     Is900Parser parser;
     REQUIRE(parser.configure(config) == Result::ok);
     const Recorder r = feed_chunked(parser, stream, chunks);
@@ -714,10 +714,9 @@ TEST_CASE("ASCII records use the documented widths and decode like binary ones")
 TEST_CASE("inches and centimetres convert to metres") {
   const Is900OutputList list = Is900OutputList::position_quaternion();
   for (const Is900Mode mode : {Is900Mode::binary, Is900Mode::ascii}) {
-    const Recorder r = feed_all(one_station(list, mode, Is900Units::inches),
-                                mode == Is900Mode::binary
-                                    ? kExample
-                                    : text_bytes("01   10.00 -20.00 150.00 1.0000 0.0000 0.0000 0.0000\r\n"));
+    const Recorder r = feed_all(
+        one_station(list, mode, Is900Units::inches),
+        mode == Is900Mode::binary ? kExample : text_bytes("01   10.00 -20.00 150.00 1.0000 0.0000 0.0000 0.0000\r\n"));
     REQUIRE(r.data.size() == 1);
     CHECK(r.data[0].sample.position.x() == doctest::Approx(0.254).epsilon(1e-6));
     CHECK(r.data[0].sample.position.y() == doctest::Approx(-0.508).epsilon(1e-6));
@@ -772,8 +771,8 @@ TEST_CASE("16-bit items decode signed values and need their sync bit") {
   CHECK(e.sample.position.x() == -1.5f);
   CHECK(e.sample.position.y() == 1.5f);
   CHECK(e.sample.position.z() == -3.0f);
-  const Quat expected = Quat(Eigen::AngleAxisf(kPi / 2, Vec3::UnitZ())) *
-                        Quat(Eigen::AngleAxisf(-kPi / 2, Vec3::UnitX()));
+  const Quat expected =
+      Quat(Eigen::AngleAxisf(kPi / 2, Vec3::UnitZ())) * Quat(Eigen::AngleAxisf(-kPi / 2, Vec3::UnitX()));
   CHECK(rotation_angle_between(e.sample.orientation, expected) < 1e-5f);
 
   Bytes nosync = rec;
@@ -902,7 +901,8 @@ TEST_CASE("round trip of every item in both modes") {
           // ASCII positions carry 0.01 units; quaternions 1e-4; angles 0.01 degree.
           const float pos_tol = mode == Is900Mode::ascii ? 0.006f * is900_metres_per_unit(units) : 1e-6f;
           CHECK((e.sample.position - v.position_m).cwiseAbs().maxCoeff() <= pos_tol);
-          CHECK(rotation_angle_between(e.sample.orientation, v.orientation) < (mode == Is900Mode::ascii ? 1e-3f : 1e-4f));
+          CHECK(rotation_angle_between(e.sample.orientation, v.orientation) <
+                (mode == Is900Mode::ascii ? 1e-3f : 1e-4f));
           if (l == &list) {
             if (mode == Is900Mode::ascii) {
               CHECK(std::fabs(e.timestamp - v.timestamp) <= 0.0005f + 1e-7f * v.timestamp);  // %14.3f

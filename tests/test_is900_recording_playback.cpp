@@ -22,7 +22,8 @@ namespace sparsecap {
 namespace {
 
 std::filesystem::path write_file(const std::string& name, const std::string& text) {
-  const std::filesystem::path p = std::filesystem::temp_directory_path() / (name + "-" + std::to_string(::getpid()) + ".csv");
+  const std::filesystem::path p =
+      std::filesystem::temp_directory_path() / (name + "-" + std::to_string(::getpid()) + ".csv");
   std::ofstream(p) << text;
   return p;
 }
@@ -40,9 +41,9 @@ std::string recording_text() {
       const Quat q(Eigen::AngleAxisf(a, Vec3(0.3f, -0.5f, 0.8f).normalized()));
       const float scale = 1.0f + 4e-4f * static_cast<float>(s % 3);
       char row[256];
-      std::snprintf(row, sizeof row, "%.9g,%s,%.7g,%.7g,%.7g,%.7g,%.7g,%.7g,%.7g,%d\n", t, names[s], 1.2345678 + 0.01 * k - 0.3 * s,
-                    -0.7654321 + 0.2 * s, -1.5 + 0.13 * s + 0.001 * k, scale * q.w(), scale * q.x(), scale * q.y(), scale * q.z(),
-                    k == 4 && s == 5 ? 0 : 1);
+      std::snprintf(row, sizeof row, "%.9g,%s,%.7g,%.7g,%.7g,%.7g,%.7g,%.7g,%.7g,%d\n", t, names[s],
+                    1.2345678 + 0.01 * k - 0.3 * s, -0.7654321 + 0.2 * s, -1.5 + 0.13 * s + 0.001 * k, scale * q.w(),
+                    scale * q.x(), scale * q.y(), scale * q.z(), k == 4 && s == 5 ? 0 : 1);
       text += row;
     }
   }
@@ -72,7 +73,9 @@ TEST_CASE("a recording plays at its own rate, sensors in preset order, and decod
   test::CollectingSink sink;
   std::vector<std::uint8_t> out;
   double t = 0.0;
-  auto send = [&](const std::string& text) { emulator.receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, t); };
+  auto send = [&](const std::string& text) {
+    emulator.receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, t);
+  };
   auto run = [&](double seconds) {
     for (const double end = t + seconds; t < end;) {
       t += 0.001;
@@ -138,7 +141,9 @@ TEST_CASE("start on stream: the recording begins with the host's first C, not at
   test::CollectingSink sink;
   std::vector<std::uint8_t> out;
   double t = 0.0;
-  auto send = [&](const std::string& text) { emulator.receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, t); };
+  auto send = [&](const std::string& text) {
+    emulator.receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, t);
+  };
   auto run = [&](double seconds, bool parse) {
     for (const double end = t + seconds; t < end;) {
       t += 0.001;
@@ -174,7 +179,8 @@ TEST_CASE("a recording off its time line, or without a preset sensor, is refused
   // Step 50 half a step late.
   const std::string from = "\n10.8333333,", to = "\n10.8416667,";
   REQUIRE(text.find(from) != std::string::npos);
-  for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + 1)) text.replace(at, from.size(), to);
+  for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + 1))
+    text.replace(at, from.size(), to);
   const std::filesystem::path late = write_file("sparsecap-recording-late", text);
   CHECK_THROWS_AS((void)emu::load_recording_playback(late), std::invalid_argument);
   std::filesystem::remove(late);

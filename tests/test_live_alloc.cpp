@@ -152,7 +152,8 @@ TEST_CASE("the IS-900 parser allocates nothing while streaming") {
   Is900Config config;
   config.format.mode = Is900Mode::binary;
   config.format.units = Is900Units::centimetres;
-  for (int i = 0; i < kStations; ++i) REQUIRE(config.add_station(is900_station_id(i), Is900OutputList::recommended(), i) == Result::ok);
+  for (int i = 0; i < kStations; ++i)
+    REQUIRE(config.add_station(is900_station_id(i), Is900OutputList::recommended(), i) == Result::ok);
   Is900Parser parser;
   REQUIRE(parser.configure(config) == Result::ok);
   NullSink sink;
@@ -199,7 +200,8 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   REQUIRE(vmc.init(skeleton, Pose::rest(skeleton), {}, "127.0.0.1", 39539 + (::getpid() % 1000) + 1) == "");
   CHECK(vmc.bone_count() == 5);  // hip, abdomen, chest, lThigh, lShin; lButtock folds in
   const std::string path =
-      (std::filesystem::temp_directory_path() / ("sparsecap_live_alloc_" + std::to_string(::getpid()) + ".bvh")).string();
+      (std::filesystem::temp_directory_path() / ("sparsecap_live_alloc_" + std::to_string(::getpid()) + ".bvh"))
+          .string();
   live::BvhRecorder recorder;
   REQUIRE(recorder.open(path, skeleton, 1.0 / 60.0, 0.5, live::BvhRecorder::SyncMode::in_frame_loop) == "");
   Pose pose = Pose::rest(skeleton);
@@ -211,7 +213,8 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   for (int i = 0; i < 600; ++i) {
     frame.time_s = i / 60.0;
     for (int k = 0; k < 5; ++k) {
-      frame.samples[static_cast<std::size_t>(k)].position = Vec3(0.01f * static_cast<float>(i), 1, k == 2 && i == 300 ? 3.4e38f : 0);
+      frame.samples[static_cast<std::size_t>(k)].position =
+          Vec3(0.01f * static_cast<float>(i), 1, k == 2 && i == 300 ? 3.4e38f : 0);
       frame.samples[static_cast<std::size_t>(k)].tracked = true;
     }
     (void)gate.apply(&frame);
@@ -229,7 +232,10 @@ TEST_CASE("the VMC send and the BVH frame write allocate nothing") {
   CHECK(allocations == 0);
   // The counter itself works.
   test::start_counting_allocations();
-  { std::vector<int> v(100, 1); CHECK(v.size() == 100); }
+  {
+    std::vector<int> v(100, 1);
+    CHECK(v.size() == 100);
+  }
   CHECK(test::stop_counting_allocations() > 0);
   MESSAGE("heap allocations counted through " << std::string(test::allocation_counting_method()));
 }

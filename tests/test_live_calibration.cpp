@@ -40,8 +40,10 @@ const Scene& scene() {
       Pose p = out.tpose;
       const float t = static_cast<float>(f) / 60.0f;
       const float swing = 0.6f * std::sin(2.0f * kPi * t);
-      p.local_rotations[static_cast<std::size_t>(out.skeleton.find("lShldr"))] = Quat(Eigen::AngleAxisf(-1.2f + 0.3f * swing, Vec3::UnitZ()));
-      p.local_rotations[static_cast<std::size_t>(out.skeleton.find("lThigh"))] = Quat(Eigen::AngleAxisf(swing, Vec3::UnitX()));
+      p.local_rotations[static_cast<std::size_t>(out.skeleton.find("lShldr"))] =
+          Quat(Eigen::AngleAxisf(-1.2f + 0.3f * swing, Vec3::UnitZ()));
+      p.local_rotations[static_cast<std::size_t>(out.skeleton.find("lThigh"))] =
+          Quat(Eigen::AngleAxisf(swing, Vec3::UnitX()));
       p.local_translations[0] += Vec3(0.0f, 0.0f, 1.2f * t);
       motion.push_back(p);
     }
@@ -58,8 +60,8 @@ const Scene& scene() {
 
 /// What one pass of the flow saw, read after the counted section.
 struct Flow {
-  int first_at = -1, second_at = -1;         ///< frame indices of the calibrated events
-  int fed_after_first = 0;                   ///< events other than none between them, before the request
+  int first_at = -1, second_at = -1;  ///< frame indices of the calibrated events
+  int fed_after_first = 0;            ///< events other than none between them, before the request
   bool requested = false, pending_after_request = false, active_while_pending = false;
   int number_while_pending = 0, final_number = 0;
   double countdown_left = 0.0;
@@ -77,8 +79,10 @@ void run_flow(TPoseDetector* detector, live::LiveCalibration* cal, double t0, Fl
     f = s.frames[k];
     f.time_s += t0;
     const live::LiveCalibration::Event e = cal->on_frame(f);
-    if (e == live::LiveCalibration::Event::calibrated && out->first_at < 0) out->first_at = static_cast<int>(k);
-    else if (e != live::LiveCalibration::Event::none) ++out->fed_after_first;
+    if (e == live::LiveCalibration::Event::calibrated && out->first_at < 0)
+      out->first_at = static_cast<int>(k);
+    else if (e != live::LiveCalibration::Event::none)
+      ++out->fed_after_first;
   }
   live::StatusLine::format_calibration(t0 + s.length_s, *cal, "12:00:00", out->calibrated);
   const double request_s = t0 + s.length_s;
@@ -95,7 +99,8 @@ void run_flow(TPoseDetector* detector, live::LiveCalibration* cal, double t0, Fl
       out->active_while_pending = cal->active();
       out->number_while_pending = cal->number();
     }
-    if (cal->on_frame(f) == live::LiveCalibration::Event::calibrated && out->second_at < 0) out->second_at = static_cast<int>(k);
+    if (cal->on_frame(f) == live::LiveCalibration::Event::calibrated && out->second_at < 0)
+      out->second_at = static_cast<int>(k);
   }
   out->final_number = cal->number();
   live::StatusLine::format_calibration(t1 + s.length_s, *cal, "12:00:05", out->after);
@@ -117,18 +122,19 @@ TEST_CASE("calibrate on demand: the old calibration stays in use until the new o
 
   const Flow& f = counted;
   INFO("waiting: " << std::string(f.waiting.data()) << "\ncalibrated: " << std::string(f.calibrated.data())
-                   << "\ncounting down: " << std::string(f.counting_down.data()) << "\nafter: " << std::string(f.after.data()));
+                   << "\ncounting down: " << std::string(f.counting_down.data())
+                   << "\nafter: " << std::string(f.after.data()));
   // Within the hands-free hold (1.5 s at 60 Hz; the detector may wait for the hold's end, the
   // break into the motion).
   CHECK(f.first_at >= 30);
   CHECK(f.first_at <= 100);
-  CHECK(f.fed_after_first == 0);       // then the detector is no longer fed: no further event
+  CHECK(f.fed_after_first == 0);  // then the detector is no longer fed: no further event
   CHECK(f.requested);
   CHECK(f.pending_after_request);
   CHECK(f.countdown_left == doctest::Approx(0.3));
-  CHECK(f.active_while_pending);       // calibration #1 kept mapping the frames meanwhile
+  CHECK(f.active_while_pending);  // calibration #1 kept mapping the frames meanwhile
   CHECK(f.number_while_pending == 1);
-  CHECK(f.second_at >= 30);            // the hold after the request
+  CHECK(f.second_at >= 30);  // the hold after the request
   CHECK(f.second_at <= 100);
   CHECK(f.final_number == 2);
   CHECK(std::string(f.waiting.data()).rfind("waiting for T-pose (", 0) == 0);

@@ -28,9 +28,11 @@ void put_string(std::vector<std::uint8_t>* out, const std::string& text) {
   while (out->size() % 4 != 0) out->push_back(0);
 }
 void put_i32(std::vector<std::uint8_t>* out, std::int32_t v) {
-  for (int shift = 24; shift >= 0; shift -= 8) out->push_back(static_cast<std::uint8_t>((static_cast<std::uint32_t>(v) >> shift) & 0xFF));
+  for (int shift = 24; shift >= 0; shift -= 8)
+    out->push_back(static_cast<std::uint8_t>((static_cast<std::uint32_t>(v) >> shift) & 0xFF));
 }
-std::vector<std::uint8_t> message(const std::string& address, const std::string& tags, const std::vector<std::int32_t>& ints = {}) {
+std::vector<std::uint8_t> message(const std::string& address, const std::string& tags,
+                                  const std::vector<std::int32_t>& ints = {}) {
   std::vector<std::uint8_t> m;
   put_string(&m, address);
   put_string(&m, tags);
@@ -51,7 +53,8 @@ std::vector<std::uint8_t> bundle(const std::vector<std::vector<std::uint8_t>>& e
 
 }  // namespace
 
-TEST_CASE("the VMC calibration request: Ready, then Exec i, alone or in bundles; everything else is ignored or garbage") {
+TEST_CASE(
+    "the VMC calibration request: Ready, then Exec i, alone or in bundles; everything else is ignored or garbage") {
   using live::parse_vmc_control;
   const auto ready = message("/VMC/Ext/Set/Calib/Ready", ",");
   const auto exec = message("/VMC/Ext/Set/Calib/Exec", ",i", {0});
@@ -134,7 +137,8 @@ TEST_CASE("a UDP control port counts requests and garbage, never blocks") {
 }
 
 TEST_CASE("take names: NAME.bvh then NAME-002.bvh; a folder gets take-NNN.bvh numbered on after what it holds") {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("sparsecap-takes-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("sparsecap-takes-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   live::TakeNames names;
   REQUIRE(names.init((dir / "show.bvh").string()) == "");
@@ -157,7 +161,8 @@ TEST_CASE("take names: NAME.bvh then NAME-002.bvh; a folder gets take-NNN.bvh nu
 }
 
 TEST_CASE("the show config's [calibration]: countdown and control port, checked") {
-  const std::filesystem::path path = std::filesystem::temp_directory_path() / ("sparsecap-cal-" + std::to_string(::getpid()) + ".toml");
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("sparsecap-cal-" + std::to_string(::getpid()) + ".toml");
   auto load = [&](const std::string& text, live::RunConfig* config) {
     std::ofstream(path) << text;
     const std::string e = live::load_run_config(path.string(), config);

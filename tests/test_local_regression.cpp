@@ -121,7 +121,7 @@ Problem nonlinear_problem(int m, int queries, int din, int dout, float h, unsign
         for (int k = 0; k < kLatent; ++k) v += embed[static_cast<std::size_t>(a * kLatent + k)] * t[k];
         xs.push_back(v);
       }
-      const float f[kFeatures] = {std::sin(2 * t[0]), std::cos(2 * t[1]), t[0] * t[1],
+      const float f[kFeatures] = {std::sin(2 * t[0]), std::cos(2 * t[1]),    t[0] * t[1],
                                   t[2] * t[2],        std::sin(t[0] + t[2]), std::cos(3 * t[1])};
       for (int b = 0; b < dout; ++b) {
         float v = 0.0f;
@@ -156,12 +156,14 @@ Problem linear_problem(int m, int queries, int din, int dout, int rank, unsigned
       const std::size_t x0 = xs.size();
       for (int a = 0; a < din; ++a) {
         float v = offset[static_cast<std::size_t>(a)];
-        for (int k = 0; k < rank; ++k) v += embed[static_cast<std::size_t>(a * rank + k)] * t[static_cast<std::size_t>(k)];
+        for (int k = 0; k < rank; ++k)
+          v += embed[static_cast<std::size_t>(a * rank + k)] * t[static_cast<std::size_t>(k)];
         xs.push_back(v);
       }
       for (int b = 0; b < dout; ++b) {
         double v = bias[static_cast<std::size_t>(b)];
-        for (int a = 0; a < din; ++a) v += static_cast<double>(map[static_cast<std::size_t>(b * din + a)]) * xs[x0 + static_cast<std::size_t>(a)];
+        for (int a = 0; a < din; ++a)
+          v += static_cast<double>(map[static_cast<std::size_t>(b * din + a)]) * xs[x0 + static_cast<std::size_t>(a)];
         ys.push_back(static_cast<float>(v));
       }
     }
@@ -193,7 +195,8 @@ Problem random_problem(int m, int din, int dout, unsigned seed) {
       for (int a = 0; a < din; ++a) xs.push_back(normal(rng));
       for (int b = 0; b < dout; ++b) {
         float v = 0.0f;
-        for (int a = 0; a < din; ++a) v += w[static_cast<std::size_t>(b * din + a)] * xs[x0 + static_cast<std::size_t>(a)];
+        for (int a = 0; a < din; ++a)
+          v += w[static_cast<std::size_t>(b * din + a)] * xs[x0 + static_cast<std::size_t>(a)];
         ys.push_back(std::tanh(v) + 0.1f * normal(rng));
       }
     }
@@ -240,7 +243,8 @@ double reference_width_sq(const MatD& a, KernelWidthRule rule, double scale) {
 MatD gaussian_kernel(const MatD& a, double sigma_sq) {
   MatD k(a.rows(), a.rows());
   for (Eigen::Index i = 0; i < a.rows(); ++i) {
-    for (Eigen::Index j = 0; j < a.rows(); ++j) k(i, j) = std::exp(-(a.row(i) - a.row(j)).squaredNorm() / (2 * sigma_sq));
+    for (Eigen::Index j = 0; j < a.rows(); ++j)
+      k(i, j) = std::exp(-(a.row(i) - a.row(j)).squaredNorm() / (2 * sigma_sq));
   }
   return k;
 }
@@ -267,7 +271,8 @@ VecD reference_kcca(const Problem& p, const float* query, const LocalRegressionC
   std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
   int l = 0;
   while (l < std::min(c.kcca_bases, m - 1) &&
-         pairs[static_cast<std::size_t>(l)].first > static_cast<double>(c.kcca_min_correlation) * c.kcca_min_correlation) {
+         pairs[static_cast<std::size_t>(l)].first >
+             static_cast<double>(c.kcca_min_correlation) * c.kcca_min_correlation) {
     ++l;
   }
   MatD alpha(m, l);
@@ -323,7 +328,8 @@ TEST_CASE("nearest returns the output of the nearest sample exactly") {
       REQUIRE(r.job(with_method(RegressionMethod::kNearest), p.query(q), with_distances).run() == Result::ok);
       const std::vector<float> d = squared_distances(p, p.query(q));
       const auto best = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
-      for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == p.y[static_cast<std::size_t>(best * p.dout + k)]);
+      for (int k = 0; k < p.dout; ++k)
+        CHECK(r.prediction[static_cast<std::size_t>(k)] == p.y[static_cast<std::size_t>(best * p.dout + k)]);
       CHECK(r.info.used == RegressionMethod::kNearest);
       CHECK(r.info.fallback == RegressionFallback::kNone);
     }
@@ -334,7 +340,8 @@ TEST_CASE("nearest returns the output of the nearest sample exactly") {
   LocalRegressionJob j = r.job(with_method(RegressionMethod::kNearest), p.query(0));
   j.distances_sq = d;
   REQUIRE(j.run() == Result::ok);
-  for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == p.y[static_cast<std::size_t>(3 * p.dout + k)]);
+  for (int k = 0; k < p.dout; ++k)
+    CHECK(r.prediction[static_cast<std::size_t>(k)] == p.y[static_cast<std::size_t>(3 * p.dout + k)]);
 }
 
 TEST_CASE("blend: identical outputs come back, weights follow the distances") {
@@ -348,7 +355,9 @@ TEST_CASE("blend: identical outputs come back, weights follow the distances") {
     LocalRegressionConfig c = with_method(RegressionMethod::kBlend);
     c.blend_weighting = w;
     REQUIRE(r.job(c, p.query(0)).run() == Result::ok);
-    for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]).epsilon(1e-6));
+    for (int k = 0; k < p.dout; ++k)
+      CHECK(r.prediction[static_cast<std::size_t>(k)] ==
+            doctest::Approx(p.y[static_cast<std::size_t>(k)]).epsilon(1e-6));
     CHECK(r.info.bases == p.m);
   }
 
@@ -473,10 +482,10 @@ TEST_CASE("kernel CCA matches the textbook reference") {
     int m, din, dout;
   };
   double worst = 0.0;
-  for (const Shape s : {Shape{3, 4, 5}, Shape{8, 7, 12}, Shape{16, 35, 152}, Shape{33, 21, 40}, Shape{50, 42, 64},
-                        Shape{64, 42, 96}}) {
-    for (KernelWidthRule rule : {KernelWidthRule::kStandardDeviation, KernelWidthRule::kMeanDistance,
-                                 KernelWidthRule::kMedianDistance}) {
+  for (const Shape s :
+       {Shape{3, 4, 5}, Shape{8, 7, 12}, Shape{16, 35, 152}, Shape{33, 21, 40}, Shape{50, 42, 64}, Shape{64, 42, 96}}) {
+    for (KernelWidthRule rule :
+         {KernelWidthRule::kStandardDeviation, KernelWidthRule::kMeanDistance, KernelWidthRule::kMedianDistance}) {
       const Problem p = random_problem(s.m, s.din, s.dout, static_cast<unsigned>(100 + s.m + static_cast<int>(rule)));
       LocalRegressionConfig c = with_method(RegressionMethod::kKernelCca);
       c.kcca_width_rule = rule;
@@ -564,7 +573,8 @@ TEST_CASE("degenerate training sets fall back to blend") {
       CHECK(r.info.fallback == RegressionFallback::kTooFewSamples);
       CHECK(r.info.used == RegressionMethod::kBlend);
       CHECK(r.info.requested == method);
-      for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+      for (int k = 0; k < p.dout; ++k)
+        CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
     }
     SUBCASE("identical inputs") {
       Problem p = random_problem(9, 6, 8, 32);
@@ -589,7 +599,8 @@ TEST_CASE("degenerate training sets fall back to blend") {
       JobRunner r(p, scratch.get());
       REQUIRE(r.job(with_method(method), p.query(0)).run() == Result::ok);
       CHECK(r.info.fallback != RegressionFallback::kNone);
-      for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+      for (int k = 0; k < p.dout; ++k)
+        CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
     }
   }
   SUBCASE("identical outputs, varied inputs: kernel CCA has nothing to correlate") {
@@ -598,11 +609,13 @@ TEST_CASE("degenerate training sets fall back to blend") {
     JobRunner r(p, scratch.get());
     REQUIRE(r.job(with_method(RegressionMethod::kKernelCca), p.query(0)).run() == Result::ok);
     CHECK(r.info.fallback == RegressionFallback::kDegenerateOutputs);
-    for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+    for (int k = 0; k < p.dout; ++k)
+      CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
     // Local linear regression needs no output variance: it predicts the constant.
     REQUIRE(r.job(with_method(RegressionMethod::kLocalLinear), p.query(0)).run() == Result::ok);
     CHECK(r.info.fallback == RegressionFallback::kNone);
-    for (int k = 0; k < p.dout; ++k) CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+    for (int k = 0; k < p.dout; ++k)
+      CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
   }
   SUBCASE("two samples: one basis") {
     Problem p = random_problem(2, 6, 8, 35);
@@ -669,8 +682,8 @@ TEST_CASE("invalid arguments are rejected before anything is written") {
     CHECK(j.run() == Result::invalid_argument);
     for (float v : r.prediction) CHECK(v == 7.0f);
   };
-  for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend,
-                                  RegressionMethod::kLocalLinear, RegressionMethod::kKernelCca}) {
+  for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend, RegressionMethod::kLocalLinear,
+                                  RegressionMethod::kKernelCca}) {
     const LocalRegressionConfig c = with_method(method);
     CHECK(r.job(c, p.query(0)).validate());
     std::vector<float> bad_query(p.query(0), p.query(0) + p.din);
@@ -773,7 +786,8 @@ TEST_CASE("run() allocates nothing: 1,000 solves of every method, every size and
   }
   {
     Problem same = random_problem(12, 35, 152, 601);
-    for (int i = 1; i < same.m; ++i) std::copy(same.x.begin(), same.x.begin() + same.din, same.x.begin() + i * same.din);
+    for (int i = 1; i < same.m; ++i)
+      std::copy(same.x.begin(), same.x.begin() + same.din, same.x.begin() + i * same.din);
     cases.push_back({same, {}});
   }
   for (Case& c : cases) {
@@ -783,8 +797,8 @@ TEST_CASE("run() allocates nothing: 1,000 solves of every method, every size and
   LocalRegressionInfo info;
   const KernelWidthRule rules[] = {KernelWidthRule::kStandardDeviation, KernelWidthRule::kMeanDistance,
                                    KernelWidthRule::kMedianDistance};
-  for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend,
-                                  RegressionMethod::kLocalLinear, RegressionMethod::kKernelCca}) {
+  for (RegressionMethod method : {RegressionMethod::kNearest, RegressionMethod::kBlend, RegressionMethod::kLocalLinear,
+                                  RegressionMethod::kKernelCca}) {
     // Warm-up outside the markers (first-touch of lazily initialised library state, if any).
     long allocations = 0;
     int fallbacks = 0;
@@ -813,9 +827,9 @@ TEST_CASE("run() allocates nothing: 1,000 solves of every method, every size and
       REQUIRE(result == Result::ok);
       if (info.fallback != RegressionFallback::kNone) ++fallbacks;
     }
-    MESSAGE("method " << static_cast<int>(method) << ": 1000 solves, " << fallbacks << " fell back, "
-                      << allocations << " allocations (counted through "
-                      << std::string(sparsecap::test::allocation_counting_method()) << ")");
+    MESSAGE("method " << static_cast<int>(method) << ": 1000 solves, " << fallbacks << " fell back, " << allocations
+                      << " allocations (counted through " << std::string(sparsecap::test::allocation_counting_method())
+                      << ")");
     CHECK(allocations == 0);
   }
   // The counter works: an operator new and a malloc are seen.

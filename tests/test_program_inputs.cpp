@@ -71,11 +71,13 @@ std::string refused(Files& files, const std::vector<std::string>& args, const st
 
 }  // namespace
 
-TEST_CASE("replay, bvh-info, bake, inspect and run --config refuse a folder, /dev/zero, a FIFO and a 2 GB file by name") {
+TEST_CASE(
+    "replay, bvh-info, bake, inspect and run --config refuse a folder, /dev/zero, a FIFO and a 2 GB file by name") {
   Files f;
   for (const std::string& bad : f.specials()) {
     CAPTURE(bad);
-    refused(f, {SPARSECAP_PROGRAM, "replay", "--db", golden_blob(), "--sensors", bad, "--out", f.out.string()}, bad + ": ");
+    refused(f, {SPARSECAP_PROGRAM, "replay", "--db", golden_blob(), "--sensors", bad, "--out", f.out.string()},
+            bad + ": ");
     refused(f, {SPARSECAP_TOOL_PROGRAM, "bvh-info", bad}, bad);
     refused(f, {SPARSECAP_TOOL_PROGRAM, "bake", "-o", f.out.string(), bad}, bad);
     refused(f, {SPARSECAP_PROGRAM, "run", "--config", bad, "--db", golden_blob(), "--port", "/dev/null"}, bad + ": ");
@@ -83,15 +85,18 @@ TEST_CASE("replay, bvh-info, bake, inspect and run --config refuse a folder, /de
   }
   CHECK(refused(f, {SPARSECAP_TOOL_PROGRAM, "inspect", f.folder.string()}, "is a directory").find("Invalid argument") ==
         std::string::npos);
-  refused(f, {SPARSECAP_PROGRAM, "replay", "--db", f.folder.string(), "--sensors", f.fifo.string(), "--out", f.out.string()},
-          f.folder.string() + ": is a directory");
+  refused(
+      f,
+      {SPARSECAP_PROGRAM, "replay", "--db", f.folder.string(), "--sensors", f.fifo.string(), "--out", f.out.string()},
+      f.folder.string() + ": is a directory");
 }
 
 TEST_CASE("a BVH header promising 10000000 frames over a hierarchy without channels fails fast in bvh-info and bake") {
   Files f;
   const std::filesystem::path bvh = f.dir / "lying.bvh";
-  std::ofstream(bvh) << "HIERARCHY\nROOT a\n{\n\tOFFSET 0 0 0\n\tCHANNELS 0\n\tEnd Site\n\t{\n\t\tOFFSET 0 1 0\n\t}\n}\nMOTION\n"
-                        "Frames: 10000000\nFrame Time: 0.01\n\n";
+  std::ofstream(bvh)
+      << "HIERARCHY\nROOT a\n{\n\tOFFSET 0 0 0\n\tCHANNELS 0\n\tEnd Site\n\t{\n\t\tOFFSET 0 1 0\n\t}\n}\nMOTION\n"
+         "Frames: 10000000\nFrame Time: 0.01\n\n";
   refused(f, {SPARSECAP_TOOL_PROGRAM, "bvh-info", bvh.string()}, "declares 10000000 frames but only");
   refused(f, {SPARSECAP_TOOL_PROGRAM, "bake", "-o", f.out.string(), bvh.string()}, "declares 10000000 frames but only");
 }
@@ -101,8 +106,11 @@ TEST_CASE("run refuses an unusable take path at start: a missing folder, /dev/fu
   Files f;
   const std::filesystem::path file = f.dir / "plain-file";
   std::ofstream(file) << "x";
-  for (const std::string& take : {std::string("/nonexistent-sparsecap/take.bvh"), std::string("/dev/full"), (file / "take.bvh").string()}) {
-    refused(f, {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/nonexistent-port", "--record", take, "--status", "off"},
+  for (const std::string& take :
+       {std::string("/nonexistent-sparsecap/take.bvh"), std::string("/dev/full"), (file / "take.bvh").string()}) {
+    refused(f,
+            {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/nonexistent-port", "--record", take,
+             "--status", "off"},
             "--record " + take + ": ");
   }
 }
@@ -110,11 +118,13 @@ TEST_CASE("run refuses an unusable take path at start: a missing folder, /dev/fu
 TEST_CASE("run refuses a NaN mark and a negative mark scale; replay too") {
   Files f;
   refused(f, {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/dev/null", "--mark", "nan,0,0,0"}, "finite");
-  refused(f, {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/dev/null", "--mark", "0,0,0,0,-1"}, "SCALE must be positive");
+  refused(f, {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--port", "/dev/null", "--mark", "0,0,0,0,-1"},
+          "SCALE must be positive");
   const std::filesystem::path csv = f.dir / "take.csv";
   std::ofstream(csv) << "t,sensor,px,py,pz,qw,qx,qy,qz,tracked\n0,hip,0,0,0,1,0,0,0,1\n";
-  refused(f, {SPARSECAP_PROGRAM, "replay", "--db", golden_blob(), "--sensors", csv.string(), "--out", f.out.string(), "--mark",
-              "nan,0,0,0"},
+  refused(f,
+          {SPARSECAP_PROGRAM, "replay", "--db", golden_blob(), "--sensors", csv.string(), "--out", f.out.string(),
+           "--mark", "nan,0,0,0"},
           "finite");
 }
 
@@ -122,23 +132,24 @@ TEST_CASE("run refuses a [vmc.bones] joint the database's skeleton lacks, with t
   Files f;
   const std::filesystem::path config = f.dir / "show.toml";
   std::ofstream(config) << "[vmc]\ntarget = \"127.0.0.1:39539\"\n[vmc.bones]\nnoSuchJoint = \"Hips\"\n";
-  refused(f, {SPARSECAP_PROGRAM, "run", "--config", config.string(), "--db", golden_blob(), "--stations", "1,2,3", "--port",
-              "/nonexistent-port", "--status", "off", "--no-mlock"},
+  refused(f,
+          {SPARSECAP_PROGRAM, "run", "--config", config.string(), "--db", golden_blob(), "--stations", "1,2,3",
+           "--port", "/nonexistent-port", "--status", "off", "--no-mlock"},
           config.string() + ":4: [vmc.bones]: joint 'noSuchJoint' is not in the database's skeleton");
 }
 
 TEST_CASE("run on a missing port says why, with the status line off too, and stops cleanly with a summary") {
   Files f;
-  const pid_t pid = test::spawn_program(
-      {SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--stations", "1,2,3", "--port", "/nonexistent-port", "--status", "off",
-       "--no-mlock"},
-      f.log);
+  const pid_t pid = test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", golden_blob(), "--stations", "1,2,3",
+                                         "--port", "/nonexistent-port", "--status", "off", "--no-mlock"},
+                                        f.log);
   usleep(1500 * 1000);
   const int status = test::stop_program(pid, SIGTERM);
   const std::string text = f.text();
   INFO(text);
   CHECK(WIFEXITED(status));
-  CHECK(text.find("tracker /nonexistent-port: cannot open the serial device: No such file or directory") != std::string::npos);
+  CHECK(text.find("tracker /nonexistent-port: cannot open the serial device: No such file or directory") !=
+        std::string::npos);
   CHECK(text.find("summary:") != std::string::npos);
 }
 
@@ -154,10 +165,10 @@ TEST_CASE("replay: one 3.4e38 sample, a 1e30 pelvis, a 1000 s gap and an unknown
   Files f;
   const std::filesystem::path db = f.dir / "db.blob";
   // The cmu-daz subject 135 clips without the one the recording plays.
-  const pid_t bake = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "bake", "-o", db.string(), "--manifest",
-                                          (test::mocap_dir() / "clips.tsv").string(), "--include", "cmu-daz/135/*",
-                                          "--exclude", "cmu-daz/135/martial_03*"},
-                                         f.log);
+  const pid_t bake = test::spawn_program(
+      {SPARSECAP_TOOL_PROGRAM, "bake", "-o", db.string(), "--manifest", (test::mocap_dir() / "clips.tsv").string(),
+       "--include", "cmu-daz/135/*", "--exclude", "cmu-daz/135/martial_03*"},
+      f.log);
   const int baked = test::wait_program(bake, 300.0);
   REQUIRE_MESSAGE((WIFEXITED(baked) && WEXITSTATUS(baked) == 0), f.text());
   std::ifstream in(test::shared_dir() / "recordings/martial_03-quiet.csv");
@@ -183,7 +194,8 @@ TEST_CASE("replay: one 3.4e38 sample, a 1e30 pelvis, a 1000 s gap and an unknown
     return path.string();
   };
   const auto replay = [&](const std::string& csv, const std::filesystem::path& take) {
-    const pid_t pid = test::spawn_program({SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", csv, "--out", take.string()}, f.log);
+    const pid_t pid = test::spawn_program(
+        {SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", csv, "--out", take.string()}, f.log);
     const int status = test::wait_program(pid, 120.0);
     INFO(f.text());
     REQUIRE(WIFEXITED(status));
@@ -192,7 +204,7 @@ TEST_CASE("replay: one 3.4e38 sample, a 1e30 pelvis, a 1000 s gap and an unknown
   };
   const std::string steps = std::to_string(rows.size() - 1);  // rows of 5 sensors a step
   for (const auto& [name, column, value] : {std::tuple<const char*, int, const char*>{"huge.csv", 2, "3.4e38"},
-                                           std::tuple<const char*, int, const char*>{"high.csv", 4, "1e30"}}) {
+                                            std::tuple<const char*, int, const char*>{"high.csv", 4, "1e30"}}) {
     CAPTURE(name);
     const std::filesystem::path take = f.dir / (std::string(name) + ".bvh");
     const std::string out = replay(edited(name, column, value), take);
@@ -234,7 +246,9 @@ TEST_CASE("replay: one 3.4e38 sample, a 1e30 pelvis, a 1000 s gap and an unknown
       o << row << "\n";
     }
     o.close();
-    refused(f, {SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", path.string(), "--out", (f.dir / "t.bvh").string()},
+    refused(f,
+            {SPARSECAP_PROGRAM, "replay", "--db", db.string(), "--sensors", path.string(), "--out",
+             (f.dir / "t.bvh").string()},
             "a sensor is not tracked: rhand");
     CHECK(f.text().find("sensor 'rhnd' is not in the database's set") != std::string::npos);
   }

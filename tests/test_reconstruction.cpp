@@ -9,11 +9,11 @@
 
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/motion_ops.h"
+#include "sparsecap/core/blob.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/eval/sensor_setup.h"
 #include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/replay/session.h"
-#include "sparsecap/core/blob.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -73,9 +73,10 @@ TEST_CASE("every method reconstructs a held-out clip from perfect sensors") {
   SmallDatabase& db = database();
   std::vector<eval::EvalTake> takes{held_out_take(db)};
   eval::EvalRunOptions options;
-  options.methods = {ReconstructionMethod::kIkOnly, ReconstructionMethod::kNearest, ReconstructionMethod::kBlend,
-                     ReconstructionMethod::kLocalLinear, ReconstructionMethod::kKernelCca,
-                     ReconstructionMethod::kGlobalKernelCca, ReconstructionMethod::kGlobalKernelRidge};
+  options.methods = {
+      ReconstructionMethod::kIkOnly,           ReconstructionMethod::kNearest,   ReconstructionMethod::kBlend,
+      ReconstructionMethod::kLocalLinear,      ReconstructionMethod::kKernelCca, ReconstructionMethod::kGlobalKernelCca,
+      ReconstructionMethod::kGlobalKernelRidge};
   options.sensor_counts = {5, 3};
   const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view, takes, options);
   std::map<std::string, eval::Metrics> all;
@@ -118,8 +119,8 @@ TEST_CASE("krr needs a blob with the global pose model") {
 
 TEST_CASE("replaying the recording eval writes gives eval's own input and poses") {
   SmallDatabase& db = database();
-  const sim::SimulationSource source = sim::load_simulation_source(test::mocap_dir() / "cmu-daz/088/88_10.bvh", 0.01f,
-                                                                   60.0, true);
+  const sim::SimulationSource source =
+      sim::load_simulation_source(test::mocap_dir() / "cmu-daz/088/88_10.bvh", 0.01f, 60.0, true);
   for (const bool arms_down : {false, true}) {
     CAPTURE(arms_down);
     sim::SimulationOptions options;
@@ -152,8 +153,9 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
         // at 1e-16 rad where the compiler fuses multiply-adds (GCC on aarch64).
         const auto i = static_cast<std::size_t>(j);
         if (fa.pose.local_rotations[i].coeffs() != fb.pose.local_rotations[i].coeffs()) {
-          worst = std::max(worst, std::max(rotation_angle_between(fa.pose.local_rotations[i], fb.pose.local_rotations[i]),
-                                           std::numeric_limits<float>::min()));
+          worst =
+              std::max(worst, std::max(rotation_angle_between(fa.pose.local_rotations[i], fb.pose.local_rotations[i]),
+                                       std::numeric_limits<float>::min()));
         }
       }
       worst = std::max(worst, (fa.pose.local_translations[0] - fb.pose.local_translations[0]).norm());
@@ -202,7 +204,8 @@ TEST_CASE("confidence: the nearest-pose distance is reported, and far from the d
 TEST_CASE("the right hand alone: the body is placed from the hand, which IK pins to its sensor") {
   const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
   REQUIRE(m.ok());
-  const auto sources = bake::select_sources(m.manifest, {"cmu-daz/014/14_1*", "cmu-daz/014/14_2*"}, {"cmu-daz/014/14_37.bvh"});
+  const auto sources =
+      bake::select_sources(m.manifest, {"cmu-daz/014/14_1*", "cmu-daz/014/14_2*"}, {"cmu-daz/014/14_37.bvh"});
   bake::BakeOptions options;
   options.sensors = {"rhand"};
   const tools::BlobBytes bytes = bake::bake_database(sources, options);
@@ -249,7 +252,8 @@ TEST_CASE("the end-effector lag is the delay of the velocity tracks, blind to a 
   joints.end_effectors = {1, 2};
   joints.root = 0;
   auto track = [](double t, int k) {
-    return Vec3(static_cast<float>(0.3 * std::sin(0.11 * t + k)), static_cast<float>(0.2 * std::cos(0.07 * t * (k + 1))),
+    return Vec3(static_cast<float>(0.3 * std::sin(0.11 * t + k)),
+                static_cast<float>(0.2 * std::cos(0.07 * t * (k + 1))),
                 static_cast<float>(0.1 * std::sin(0.05 * t + 2.0 * k)));
   };
   for (const double delay : {1.5, -0.74, 0.0}) {

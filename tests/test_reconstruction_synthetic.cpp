@@ -25,7 +25,8 @@ TEST_CASE("synthetic database: every method reconstructs the held-out synthetic 
   }
   REQUIRE(all.size() == 4);
   for (const auto& [method, m] : all) {
-    MESSAGE(method << ": MPJPE " << m.mpjpe_cm << " cm, end effectors " << m.ee_cm << " cm, rotations " << m.rot_deg << " deg");
+    MESSAGE(method << ": MPJPE " << m.mpjpe_cm << " cm, end effectors " << m.ee_cm << " cm, rotations " << m.rot_deg
+                   << " deg");
   }
   // Perfect sensors and limb IK: the end effectors sit on their sensors.
   CHECK(all["kcca"].ee_cm < 0.5);

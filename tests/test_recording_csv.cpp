@@ -2,12 +2,12 @@
 // malformed files rejected with the right line number.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <limits>
 #include <string>
-#include <unistd.h>
 
 #include "sparsecap/sim/random.h"
 #include "sparsecap/sim/recording.h"
@@ -96,7 +96,8 @@ TEST_CASE("write then read gives back the same bits") {
   CHECK(again == text);
 
   // Through a file too.
-  const auto path = std::filesystem::temp_directory_path() / ("sparsecap-recording-" + std::to_string(::getpid()) + ".csv");
+  const auto path =
+      std::filesystem::temp_directory_path() / ("sparsecap-recording-" + std::to_string(::getpid()) + ".csv");
   REQUIRE_FALSE(sim::write_recording_file(path, original).has_value());
   const sim::RecordingReadResult from_file = sim::read_recording_file(path);
   std::filesystem::remove(path);

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "bvh_test_helpers.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/retarget.h"
-#include "bvh_test_helpers.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/tools/bvh.h"
@@ -101,7 +101,8 @@ TEST_CASE("a clip scaled by 1.1 and retargeted keeps its joint rotations exactly
     }
     const std::vector<Vec3> pa = world_positions(canonical, a), pr = world_positions(canonical, r);
     for (JointIndex foot : {limbs.lfoot, limbs.rfoot}) {
-      worst_foot_m = std::max(worst_foot_m, (pa[static_cast<std::size_t>(foot)] - pr[static_cast<std::size_t>(foot)]).norm());
+      worst_foot_m =
+          std::max(worst_foot_m, (pa[static_cast<std::size_t>(foot)] - pr[static_cast<std::size_t>(foot)]).norm());
     }
   }
   CHECK(worst_foot_m < 1e-3f);
@@ -157,7 +158,8 @@ TEST_CASE("every cmu-iclone clip bakes into one database, calibrated from a synt
   const tools::BlobBytes bytes = bake::bake_database(src, options, &report);
   const BlobView view = verify(bytes);
   CHECK(report.calibration_source == bake::TPoseSource::kSynthesised);
-  const std::uint32_t source = (view.info().flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
+  const std::uint32_t source =
+      (view.info().flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
   CHECK(source == 3u);
   int folded = 0;
   for (const bake::BakeClipReport& c : report.clips) folded += c.folded_root_joints;
@@ -181,7 +183,7 @@ TEST_CASE("every cmu-iclone clip bakes into one database, calibrated from a synt
   float lowest = 1.0f;
   for (const Vec3& v : p) lowest = std::min(lowest, v.y());
   CHECK(lowest == doctest::Approx(0.0).epsilon(1e-4));
-  CHECK(p[static_cast<std::size_t>(limbs.head)].y() > 1.4f);  // standing up
+  CHECK(p[static_cast<std::size_t>(limbs.head)].y() > 1.4f);   // standing up
   CHECK(p[static_cast<std::size_t>(limbs.lhand)].x() > 0.5f);  // left on +X
 }
 
@@ -221,10 +223,13 @@ TEST_CASE("families mix through the built-in joint map: cmu-iclone clips on the 
     CAPTURE(i);
     Pose pose, source;
     REQUIRE(view.load_pose(clip.first_pose + i, &pose) == Result::ok);
-    REQUIRE(tools::bvh_frame_to_pose(iclone, static_cast<int>(clip.source_frame_offset + i), 0.01f, source) == Result::ok);
+    REQUIRE(tools::bvh_frame_to_pose(iclone, static_cast<int>(clip.source_frame_offset + i), 0.01f, source) ==
+            Result::ok);
     const std::vector<Vec3> p = world_positions(skeleton, pose), q = world_positions(iclone_skeleton, source);
-    for (const auto& [foot, iclone_foot] : {std::pair{limbs.lfoot, iclone_limbs.lfoot}, std::pair{limbs.rfoot, iclone_limbs.rfoot}}) {
-      CHECK(std::abs(p[static_cast<std::size_t>(foot)].y() - report.clips[1].scale * q[static_cast<std::size_t>(iclone_foot)].y()) < 0.06f);
+    for (const auto& [foot, iclone_foot] :
+         {std::pair{limbs.lfoot, iclone_limbs.lfoot}, std::pair{limbs.rfoot, iclone_limbs.rfoot}}) {
+      CHECK(std::abs(p[static_cast<std::size_t>(foot)].y() -
+                     report.clips[1].scale * q[static_cast<std::size_t>(iclone_foot)].y()) < 0.06f);
     }
     CHECK(p[static_cast<std::size_t>(limbs.head)].y() > p[static_cast<std::size_t>(limbs.pelvis)].y() + 0.3f);
   }
@@ -236,6 +241,7 @@ TEST_CASE("joint map files: JOINT BONE lines, comments, and errors that name the
   CHECK(map.bone_of("lHand") == "LeftHand");
   CHECK(map.bone_of("rHand").empty());
   CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip\n", "m.txt"), doctest::Contains("m.txt:1"), bake::BakeError);
-  CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip Hips\nhip Spine\n", "m.txt"), doctest::Contains("m.txt:2"), bake::BakeError);
+  CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip Hips\nhip Spine\n", "m.txt"), doctest::Contains("m.txt:2"),
+                       bake::BakeError);
   CHECK_THROWS_AS(bake::parse_joint_map("# nothing\n", "m.txt"), bake::BakeError);
 }

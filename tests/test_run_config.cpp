@@ -19,7 +19,8 @@ namespace {
 
 std::string write_config(const std::string& name, const std::string& text) {
   const std::string path =
-      (std::filesystem::temp_directory_path() / ("sparsecap_" + std::to_string(::getpid()) + "_" + name + ".toml")).string();
+      (std::filesystem::temp_directory_path() / ("sparsecap_" + std::to_string(::getpid()) + "_" + name + ".toml"))
+          .string();
   std::ofstream(path) << text;
   return path;
 }
@@ -134,10 +135,12 @@ TEST_CASE("the arms-down line the daemon prints at calibration: used, not used a
 }
 
 TEST_CASE("out-of-range values in a config file are reported with FILE:LINE") {
-  CHECK(load_error("baud", "[tracker]\nbaud = 12345\n") == ":2: baud 12345 is not an IS-900 rate (9600, 19200, 38400, 57600, 115200)");
+  CHECK(load_error("baud", "[tracker]\nbaud = 12345\n") ==
+        ":2: baud 12345 is not an IS-900 rate (9600, 19200, 38400, 57600, 115200)");
   CHECK(load_error("stations", "[tracker]\n\nstations = \"1,22,3\"\n").rfind(":3: stations '1,22,3'", 0) == 0);
   CHECK(load_error("stations0", "[tracker]\nstations = \"1,0,3\"\n").rfind(":2: stations", 0) == 0);
-  CHECK(load_error("transport", "[tracker]\ntransport = \"usb\"\n") == ":2: transport must be auto, termios or libserialport, not 'usb'");
+  CHECK(load_error("transport", "[tracker]\ntransport = \"usb\"\n") ==
+        ":2: transport must be auto, termios or libserialport, not 'usb'");
   CHECK(load_error("method", "[reconstruction]\nmethod = \"magic\"\n").rfind(":2: unknown method 'magic'", 0) == 0);
   CHECK(load_error("target", "[vmc]\ntarget = \"host\"\n").rfind(":2: the VMC target 'host' is not HOST:PORT", 0) == 0);
   CHECK(load_error("vmcport", "[vmc]\ntarget = \"host:70000\"\n").rfind(":2: the VMC target", 0) == 0);
@@ -145,8 +148,10 @@ TEST_CASE("out-of-range values in a config file are reported with FILE:LINE") {
   CHECK(load_error("emptyport", "[tracker]\nport = \"\"\n") == ":2: 'port' must not be empty");
   CHECK(load_error("emptydb", "\ndb = \"\"\n") == ":2: 'db' must not be empty");
   CHECK(load_error("nanmark", "[reconstruction]\nmark = [nan, 0, 0, 0]\n").rfind(":2: 'mark' must be", 0) == 0);
-  CHECK(load_error("negscale", "[reconstruction]\nmark = [0, 0, 0, 0, -1]\n") == ":2: the mark's SCALE must be positive");
-  CHECK(load_error("bone", "[vmc.bones]\nhip = \"Hips\"\nlToe = \"LeftToez\"\n").rfind(":3: 'LeftToez' is not a Unity HumanBodyBones name", 0) == 0);
+  CHECK(load_error("negscale", "[reconstruction]\nmark = [0, 0, 0, 0, -1]\n") ==
+        ":2: the mark's SCALE must be positive");
+  CHECK(load_error("bone", "[vmc.bones]\nhip = \"Hips\"\nlToe = \"LeftToez\"\n")
+            .rfind(":3: 'LeftToez' is not a Unity HumanBodyBones name", 0) == 0);
   CHECK(load_error("dropbone", "[vmc.bones]\nlToe = \"\"\n") == "");
 }
 

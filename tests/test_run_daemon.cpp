@@ -16,11 +16,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "sparsecap/bake/bake.h"
 #include "run_daemon_test_support.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/live/bvh_recorder.h"
-#include "sparsecap/tools/bvh.h"
 #include "sparsecap/take_check/take_accuracy.h"
+#include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
 #include "test_support.h"
@@ -46,16 +46,18 @@ struct Scene {
     const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
     REQUIRE(m.ok());
     const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), {});
-    std::ofstream(db, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    std::ofstream(db, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
   }
   ~Scene() { std::filesystem::remove_all(dir); }
 
   static std::filesystem::path clip() { return test::mocap_dir() / "cmu-daz/088/88_11.bvh"; }
 
   std::vector<std::string> daemon_args(double seconds) const {
-    return {SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", link.string(), "--vmc",
-            "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--seconds",
-            std::to_string(seconds), "--status", "on", "--no-mlock"};
+    return {SPARSECAP_PROGRAM, "run",         "--db",      db.string(),
+            "--port",          link.string(), "--vmc",     "127.0.0.1:" + std::to_string(receiver.port()),
+            "--record",        take.string(), "--seconds", std::to_string(seconds),
+            "--status",        "on",          "--no-mlock"};
   }
   pid_t start_daemon(double seconds) { return test::spawn_program(daemon_args(seconds), daemon_log); }
   /// The daemon under a shell's `ulimit -f KIB` (the take then cannot grow past KIB KiB).
@@ -75,8 +77,8 @@ struct Scene {
     return {start_daemon(seconds), emulator};
   }
   pid_t start_emulator(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> args = {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", clip().string(), "--link", link.string(),
-                                     "--seed", "11", "--tpose-hold", "3"};
+    std::vector<std::string> args = {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", clip().string(), "--link",
+                                     link.string(),          "--seed",    "11",     "--tpose-hold",  "3"};
     args.insert(args.end(), extra.begin(), extra.end());
     return test::spawn_program(args, emulator_log);
   }
@@ -122,7 +124,9 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
-double mean(const std::vector<double>& v) { return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / v.size(); }
+double mean(const std::vector<double>& v) {
+  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+}
 
 }  // namespace
 
@@ -165,7 +169,8 @@ std::vector<double> track_from_anchor(const std::vector<take_check::PelvisFrameP
   double best_cost = std::numeric_limits<double>::infinity();
   for (std::size_t offset = 0; offset < n; ++offset) {
     double cost = 0.0;
-    for (std::size_t k = 0; k < kAnchor && cost < best_cost; ++k) cost += frame_error(received[k], clip[(offset + k) % n]);
+    for (std::size_t k = 0; k < kAnchor && cost < best_cost; ++k)
+      cost += frame_error(received[k], clip[(offset + k) % n]);
     if (cost < best_cost) {
       best_cost = cost;
       best = offset;
@@ -241,7 +246,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   std::size_t hold_end = 0;
   while (hold_end < vmc.size()) {
     double sum = 0.0;
-    for (std::size_t j = 0; j < vmc[hold_end].size(); ++j) sum += static_cast<double>((vmc[hold_end][j] - vmc[0][j]).norm());
+    for (std::size_t j = 0; j < vmc[hold_end].size(); ++j)
+      sum += static_cast<double>((vmc[hold_end][j] - vmc[0][j]).norm());
     if (sum / static_cast<double>(vmc[0].size()) > 0.03) break;
     ++hold_end;
   }
@@ -249,9 +255,10 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   for (std::size_t i = hold_end + 30; i < vmc.size(); ++i) motion.push_back(vmc[i]);
   const std::vector<double> motion_errors = track_from_anchor(clip, motion);
   REQUIRE(motion_errors.size() > 80);
-  MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size() << " in motion); pelvis-frame joint error vs the clip "
-                        << "in motion: median " << 100 * median(motion_errors) << " cm, mean " << 100 * mean(motion_errors)
-                        << " cm; all: median " << 100 * median(vmc_errors) << " cm");
+  MESSAGE("VMC poses: " << vmc.size() << " (" << motion_errors.size()
+                        << " in motion); pelvis-frame joint error vs the clip "
+                        << "in motion: median " << 100 * median(motion_errors) << " cm, mean "
+                        << 100 * mean(motion_errors) << " cm; all: median " << 100 * median(vmc_errors) << " cm");
   CHECK(median(motion_errors) < 0.07);
   CHECK(mean(motion_errors) < 0.09);
 
@@ -265,22 +272,24 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   // The take's frame time is the stream's period (stalls left out on both sides; "a take lasts
   // as long as the stream" has the figures).
   const double missed = std::abs(static_cast<double>(take.clip.frame_count) - static_cast<double>(pose_times.size()));
-  CHECK(std::abs(take.clip.frame_time_s / stream_period_s(pose_times) - 1.0) < 0.001 + missed / static_cast<double>(pose_times.size()));
+  CHECK(std::abs(take.clip.frame_time_s / stream_period_s(pose_times) - 1.0) <
+        0.001 + missed / static_cast<double>(pose_times.size()));
   // No "arms-down hold: ..." without a hold: the daemon says why it was not used.
   CHECK(scene.logs().find("arms-down hold not used: none was seen") != std::string::npos);
   const std::vector<take_check::PelvisFramePositions> recorded_positions = take_check::bvh_positions(scene.take, true);
   // The take's motion frames, tracked on their own like the stream's (one take line per pose).
   const std::size_t take_motion_start = std::min(recorded_positions.size(), vmc.size() - motion.size());
   const std::vector<double> take_errors = track_from_anchor(
-      clip, std::vector<take_check::PelvisFramePositions>(recorded_positions.begin() + static_cast<std::ptrdiff_t>(take_motion_start),
-                                                          recorded_positions.end()));
+      clip, std::vector<take_check::PelvisFramePositions>(
+                recorded_positions.begin() + static_cast<std::ptrdiff_t>(take_motion_start), recorded_positions.end()));
   MESSAGE("BVH take: " << take.clip.frame_count << " frames, motion median " << 100 * median(take_errors) << " cm");
   CHECK(median(take_errors) < 0.07);
   // Frame by frame, the take and the stream agree (same pose, 1 mm: decimal text and floats).
   const std::size_t n = std::min(vmc.size(), recorded_positions.size());
   double worst = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t j = 0; j < vmc[i].size(); ++j) worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
+    for (std::size_t j = 0; j < vmc[i].size(); ++j)
+      worst = std::max(worst, static_cast<double>((vmc[i][j] - recorded_positions[i][j]).norm()));
   }
   CHECK(worst < 0.001);
 }
@@ -312,10 +321,10 @@ TEST_CASE("a take lasts as long as the stream: the frame time is the measured pe
   const double n = static_cast<double>(received.size());
   const double stream_s = (received.back() - received.front()) * n / (n - 1.0);
   const double take_s = take.clip.frame_count * take.clip.frame_time_s;
-  MESSAGE("take " << take.clip.frame_count << " frames x " << take.clip.frame_time_s << " s (" << 1.0 / take.clip.frame_time_s
-                  << " Hz) = " << take_s << " s; stream " << received.size() << " poses in " << stream_s << " s, period "
-                  << stream_period_s(received) << " s without stalls: " << 100.0 * (take.clip.frame_time_s / stream_period_s(received) - 1.0)
-                  << " % per frame");
+  MESSAGE("take " << take.clip.frame_count << " frames x " << take.clip.frame_time_s << " s ("
+                  << 1.0 / take.clip.frame_time_s << " Hz) = " << take_s << " s; stream " << received.size()
+                  << " poses in " << stream_s << " s, period " << stream_period_s(received) << " s without stalls: "
+                  << 100.0 * (take.clip.frame_time_s / stream_period_s(received) - 1.0) << " % per frame");
   // Per frame: the period itself, stalls left out on both sides (a loaded machine can stall the
   // daemon beyond kMaxFrameGapS); each datagram this test missed may add 1 / n.
   const double missed = std::abs(static_cast<double>(take.clip.frame_count) - n);
@@ -342,7 +351,8 @@ TEST_CASE("an arms-down hold before the T-pose: the live calibration measures th
   double scale = 0.0;
   while (std::getline(in, line)) {
     if (line.find("arms-down hold:") != std::string::npos) pivots = line;
-    if (const std::size_t at = line.find("(scale "); at != std::string::npos && line.find("calibrated at") != std::string::npos) {
+    if (const std::size_t at = line.find("(scale ");
+        at != std::string::npos && line.find("calibrated at") != std::string::npos) {
       scale = std::stod(line.substr(at + 7));
     }
   }
@@ -380,10 +390,10 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   // counts are low bounds for a machine busy with other tests (ctest -j): 60 Hz when idle.
   CHECK(scene.poses_between(2.8, 4.0) > 15);  // calibrated and streaming before the reboot
   const auto [reboot_gap_s, reboot_gap_end_s] = scene.longest_gap(3.0, 9.5);
-  CHECK(reboot_gap_s > 1.0);                  // the box is silent while it reboots, then reconfigured
+  CHECK(reboot_gap_s > 1.0);  // the box is silent while it reboots, then reconfigured
   CHECK(scene.poses_between(reboot_gap_end_s, 9.5) > 15);
   const auto [unplug_gap_s, unplug_gap_end_s] = scene.longest_gap(9.0, 16.0);
-  CHECK(unplug_gap_s > 0.9);                  // no device from 9.5 s to 10.5 s
+  CHECK(unplug_gap_s > 0.9);                                // no device from 9.5 s to 10.5 s
   CHECK(scene.poses_between(unplug_gap_end_s, 16.0) > 30);  // reopened and streaming again
   CHECK(scene.poses_between(15.0, 16.0) > 10);
   // The take was closed: the count is exact.
@@ -396,7 +406,8 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   CHECK(test::summary_value(scene.daemon_log, "watchdog_resets") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "reconnects") >= 1);
   CHECK(test::summary_value(scene.daemon_log, "received") ==
-        test::summary_value(scene.daemon_log, "before_calibration") + test::summary_value(scene.daemon_log, "reconstructed"));
+        test::summary_value(scene.daemon_log, "before_calibration") +
+            test::summary_value(scene.daemon_log, "reconstructed"));
 }
 
 TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads back whole, the status line says why") {
@@ -411,7 +422,8 @@ TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads b
   double limit_s = -1.0;
   while (limit_s < 0.0 && test::now_s() < scene.start_s + 60.0) {
     scene.receiver.pump_until(test::now_s() + 0.2);
-    if (scene.logs().find("File too large: frames are not recorded") != std::string::npos) limit_s = test::now_s() - scene.start_s;
+    if (scene.logs().find("File too large: frames are not recorded") != std::string::npos)
+      limit_s = test::now_s() - scene.start_s;
   }
   REQUIRE(limit_s > 0.0);
   scene.receiver.pump_until(scene.start_s + limit_s + 2.0);
@@ -445,8 +457,8 @@ TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; 
   // rhand (station 3) lost through the arms-down hold (5 s), the raise (0.5 s) and the first
   // second of the 3 s T-pose: waiting, the daemon names it (a bring-up of up to 5 s still sees
   // it); the pelvis (station 1) lost for 2 s from 11 s, after the calibration (at 7.3 s).
-  const auto [daemon, emulator] =
-      scene.start_both(0.0, {"--arms-down-hold", "5", "--fault", "lost:station=3:at=0:for=6.5,lost:station=1:at=11:for=2"});
+  const auto [daemon, emulator] = scene.start_both(
+      0.0, {"--arms-down-hold", "5", "--fault", "lost:station=3:at=0:for=6.5,lost:station=1:at=11:for=2"});
   scene.receiver.pump_until(scene.start_s + 14.0);
   ::kill(daemon, SIGTERM);
   const int status = scene.receiver.pump_until_exit(daemon, 20.0);
@@ -480,7 +492,9 @@ TEST_CASE("kill -9 while recording: the BVH reader reads every frame written bef
     std::ifstream take(scene.take, std::ios::binary);
     const std::string text((std::istreambuf_iterator<char>(take)), std::istreambuf_iterator<char>());
     const std::size_t motion = text.find("Frame Time:");
-    return motion == std::string::npos ? 0l : static_cast<long>(std::count(text.begin() + static_cast<long>(motion), text.end(), '\n')) - 1;
+    return motion == std::string::npos
+               ? 0l
+               : static_cast<long>(std::count(text.begin() + static_cast<long>(motion), text.end(), '\n')) - 1;
   };
   CHECK(scene.pump_until_enough([&] { return frame_lines() >= 80; }, 60.0));
   test::stop_program(daemon, SIGKILL);

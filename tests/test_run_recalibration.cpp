@@ -16,14 +16,14 @@
 
 #include <fcntl.h>
 #include <lo/lo.h>
-#include <termios.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
-#include "sparsecap/bake/bake.h"
 #include "run_daemon_test_support.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/clip_manifest.h"
 #include "test_support.h"
@@ -59,7 +59,8 @@ const std::filesystem::path& database(const std::filesystem::path& dir) {
     const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
     REQUIRE(m.ok());
     const tools::BlobBytes bytes = bake::bake_database(bake::select_sources(m.manifest, {"cmu-daz/088/88_0*"}, {}), {});
-    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    std::ofstream(path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
     return path;
   }();
   return db;
@@ -97,7 +98,8 @@ double loop_period_s(const std::filesystem::path& emulator_log) {
 
 }  // namespace
 
-TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate mid-run: take-001 to 004, no frame lost") {
+TEST_CASE(
+    "SIGUSR1 then the VMC calibration request then the c key recalibrate mid-run: take-001 to 004, no frame lost") {
   Folder f("triggers");
   const std::filesystem::path link = f.dir / "is900", takes = f.dir / "takes", run_log = f.dir / "run.log",
                               sim_log = f.dir / "sim.log";
@@ -111,10 +113,10 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   const std::string terminal_path = ::ptsname(terminal);
   // A short clip (88_05, 2.5 s) after a 3 s T-pose hold, looping: a hold every pass.
   const double start_s = test::now_s();
-  const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
-                                              (test::mocap_dir() / "cmu-daz/088/88_05.bvh").string(), "--link", link.string(),
-                                              "--seed", "5", "--tpose-hold", "3"},
-                                             sim_log);
+  const pid_t emulator = test::spawn_program(
+      {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", (test::mocap_dir() / "cmu-daz/088/88_05.bvh").string(), "--link",
+       link.string(), "--seed", "5", "--tpose-hold", "3"},
+      sim_log);
   wait_for_link(link, 20.0);
   const pid_t daemon = test::spawn_program(
       {SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
@@ -186,7 +188,8 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
   CHECK(value("control_datagrams") == 3);
   // Every frame accounted for; after the first calibration every frame is reconstructed (the
   // old calibration maps them until the new one is made), streamed and recorded.
-  const double received = value("received"), before = value("before_calibration"), reconstructed = value("reconstructed");
+  const double received = value("received"), before = value("before_calibration"),
+               reconstructed = value("reconstructed");
   CHECK(received == before + reconstructed);
   CHECK(value("reconstruct_failures") == 0);
   CHECK(value("streamed") == received);
@@ -224,8 +227,8 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
     if (previous_s >= 0.0) longest_gap_s = std::max(longest_gap_s, v.received_s - previous_s);
     previous_s = v.received_s;
   }
-  MESSAGE("VMC: " << receiver.frames.size() << " bundles, " << calibrating_poses << " poses while calibrating, longest gap "
-                  << longest_gap_s << " s");
+  MESSAGE("VMC: " << receiver.frames.size() << " bundles, " << calibrating_poses
+                  << " poses while calibrating, longest gap " << longest_gap_s << " s");
   CHECK(calibrating_poses > 45);  // three countdowns of 1 s at 60 Hz, and the holds after them
   CHECK(longest_gap_s < 1.0);
   CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
@@ -233,20 +236,21 @@ TEST_CASE("SIGUSR1 then the VMC calibration request then the c key recalibrate m
 
 TEST_CASE("a request that finds no hold keeps the active calibration and its take") {
   Folder f("failed");
-  const std::filesystem::path link = f.dir / "is900", take = f.dir / "take.bvh", run_log = f.dir / "run.log", sim_log = f.dir / "sim.log";
+  const std::filesystem::path link = f.dir / "is900", take = f.dir / "take.bvh", run_log = f.dir / "run.log",
+                              sim_log = f.dir / "sim.log";
   test::VmcReceiver receiver;
   // 88_11: a 3 s hold, then over 30 s of motion, from the daemon's first stream request (a slow
   // start-up on a loaded machine must not eat the hold).
-  const pid_t emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip",
-                                              (test::mocap_dir() / "cmu-daz/088/88_11.bvh").string(), "--link", link.string(),
-                                              "--seed", "11", "--tpose-hold", "3", "--start-on-stream"},
-                                             sim_log);
+  const pid_t emulator = test::spawn_program(
+      {SPARSECAP_TOOL_PROGRAM, "sim-is900", "--clip", (test::mocap_dir() / "cmu-daz/088/88_11.bvh").string(), "--link",
+       link.string(), "--seed", "11", "--tpose-hold", "3", "--start-on-stream"},
+      sim_log);
   wait_for_link(link, 20.0);
-  const pid_t daemon = test::spawn_program(
-      {SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
-       "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--control", "off", "--calibration-countdown", "0.5",
-       "--status", "on", "--no-mlock"},
-      run_log);
+  const pid_t daemon =
+      test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", database(f.dir).string(), "--port", link.string(), "--vmc",
+                           "127.0.0.1:" + std::to_string(receiver.port()), "--record", take.string(), "--control",
+                           "off", "--calibration-countdown", "0.5", "--status", "on", "--no-mlock"},
+                          run_log);
   // The first calibration, from the hold; then the rest of the hold (at most 1.5 s) and the
   // blend (0.5 s) pass, and the request comes in the motion.
   const double deadline_s = test::now_s() + 30.0;
@@ -325,24 +329,26 @@ TEST_CASE("every conformance recording, played by sim-is900 --recording, calibra
       r.link = f.dir / ("is900-" + std::to_string(i));
       r.run_log = f.dir / ("run-" + std::to_string(i) + ".log");
       r.sim_log = f.dir / ("sim-" + std::to_string(i) + ".log");
-      r.emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--recording", (recordings / r.name).string(),
-                                        "--link", r.link.string(), "--start-on-stream"},
+      r.emulator = test::spawn_program({SPARSECAP_TOOL_PROGRAM, "sim-is900", "--recording",
+                                        (recordings / r.name).string(), "--link", r.link.string(), "--start-on-stream"},
                                        r.sim_log);
     }
     for (std::size_t i = first; i < last; ++i) {
       Run& r = runs[i];
       wait_for_link(r.link, 20.0);
       // Until the motion starts and 2 s more: the hold ends by then.
-      r.daemon = test::spawn_program({SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", r.link.string(), "--control", "off",
-                                      "--seconds", std::to_string(r.motion_start_s + 2.0), "--status", "on", "--no-mlock"},
-                                     r.run_log);
+      r.daemon = test::spawn_program(
+          {SPARSECAP_PROGRAM, "run", "--db", db.string(), "--port", r.link.string(), "--control", "off", "--seconds",
+           std::to_string(r.motion_start_s + 2.0), "--status", "on", "--no-mlock"},
+          r.run_log);
     }
     for (std::size_t i = first; i < last; ++i) {
       Run& r = runs[i];
       const int status = test::wait_program(r.daemon, 60.0);
       test::stop_program(r.emulator, SIGTERM);
       const std::string log = read_text(r.run_log);
-      const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0 && test::summary_value(r.run_log, "calibrations") >= 1;
+      const bool ok =
+          WIFEXITED(status) && WEXITSTATUS(status) == 0 && test::summary_value(r.run_log, "calibrations") >= 1;
       calibrated += ok ? 1 : 0;
       // The last status line says why a recording did not calibrate.
       std::string why;

@@ -52,8 +52,8 @@ TEST_CASE("features do not depend on where the performer stands or which way the
     }
     // Keep the pelvis roughly upright so its facing is well defined.
     for (auto& frame : samples) {
-      frame[0].orientation = Quat(Eigen::AngleAxisf(3 * u(rng), Vec3::UnitY())) *
-                             Quat(Eigen::AngleAxisf(0.3f * u(rng), Vec3::UnitX()));
+      frame[0].orientation =
+          Quat(Eigen::AngleAxisf(3 * u(rng), Vec3::UnitY())) * Quat(Eigen::AngleAxisf(0.3f * u(rng), Vec3::UnitX()));
     }
     const std::vector<float> a = features(set, samples, 1.0f / 60);
     // Move the whole performer: yaw about Y and translate horizontally (not vertically: the

@@ -19,7 +19,8 @@ constexpr double kDt = 1.0 / 60.0;
 SensorSample moving_sample(double t) {
   SensorSample s;
   s.position = Vec3(0.5f, 1.0f, -0.25f) * static_cast<float>(t) + Vec3(0.1f, 0.9f, 0.0f);
-  s.orientation = rotation_exp(Vec3(0.3f, -1.2f, 0.7f) * static_cast<float>(t)) * Quat(Eigen::AngleAxisf(0.4f, Vec3::UnitX()));
+  s.orientation =
+      rotation_exp(Vec3(0.3f, -1.2f, 0.7f) * static_cast<float>(t)) * Quat(Eigen::AngleAxisf(0.4f, Vec3::UnitX()));
   return s;
 }
 
@@ -70,7 +71,9 @@ TEST_CASE("sensor filter: white noise on a still sensor is reduced") {
     in_history[0] = z.position;
     out_history[0] = out.position;
     if (i < 200) continue;
-    const auto third = [](const std::array<Vec3, 4>& h) { return (h[0] - 3.0f * h[1] + 3.0f * h[2] - h[3]).squaredNorm(); };
+    const auto third = [](const std::array<Vec3, 4>& h) {
+      return (h[0] - 3.0f * h[1] + 3.0f * h[2] - h[3]).squaredNorm();
+    };
     in_jerk_sq += third(in_history);
     out_jerk_sq += third(out_history);
     in_sq += (z.position - truth.position).squaredNorm();
@@ -165,8 +168,9 @@ TEST_CASE("sensor filter, One-Euro kind: noise on a still sensor is reduced; a c
     in_rot += rotation_angle_between(z.orientation, truth.orientation);
     out_rot += rotation_angle_between(out.orientation, truth.orientation);
   }
-  MESSAGE("one-euro on a still sensor: position RMS " << std::sqrt(in_sq / 1900) * 1e3 << " -> " << std::sqrt(out_sq / 1900) * 1e3
-                                                      << " mm, rotation " << in_rot / 1900 << " -> " << out_rot / 1900 << " rad");
+  MESSAGE("one-euro on a still sensor: position RMS " << std::sqrt(in_sq / 1900) * 1e3 << " -> "
+                                                      << std::sqrt(out_sq / 1900) * 1e3 << " mm, rotation "
+                                                      << in_rot / 1900 << " -> " << out_rot / 1900 << " rad");
   CHECK(out_sq < 0.5 * in_sq);
   CHECK(out_rot < 0.7 * in_rot);
 
@@ -183,9 +187,9 @@ TEST_CASE("sensor filter, One-Euro kind: noise on a still sensor is reduced; a c
   }
   MESSAGE("one-euro at constant velocity: position lag error " << position_error * 1e3f << " mm, rotation "
                                                                << radians_to_degrees(rotation_error) << " deg");
-  CHECK(position_error < 0.02f);      // 1.2 m/s: under 1 frame of lag
-  CHECK(rotation_error < 0.05f);      // 1.4 rad/s
-  CHECK(position_error > 1e-4f);      // unlike the Kalman filter, it does lag
+  CHECK(position_error < 0.02f);  // 1.2 m/s: under 1 frame of lag
+  CHECK(rotation_error < 0.05f);  // 1.4 rad/s
+  CHECK(position_error > 1e-4f);  // unlike the Kalman filter, it does lag
 
   options.position_beta = -1.0f;
   CHECK_FALSE(options.validate());

@@ -188,8 +188,9 @@ struct Fixture {
     int k = 0;
     for (const auto& [bone, parent] : kHumanoid) {
       const float own = 0.8f + 0.45f * static_cast<float>((k++ * 7) % 10) / 9.0f;
-      const Vec3 offset = parent.empty() ? Vec3(0.0f, 1.0f, 0.0f)
-                                         : unity(world[idx(joint_of[bone])].translation - world[idx(joint_of[parent])].translation);
+      const Vec3 offset =
+          parent.empty() ? Vec3(0.0f, 1.0f, 0.0f)
+                         : unity(world[idx(joint_of[bone])].translation - world[idx(joint_of[parent])].translation);
       rest_local[bone] = own * offset;
     }
     for (const auto& [bone, parent] : kHumanoid) {
@@ -263,11 +264,16 @@ TEST_CASE("VMC applied as EVMC4U applies it: the humanoid's bones point where th
   // For the record: a humanoid with a canonical T-pose of its own (arms along x, legs and spine
   // vertical) instead of the database's shows the difference of the two T-poses.
   const std::map<std::pair<std::string, std::string>, Vec3> canonical = {
-      {{"LeftUpperArm", "LeftLowerArm"}, Vec3(-1, 0, 0)},   {{"LeftLowerArm", "LeftHand"}, Vec3(-1, 0, 0)},
-      {{"RightUpperArm", "RightLowerArm"}, Vec3(1, 0, 0)},  {{"RightLowerArm", "RightHand"}, Vec3(1, 0, 0)},
-      {{"LeftUpperLeg", "LeftLowerLeg"}, Vec3(0, -1, 0)},   {{"LeftLowerLeg", "LeftFoot"}, Vec3(0, -1, 0)},
-      {{"RightUpperLeg", "RightLowerLeg"}, Vec3(0, -1, 0)}, {{"RightLowerLeg", "RightFoot"}, Vec3(0, -1, 0)},
-      {{"Spine", "Chest"}, Vec3(0, 1, 0)},                  {{"Chest", "Neck"}, Vec3(0, 1, 0)},
+      {{"LeftUpperArm", "LeftLowerArm"}, Vec3(-1, 0, 0)},
+      {{"LeftLowerArm", "LeftHand"}, Vec3(-1, 0, 0)},
+      {{"RightUpperArm", "RightLowerArm"}, Vec3(1, 0, 0)},
+      {{"RightLowerArm", "RightHand"}, Vec3(1, 0, 0)},
+      {{"LeftUpperLeg", "LeftLowerLeg"}, Vec3(0, -1, 0)},
+      {{"LeftLowerLeg", "LeftFoot"}, Vec3(0, -1, 0)},
+      {{"RightUpperLeg", "RightLowerLeg"}, Vec3(0, -1, 0)},
+      {{"RightLowerLeg", "RightFoot"}, Vec3(0, -1, 0)},
+      {{"Spine", "Chest"}, Vec3(0, 1, 0)},
+      {{"Chest", "Neck"}, Vec3(0, 1, 0)},
       {{"Neck", "Head"}, Vec3(0, 1, 0)}};
   double canonical_sum = 0.0;
   int canonical_count = 0;
@@ -313,7 +319,8 @@ TEST_CASE("VMC applied as EVMC4U applies it: the humanoid's bones point where th
     for (const auto& [bone, parent] : kHumanoid) {
       Quat q = Quat::Identity();
       const JointIndex stop = parent.empty() ? kNoJoint : fx.joint_of.at(parent);
-      for (JointIndex j = fx.joint_of.at(bone); j != stop; j = fx.skeleton.parent(j)) q = pose.local_rotations[Fixture::idx(j)] * q;
+      for (JointIndex j = fx.joint_of.at(bone); j != stop; j = fx.skeleton.parent(j))
+        q = pose.local_rotations[Fixture::idx(j)] * q;
       old_local[bone] = Quat(q.w(), -q.x(), -q.y(), q.z());
     }
     const std::map<std::string, Quat> old = receiver_world(old_local, 0.0f);
@@ -334,20 +341,17 @@ TEST_CASE("VMC applied as EVMC4U applies it: the humanoid's bones point where th
     }
   }
   REQUIRE(count > 1000);
-  MESSAGE("bone directions of the receiver's humanoid against the take's (Unity axes), " << count << " bone-frames: mean "
-                                                                                           << sum / count << " deg, max " << worst
-                                                                                           << " deg; the stream turned by 180 deg: mean "
-                                                                                           << turned_sum / count << " deg, max "
-                                                                                           << turned_worst << " deg; largest datagram "
-                                                                                           << largest << " bytes; limb bones "
-                                                                                           << "on a canonical T-pose humanoid: mean "
-                                                                                           << canonical_sum / canonical_count << " deg; "
-                                                                                           << "the former stream (zero-pose rotations, z "
-                                                                                           << "negated): mean " << old_sum / count << " deg");
+  MESSAGE("bone directions of the receiver's humanoid against the take's (Unity axes), "
+          << count << " bone-frames: mean " << sum / count << " deg, max " << worst
+          << " deg; the stream turned by 180 deg: mean " << turned_sum / count << " deg, max " << turned_worst
+          << " deg; largest datagram " << largest << " bytes; limb bones "
+          << "on a canonical T-pose humanoid: mean " << canonical_sum / canonical_count << " deg; "
+          << "the former stream (zero-pose rotations, z "
+          << "negated): mean " << old_sum / count << " deg");
   CHECK(worst < 1.0);
-  CHECK(turned_worst > 1.0);         // a stream facing the other way fails the same check
+  CHECK(turned_worst > 1.0);  // a stream facing the other way fails the same check
   CHECK(turned_sum / count > 30.0);
-  CHECK(old_sum / count > 30.0);     // and so does the stream before this convention
+  CHECK(old_sum / count > 30.0);  // and so does the stream before this convention
 }
 
 }  // namespace sparsecap

@@ -19,7 +19,9 @@ static_assert(alignof(XXH64_state_t) <= Hash64Stream::kStateAlign, "Hash64Stream
 
 // The buffer is aligned for the state (kStateAlign, checked above); through void* so that 32-bit
 // ARM's -Wcast-align sees no cast from a byte pointer.
-XXH64_state_t* state_of(std::byte* bytes) { return std::launder(static_cast<XXH64_state_t*>(static_cast<void*>(bytes))); }
+XXH64_state_t* state_of(std::byte* bytes) {
+  return std::launder(static_cast<XXH64_state_t*>(static_cast<void*>(bytes)));
+}
 const XXH64_state_t* state_of(const std::byte* bytes) {
   return std::launder(static_cast<const XXH64_state_t*>(static_cast<const void*>(bytes)));
 }

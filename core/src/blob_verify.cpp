@@ -59,16 +59,28 @@ bool valid_name(const char* field, std::size_t field_size, std::size_t min_lengt
 /// they follow from GMOD, then INFO's, in the order of docs/blob-format.md); INFO, GMOD and
 /// CALX, whose shapes are checked on their own, are not listed. Every other kind is.
 constexpr std::array<SectionId, blob::kKnownSectionCount - 3> kShapeCheckOrder = {
-    SectionId::kGlobalProjection, SectionId::kGlobalPhases,   SectionId::kGlobalCoefficients,
-    SectionId::kGlobalMeanPose,   SectionId::kSkeleton,       SectionId::kSensorSet,
-    SectionId::kNormalisation,    SectionId::kProjection,     SectionId::kFeatures,
-    SectionId::kReducedPoints,    SectionId::kTreeNodes,      SectionId::kPermutation,
-    SectionId::kInversePermutation, SectionId::kAnimatedJoints, SectionId::kPoses,
-    SectionId::kClips,            SectionId::kCalibrationPose,
+    SectionId::kGlobalProjection,
+    SectionId::kGlobalPhases,
+    SectionId::kGlobalCoefficients,
+    SectionId::kGlobalMeanPose,
+    SectionId::kSkeleton,
+    SectionId::kSensorSet,
+    SectionId::kNormalisation,
+    SectionId::kProjection,
+    SectionId::kFeatures,
+    SectionId::kReducedPoints,
+    SectionId::kTreeNodes,
+    SectionId::kPermutation,
+    SectionId::kInversePermutation,
+    SectionId::kAnimatedJoints,
+    SectionId::kPoses,
+    SectionId::kClips,
+    SectionId::kCalibrationPose,
 };
 constexpr bool lists_every_derived_shape() {
   for (const blob::SectionKind& k : blob::kSectionKinds) {
-    const bool own = k.id == SectionId::kInfo || k.id == SectionId::kGlobalModel || k.id == SectionId::kCalibrationPoses;
+    const bool own =
+        k.id == SectionId::kInfo || k.id == SectionId::kGlobalModel || k.id == SectionId::kCalibrationPoses;
     int listed = 0;
     for (const SectionId id : kShapeCheckOrder) listed += id == k.id ? 1 : 0;
     if (listed != (own ? 0 : 1)) return false;
@@ -86,13 +98,13 @@ class Verifier {
 
  private:
   // ---- the choke point
-  Result fail(Result code, std::uint32_t section, std::uint64_t offset, std::uint64_t expected,
-              std::uint64_t found, const char* what) {
+  Result fail(Result code, std::uint32_t section, std::uint64_t offset, std::uint64_t expected, std::uint64_t found,
+              const char* what) {
     if (detail_ != nullptr) *detail_ = {code, section, offset, expected, found, what};
     return code;
   }
-  Result fail_at(Result code, SectionId section, const void* where, std::uint64_t expected,
-                 std::uint64_t found, const char* what) {
+  Result fail_at(Result code, SectionId section, const void* where, std::uint64_t expected, std::uint64_t found,
+                 const char* what) {
     return fail(code, id_of(section), offset_of(where), expected, found, what);
   }
 
@@ -123,8 +135,8 @@ class Verifier {
   Result verify_info();
   Result verify_skeleton();
   Result verify_sensor_set();
-  Result verify_rows(SectionId id, std::uint64_t rows, std::uint32_t stride, std::uint32_t used,
-                     bool check_values, const char* what);
+  Result verify_rows(SectionId id, std::uint64_t rows, std::uint32_t stride, std::uint32_t used, bool check_values,
+                     const char* what);
   Result verify_projection();
   Result verify_tree();
   Result verify_permutation();
@@ -148,9 +160,9 @@ class Verifier {
   blob::DatabaseInfo info_{};
 };
 
-#define SPARSECAP_VERIFY(expr)            \
-  do {                                    \
-    const Result verify_result_ = (expr); \
+#define SPARSECAP_VERIFY(expr)                         \
+  do {                                                 \
+    const Result verify_result_ = (expr);              \
     if (failed(verify_result_)) return verify_result_; \
   } while (false)
 
@@ -160,8 +172,8 @@ Result Verifier::verify_header() {
   }
   const auto address = reinterpret_cast<std::uintptr_t>(base_);
   if (address % blob::kSectionAlignment != 0) {
-    return fail(Result::blob_misaligned, 0, 0, blob::kSectionAlignment,
-                address % blob::kSectionAlignment, "buffer start not 64-byte aligned");
+    return fail(Result::blob_misaligned, 0, 0, blob::kSectionAlignment, address % blob::kSectionAlignment,
+                "buffer start not 64-byte aligned");
   }
   header_ = at<blob::FileHeader>(0);
   const blob::FileHeader& h = *header_;
@@ -173,18 +185,17 @@ Result Verifier::verify_header() {
     return fail(Result::blob_bad_magic, 0, 0, expected, found, "magic");
   }
   if (h.endian_marker != blob::kEndianMarker) {
-    return fail(Result::blob_wrong_endianness, 0, offsetof(blob::FileHeader, endian_marker),
-                blob::kEndianMarker, h.endian_marker, "byte order marker");
+    return fail(Result::blob_wrong_endianness, 0, offsetof(blob::FileHeader, endian_marker), blob::kEndianMarker,
+                h.endian_marker, "byte order marker");
   }
   if (h.format_major != blob::kFormatMajor) {
     return fail(Result::blob_bad_version, 0, offsetof(blob::FileHeader, format_major), blob::kFormatMajor,
                 h.format_major, "format major version");
   }
-  const std::uint64_t checksum =
-      blob::blob_hash64({base_, offsetof(blob::FileHeader, header_checksum)});
+  const std::uint64_t checksum = blob::blob_hash64({base_, offsetof(blob::FileHeader, header_checksum)});
   if (checksum != h.header_checksum) {
-    return fail(Result::blob_checksum_mismatch, 0, offsetof(blob::FileHeader, header_checksum),
-                h.header_checksum, checksum, "header checksum");
+    return fail(Result::blob_checksum_mismatch, 0, offsetof(blob::FileHeader, header_checksum), h.header_checksum,
+                checksum, "header checksum");
   }
   if (h.size_of_float != sizeof(float) || h.size_of_index != sizeof(std::uint32_t) ||
       h.size_of_header != sizeof(blob::FileHeader) || h.size_of_section_entry != sizeof(SectionEntry) ||
@@ -206,28 +217,28 @@ Result Verifier::verify_header() {
   }
   // The section table.
   if (h.section_count == 0 || h.section_count > blob::kMaxSections) {
-    return fail(Result::blob_bad_section_table, 0, offsetof(blob::FileHeader, section_count),
-                blob::kMaxSections, h.section_count, "section count not in 1..64");
+    return fail(Result::blob_bad_section_table, 0, offsetof(blob::FileHeader, section_count), blob::kMaxSections,
+                h.section_count, "section count not in 1..64");
   }
   if (h.section_table_offset % blob::kSectionAlignment != 0) {
-    return fail(Result::blob_misaligned, 0, offsetof(blob::FileHeader, section_table_offset),
-                blob::kSectionAlignment, h.section_table_offset % blob::kSectionAlignment,
-                "section table not 64-byte aligned");
+    return fail(Result::blob_misaligned, 0, offsetof(blob::FileHeader, section_table_offset), blob::kSectionAlignment,
+                h.section_table_offset % blob::kSectionAlignment, "section table not 64-byte aligned");
   }
   const std::uint64_t table_size = std::uint64_t{h.section_count} * sizeof(SectionEntry);
   if (!in_range(h.section_table_offset, table_size)) {
-    return fail(Result::blob_section_out_of_range, 0, offsetof(blob::FileHeader, section_table_offset),
-                size_, h.section_table_offset, "section table beyond the end of the file");
+    return fail(Result::blob_section_out_of_range, 0, offsetof(blob::FileHeader, section_table_offset), size_,
+                h.section_table_offset, "section table beyond the end of the file");
   }
   if (h.section_table_offset != blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment)) {
     return fail(Result::blob_bad_section_table, 0, offsetof(blob::FileHeader, section_table_offset),
                 blob::round_up(sizeof(blob::FileHeader), blob::kSectionAlignment), h.section_table_offset,
                 "section table must follow the header");
   }
-  const std::uint64_t table_checksum = blob::blob_hash64({base_ + h.section_table_offset, static_cast<std::size_t>(table_size)});
+  const std::uint64_t table_checksum =
+      blob::blob_hash64({base_ + h.section_table_offset, static_cast<std::size_t>(table_size)});
   if (table_checksum != h.section_table_checksum) {
-    return fail(Result::blob_checksum_mismatch, 0, h.section_table_offset, h.section_table_checksum,
-                table_checksum, "section table checksum");
+    return fail(Result::blob_checksum_mismatch, 0, h.section_table_offset, h.section_table_checksum, table_checksum,
+                "section table checksum");
   }
   table_ = at<SectionEntry>(h.section_table_offset);
   section_count_ = h.section_count;
@@ -242,29 +253,28 @@ Result Verifier::verify_table() {
   for (std::uint32_t i = 0; i < section_count_; ++i) {
     const SectionEntry& e = table_[i];
     const std::uint64_t entry_offset = offset_of(&e);
-    if (!newer_minor() && (e.reserved0 != 0 || !all_zero(e.reserved) ||
-                           (e.flags & ~blob::kSectionFlagRequired) != 0)) {
+    if (!newer_minor() && (e.reserved0 != 0 || !all_zero(e.reserved) || (e.flags & ~blob::kSectionFlagRequired) != 0)) {
       return fail(Result::blob_bad_section_table, e.id, entry_offset, 0, e.flags,
                   "reserved section entry fields not zero");
     }
     if (e.offset % blob::kSectionAlignment != 0) {
-      return fail(Result::blob_misaligned, e.id, entry_offset + offsetof(SectionEntry, offset),
-                  blob::kSectionAlignment, e.offset % blob::kSectionAlignment, "section not 64-byte aligned");
+      return fail(Result::blob_misaligned, e.id, entry_offset + offsetof(SectionEntry, offset), blob::kSectionAlignment,
+                  e.offset % blob::kSectionAlignment, "section not 64-byte aligned");
     }
     if (e.element_size == 0 || e.element_count > e.size / e.element_size ||
         e.element_count * e.element_size != e.size) {
-      return fail(Result::blob_bad_section_table, e.id, entry_offset + offsetof(SectionEntry, size),
-                  e.element_count, e.element_size == 0 ? 0 : e.size / e.element_size,
+      return fail(Result::blob_bad_section_table, e.id, entry_offset + offsetof(SectionEntry, size), e.element_count,
+                  e.element_size == 0 ? 0 : e.size / e.element_size,
                   "section size is not element_count * element_size");
     }
     if (!in_range(e.offset, e.size)) {
-      return fail(Result::blob_section_out_of_range, e.id, entry_offset + offsetof(SectionEntry, offset),
-                  size_, e.offset, "section beyond the end of the file");
+      return fail(Result::blob_section_out_of_range, e.id, entry_offset + offsetof(SectionEntry, offset), size_,
+                  e.offset, "section beyond the end of the file");
     }
     const std::uint64_t expected_offset = blob::round_up(cursor, blob::kSectionAlignment);
     if (e.offset != expected_offset) {
-      return fail(Result::blob_bad_section_table, e.id, entry_offset + offsetof(SectionEntry, offset),
-                  expected_offset, e.offset, "sections not packed in table order");
+      return fail(Result::blob_bad_section_table, e.id, entry_offset + offsetof(SectionEntry, offset), expected_offset,
+                  e.offset, "sections not packed in table order");
     }
     if (!all_zero(base_ + cursor, e.offset - cursor)) {
       return fail(Result::blob_bad_value, e.id, cursor, 0, 0, "padding before a section not zero");
@@ -285,8 +295,8 @@ Result Verifier::verify_table() {
                     "section newer than the blob's minor version");
       }
       if (e.version != 1) {
-        return fail(Result::blob_bad_version, e.id, entry_offset + offsetof(SectionEntry, version), 1,
-                    e.version, "section layout version");
+        return fail(Result::blob_bad_version, e.id, entry_offset + offsetof(SectionEntry, version), 1, e.version,
+                    "section layout version");
       }
       known_[k] = &e;
       bulk = kind.bulk;
@@ -296,8 +306,7 @@ Result Verifier::verify_table() {
                     "unknown section in a blob of this reader's minor version");
       }
       if ((e.flags & blob::kSectionFlagRequired) != 0) {
-        return fail(Result::blob_unsupported_section, e.id, entry_offset, 0, e.id,
-                    "unknown section marked required");
+        return fail(Result::blob_unsupported_section, e.id, entry_offset, 0, e.id, "unknown section marked required");
       }
       ++unknown_sections_;
       bulk = true;  // unknown contents: checksum only at the full level
@@ -319,8 +328,8 @@ Result Verifier::verify_table() {
   }
   for (std::size_t k = 0; k < known_.size(); ++k) {
     if (known_[k] == nullptr && blob::kSectionKinds[k].presence == blob::SectionPresence::kAlways) {
-      return fail(Result::blob_missing_section, id_of(blob::kKnownSections[k]), 0,
-                  id_of(blob::kKnownSections[k]), 0, "required section missing");
+      return fail(Result::blob_missing_section, id_of(blob::kKnownSections[k]), 0, id_of(blob::kKnownSections[k]), 0,
+                  "required section missing");
     }
   }
   return Result::ok;
@@ -348,8 +357,7 @@ Result Verifier::verify_info() {
     return bad(&in.joint_count, kMaxJoints, in.joint_count, "joint count not in 1..kMaxJoints");
   }
   if (in.animated_joint_count > in.joint_count) {
-    return bad(&in.animated_joint_count, in.joint_count, in.animated_joint_count,
-               "more animated joints than joints");
+    return bad(&in.animated_joint_count, in.joint_count, in.animated_joint_count, "more animated joints than joints");
   }
   if (in.clip_count == 0 || in.clip_count > in.pose_count || in.clip_count > blob::kMaxClipCount) {
     return bad(&in.clip_count, in.pose_count, in.clip_count, "clip count not in 1..pose count");
@@ -362,8 +370,7 @@ Result Verifier::verify_info() {
   if (in.feature_stride != stride) {
     return bad(&in.feature_stride, stride, in.feature_stride, "feature stride is not D rounded up to 8");
   }
-  if (in.pca_dimension == 0 || in.pca_dimension >= blob::kMaxTreeDimension ||
-      in.pca_dimension > in.feature_dimension) {
+  if (in.pca_dimension == 0 || in.pca_dimension >= blob::kMaxTreeDimension || in.pca_dimension > in.feature_dimension) {
     return bad(&in.pca_dimension, in.feature_dimension, in.pca_dimension, "PCA dimension not in 1..min(D, 31)");
   }
   if (in.tree_dimension != in.pca_dimension + 1) {
@@ -454,8 +461,8 @@ Result Verifier::verify_shapes() {
     const blob::SectionShape shape = blob::section_shape(kind, counts);
     if (kind.presence == blob::SectionPresence::kGlobalModel) {
       if (e->element_size != shape.element_size || e->element_count != shape.element_count) {
-        return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count,
-                    e->element_count, "global model section shape disagrees with GMOD");
+        return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count, e->element_count,
+                    "global model section shape disagrees with GMOD");
       }
       continue;
     }
@@ -464,8 +471,8 @@ Result Verifier::verify_shapes() {
                   "element size disagrees with INFO");
     }
     if (e->element_count != shape.element_count) {
-      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count,
-                  e->element_count, "element count disagrees with INFO");
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), shape.element_count, e->element_count,
+                  "element count disagrees with INFO");
     }
   }
   return Result::ok;
@@ -487,7 +494,8 @@ Result Verifier::verify_skeleton() {
     }
     const bool parent_ok = j == 0 ? r.parent == kNoJoint : (r.parent >= 0 && static_cast<std::uint32_t>(r.parent) < j);
     if (!parent_ok) {
-      return fail_at(Result::blob_bad_skeleton, SectionId::kSkeleton, &r.parent, j, static_cast<std::uint64_t>(r.parent),
+      return fail_at(Result::blob_bad_skeleton, SectionId::kSkeleton, &r.parent, j,
+                     static_cast<std::uint64_t>(r.parent),
                      "joint parent does not precede the joint (or the root has a parent)");
     }
     if (r.has_end_site > 1 || r.reserved0 != 0 || r.reserved1 != 0) {
@@ -495,8 +503,7 @@ Result Verifier::verify_skeleton() {
                      "end site flag not 0/1 or reserved bytes not zero");
     }
     if (!all_finite(r.rest_offset.data(), 3) || !all_finite(r.end_site_offset.data(), 3)) {
-      return fail_at(Result::blob_bad_skeleton, SectionId::kSkeleton, &r.rest_offset, 0, j,
-                     "joint offset not finite");
+      return fail_at(Result::blob_bad_skeleton, SectionId::kSkeleton, &r.rest_offset, 0, j, "joint offset not finite");
     }
     if (r.has_end_site == 0 && !all_zero(r.end_site_offset)) {
       return fail_at(Result::blob_bad_skeleton, SectionId::kSkeleton, &r.end_site_offset, 0, j,
@@ -509,8 +516,8 @@ Result Verifier::verify_skeleton() {
 Result Verifier::verify_sensor_set() {
   const auto* s = section_data<blob::SensorSetRecord>(SectionId::kSensorSet);
   if (s->sensor_count == 0 || s->sensor_count > static_cast<std::uint32_t>(kMaxSensors)) {
-    return fail_at(Result::blob_bad_count, SectionId::kSensorSet, &s->sensor_count, kMaxSensors,
-                   s->sensor_count, "sensor count not in 1..kMaxSensors");
+    return fail_at(Result::blob_bad_count, SectionId::kSensorSet, &s->sensor_count, kMaxSensors, s->sensor_count,
+                   "sensor count not in 1..kMaxSensors");
   }
   if (!all_finite(s->weights.data(), s->weights.size()) || !all_finite(s->pelvis_forward_local.data(), 3)) {
     return fail_at(Result::blob_bad_value, SectionId::kSensorSet, &s->weights, 0, 0,
@@ -668,7 +675,8 @@ Result Verifier::verify_tree() {
                        "leaf larger than the maximum leaf size");
       }
       if (n.begin != cursor) {
-        return fail_at(Result::blob_bad_tree, SectionId::kTreeNodes, &n, cursor, n.begin, "leaves do not tile the points");
+        return fail_at(Result::blob_bad_tree, SectionId::kTreeNodes, &n, cursor, n.begin,
+                       "leaves do not tile the points");
       }
       cursor = n.end;
       ++leaves;
@@ -762,8 +770,9 @@ Result Verifier::verify_animated_joints() {
     }
     if (r.slot != -1) {
       if (r.slot != next_slot) {
-        return fail_at(Result::blob_bad_count, SectionId::kAnimatedJoints, &r.slot, static_cast<std::uint64_t>(next_slot),
-                       static_cast<std::uint64_t>(r.slot), "animated slots not consecutive in joint order");
+        return fail_at(Result::blob_bad_count, SectionId::kAnimatedJoints, &r.slot,
+                       static_cast<std::uint64_t>(next_slot), static_cast<std::uint64_t>(r.slot),
+                       "animated slots not consecutive in joint order");
       }
       ++next_slot;
     }
@@ -803,7 +812,8 @@ Result Verifier::verify_clips() {
   for (std::uint32_t c = 0; c < info_.clip_count; ++c) {
     const blob::ClipRecord& r = clips[c];
     if (!valid_name(r.name.data(), r.name.size(), 0)) {
-      return fail_at(Result::blob_bad_clip_table, SectionId::kClips, &r, 0, c, "clip name unterminated or not zero-padded");
+      return fail_at(Result::blob_bad_clip_table, SectionId::kClips, &r, 0, c,
+                     "clip name unterminated or not zero-padded");
     }
     if (r.first_pose != cursor) {
       return fail_at(Result::blob_bad_clip_table, SectionId::kClips, &r.first_pose, cursor, r.first_pose,
@@ -814,7 +824,8 @@ Result Verifier::verify_clips() {
                      r.pose_count, "clip pose count zero or past the last pose");
     }
     if (!is_finite(r.rate_hz) || !(r.rate_hz > 0.0f)) {
-      return fail_at(Result::blob_bad_clip_table, SectionId::kClips, &r.rate_hz, 0, c, "clip rate not finite and positive");
+      return fail_at(Result::blob_bad_clip_table, SectionId::kClips, &r.rate_hz, 0, c,
+                     "clip rate not finite and positive");
     }
     if (!all_zero(r.reserved)) {
       return fail_at(Result::blob_bad_value, SectionId::kClips, &r.reserved, 0, c, "reserved bytes not zero");
@@ -836,7 +847,8 @@ Result Verifier::verify_calibration() {
     for (std::uint64_t r = 0; r < e->element_count; ++r) {
       const float* f = at<float>(e->offset) + r * stride;
       if (!all_finite(f, 3) || f[3] != 0.0f) {
-        return fail_at(Result::blob_bad_value, id, f, 0, r, "calibration root translation not finite or padding not zero");
+        return fail_at(Result::blob_bad_value, id, f, 0, r,
+                       "calibration root translation not finite or padding not zero");
       }
       for (std::uint32_t j = 0; j < info_.joint_count; ++j) {
         if (!unit_quaternion(f + 4 + 4 * j)) {
@@ -897,7 +909,8 @@ Result Verifier::verify_global_model_record() {
                "global model output dimension is not 3 x its joints");
   }
   if (g->candidate_count > blob::kMaxRidgeCandidates) {
-    return bad(&g->candidate_count, blob::kMaxRidgeCandidates, g->candidate_count, "more than 8 regulariser candidates");
+    return bad(&g->candidate_count, blob::kMaxRidgeCandidates, g->candidate_count,
+               "more than 8 regulariser candidates");
   }
   return Result::ok;
 }
@@ -928,15 +941,16 @@ Result Verifier::verify_global_model() {
                                info_.feature_dimension, true, "global model frequency not finite"));
   SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalPhases, 1, g->feature_count, g->feature_count, true,
                                "global model phase not finite"));
-  SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalCoefficients, std::uint64_t{g->feature_count} + 1,
-                               g->output_dimension, g->output_dimension, true, "global model coefficient not finite"));
+  SPARSECAP_VERIFY(verify_rows(SectionId::kGlobalCoefficients, std::uint64_t{g->feature_count} + 1, g->output_dimension,
+                               g->output_dimension, true, "global model coefficient not finite"));
   const auto* joints = section_data<blob::GlobalModelJointRecord>(SectionId::kGlobalMeanPose);
   std::int32_t previous = 0;
   for (std::uint32_t i = 0; i < g->output_joint_count; ++i) {
     const blob::GlobalModelJointRecord& r = joints[i];
     if (r.joint <= previous || static_cast<std::uint32_t>(r.joint) >= info_.joint_count || r.reserved != 0) {
       return fail_at(Result::blob_bad_value, SectionId::kGlobalMeanPose, &r, static_cast<std::uint64_t>(previous + 1),
-                     static_cast<std::uint64_t>(r.joint), "output joint not increasing in 1..J-1, or reserved bytes set");
+                     static_cast<std::uint64_t>(r.joint),
+                     "output joint not increasing in 1..J-1, or reserved bytes set");
     }
     if (!unit_quaternion(r.rotation.data())) {
       return fail_at(Result::blob_bad_value, SectionId::kGlobalMeanPose, &r.rotation, 0, i,
@@ -961,8 +975,8 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   SPARSECAP_VERIFY(verify_calibration());
   SPARSECAP_VERIFY(verify_global_model());
   if (full()) {
-    SPARSECAP_VERIFY(verify_rows(SectionId::kFeatures, info_.pose_count, info_.feature_stride,
-                                 info_.feature_dimension, true, "feature not finite"));
+    SPARSECAP_VERIFY(verify_rows(SectionId::kFeatures, info_.pose_count, info_.feature_stride, info_.feature_dimension,
+                                 true, "feature not finite"));
     SPARSECAP_VERIFY(verify_reduced_points());
     SPARSECAP_VERIFY(verify_poses());
   }

@@ -23,12 +23,11 @@ std::size_t format_blob_error(const BlobErrorDetail& detail, std::span<char> out
   if (out.empty()) return 0;
   char name[5];
   const char* where = detail.section == 0 ? "header" : blob::section_name(detail.section, name);
-  const int n = std::snprintf(out.data(), out.size(),
-                              "%s in %s%s at offset %" PRIu64 ": %s (expected %" PRIu64 " / 0x%" PRIx64
-                              ", found %" PRIu64 " / 0x%" PRIx64 ")",
-                              describe(detail.code), detail.section == 0 ? "" : "section ", where,
-                              detail.offset, detail.what != nullptr ? detail.what : "", detail.expected,
-                              detail.expected, detail.found, detail.found);
+  const int n = std::snprintf(
+      out.data(), out.size(),
+      "%s in %s%s at offset %" PRIu64 ": %s (expected %" PRIu64 " / 0x%" PRIx64 ", found %" PRIu64 " / 0x%" PRIx64 ")",
+      describe(detail.code), detail.section == 0 ? "" : "section ", where, detail.offset,
+      detail.what != nullptr ? detail.what : "", detail.expected, detail.expected, detail.found, detail.found);
   if (n < 0) {
     out[0] = '\0';
     return 0;
@@ -111,10 +110,11 @@ int BlobView::calibration_pose_count() const {
 Result BlobView::load_calibration_pose(int index, Pose* out_pose) const {
   if (out_pose == nullptr || !valid()) return Result::invalid_argument;
   if (index < 0 || index >= calibration_pose_count()) return Result::not_found;
-  const float* f = index == 0 ? as_floats(layout_.calibration)
-                              : as_floats(layout_.more_calibration +
-                                          std::size_t{blob::calibration_record_size(static_cast<std::uint32_t>(joint_count()))} *
-                                              static_cast<std::size_t>(index - 1));
+  const float* f =
+      index == 0 ? as_floats(layout_.calibration)
+                 : as_floats(layout_.more_calibration +
+                             std::size_t{blob::calibration_record_size(static_cast<std::uint32_t>(joint_count()))} *
+                                 static_cast<std::size_t>(index - 1));
   const int joints = joint_count();
   out_pose->joint_count = joints;
   for (int j = 0; j < joints; ++j) {

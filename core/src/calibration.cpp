@@ -34,21 +34,21 @@ double angle_between(const Quatd& a, const Quatd& b) {
 // The database T-pose joints of the sensors, and the readings turned into model axes.
 struct FitData {
   int n = 0;
-  std::array<Vec3d, kMaxSensors> joint_position{};      // P_i, database size
-  std::array<Quatd, kMaxSensors> joint_rotation{};      // Q_i
-  std::array<Vec3d, kMaxSensors> sensor_position{};     // A^T p_i, performer size
-  std::array<Quatd, kMaxSensors> sensor_rotation{};     // A^T q_i
+  std::array<Vec3d, kMaxSensors> joint_position{};   // P_i, database size
+  std::array<Quatd, kMaxSensors> joint_rotation{};   // Q_i
+  std::array<Vec3d, kMaxSensors> sensor_position{};  // A^T p_i, performer size
+  std::array<Quatd, kMaxSensors> sensor_rotation{};  // A^T q_i
   Vec3d joint_centroid = Vec3d::Zero();
-  double joint_spread_sq = 0.0;                         // sum |P_i - P_mean|^2
+  double joint_spread_sq = 0.0;  // sum |P_i - P_mean|^2
   double inv_sigma_t_sq = 1.0;
   double inv_sigma_r_sq = 1.0;
-  double known_scale = 0.0;                             // > 0: fixed
+  double known_scale = 0.0;  // > 0: fixed
   double fallback_scale = 1.0;
   // Shoulder pivots from the arms-down hold (measure_pivots); none without one.
   int pivot_count = 0;
-  std::array<Vec3d, 2> pivot_position{};                // A^T c_k, performer size
-  std::array<Vec3d, 2> pivot_axis{};                    // A^T a_k, unit
-  std::array<Vec3d, 2> pivot_joint{};                   // S_k, database size
+  std::array<Vec3d, 2> pivot_position{};  // A^T c_k, performer size
+  std::array<Vec3d, 2> pivot_axis{};      // A^T a_k, unit
+  std::array<Vec3d, 2> pivot_joint{};     // S_k, database size
   double inv_sigma_p_sq = 0.0;
   // The swing's expected axis in the database T-pose (the arm lowered about the body's forward
   // axis): up x (the arm's outward direction), horizontal, unit; its weight on the yaw.
@@ -166,7 +166,8 @@ FrameFit fit_for_yaw(const FitData& d, double psi) {
   } else {
     double num = 0.0;
     for (int i = 0; i < d.n; ++i) {
-      num += (y[static_cast<std::size_t>(i)] - y_mean).dot(d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid);
+      num += (y[static_cast<std::size_t>(i)] - y_mean)
+                 .dot(d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid);
     }
     f.scale = num / d.joint_spread_sq;
     if (!(f.scale > 0.0)) return f;  // a mirrored body: never the answer
@@ -253,8 +254,8 @@ struct PivotReport {
 // unusable). Per hand sensor: R = q_A q_T^-1 is the arm's turn between the holds and the pivot c
 // solves (I - R) c = p_A - R p_T, fixed along the swing axis a by a.c = a.p_T (the pivot's
 // position along a is not observable; its weight ignores it).
-PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world, const Vec3d& placement,
-                           const Quatd& model_axes_from_is900, FitData* d) {
+PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world,
+                           const Vec3d& placement, const Quatd& model_axes_from_is900, FitData* d) {
   PivotReport report;
   const TPoseSamples& t = *job.tpose;
   const TPoseSamples& a = *job.arms_down;
@@ -281,7 +282,8 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     }
     if (is_hand(i)) continue;
     if (!((m.position - t.mean[k].position).norm() <= th.max_torso_motion_m) ||
-        !(rotation_angle_between(normalised(m.orientation), normalised(t.mean[k].orientation)) <= th.max_torso_turn_rad)) {
+        !(rotation_angle_between(normalised(m.orientation), normalised(t.mean[k].orientation)) <=
+          th.max_torso_turn_rad)) {
       return fail("the body moved or turned between the arms-down hold and the T-pose");
     }
   }
@@ -293,10 +295,12 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     const JointIndex shoulder = forearm == kNoJoint ? kNoJoint : job.skeleton->parent(forearm);
     if (shoulder == kNoJoint) return fail("a hand sensor's joint has no shoulder (grandparent joint)");
     const Vec3d p_t = t.mean[k].position.cast<double>(), p_a = a.mean[k].position.cast<double>();
-    Quatd turn = normalised(a.mean[k].orientation).cast<double>() * normalised(t.mean[k].orientation).cast<double>().conjugate();
+    Quatd turn =
+        normalised(a.mean[k].orientation).cast<double>() * normalised(t.mean[k].orientation).cast<double>().conjugate();
     if (turn.w() < 0.0) turn.coeffs() *= -1.0;
     const double swing = 2.0 * std::acos(std::min(1.0, turn.w()));
-    if (!(swing >= th.min_arm_swing_rad)) return fail("an arm swung too little between the arms-down hold and the T-pose");
+    if (!(swing >= th.min_arm_swing_rad))
+      return fail("an arm swung too little between the arms-down hold and the T-pose");
     const Vec3d axis = turn.vec().normalized();
     const double along = std::abs(axis.dot(p_a - p_t));
     if (!(along <= th.max_pivot_axis_residual_m)) {
@@ -313,7 +317,8 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     d->pivot_position[slot] = model_axes_from_is900 * pivot;
     d->pivot_axis[slot] = model_axes_from_is900 * axis;
     d->pivot_joint[slot] = world[static_cast<std::size_t>(shoulder)].translation.cast<double>() + placement;
-    Vec3d outward = (world[static_cast<std::size_t>(set.sensors[k].joint)].translation - world[static_cast<std::size_t>(shoulder)].translation)
+    Vec3d outward = (world[static_cast<std::size_t>(set.sensors[k].joint)].translation -
+                     world[static_cast<std::size_t>(shoulder)].translation)
                         .cast<double>();
     outward.y() = 0.0;
     d->pivot_expected_axis[slot] = outward.norm() > 1e-6 ? Vec3d::UnitY().cross(outward).normalized() : Vec3d::Zero();
@@ -330,9 +335,9 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
 // One arm of the performer's own T-pose (CalibrationOptions::own_tpose_rms_rad): the database
 // T-pose's shoulder, elbow and hand (database size, placed), and the estimate.
 struct ArmModel {
-  int sensor = -1;                 // set index of the hand sensor
-  int side = 0;                    // 0 left, 1 right
-  double sign = 1.0;               // +1 left, -1 right
+  int sensor = -1;    // set index of the hand sensor
+  int side = 0;       // 0 left, 1 right
+  double sign = 1.0;  // +1 left, -1 right
   Vec3d shoulder = Vec3d::Zero(), elbow = Vec3d::Zero(), hand = Vec3d::Zero();
   Quatd hand_rotation = Quatd::Identity();
   Vec3d forward = Vec3d::UnitZ();  // the body's forward axis, horizontal
@@ -354,15 +359,16 @@ void held_hand(const ArmModel& arm, const Vec3d& params, Vec3d* position, Quatd*
 
 // The arm's terms of J at a fixed frame, as a residual vector: the hand sensor's position and
 // orientation against the held hand joint, and the pose prior.
-Eigen::Matrix<double, 9, 1> arm_residual(const FitData& d, const ArmModel& arm, const FrameFit& frame, const Vec3d& params,
-                                         double inv_sigma_pose) {
+Eigen::Matrix<double, 9, 1> arm_residual(const FitData& d, const ArmModel& arm, const FrameFit& frame,
+                                         const Vec3d& params, double inv_sigma_pose) {
   Vec3d position;
   Quatd rotation;
   held_hand(arm, params, &position, &rotation);
   const auto k = static_cast<std::size_t>(arm.sensor);
   const Quatd r = yaw(frame.psi);
   Eigen::Matrix<double, 9, 1> residual;
-  residual.head<3>() = (r * d.sensor_position[k] + frame.translation - frame.scale * position) * std::sqrt(d.inv_sigma_t_sq);
+  residual.head<3>() =
+      (r * d.sensor_position[k] + frame.translation - frame.scale * position) * std::sqrt(d.inv_sigma_t_sq);
   Quatd error = rotation.conjugate() * (r * d.sensor_rotation[k]);
   if (error.w() < 0.0) error.coeffs() *= -1.0;
   const Eigen::AngleAxisd turn(error);
@@ -384,8 +390,9 @@ void refine_arm(const FitData& d, const FrameFit& frame, double inv_sigma_pose, 
       Vec3d plus = arm->params, minus = arm->params;
       plus[c] += kStep;
       minus[c] -= kStep;
-      jacobian.col(c) = (arm_residual(d, *arm, frame, plus, inv_sigma_pose) - arm_residual(d, *arm, frame, minus, inv_sigma_pose)) /
-                        (2.0 * kStep);
+      jacobian.col(c) =
+          (arm_residual(d, *arm, frame, plus, inv_sigma_pose) - arm_residual(d, *arm, frame, minus, inv_sigma_pose)) /
+          (2.0 * kStep);
     }
     const Eigen::Vector2d step = (jacobian.transpose() * jacobian).ldlt().solve(-jacobian.transpose() * r0);
     const Vec3d delta(step[0], step[1], 0.0);
@@ -405,11 +412,12 @@ float position_spread_limit(const StillnessLimits& limits, const TPoseSamples& w
 
 float rotation_spread_limit(const StillnessLimits& limits, const TPoseSamples& w, int sensor) {
   const auto k = static_cast<std::size_t>(sensor);
-  return limits.sway_rad + limits.noise_factor * w.rotation_noise_rad[k] / std::sqrt(std::max(1.0f, w.smoothing_samples));
+  return limits.sway_rad +
+         limits.noise_factor * w.rotation_noise_rad[k] / std::sqrt(std::max(1.0f, w.smoothing_samples));
 }
 
-Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second,
-                            int sensor_count, TPoseSamples* out, double smoothing_s) {
+Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second, int sensor_count,
+                            TPoseSamples* out, double smoothing_s) {
   if (out == nullptr || sensor_count < 1 || sensor_count > kMaxSensors || first.size() + second.size() == 0 ||
       !std::isfinite(smoothing_s) || smoothing_s < 0.0) {
     return Result::invalid_argument;
@@ -420,7 +428,9 @@ Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const
     }
   }
   const std::size_t total = first.size() + second.size();
-  const auto frame = [&](std::size_t j) -> const TrackerFrame& { return j < first.size() ? first[j] : second[j - first.size()]; };
+  const auto frame = [&](std::size_t j) -> const TrackerFrame& {
+    return j < first.size() ? first[j] : second[j - first.size()];
+  };
   TPoseSamples s;
   s.sensor_count = sensor_count;
   s.step_count = static_cast<int>(total);
@@ -438,7 +448,8 @@ Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const
     Eigen::Vector4d rotation_sum = Eigen::Vector4d::Zero();
     const auto aligned = [&](const TrackerSample& t) {
       const Quatd q = normalised(t.orientation).cast<double>();
-      return q.dot(reference) < 0.0 ? Eigen::Vector4d(-q.w(), -q.x(), -q.y(), -q.z()) : Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
+      return q.dot(reference) < 0.0 ? Eigen::Vector4d(-q.w(), -q.x(), -q.y(), -q.z())
+                                    : Eigen::Vector4d(q.w(), q.x(), q.y(), q.z());
     };
     for (std::size_t j = 0; j < total; ++j) {
       const TrackerSample& t = frame(j).samples[k];
@@ -542,8 +553,8 @@ Result Calibration::apply(const TrackerFrame& frame, SensorFrame* out) const {
 
 TrackerSample Calibration::tracker_sample_from_joint(int sensor, const SensorSample& joint) const {
   const Transform model_from_joint{normalised(joint.orientation), joint.position * scale};
-  const Transform tracker_from_sensor = model_from_tracker.inverse() * model_from_joint *
-                                        sensor_from_joint[static_cast<std::size_t>(sensor)].inverse();
+  const Transform tracker_from_sensor =
+      model_from_tracker.inverse() * model_from_joint * sensor_from_joint[static_cast<std::size_t>(sensor)].inverse();
   return {tracker_from_sensor.translation, normalised(tracker_from_sensor.rotation), true};
 }
 
@@ -590,8 +601,8 @@ bool CalibrationJob::validate() const {
   }
   const CalibrationOptions& o = options;
   if (!positive_finite(o.offset_translation_rms_m) || !positive_finite(o.offset_rotation_rms_rad) ||
-      !positive_finite(o.fallback_scale) || !positive_finite(o.pivot_rms_m) || !std::isfinite(o.known_scale) || o.known_scale < 0.0f ||
-      !std::isfinite(o.floor_height_m)) {
+      !positive_finite(o.fallback_scale) || !positive_finite(o.pivot_rms_m) || !std::isfinite(o.known_scale) ||
+      o.known_scale < 0.0f || !std::isfinite(o.floor_height_m)) {
     return false;
   }
   if (fixed_frame != nullptr && (!std::isfinite(fixed_frame->facing_yaw_rad) || !finite(fixed_frame->translation) ||
@@ -639,7 +650,8 @@ FitData fit_data(const CalibrationJob& job, const std::array<Transform, kMaxJoin
     d.joint_centroid += d.joint_position[k];
   }
   d.joint_centroid /= n;
-  for (int i = 0; i < n; ++i) d.joint_spread_sq += (d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid).squaredNorm();
+  for (int i = 0; i < n; ++i)
+    d.joint_spread_sq += (d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid).squaredNorm();
   d.inv_sigma_t_sq = 1.0 / (double{job.options.offset_translation_rms_m} * job.options.offset_translation_rms_m);
   d.inv_sigma_r_sq = 1.0 / (double{job.options.offset_rotation_rms_rad} * job.options.offset_rotation_rms_rad);
   d.known_scale = job.options.known_scale;
@@ -652,8 +664,7 @@ FitData fit_data(const CalibrationJob& job, const std::array<Transform, kMaxJoin
 class FrameSolver {
  public:
   explicit FrameSolver(const CalibrationJob& job)
-      : job_(job),
-        inv_sigma_pose_(job.options.own_tpose_rms_rad > 0.0f ? 1.0 / job.options.own_tpose_rms_rad : 0.0) {}
+      : job_(job), inv_sigma_pose_(job.options.own_tpose_rms_rad > 0.0f ? 1.0 / job.options.own_tpose_rms_rad : 0.0) {}
 
   // The arms whose pose is estimated: each hand sensor with a shoulder whose database arm is out.
   void add_arms(const std::array<Transform, kMaxJoints>& world, const Vec3d& placement, const FitData& d) {
@@ -706,7 +717,8 @@ class FrameSolver {
     place_arms(data);
     if (!fit(*data, out)) return false;
     for (int round = 0; round < 4 && arm_count_ > 0; ++round) {
-      for (int a = 0; a < arm_count_; ++a) refine_arm(*data, *out, inv_sigma_pose_, &arms_[static_cast<std::size_t>(a)]);
+      for (int a = 0; a < arm_count_; ++a)
+        refine_arm(*data, *out, inv_sigma_pose_, &arms_[static_cast<std::size_t>(a)]);
       place_arms(data);
       if (!fit(*data, out)) return false;
     }
@@ -784,7 +796,8 @@ void fit_offsets(const CalibrationJob& job, const FitData& d, const FrameFit& fr
     const auto k = static_cast<std::size_t>(i);
     const Transform model_from_sensor =
         c->model_from_tracker * Transform{normalised(tpose.mean[k].orientation), tpose.mean[k].position};
-    const Transform model_from_joint{d.joint_rotation[k].cast<float>(), (frame.scale * d.joint_position[k]).cast<float>()};
+    const Transform model_from_joint{d.joint_rotation[k].cast<float>(),
+                                     (frame.scale * d.joint_position[k]).cast<float>()};
     Transform& offset = c->sensor_from_joint[k];
     offset = model_from_sensor.inverse() * model_from_joint;
     offset.rotation = normalised(offset.rotation);
@@ -831,8 +844,8 @@ void pair_scale_spread(const FitData& d, const FrameFit& frame, CalibrationQuali
 }
 
 // The first check the calibration fails, or "" (CalibrationQuality::failure).
-const char* first_failure(const CalibrationThresholds& th, const Calibration& c, const CalibrationQuality& q, bool moved,
-                          bool turned) {
+const char* first_failure(const CalibrationThresholds& th, const Calibration& c, const CalibrationQuality& q,
+                          bool moved, bool turned) {
   if (moved) return "the sensors moved during the T-pose window (position spread)";
   if (turned) return "the sensors turned during the T-pose window (rotation spread)";
   if (!(c.scale >= th.min_scale && c.scale <= th.max_scale)) return "the body scale is implausible";

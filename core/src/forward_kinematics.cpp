@@ -21,8 +21,7 @@ Result ForwardKinematicsJob::run() const {
 }
 
 Vec3 end_site_position(const Skeleton& skeleton, JointIndex j, const Transform& world_from_joint) {
-  return skeleton.has_end_site(j) ? world_from_joint * skeleton.end_site_offset(j)
-                                  : world_from_joint.translation;
+  return skeleton.has_end_site(j) ? world_from_joint * skeleton.end_site_offset(j) : world_from_joint.translation;
 }
 
 }  // namespace sparsecap

@@ -7,7 +7,8 @@
 namespace sparsecap {
 
 Result GlobalPoseModelJob::run() const {
-  if (model == nullptr || model->record == nullptr || scratch == nullptr || pose == nullptr) return Result::invalid_argument;
+  if (model == nullptr || model->record == nullptr || scratch == nullptr || pose == nullptr)
+    return Result::invalid_argument;
   const blob::GlobalModelRecord& g = *model->record;
   const auto r = static_cast<Eigen::Index>(g.feature_count);
   const auto outputs = static_cast<Eigen::Index>(g.output_dimension);

@@ -160,7 +160,8 @@ void prepare(const BlobView& b, std::span<const float> query, float epsilon, Pre
     reduced_norm_sq += x * x;
   }
   double residual_sq = 0.0;
-  for (int i = 0; i < dim; ++i) residual_sq += residual[static_cast<std::size_t>(i)] * residual[static_cast<std::size_t>(i)];
+  for (int i = 0; i < dim; ++i)
+    residual_sq += residual[static_cast<std::size_t>(i)] * residual[static_cast<std::size_t>(i)];
   p.reduced[static_cast<std::size_t>(d)] = static_cast<float>(std::sqrt(residual_sq));
   p.tau = 1e-6 * (1.0 + std::sqrt(reduced_norm_sq + residual_sq));
   p.shrink = 1.0 / (1.0 + static_cast<double>(epsilon));

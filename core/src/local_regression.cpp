@@ -58,8 +58,8 @@ double squared_distance(const float* a, const float* b, int n) {
 /// tridiagonal matrix with diagonal d and squared off-diagonal e2 (Sturm sequence of the LDL^T
 /// pivots). All shifts advance together: the divisions are independent, so they pipeline (and
 /// vectorise) instead of waiting on each other.
-void eigenvalues_below(const double* d, const double* e2, int n, const double* x, int count, double pivmin,
-                       double* q, int* out_below) {
+void eigenvalues_below(const double* d, const double* e2, int n, const double* x, int count, double pivmin, double* q,
+                       int* out_below) {
   for (int k = 0; k < count; ++k) {
     double v = d[0] - x[k];
     if (std::abs(v) < pivmin) v = -pivmin;
@@ -356,8 +356,8 @@ bool run_blend(Scratch& s, const Samples& d, const LocalRegressionConfig& c, std
 
 // ---- local linear (PCA) regression ---------------------------------------------------------------
 
-RegressionFallback run_local_linear(Scratch& s, const Samples& d, const LocalRegressionConfig& c,
-                                    std::span<float> out, LocalRegressionInfo& info) {
+RegressionFallback run_local_linear(Scratch& s, const Samples& d, const LocalRegressionConfig& c, std::span<float> out,
+                                    LocalRegressionInfo& info) {
   if (d.m < 2) return RegressionFallback::kTooFewSamples;
   const int m = d.m, din = d.din;
   s.mu_x.setZero(din);
@@ -503,8 +503,8 @@ bool regularised_inverse(Scratch& s, const MatM& k, double kappa, MatM& out) {
   return out.allFinite();
 }
 
-RegressionFallback run_kernel_cca(Scratch& s, const Samples& d, const LocalRegressionConfig& c,
-                                  std::span<float> out, LocalRegressionInfo& info) {
+RegressionFallback run_kernel_cca(Scratch& s, const Samples& d, const LocalRegressionConfig& c, std::span<float> out,
+                                  LocalRegressionInfo& info) {
   if (d.m < 2) return RegressionFallback::kTooFewSamples;
   const int m = d.m;
 
@@ -550,15 +550,16 @@ RegressionFallback run_kernel_cca(Scratch& s, const Samples& d, const LocalRegre
 
   // l bases with rho_j > min correlation (values are rho^2, descending).
   // At most m - 1: the centring vector 1 lies in the null space of P_x.
-  const double min_rho_sq = std::max(static_cast<double>(c.kcca_min_correlation) * c.kcca_min_correlation,
-                                     kRankTolerance * s.values(0));
+  const double min_rho_sq =
+      std::max(static_cast<double>(c.kcca_min_correlation) * c.kcca_min_correlation, kRankTolerance * s.values(0));
   int l = 0;
   while (l < std::min(static_cast<int>(s.values.size()), m - 1) && s.values(l) > min_rho_sq) ++l;
   if (l == 0) return RegressionFallback::kNoCorrelation;
   s.rho.resize(l);
   for (int j = 0; j < l; ++j) {
     s.rho(j) = std::sqrt(s.values(j));
-    if (j < static_cast<int>(info.correlations.size())) info.correlations[static_cast<std::size_t>(j)] = static_cast<float>(s.rho(j));
+    if (j < static_cast<int>(info.correlations.size()))
+      info.correlations[static_cast<std::size_t>(j)] = static_cast<float>(s.rho(j));
   }
 
   // Reduced training data: Xbar = G E_l (= Kx A_hat), Ybar = P_y Xbar diag(1 / rho) (= Ky B_hat).

@@ -42,8 +42,7 @@ Vec3 euler_from_quat(EulerOrder order, const Quat& q) {
   } else {
     // Gimbal lock: only a + c (or a - c) is defined. Take c = 0 and read a from
     // R_i(a) = R * R_j(b)^T, a rotation about axis i.
-    const Eigen::Matrix3d m =
-        r * Eigen::AngleAxisd(b, Eigen::Vector3d::Unit(j)).toRotationMatrix().transpose();
+    const Eigen::Matrix3d m = r * Eigen::AngleAxisd(b, Eigen::Vector3d::Unit(j)).toRotationMatrix().transpose();
     const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
     a = std::atan2(m(i2, i1), m(i1, i1));
   }

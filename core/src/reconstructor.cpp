@@ -76,8 +76,7 @@ struct SensorHistory {
         const auto alpha = static_cast<float>(tl > te ? (t - te) / (tl - te) : 0.0);
         const SensorSample& a = sample[static_cast<std::size_t>(earlier)];
         const SensorSample& b = sample[static_cast<std::size_t>(later)];
-        return {a.position + alpha * (b.position - a.position),
-                a.orientation.slerp(alpha, b.orientation).normalized()};
+        return {a.position + alpha * (b.position - a.position), a.orientation.slerp(alpha, b.orientation).normalized()};
       }
       later = earlier;
     }
@@ -141,15 +140,17 @@ bool ReconstructorConfig::validate() const {
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
          (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate() &&
          leg_swivel_weight <= 1.0f && arm_swivel_weight <= 1.0f && !std::isnan(leg_swivel_weight) &&
-         !std::isnan(arm_swivel_weight) &&
-         std::isfinite(far_start) && std::isfinite(far_end);
+         !std::isnan(arm_swivel_weight) && std::isfinite(far_start) && std::isfinite(far_end);
 }
 
 MethodSwivelWeight method_swivel_weight(ReconstructionMethod method) {
   switch (method) {
-    case ReconstructionMethod::kIkOnly: return {1.0f, 1.0f};
-    case ReconstructionMethod::kGlobalKernelRidge: return {0.5f, 0.5f};
-    default: return {1.0f, 1.0f};
+    case ReconstructionMethod::kIkOnly:
+      return {1.0f, 1.0f};
+    case ReconstructionMethod::kGlobalKernelRidge:
+      return {0.5f, 0.5f};
+    default:
+      return {1.0f, 1.0f};
   }
 }
 
@@ -310,7 +311,8 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
   Pose pose;
   for (std::uint32_t q = 0; q < samples; ++q) {
     const auto index = static_cast<std::uint32_t>((std::uint64_t{q} * n) / samples);
-    if (failed(database.load_pose(index, &pose)) || failed(ForwardKinematicsJob{&skeleton, &pose, joints}.run())) continue;
+    if (failed(database.load_pose(index, &pose)) || failed(ForwardKinematicsJob{&skeleton, &pose, joints}.run()))
+      continue;
     for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
       if (!has_limb[k] || limb_swivel[k] != LimbSwivel::kFromEndSensor) continue;
@@ -419,8 +421,9 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
         if (o != i && s->has_limb[ko] && is_ancestor(s->limbs[k].root, s->limbs[ko].root)) s->spine_sensor[k] = true;
       }
     }
-    std::stable_sort(s->ik_order.begin(), s->ik_order.begin() + s->sensor_set.count,
-                     [&](int a, int b) { return depth[static_cast<std::size_t>(a)] < depth[static_cast<std::size_t>(b)]; });
+    std::stable_sort(s->ik_order.begin(), s->ik_order.begin() + s->sensor_set.count, [&](int a, int b) {
+      return depth[static_cast<std::size_t>(a)] < depth[static_cast<std::size_t>(b)];
+    });
   }
   // The global model's training set: an even subsample of the whole database.
   const std::uint32_t n = blob.pose_count();
@@ -521,8 +524,8 @@ Result Reconstructor::State::compute_features(double time_s, std::span<const Sen
   }
   const auto n_sensors = static_cast<std::size_t>(sensor_set.count);
   const auto dims = static_cast<std::size_t>(feature_dimension);
-  SensorFeatureJob features{&sensor_set, now.first(n_sensors), {before.data(), n_sensors},
-                            {before2.data(), n_sensors}, dt_s, {raw.data(), dims}};
+  SensorFeatureJob features{&sensor_set, now.first(n_sensors), {before.data(), n_sensors}, {before2.data(), n_sensors},
+                            dt_s,        {raw.data(), dims}};
   if (Result r = features.run(); failed(r)) return r;
   return blob->standardise({raw.data(), dims}, {standardised.data(), dims});
 }
@@ -547,8 +550,13 @@ Result Reconstructor::State::find_neighbours(bool all_live, std::span<const std:
   const std::span<Neighbour> found{neighbours.data(), static_cast<std::size_t>(plan.k)};
   int count = 0;
   if (all_live) {
-    KnnSearchJob search{blob, features, plan.k, plan.global_model ? 0.0f : config.knn_epsilon,
-                        plan.global_model ? config.confidence_max_leaves : config.knn_max_leaves, found, &count};
+    KnnSearchJob search{blob,
+                        features,
+                        plan.k,
+                        plan.global_model ? 0.0f : config.knn_epsilon,
+                        plan.global_model ? config.confidence_max_leaves : config.knn_max_leaves,
+                        found,
+                        &count};
     if (Result r = search.run(); failed(r)) return r;
   } else {
     BruteForceKnnJob scan{blob, features, plan.k, found, &count, live_dims};
@@ -639,10 +647,18 @@ Result Reconstructor::State::fit_local_model(int m, int k, std::uint32_t live, s
   const int dout = 4 * output_joint_count;
   LocalRegressionConfig rc = config.regression;
   switch (config.method) {
-    case ReconstructionMethod::kNearest: rc.method = RegressionMethod::kNearest; break;
-    case ReconstructionMethod::kBlend: rc.method = RegressionMethod::kBlend; break;
-    case ReconstructionMethod::kLocalLinear: rc.method = RegressionMethod::kLocalLinear; break;
-    default: rc.method = RegressionMethod::kKernelCca; break;
+    case ReconstructionMethod::kNearest:
+      rc.method = RegressionMethod::kNearest;
+      break;
+    case ReconstructionMethod::kBlend:
+      rc.method = RegressionMethod::kBlend;
+      break;
+    case ReconstructionMethod::kLocalLinear:
+      rc.method = RegressionMethod::kLocalLinear;
+      break;
+    default:
+      rc.method = RegressionMethod::kKernelCca;
+      break;
   }
   if (rc.method == RegressionMethod::kBlend && rc.blend_count == 0) rc.blend_count = std::min(m, k);
   LocalRegressionInfo info;
@@ -650,7 +666,8 @@ Result Reconstructor::State::fit_local_model(int m, int k, std::uint32_t live, s
   LocalRegressionJob job{rc,
                          {inputs.data(), static_cast<std::size_t>(m * din)},
                          {outputs.data(), static_cast<std::size_t>(m * dout)},
-                         global ? std::span<const float>{} : std::span<const float>{training_distances.data(), static_cast<std::size_t>(m)},
+                         global ? std::span<const float>{}
+                                : std::span<const float>{training_distances.data(), static_cast<std::size_t>(m)},
                          m,
                          din,
                          dout,

@@ -24,7 +24,8 @@ int SampleGate::apply(TrackerFrame* frame) {
                 std::abs(q.norm() - 1.0f) <= options_.max_quaternion_norm_error;
     if (plausible && have_[k]) {
       const double dt = std::max(0.0, frame->time_s - last_time_s_[k]);
-      const double reach = static_cast<double>(options_.max_speed_m_s) * dt + static_cast<double>(options_.jump_slack_m);
+      const double reach =
+          static_cast<double>(options_.max_speed_m_s) * dt + static_cast<double>(options_.jump_slack_m);
       plausible = static_cast<double>((p - last_[k].position).norm()) <= reach;
     }
     if (plausible) {

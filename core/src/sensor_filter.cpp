@@ -15,10 +15,12 @@ constexpr float kInitialSpeedVariance = 4.0f;  // (2 m/s)^2 and (2 rad/s)^2
 
 bool SensorFilterOptions::validate() const {
   const auto non_negative_finite = [](float v) { return std::isfinite(v) && v >= 0.0f; };
-  return (kind == SensorFilterKind::kKalman || kind == SensorFilterKind::kOneEuro) && positive_finite(position_noise_m) &&
-         positive_finite(rotation_noise_rad) && positive_finite(position_process) && positive_finite(rotation_process) &&
-         positive_finite(restart_gap_s) && positive_finite(position_min_cutoff_hz) && positive_finite(rotation_min_cutoff_hz) &&
-         positive_finite(derivative_cutoff_hz) && non_negative_finite(position_beta) && non_negative_finite(rotation_beta);
+  return (kind == SensorFilterKind::kKalman || kind == SensorFilterKind::kOneEuro) &&
+         positive_finite(position_noise_m) && positive_finite(rotation_noise_rad) &&
+         positive_finite(position_process) && positive_finite(rotation_process) && positive_finite(restart_gap_s) &&
+         positive_finite(position_min_cutoff_hz) && positive_finite(rotation_min_cutoff_hz) &&
+         positive_finite(derivative_cutoff_hz) && non_negative_finite(position_beta) &&
+         non_negative_finite(rotation_beta);
 }
 
 const char* sensor_filter_kind_name(SensorFilterKind kind) {

@@ -4,8 +4,7 @@
 
 namespace sparsecap {
 
-Result Skeleton::add_joint(std::string_view name, JointIndex parent, const Vec3& rest_offset,
-                           JointIndex* out_index) {
+Result Skeleton::add_joint(std::string_view name, JointIndex parent, const Vec3& rest_offset, JointIndex* out_index) {
   if (joint_count_ >= kMaxJoints) return Result::capacity_exceeded;
   if (name.size() > static_cast<std::size_t>(kMaxJointNameLength)) return Result::capacity_exceeded;
   if (name.empty() || find(name) != kNoJoint) return Result::invalid_argument;

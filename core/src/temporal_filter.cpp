@@ -80,7 +80,7 @@ Result TemporalFilter::run(const Pose& in, Pose* out) {
   }
 
   const Pose& y1 = history_[static_cast<std::size_t>(newest_)];  // frame t-1
-  const Pose& y2 = slot;                                          // frame t-2, overwritten below
+  const Pose& y2 = slot;                                         // frame t-2, overwritten below
   const float alpha = options_.alpha, beta = options_.beta;
   const bool keep_raw = options_.history == FilterHistory::kRawInput;
   out->joint_count = n;
@@ -91,8 +91,8 @@ Result TemporalFilter::run(const Pose& in, Pose* out) {
     const Vec3 x0 = in.local_translations[i];
     const Quat q = filter_rotation(q0, y1.local_rotations[i], y2.local_rotations[i], alpha, beta);
     const bool translate = j == 0 ? options_.filter_root_translation : options_.filter_joint_translations;
-    const Vec3 x = translate ? filter_translation(x0, y1.local_translations[i], y2.local_translations[i], alpha, beta)
-                             : x0;
+    const Vec3 x =
+        translate ? filter_translation(x0, y1.local_translations[i], y2.local_translations[i], alpha, beta) : x0;
     out->local_rotations[i] = q;
     out->local_translations[i] = x;
     slot.local_rotations[i] = keep_raw ? q0 : q;

@@ -19,17 +19,28 @@ Eigen::Vector2f horizontal(const Vec3& p) { return {p.x(), p.y()}; }
 
 const char* describe(TPoseRejection rejection) {
   switch (rejection) {
-    case TPoseRejection::kNone: return "none";
-    case TPoseRejection::kNotTracked: return "a sensor is not tracked";
-    case TPoseRejection::kMoving: return "the performer is moving";
-    case TPoseRejection::kHandsNotLevel: return "the hands are not level";
-    case TPoseRejection::kArmsNotSpread: return "the arms are not spread";
-    case TPoseRejection::kHandsNotAtShoulders: return "the hands are not at shoulder height";
-    case TPoseRejection::kPelvisOffCentre: return "the pelvis is not between the hands";
-    case TPoseRejection::kNotStanding: return "the performer is not standing";
-    case TPoseRejection::kCalibrationFailed: return "the calibration of the hold failed its quality checks";
-    case TPoseRejection::kArmsDown: return "the arms are down (an arms-down hold, remembered for the calibration)";
-    case TPoseRejection::kNoHoldAtRequest: return "no still T-pose was held in the requested time";
+    case TPoseRejection::kNone:
+      return "none";
+    case TPoseRejection::kNotTracked:
+      return "a sensor is not tracked";
+    case TPoseRejection::kMoving:
+      return "the performer is moving";
+    case TPoseRejection::kHandsNotLevel:
+      return "the hands are not level";
+    case TPoseRejection::kArmsNotSpread:
+      return "the arms are not spread";
+    case TPoseRejection::kHandsNotAtShoulders:
+      return "the hands are not at shoulder height";
+    case TPoseRejection::kPelvisOffCentre:
+      return "the pelvis is not between the hands";
+    case TPoseRejection::kNotStanding:
+      return "the performer is not standing";
+    case TPoseRejection::kCalibrationFailed:
+      return "the calibration of the hold failed its quality checks";
+    case TPoseRejection::kArmsDown:
+      return "the arms are down (an arms-down hold, remembered for the calibration)";
+    case TPoseRejection::kNoHoldAtRequest:
+      return "no still T-pose was held in the requested time";
   }
   return "unknown";
 }
@@ -37,13 +48,16 @@ const char* describe(TPoseRejection rejection) {
 int format_check(const TPoseCheck& check, const SensorSet& set, std::span<char> out) {
   if (out.empty()) return 0;
   const char* what = describe(check.rejection);
-  const char* sensor = check.sensor >= 0 && check.sensor < set.count ? set.sensors[static_cast<std::size_t>(check.sensor)].name_view().data() : "";
+  const char* sensor = check.sensor >= 0 && check.sensor < set.count
+                           ? set.sensors[static_cast<std::size_t>(check.sensor)].name_view().data()
+                           : "";
   int n = 0;
   if (check.detail != nullptr && check.detail[0] != '\0') {
     n = std::snprintf(out.data(), out.size(), "%s: %s", what, check.detail);
   } else if (check.limit > 0.0f) {
-    n = std::snprintf(out.data(), out.size(), "%s: %s%s%.1f %s (limit %.1f %s)", what, sensor, sensor[0] != '\0' ? " " : "",
-                      static_cast<double>(check.value), check.unit, static_cast<double>(check.limit), check.unit);
+    n = std::snprintf(out.data(), out.size(), "%s: %s%s%.1f %s (limit %.1f %s)", what, sensor,
+                      sensor[0] != '\0' ? " " : "", static_cast<double>(check.value), check.unit,
+                      static_cast<double>(check.limit), check.unit);
   } else if (sensor[0] != '\0') {
     n = std::snprintf(out.data(), out.size(), "%s: %s", what, sensor);
   } else {
@@ -57,14 +71,16 @@ Result TPoseDetector::init(const Skeleton* skeleton, const Pose* calibration_pos
   sensor_set_ = nullptr;
   alternatives_ = {};
   if (skeleton == nullptr || calibration_pose == nullptr || sensor_set == nullptr) return Result::invalid_argument;
-  if (calibration_pose->joint_count != skeleton->joint_count() || skeleton->joint_count() < 1) return Result::invalid_argument;
+  if (calibration_pose->joint_count != skeleton->joint_count() || skeleton->joint_count() < 1)
+    return Result::invalid_argument;
   if (sensor_set->count < 1 || sensor_set->count > kMaxSensors) return Result::invalid_argument;
   for (int i = 0; i < sensor_set->count; ++i) {
     const JointIndex j = sensor_set->sensors[static_cast<std::size_t>(i)].joint;
     if (j < 0 || j >= skeleton->joint_count()) return Result::invalid_argument;
   }
   const TPoseDetectorOptions& o = options;
-  if (!positive_finite(o.hold_s) || !(o.preferred_hold_s >= o.hold_s) || !std::isfinite(o.preferred_hold_s) || !positive_finite(o.max_window_s) || !positive_finite(o.on_demand_wait_s) ||
+  if (!positive_finite(o.hold_s) || !(o.preferred_hold_s >= o.hold_s) || !std::isfinite(o.preferred_hold_s) ||
+      !positive_finite(o.max_window_s) || !positive_finite(o.on_demand_wait_s) ||
       !std::isfinite(o.thresholds.stillness.smoothing_s) || o.thresholds.stillness.smoothing_s < 0.0 ||
       !positive_finite(o.max_hand_level_difference) || !positive_finite(o.span_ratio_tolerance) ||
       !positive_finite(o.hand_height_tolerance) || !positive_finite(o.max_pelvis_off_centre) ||
@@ -198,7 +214,8 @@ TPoseCheck TPoseDetector::check_geometry(const TPoseSamples& w) const {
     if (a < 0) continue;
     const float h = height(w.mean[static_cast<std::size_t>(a)].position);
     if (pelvis_h - h < 0.5f * pelvis_height_) {
-      return fail(TPoseRejection::kNotStanding, 3, a, 100.0f * (pelvis_h - h), 100.0f * 0.5f * pelvis_height_, "cm below the pelvis, at least");
+      return fail(TPoseRejection::kNotStanding, 3, a, 100.0f * (pelvis_h - h), 100.0f * 0.5f * pelvis_height_,
+                  "cm below the pelvis, at least");
     }
     feet_h += h;
     ++feet;
@@ -320,7 +337,8 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   for (int i = 0; i < n; ++i) {
     const TrackerSample& s = samples[static_cast<std::size_t>(i)];
     slot.samples[static_cast<std::size_t>(i)] = s;
-    const bool usable = s.tracked && std::isfinite(s.position.norm()) && std::isfinite(s.orientation.norm()) && s.orientation.norm() > 0.5f;
+    const bool usable = s.tracked && std::isfinite(s.position.norm()) && std::isfinite(s.orientation.norm()) &&
+                        s.orientation.norm() > 0.5f;
     if (!usable && untracked < 0) untracked = i;
   }
   head_ = (head_ + 1) % kTPoseMaxFrames;
@@ -340,7 +358,9 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
   std::span<const TrackerFrame> first, second;
   TPoseSamples window;
   // A hold averages at most its newest max_window_s.
-  const auto oldest_time = [&] { return ring_[static_cast<std::size_t>((head_ - hold_ + kTPoseMaxFrames) % kTPoseMaxFrames)].time_s; };
+  const auto oldest_time = [&] {
+    return ring_[static_cast<std::size_t>((head_ - hold_ + kTPoseMaxFrames) % kTPoseMaxFrames)].time_s;
+  };
   while (hold_ > 1 && time_s - oldest_time() > options_.max_window_s) --hold_;
   const double smoothing = options_.thresholds.stillness.smoothing_s;
   hold_spans(&first, &second);
@@ -371,10 +391,13 @@ Result TPoseDetector::feed(double time_s, std::span<const TrackerSample> samples
         return calibrate_from(before, time_s);
       }
     }
-    // The newest smoothing_s of it may begin the next hold (a still start, in The newest smoothing_s of it may begin the next hold (a still start, in
-    // the shape of a T-pose); otherwise the next hold starts from scratch.
+    // The newest smoothing_s of it may begin the next hold (a still start, in The newest smoothing_s of it may begin
+    // the next hold (a still start, in the shape of a T-pose); otherwise the next hold starts from scratch.
     int keep = 1;
-    while (keep < hold_ && time_s - ring_[static_cast<std::size_t>((head_ - keep - 1 + kTPoseMaxFrames) % kTPoseMaxFrames)].time_s <= smoothing) ++keep;
+    while (keep < hold_ &&
+           time_s - ring_[static_cast<std::size_t>((head_ - keep - 1 + kTPoseMaxFrames) % kTPoseMaxFrames)].time_s <=
+               smoothing)
+      ++keep;
     hold_ = keep;
     hold_spans(&first, &second);
     const bool restart = average_tpose_frames(first, second, n, &window, smoothing) == Result::ok &&
@@ -435,14 +458,15 @@ Result TPoseDetector::calibrate_from(const TPoseSamples& window, double time_s) 
   samples_ = window;
   const CalibrationFrame* mark = options_.use_mark ? &options_.mark : nullptr;
   const TPoseSamples* arms_down =
-      has_arms_down_ && samples_.start_time_s - arms_down_.end_time_s <= options_.max_arms_down_age_s ? &arms_down_ : nullptr;
+      has_arms_down_ && samples_.start_time_s - arms_down_.end_time_s <= options_.max_arms_down_age_s ? &arms_down_
+                                                                                                      : nullptr;
   bool found = false;
   for (int i = 0; i <= static_cast<int>(alternatives_.size()); ++i) {
     const Pose* candidate = i == 0 ? calibration_pose_ : &alternatives_[static_cast<std::size_t>(i - 1)];
     Calibration c;
     CalibrationQuality q;
-    const CalibrationJob job{skeleton_, candidate, sensor_set_, &samples_, options_.calibration, options_.thresholds,
-                             mark, &c, &q, arms_down};
+    const CalibrationJob job{skeleton_,           candidate, sensor_set_, &samples_, options_.calibration,
+                             options_.thresholds, mark,      &c,          &q,        arms_down};
     if (job.run() != Result::ok) continue;
     // A passing calibration beats a failing one; among equals the smaller offsets win.
     const bool better = !found || (q.passed && !quality_.passed) ||

@@ -36,17 +36,15 @@ bool is_proper_ancestor(const Skeleton& skeleton, JointIndex ancestor, JointInde
 }
 
 bool options_in_range(const TwoBoneIkOptions& o) {
-  return is_finite(o.max_reach) && o.max_reach > 0.0f && o.max_reach <= 1.0f &&
-         is_finite(o.soften_start) && o.soften_start > 0.0f && is_finite(o.pole) &&
-         is_finite(o.fallback_pole_in_parent) && is_finite(o.reached_tolerance_m) &&
-         o.reached_tolerance_m >= 0.0f &&
+  return is_finite(o.max_reach) && o.max_reach > 0.0f && o.max_reach <= 1.0f && is_finite(o.soften_start) &&
+         o.soften_start > 0.0f && is_finite(o.pole) && is_finite(o.fallback_pole_in_parent) &&
+         is_finite(o.reached_tolerance_m) && o.reached_tolerance_m >= 0.0f &&
          (o.swivel == SwivelSource::kKeepCurrent || o.swivel == SwivelSource::kPoleDirection ||
           o.swivel == SwivelSource::kPolePoint);
 }
 
-bool validate_limb(const Skeleton* skeleton, const Pose* pose, std::size_t world_size,
-                   const LimbChain& chain, const Vec3& position, const Quat& rotation,
-                   const TwoBoneIkOptions& options) {
+bool validate_limb(const Skeleton* skeleton, const Pose* pose, std::size_t world_size, const LimbChain& chain,
+                   const Vec3& position, const Quat& rotation, const TwoBoneIkOptions& options) {
   if (skeleton == nullptr || pose == nullptr) return false;
   if (pose->joint_count != skeleton->joint_count()) return false;
   if (world_size < static_cast<std::size_t>(skeleton->joint_count())) return false;
@@ -126,13 +124,11 @@ bool is_valid_limb_chain(const Skeleton& skeleton, const LimbChain& chain) {
   for (JointIndex j : {chain.root, chain.mid, chain.end}) {
     if (j < 0 || j >= n) return false;
   }
-  return is_proper_ancestor(skeleton, chain.root, chain.mid) &&
-         is_proper_ancestor(skeleton, chain.mid, chain.end);
+  return is_proper_ancestor(skeleton, chain.root, chain.mid) && is_proper_ancestor(skeleton, chain.mid, chain.end);
 }
 
 bool TwoBoneIkJob::validate() const {
-  return validate_limb(skeleton, pose, world_from_joint.size(), chain, target_position,
-                       target_rotation, options);
+  return validate_limb(skeleton, pose, world_from_joint.size(), chain, target_position, target_rotation, options);
 }
 
 namespace {
@@ -207,9 +203,15 @@ Vec3 pole_side(const Skeleton& skeleton, std::span<const Transform> world, const
   Vec3 n;
   bool have_pole = false;
   switch (options.swivel) {
-    case SwivelSource::kKeepCurrent: have_pole = side_of(g.ab, u, &n); break;
-    case SwivelSource::kPoleDirection: have_pole = side_of(options.pole, u, &n); break;
-    case SwivelSource::kPolePoint: have_pole = side_of(options.pole - g.a, u, &n); break;
+    case SwivelSource::kKeepCurrent:
+      have_pole = side_of(g.ab, u, &n);
+      break;
+    case SwivelSource::kPoleDirection:
+      have_pole = side_of(options.pole, u, &n);
+      break;
+    case SwivelSource::kPolePoint:
+      have_pole = side_of(options.pole - g.a, u, &n);
+      break;
   }
   if (have_pole) return n;
   report->used_fallback_pole = true;
@@ -279,8 +281,8 @@ ChainTurn bend_chain(const ChainGeometry& g, float d, const Vec3& n, const Quat&
 // the end joint's parent turns by (swivel aim hinge) but the end is given its target directly
 // (unless position_only).
 void apply_turn(const Skeleton& skeleton, std::span<const Transform> world, const LimbChain& chain,
-                const ChainTurn& turn, const Quat& parent_rotation, const Quat& target_rotation,
-                bool position_only, Pose* pose) {
+                const ChainTurn& turn, const Quat& parent_rotation, const Quat& target_rotation, bool position_only,
+                Pose* pose) {
   const Quat root_delta = (turn.swivel * turn.aim).normalized();
   const Quat mid_parent_rotation = world[at(skeleton.parent(chain.mid))].rotation;
   const Quat end_parent_rotation = world[at(skeleton.parent(chain.end))].rotation;
@@ -290,8 +292,7 @@ void apply_turn(const Skeleton& skeleton, std::span<const Transform> world, cons
       (mid_parent_rotation.conjugate() * turn.hinge * world[at(chain.mid)].rotation).normalized();
   if (!position_only) {
     const Quat new_end_parent = root_delta * turn.hinge * end_parent_rotation;
-    pose->local_rotations[at(chain.end)] =
-        (new_end_parent.conjugate() * target_rotation.normalized()).normalized();
+    pose->local_rotations[at(chain.end)] = (new_end_parent.conjugate() * target_rotation.normalized()).normalized();
   }
 }
 
@@ -321,11 +322,9 @@ Result TwoBoneIkJob::run() const {
   }
   const std::span<Transform> world = world_from_joint;
   const JointIndex root_parent = skeleton->parent(chain.root);
-  const Quat parent_rotation =
-      root_parent == kNoJoint ? Quat::Identity() : world[at(root_parent)].rotation;
+  const Quat parent_rotation = root_parent == kNoJoint ? Quat::Identity() : world[at(root_parent)].rotation;
   const ChainGeometry g = chain_geometry(world, chain, target_position, parent_rotation);
-  const bool rigid =
-      !(g.l1 > kTinyBoneFraction * g.full && g.l2 > kTinyBoneFraction * g.full && g.full > kTinyLength);
+  const bool rigid = !(g.l1 > kTinyBoneFraction * g.full && g.l2 > kTinyBoneFraction * g.full && g.full > kTinyLength);
 
   TwoBoneIkReport report;
   report.target_distance_m = g.target_distance;
@@ -363,8 +362,8 @@ bool MultiLimbIkJob::validate() const {
   if (targets->count < 0 || targets->count > kMaxSensors) return false;
   if (!out_reports.empty() && out_reports.size() < static_cast<std::size_t>(targets->count)) return false;
   for (const LimbTarget& target : targets->view()) {
-    if (!validate_limb(skeleton, pose, world_from_joint.size(), target.chain, target.position,
-                       target.rotation, target.options)) {
+    if (!validate_limb(skeleton, pose, world_from_joint.size(), target.chain, target.position, target.rotation,
+                       target.options)) {
       return false;
     }
   }

@@ -1,9 +1,9 @@
 // The IS-900 serial protocol parser (docs/is900-protocol.md). No allocation, no exceptions.
 #include "sparsecap/hal/is900_protocol.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <algorithm>
 #include <cstring>
 
 namespace sparsecap::hal {
@@ -147,8 +147,10 @@ bool decode_items(const std::uint8_t* record, const Is900OutputList& list, const
     float v[4] = {0, 0, 0, 0};
     *reason = Is900Reject::bad_value;
     switch (static_cast<Is900Item>(code)) {
-      case Is900Item::space: break;  // checked by Is900OutputList::marks_match
-      case Is900Item::crlf: break;
+      case Is900Item::space:
+        break;  // checked by Is900OutputList::marks_match
+      case Is900Item::crlf:
+        break;
       case Is900Item::position:
         if (!read_floats(p, 3, ascii, kIs900AsciiVectorWidth, v)) return false;
         ev->sample.position = Vec3(v[0], v[1], v[2]) * unit;
@@ -219,7 +221,18 @@ bool decode_items(const std::uint8_t* record, const Is900OutputList& list, const
 
 bool is900_item_known(int code) {
   switch (code) {
-    case 0: case 1: case 2: case 4: case 11: case 18: case 19: case 20: case 21: case 22: case 23: case 40:
+    case 0:
+    case 1:
+    case 2:
+    case 4:
+    case 11:
+    case 18:
+    case 19:
+    case 20:
+    case 21:
+    case 22:
+    case 23:
+    case 40:
       return true;
     default:
       return false;
@@ -240,19 +253,30 @@ int is900_item_bytes(int code, const Is900Format& format) {
   const bool ascii = format.mode == Is900Mode::ascii;
   const AsciiWidths& w = format.ascii_widths;
   switch (code) {
-    case 0: return 1;
-    case 1: return 2;
+    case 0:
+      return 1;
+    case 1:
+      return 2;
     case 2:
-    case 4: return ascii ? 3 * kIs900AsciiVectorWidth : 12;
-    case 11: return ascii ? 4 * w.quaternion_component : 16;
+    case 4:
+      return ascii ? 3 * kIs900AsciiVectorWidth : 12;
+    case 11:
+      return ascii ? 4 * w.quaternion_component : 16;
     case 18:
-    case 19: return ascii ? 0 : 6;
-    case 20: return ascii ? 0 : 8;
-    case 21: return ascii ? kIs900AsciiTimestampWidth : 4;
-    case 22: return ascii ? w.buttons : 1;
-    case 23: return ascii ? 2 * w.joystick_axis : 2;
-    case 40: return ascii ? w.tracking_status : 1;
-    default: return 0;
+    case 19:
+      return ascii ? 0 : 6;
+    case 20:
+      return ascii ? 0 : 8;
+    case 21:
+      return ascii ? kIs900AsciiTimestampWidth : 4;
+    case 22:
+      return ascii ? w.buttons : 1;
+    case 23:
+      return ascii ? 2 * w.joystick_axis : 2;
+    case 40:
+      return ascii ? w.tracking_status : 1;
+    default:
+      return 0;
   }
 }
 
@@ -285,9 +309,7 @@ bool Is900OutputList::ends_with_crlf() const {
   return count_ > 0 && codes_[static_cast<std::size_t>(count_ - 1)] == static_cast<std::uint8_t>(Is900Item::crlf);
 }
 
-bool Is900OutputList::has_marks() const {
-  return contains(Is900Item::crlf) || contains(Is900Item::space);
-}
+bool Is900OutputList::has_marks() const { return contains(Is900Item::crlf) || contains(Is900Item::space); }
 
 bool Is900OutputList::marks_match(std::span<const std::uint8_t> record, const Is900Format& format) const {
   const int length = record_bytes(format);
@@ -342,7 +364,8 @@ Result Is900Config::add_station(char id, const Is900OutputList& list, int sensor
   if (sensor_index != kNotMapped && (sensor_index < 0 || sensor_index >= kMaxSensors)) return Result::invalid_argument;
   if (sensor_index != kNotMapped) {
     for (int s = 0; s < kIs900MaxStations; ++s) {
-      if (s != slot && stations_[s].configured && stations_[s].sensor_index == sensor_index) return Result::invalid_argument;
+      if (s != slot && stations_[s].configured && stations_[s].sensor_index == sensor_index)
+        return Result::invalid_argument;
     }
   }
   stations_[slot] = Station{list, sensor_index, true};
@@ -356,7 +379,9 @@ Result Is900Config::remove_station(char id) {
   return Result::ok;
 }
 
-bool Is900Config::configured(int slot) const { return slot >= 0 && slot < kIs900MaxStations && stations_[slot].configured; }
+bool Is900Config::configured(int slot) const {
+  return slot >= 0 && slot < kIs900MaxStations && stations_[slot].configured;
+}
 
 const Is900OutputList& Is900Config::output_list(int slot) const {
   static const Is900OutputList kEmpty{};
@@ -365,7 +390,9 @@ const Is900OutputList& Is900Config::output_list(int slot) const {
 
 int Is900Config::sensor_index(int slot) const { return configured(slot) ? stations_[slot].sensor_index : kNotMapped; }
 
-int Is900Config::record_bytes(int slot) const { return configured(slot) ? stations_[slot].list.record_bytes(format) : 0; }
+int Is900Config::record_bytes(int slot) const {
+  return configured(slot) ? stations_[slot].list.record_bytes(format) : 0;
+}
 
 Result Is900Config::validate() const {
   if (format.validate() != Result::ok) return Result::invalid_argument;
@@ -391,14 +418,22 @@ void Is900EventSink::on_text(const Is900TextEvent&) {}
 
 const char* describe(Is900Reject reason) {
   switch (reason) {
-    case Is900Reject::bad_station: return "no station character after the record type";
-    case Is900Reject::bad_terminator: return "no CR LF or space where the output list puts one";
-    case Is900Reject::bad_value: return "value not finite, unparsable or out of range";
-    case Is900Reject::bad_quaternion: return "quaternion norm too far from 1";
-    case Is900Reject::bad_sync_bit: return "16-bit item without its sync bit";
-    case Is900Reject::unframed_station: return "record of an unconfigured station without a recognisable length";
-    case Is900Reject::bad_system_record: return "system record not printable or too long";
-    case Is900Reject::count_: break;
+    case Is900Reject::bad_station:
+      return "no station character after the record type";
+    case Is900Reject::bad_terminator:
+      return "no CR LF or space where the output list puts one";
+    case Is900Reject::bad_value:
+      return "value not finite, unparsable or out of range";
+    case Is900Reject::bad_quaternion:
+      return "quaternion norm too far from 1";
+    case Is900Reject::bad_sync_bit:
+      return "16-bit item without its sync bit";
+    case Is900Reject::unframed_station:
+      return "record of an unconfigured station without a recognisable length";
+    case Is900Reject::bad_system_record:
+      return "system record not printable or too long";
+    case Is900Reject::count_:
+      break;
   }
   return "unknown reason";
 }

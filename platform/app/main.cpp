@@ -5,17 +5,17 @@
 
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <exception>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include "cmd_run.h"
-#include "sparsecap/live/run_config.h"
 #include "sparsecap/core/reconstructor.h"
+#include "sparsecap/live/run_config.h"
+#include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
-#include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/platform/session_start.h"
 #include "sparsecap/replay/recording.h"
 #include "sparsecap/replay/session.h"
@@ -42,11 +42,14 @@ bool check_recording_sensors(const std::string& path, const sparsecap::replay::R
   *present = 0;
   for (std::size_t i = 0; i < mapping.size(); ++i) *present |= mapping[i] >= 0 ? 1u << i : 0u;
   std::string set_names;
-  for (int i = 0; i < set.count; ++i) set_names += std::string(i > 0 ? ", " : "") + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
+  for (int i = 0; i < set.count; ++i)
+    set_names += std::string(i > 0 ? ", " : "") + std::string(set.sensors[static_cast<std::size_t>(i)].name_view());
   for (const std::string& name : recording.sensors) {
     if (set.find(name) < 0) {
-      std::fprintf(stderr, "sparsecap replay: %s: warning: sensor '%s' is not in the database's set (%s); its rows are ignored\n",
-                   path.c_str(), name.c_str(), set_names.c_str());
+      std::fprintf(
+          stderr,
+          "sparsecap replay: %s: warning: sensor '%s' is not in the database's set (%s); its rows are ignored\n",
+          path.c_str(), name.c_str(), set_names.c_str());
     }
   }
   for (std::size_t i = 0; i < mapping.size(); ++i) {
@@ -56,8 +59,8 @@ bool check_recording_sensors(const std::string& path, const sparsecap::replay::R
     }
   }
   if ((*present & 1u) == 0) {
-    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n", path.c_str(),
-                 set.sensors[0].name_view().data());
+    std::fprintf(stderr, "sparsecap replay: %s has no '%s' sensor; the database's first sensor is required\n",
+                 path.c_str(), set.sensors[0].name_view().data());
     return false;
   }
   return true;
@@ -116,8 +119,9 @@ int replay(const ReplayArgs& a) {
   }
   std::string why;
   std::uint64_t rejected = 0;
-  const auto session = replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set, &rejected), &why,
-                                                 platform::detector_options_for_mark(a.mark), {a.calibrate_at, a.arms_down_at});
+  const auto session =
+      replay::calibrate_session(db.view(), replay::to_tracker_frames(read.recording, set, &rejected), &why,
+                                platform::detector_options_for_mark(a.mark), {a.calibrate_at, a.arms_down_at});
   if (!session) {
     std::fprintf(stderr, "sparsecap replay: %s: %s\n", a.sensors.c_str(), why.c_str());
     return 1;
@@ -152,14 +156,17 @@ int replay(const ReplayArgs& a) {
     std::printf("replay: %s\n", pivots.c_str());
   }
   if (timing.gaps > 0) {
-    std::printf("replay: %d gaps (steps longer than %.0fx the median %.4f s), the longest %.3f s ending at t = %.3f s; "
-                "the take plays them at the frame time\n",
-                timing.gaps, replay::StepTiming::kGapFactor, timing.median_step_s, timing.longest_step_s, timing.longest_step_end_s);
+    std::printf(
+        "replay: %d gaps (steps longer than %.0fx the median %.4f s), the longest %.3f s ending at t = %.3f s; "
+        "the take plays them at the frame time\n",
+        timing.gaps, replay::StepTiming::kGapFactor, timing.median_step_s, timing.longest_step_s,
+        timing.longest_step_end_s);
   }
-  std::printf("replay: summary: steps=%zu frame_time_s=%.9g gaps=%d longest_step_s=%.6g rejected_samples=%llu "
-              "reconstruct_failures=%llu\n",
-              steps.size(), frame_time, timing.gaps, timing.longest_step_s, static_cast<unsigned long long>(rejected),
-              static_cast<unsigned long long>(failures));
+  std::printf(
+      "replay: summary: steps=%zu frame_time_s=%.9g gaps=%d longest_step_s=%.6g rejected_samples=%llu "
+      "reconstruct_failures=%llu\n",
+      steps.size(), frame_time, timing.gaps, timing.longest_step_s, static_cast<unsigned long long>(rejected),
+      static_cast<unsigned long long>(failures));
   return 0;
 }
 
@@ -173,25 +180,31 @@ int main(int argc, char** argv) {
   auto a = std::make_shared<ReplayArgs>();
   CLI::App* cmd = app.add_subcommand("replay", "Reconstruct a tracker recording (CSV) into a BVH take");
   cmd->add_option("--db", a->db, "Database blob")->required();
-  cmd->add_option("--sensors", a->sensors, "Recording: t,sensor,px,py,pz,qw,qx,qy,qz,tracked (docs/recording-format.md)")->required();
+  cmd->add_option("--sensors", a->sensors,
+                  "Recording: t,sensor,px,py,pz,qw,qx,qy,qz,tracked (docs/recording-format.md)")
+      ->required();
   cmd->add_option("--out", a->out, "BVH file to write")->required();
-  cmd->add_option("--method", a->method,
-                  "auto (default: krr on a blob with the global model, else kcca), ik, nn, blend, linear, kcca, kcca-global, krr");
+  cmd->add_option(
+      "--method", a->method,
+      "auto (default: krr on a blob with the global model, else kcca), ik, nn, blend, linear, kcca, kcca-global, krr");
   cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter");
-  cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK (default with auto)");
+  cmd->add_flag("--input-filter", a->input_filter,
+                "Kalman-filter each sensor before features and IK (default with auto)");
   cmd->add_flag("--no-input-filter", a->no_input_filter, "Raw sensor samples (the paper's pipeline)");
   cmd->add_option("--mark", a->mark,
                   "The T-pose was held on a surveyed mark: YAW_DEG,X,Y,Z[,SCALE] (the calibration frame psi and b; "
                   "sparsecap-tool eval prints it); default: fit the frame from the T-pose alone")
       ->delimiter(',');
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
-  cmd->add_option("--calibrate-at", a->calibrate_at,
-                  "Calibrate on demand: from the still T-pose that ends at or after T seconds (default: the first T-pose "
-                  "hold the detector finds)")
+  cmd->add_option(
+         "--calibrate-at", a->calibrate_at,
+         "Calibrate on demand: from the still T-pose that ends at or after T seconds (default: the first T-pose "
+         "hold the detector finds)")
       ->check(CLI::Range(0.0, 1e9));
-  cmd->add_option("--arms-down-at", a->arms_down_at,
-                  "With --calibrate-at: use the arms-down hold that holds T seconds (default: the newest before the T-pose)")
+  cmd->add_option(
+         "--arms-down-at", a->arms_down_at,
+         "With --calibrate-at: use the arms-down hold that holds T seconds (default: the newest before the T-pose)")
       ->check(CLI::Range(0.0, 1e9));
   cmd->callback([a, &exit_status] { exit_status = replay(*a); });
   // No exception leaves main: the readers report FILE: reason themselves; anything else is

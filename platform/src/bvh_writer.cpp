@@ -108,7 +108,8 @@ std::optional<TextError> check_bvh_hierarchy(std::span<const BvhJoint> joints) {
                      " bytes without spaces or control characters, and not a lone brace");
     }
     for (std::size_t k = 0; k < j; ++k) {
-      if (joints[k].name == joint.name) return invalid(label + ": duplicate name (also joint " + std::to_string(k) + ")");
+      if (joints[k].name == joint.name)
+        return invalid(label + ": duplicate name (also joint " + std::to_string(k) + ")");
     }
     if (j == 0) {
       if (joint.parent != -1) return invalid(label + ": the first joint is the root; its parent must be -1");
@@ -252,13 +253,14 @@ std::optional<TextError> BvhTakeLayout::build(const Skeleton& skeleton) {
     const JointIndex parent = skeleton.parent(j);
     joint.parent = parent == kNoJoint ? -1 : file_index[static_cast<std::size_t>(parent)];
     joint.offset = skeleton.rest_offset(j) * kBvhTakeUnitsPerMetre;
-    joint.channels = j == 0 ? std::vector<C>{C::kXposition, C::kYposition, C::kZposition, C::kZrotation, C::kXrotation,
-                                             C::kYrotation}
+    joint.channels = j == 0 ? std::vector<C>{C::kXposition, C::kYposition, C::kZposition,
+                                             C::kZrotation, C::kXrotation, C::kYrotation}
                             : std::vector<C>{C::kZrotation, C::kXrotation, C::kYrotation};
     // The End Site rule: exactly where the skeleton has one (a clip read and written back keeps
     // its structure).
     joint.has_end_site = skeleton.has_end_site(j);
-    joint.end_site_offset = joint.has_end_site ? Vec3(skeleton.end_site_offset(j) * kBvhTakeUnitsPerMetre) : Vec3::Zero();
+    joint.end_site_offset =
+        joint.has_end_site ? Vec3(skeleton.end_site_offset(j) * kBvhTakeUnitsPerMetre) : Vec3::Zero();
     joints_.push_back(std::move(joint));
   }
   return check_bvh_hierarchy(joints_);
@@ -278,8 +280,8 @@ int BvhTakeLayout::frame_values(const Pose& pose, std::span<float> out) const {
   for (int axis = 0; axis < 3; ++axis) put(position[axis]);
   for (const JointIndex j : order_) {
     // ZXY: R = Rz(a0) Rx(a1) Ry(a2), listed in the CHANNELS order.
-    const Vec3 angles = euler_from_quat(EulerOrder::kZXY, pose.local_rotations[static_cast<std::size_t>(j)]) *
-                        radians_to_degrees(1.0f);
+    const Vec3 angles =
+        euler_from_quat(EulerOrder::kZXY, pose.local_rotations[static_cast<std::size_t>(j)]) * radians_to_degrees(1.0f);
     for (int axis = 0; axis < 3; ++axis) put(angles[axis]);
   }
   return first_bad;
@@ -302,8 +304,8 @@ std::optional<TextError> write_bvh_take(const std::filesystem::path& path, const
   for (std::size_t f = 0; f < poses.size(); ++f) {
     const Pose& pose = poses[f];
     if (pose.joint_count != skeleton.joint_count()) {
-      return invalid("pose " + std::to_string(f) + " has " + std::to_string(pose.joint_count) + " joints; the skeleton " +
-                     std::to_string(skeleton.joint_count()));
+      return invalid("pose " + std::to_string(f) + " has " + std::to_string(pose.joint_count) +
+                     " joints; the skeleton " + std::to_string(skeleton.joint_count()));
     }
     if (const int bad = layout.frame_values(pose, values); bad >= 0) {
       return invalid("frame " + std::to_string(f) + " channel " + std::to_string(bad) + " is not finite");
@@ -365,8 +367,8 @@ int BvhTakeStream::rewrite_fields(std::uint64_t frames, double frame_time_s) {
   if (fd_ < 0) return EBADF;
   char frames_field[32];
   char frame_time_field[40];
-  const auto frames_size =
-      static_cast<std::size_t>(format_bvh_frames_field(frames, kBvhTakeFieldWidths.frames, frames_field) - frames_field);
+  const auto frames_size = static_cast<std::size_t>(
+      format_bvh_frames_field(frames, kBvhTakeFieldWidths.frames, frames_field) - frames_field);
   const auto frame_time_size = static_cast<std::size_t>(
       format_bvh_frame_time_field(frame_time_s, kBvhTakeFieldWidths.frame_time, frame_time_field) - frame_time_field);
   // A field that outgrew its width would overwrite the next line: refuse it.

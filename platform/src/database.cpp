@@ -7,8 +7,8 @@ Result Database::open(const char* path, const DatabaseOpenOptions& options, Blob
   if (out_error != nullptr) *out_error = {};
   const Result mapped = file_.open(path, options.map);
   if (failed(mapped)) {
-    if (out_error != nullptr) *out_error = {mapped, 0, 0, 0, static_cast<std::uint64_t>(file_.error_number()),
-                                            file_.error_message()};
+    if (out_error != nullptr)
+      *out_error = {mapped, 0, 0, 0, static_cast<std::uint64_t>(file_.error_number()), file_.error_message()};
     return mapped;
   }
   const Result verified = verify_blob(file_.bytes(), options.verify_level, &view_, out_error);

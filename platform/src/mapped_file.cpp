@@ -18,15 +18,21 @@ namespace {
 
 // strerror_r comes in two flavours (XSI returns int, GNU returns char*); both fill or return
 // a message without allocating.
-[[maybe_unused]] const char* message_of(int result, const char* buffer) { return result == 0 ? buffer : "unknown error"; }
+[[maybe_unused]] const char* message_of(int result, const char* buffer) {
+  return result == 0 ? buffer : "unknown error";
+}
 [[maybe_unused]] const char* message_of(const char* result, const char*) { return result; }
 
 int advice_flag(MapOptions::Advice advice) {
   switch (advice) {
-    case MapOptions::Advice::kRandom: return MADV_RANDOM;
-    case MapOptions::Advice::kSequential: return MADV_SEQUENTIAL;
-    case MapOptions::Advice::kWillNeed: return MADV_WILLNEED;
-    case MapOptions::Advice::kNormal: break;
+    case MapOptions::Advice::kRandom:
+      return MADV_RANDOM;
+    case MapOptions::Advice::kSequential:
+      return MADV_SEQUENTIAL;
+    case MapOptions::Advice::kWillNeed:
+      return MADV_WILLNEED;
+    case MapOptions::Advice::kNormal:
+      break;
   }
   return MADV_NORMAL;
 }

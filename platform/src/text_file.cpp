@@ -78,7 +78,8 @@ InputFile open_input_file(const char* path, std::uint64_t max_bytes) {
     return f;
   }
   f.refusal = refusal_of(st.st_mode);
-  if (f.refusal == nullptr && static_cast<std::uint64_t>(st.st_size) > max_bytes) f.refusal = "is larger than the limit";
+  if (f.refusal == nullptr && static_cast<std::uint64_t>(st.st_size) > max_bytes)
+    f.refusal = "is larger than the limit";
   f.size = static_cast<std::uint64_t>(st.st_size);
   if (f.refusal != nullptr) {
     ::close(fd);
@@ -96,7 +97,8 @@ std::optional<TextError> read_text_file(const std::filesystem::path& path, std::
   if (f.fd < 0) {
     if (f.refusal == nullptr) return TextError{0, std::string("cannot open: ") + std::strerror(f.error_number)};
     if (std::strcmp(f.refusal, "is larger than the limit") == 0) {
-      return TextError{0, "is " + std::to_string(f.size) + " bytes, more than the limit of " + std::to_string(max_bytes)};
+      return TextError{0,
+                       "is " + std::to_string(f.size) + " bytes, more than the limit of " + std::to_string(max_bytes)};
     }
     return TextError{0, std::string(f.refusal) + ": not read"};
   }

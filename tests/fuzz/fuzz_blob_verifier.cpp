@@ -21,7 +21,8 @@ using namespace sparsecap;
 void exercise(const BlobView& v, const std::uint8_t* data, std::size_t size) {
   std::array<float, blob::kMaxFeatureStride> query{};
   for (int i = 0; i < v.feature_dimension(); ++i) {
-    query[static_cast<std::size_t>(i)] = size > 0 ? static_cast<float>(data[static_cast<std::size_t>(i) % size]) / 64.0f - 2.0f : 0.0f;
+    query[static_cast<std::size_t>(i)] =
+        size > 0 ? static_cast<float>(data[static_cast<std::size_t>(i) % size]) / 64.0f - 2.0f : 0.0f;
   }
   const std::span<const float> q(query.data(), static_cast<std::size_t>(v.feature_dimension()));
   std::array<Neighbour, kMaxNeighbours> out;

@@ -7,8 +7,8 @@
 //   build-fuzz/tests/fuzz_is900_parser -max_total_time=60 -dict=tests/fuzz/is900.dict \
 //       build-fuzz/is900-work tests/fuzz/corpus/is900
 #include <cstddef>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
@@ -41,12 +41,12 @@ struct CheckingSink : Is900EventSink {
   void on_data(const Is900DataEvent& e) override {
     ++events;
     require(test::is900_data_event_sane(e, *config));
-    const float v[] = {e.sample.position.x(), e.sample.position.y(), e.sample.position.z(),
-                       e.sample.orientation.w(), e.sample.orientation.x(), e.sample.orientation.y(),
-                       e.sample.orientation.z(), e.timestamp};
+    const float v[] = {
+        e.sample.position.x(),    e.sample.position.y(),    e.sample.position.z(),    e.sample.orientation.w(),
+        e.sample.orientation.x(), e.sample.orientation.y(), e.sample.orientation.z(), e.timestamp};
     mix(v, sizeof v);
-    const std::uint8_t b[] = {static_cast<std::uint8_t>(e.station), e.status, e.buttons, e.joystick_x,
-                              e.joystick_y, e.tracking_status};
+    const std::uint8_t b[] = {
+        static_cast<std::uint8_t>(e.station), e.status, e.buttons, e.joystick_x, e.joystick_y, e.tracking_status};
     mix(b, sizeof b);
   }
   void on_status(const Is900StatusEvent& e) override {
@@ -61,13 +61,15 @@ struct CheckingSink : Is900EventSink {
   void on_output_list(const Is900OutputListEvent& e) override {
     ++events;
     require(e.code_count >= 0 && e.code_count <= kIs900MaxReplyCodes);
-    for (int i = 0; i < e.code_count; ++i) require(e.codes[static_cast<std::size_t>(i)] >= 0 && e.codes[static_cast<std::size_t>(i)] <= 99);
+    for (int i = 0; i < e.code_count; ++i)
+      require(e.codes[static_cast<std::size_t>(i)] >= 0 && e.codes[static_cast<std::size_t>(i)] <= 99);
     mix(e.codes.data(), sizeof(int) * static_cast<std::size_t>(e.code_count));
   }
   void on_station_state(const Is900StationStateEvent& e) override {
     ++events;
     require(e.flag_count >= 0 && e.flag_count <= kIs900StationStateFlags);
-    for (int i = 0; i < e.flag_count; ++i) require(((e.enabled_mask >> i) & 1u) == (e.flags[static_cast<std::size_t>(i)] == '1' ? 1u : 0u));
+    for (int i = 0; i < e.flag_count; ++i)
+      require(((e.enabled_mask >> i) & 1u) == (e.flags[static_cast<std::size_t>(i)] == '1' ? 1u : 0u));
     mix(&e.enabled_mask, sizeof e.enabled_mask);
   }
   void on_timestamp_mode(const Is900TimestampModeEvent& e) override {

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "sparsecap/bake/bake.h"
 #include "commands.h"
+#include "sparsecap/bake/bake.h"
 #include "sparsecap/tools/bvh_pose.h"
 
 namespace sparsecap::cli {
@@ -55,7 +55,8 @@ int run_bake(const BakeArgs& a) {
     if (!a.units.empty()) {
       units = tools::parse_metres_per_unit(a.units);
       if (!units) {
-        std::fprintf(stderr, "sparsecap-tool bake: --units '%s' is not m, cm, mm, in, cmu or a number\n", a.units.c_str());
+        std::fprintf(stderr, "sparsecap-tool bake: --units '%s' is not m, cm, mm, in, cmu or a number\n",
+                     a.units.c_str());
         return 1;
       }
     }
@@ -122,7 +123,8 @@ int run_bake(const BakeArgs& a) {
     }
   }
   std::printf("baked %s: %zu clips, %zu poses, %d corrupt frames dropped, %d distinct calibration T-poses kept\n",
-              a.output.c_str(), report.clips.size(), report.poses, report.dropped_head_frames, report.calibration_poses);
+              a.output.c_str(), report.clips.size(), report.poses, report.dropped_head_frames,
+              report.calibration_poses);
   std::printf("  skeleton: %s; calibration T-pose: %s\n", report.canonical_skeleton.c_str(),
               report.have_calibration_pose ? bake::to_string(report.calibration_source) : "none");
   {
@@ -135,34 +137,40 @@ int run_bake(const BakeArgs& a) {
       high = std::max(high, c.scale);
       spread = std::max(spread, c.bone_spread);
       spread_scaled = std::max(spread_scaled, c.bone_spread_scaled);
-      std::printf("  retargeted %s: scale %.4f, bones differ by up to %.1f %% (%.1f %% after scaling)%s%s\n", c.name.c_str(),
-                  static_cast<double>(c.scale), 100.0 * c.bone_spread, 100.0 * c.bone_spread_scaled,
+      std::printf("  retargeted %s: scale %.4f, bones differ by up to %.1f %% (%.1f %% after scaling)%s%s\n",
+                  c.name.c_str(), static_cast<double>(c.scale), 100.0 * c.bone_spread, 100.0 * c.bone_spread_scaled,
                   c.through_map ? ", through the joint map" : "",
-                  c.folded_root_joints > 0 ? (", " + std::to_string(c.folded_root_joints) + " joint(s) above the root folded in").c_str() : "");
+                  c.folded_root_joints > 0
+                      ? (", " + std::to_string(c.folded_root_joints) + " joint(s) above the root folded in").c_str()
+                      : "");
     }
-    std::printf("  retargeting: %d of %zu clips, scales %.4f..%.4f, bone-length spread up to %.1f %% (%.1f %% after scaling)\n",
-                retargeted, report.clips.size(), static_cast<double>(low), static_cast<double>(high), 100.0 * spread,
-                100.0 * spread_scaled);
+    std::printf(
+        "  retargeting: %d of %zu clips, scales %.4f..%.4f, bone-length spread up to %.1f %% (%.1f %% after scaling)\n",
+        retargeted, report.clips.size(), static_cast<double>(low), static_cast<double>(high), 100.0 * spread,
+        100.0 * spread_scaled);
   }
   std::printf("  features D=%d, tree on d=%d PCA dims (%.1f%% variance), %u nodes, depth %u, %d animated joints\n",
-              report.feature_dimension, report.build.pca_dimension,
-              100.0 * report.build.explained_variance, report.build.node_count, report.build.tree_depth,
-              report.build.animated_joint_count);
+              report.feature_dimension, report.build.pca_dimension, 100.0 * report.build.explained_variance,
+              report.build.node_count, report.build.tree_depth, report.build.animated_joint_count);
   if (options.fit_global_model) {
     const blob::GlobalModelRecord& g = report.global_model;
-    std::printf("  global model: R=%d random features, sigma %.3f (%.2f x median distance), lambda %g chosen on %u held-out "
-                "samples (joint rotation error %.2f deg; tried",
-                a.global_features, static_cast<double>(g.bandwidth), static_cast<double>(g.bandwidth_factor),
-                static_cast<double>(g.ridge), g.validation_count, static_cast<double>(g.validation_rotation_deg));
+    std::printf(
+        "  global model: R=%d random features, sigma %.3f (%.2f x median distance), lambda %g chosen on %u held-out "
+        "samples (joint rotation error %.2f deg; tried",
+        a.global_features, static_cast<double>(g.bandwidth), static_cast<double>(g.bandwidth_factor),
+        static_cast<double>(g.ridge), g.validation_count, static_cast<double>(g.validation_rotation_deg));
     for (std::uint32_t i = 0; i < g.candidate_count; ++i) {
-      std::printf(" %g: %.2f", static_cast<double>(g.candidate_ridge[i]), static_cast<double>(g.candidate_rotation_deg[i]));
+      std::printf(" %g: %.2f", static_cast<double>(g.candidate_ridge[i]),
+                  static_cast<double>(g.candidate_rotation_deg[i]));
     }
     std::printf("), fitted on %u samples in %.1f s\n", g.training_count, report.seconds_global_model);
   }
-  std::printf("  %llu bytes (%.0f bytes/pose); read %.2f s, features %.2f s, PCA %.2f s, tree %.2f s, write %.2f s, total %.2f s\n",
-              static_cast<unsigned long long>(report.build.file_size), report.build.bytes_per_pose, report.seconds_read,
-              report.seconds_features, report.build.seconds_pca, report.build.seconds_tree, report.build.seconds_write,
-              total_s);
+  std::printf(
+      "  %llu bytes (%.0f bytes/pose); read %.2f s, features %.2f s, PCA %.2f s, tree %.2f s, write %.2f s, total %.2f "
+      "s\n",
+      static_cast<unsigned long long>(report.build.file_size), report.build.bytes_per_pose, report.seconds_read,
+      report.seconds_features, report.build.seconds_pca, report.build.seconds_tree, report.build.seconds_write,
+      total_s);
   return 0;
 }
 
@@ -172,9 +180,11 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   auto args = std::make_shared<BakeArgs>();
   CLI::App* cmd = app.add_subcommand("bake", "Bake BVH clips into a motion database blob");
   cmd->add_option("-o,--output", args->output, "Blob file to write")->required();
-  cmd->add_option("--preset", args->preset, "Sensor preset: cmu-daz, cmu-iclone, cmu-hahne (default: the one that fits)");
+  cmd->add_option("--preset", args->preset,
+                  "Sensor preset: cmu-daz, cmu-iclone, cmu-hahne (default: the one that fits)");
   cmd->add_option("--sensors", args->sensors,
-                  "Sensors, comma-separated: preset names (pelvis,lhand,rhand,lankle,rankle,head) or name=joint; pelvis first (without pelvis the first sensor is the body's reference, e.g. rhand alone)")
+                  "Sensors, comma-separated: preset names (pelvis,lhand,rhand,lankle,rankle,head) or name=joint; "
+                  "pelvis first (without pelvis the first sensor is the body's reference, e.g. rhand alone)")
       ->delimiter(',');
   cmd->add_option("--weights", args->weights, "Metric weights c_p,c_q,c_v,c_w,c_d,c_e (default 0.6,0.2,0.2,0,0,0)")
       ->delimiter(',');
@@ -190,7 +200,8 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   files->excludes(manifest);
   cmd->add_flag("--tpose", args->files_tpose, "BVH files: frame 0 is a T-pose (calibration reference)")->needs(files);
   cmd->add_option("--fps", args->fps, "BVH files: true frame rate, overriding the headers")->needs(files);
-  cmd->add_option("--units", args->units, "BVH files: m, cm, mm, in, cmu or metres per unit (default: guessed)")->needs(files);
+  cmd->add_option("--units", args->units, "BVH files: m, cm, mm, in, cmu or metres per unit (default: guessed)")
+      ->needs(files);
   cmd->add_option("--skeleton", args->skeleton,
                   "Canonical skeleton every clip is retargeted onto: FILE.bvh, or mean (default: the first clip's)");
   cmd->add_option("--joint-map", args->joint_map,

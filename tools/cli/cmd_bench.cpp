@@ -19,17 +19,23 @@ void add_bench_command(CLI::App& app, int& exit_status) {
       ->capture_default_str();
   cmd->add_option("--db", o->blobs, "Existing blob(s) to use instead of baking; repeatable");
   cmd->add_option("--train", o->train_includes, "Clips baked into the databases (manifest path globs)")->delimiter(',');
-  cmd->add_option("--train-exclude", o->train_excludes, "Clips left out of the databases (default: the dev split's tests)")
+  cmd->add_option("--train-exclude", o->train_excludes,
+                  "Clips left out of the databases (default: the dev split's tests)")
       ->delimiter(',');
   cmd->add_option("--db-dir", o->db_dir, "Where baked databases are kept between runs")->capture_default_str();
-  cmd->add_option("--input", o->input_clip, "The clip the simulated trackers play (manifest path)")->capture_default_str();
+  cmd->add_option("--input", o->input_clip, "The clip the simulated trackers play (manifest path)")
+      ->capture_default_str();
   cmd->add_option("--rate", o->rate_hz, "Rate the input is played at, Hz")->check(CLI::PositiveNumber);
-  cmd->add_option("--methods", o->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global,krr")->delimiter(',')->capture_default_str();
+  cmd->add_option("--methods", o->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global,krr")
+      ->delimiter(',')
+      ->capture_default_str();
   cmd->add_option("--k", o->ks, "Neighbour counts")->delimiter(',')->check(CLI::Range(1, 32))->capture_default_str();
   cmd->add_option("--frames", o->frames, "Frames measured per run")->check(CLI::PositiveNumber)->capture_default_str();
-  cmd->add_option("--knn-leaves", o->knn_leaves, "kd-tree leaves visited per query (0 = exact; default: the reconstructor's)");
-  cmd->add_flag("--callgrind", o->callgrind,
-                "Run under callgrind (scripts/frame-instructions.sh): instrument only the measured frames, time nothing");
+  cmd->add_option("--knn-leaves", o->knn_leaves,
+                  "kd-tree leaves visited per query (0 = exact; default: the reconstructor's)");
+  cmd->add_flag(
+      "--callgrind", o->callgrind,
+      "Run under callgrind (scripts/frame-instructions.sh): instrument only the measured frames, time nothing");
   cmd->add_option("--json", *json, "Write the rows as JSON");
   cmd->callback([o, json, &exit_status] {
     exit_status = run_reporting_errors("bench", [&] {

@@ -10,14 +10,14 @@
 
 #include <fnmatch.h>
 
+#include "commands.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/retarget.h"
-#include "commands.h"
 #include "sparsecap/eval/evaluate.h"
-#include "sparsecap/eval/simulated_take.h"
-#include "sparsecap/eval/recordings.h"
 #include "sparsecap/eval/html_report.h"
+#include "sparsecap/eval/recordings.h"
 #include "sparsecap/eval/report.h"
+#include "sparsecap/eval/simulated_take.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/sim/recording.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -57,7 +57,8 @@ struct EvalArgs {
   float far_start = 0.0f, far_end = 0.0f;
   std::uint32_t knn_leaves = ReconstructorConfig{}.knn_max_leaves;
   bool per_joint = false;
-  float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight, leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
+  float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight,
+        leg_swivel_weight = ReconstructorConfig{}.leg_swivel_weight;
   std::string leg_swivel = "sensor", arm_swivel = "sensor";
   // The local model's and the eq. 6 filter's parameters (defaults: the paper's).
   LocalRegressionConfig regression{};
@@ -103,7 +104,8 @@ sim::SimulationSource fit_to_blob(const BlobView& blob, sim::SimulationSource so
     canonical_tpose = blob.load_calibration_pose(&database_tpose) == Result::ok
                           ? database_tpose
                           : bake::skeleton_tpose(skeleton, bake::preset_limbs(skeleton));
-    clip_tpose = source.tpose ? *source.tpose : bake::skeleton_tpose(source.skeleton, bake::preset_limbs(source.skeleton));
+    clip_tpose =
+        source.tpose ? *source.tpose : bake::skeleton_tpose(source.skeleton, bake::preset_limbs(source.skeleton));
   }
   const bake::Retargeter retarget(skeleton, source.skeleton, canonical_map ? &*canonical_map : nullptr,
                                   clip_map ? &*clip_map : nullptr, canonical_tpose ? &*canonical_tpose : nullptr,
@@ -111,8 +113,8 @@ sim::SimulationSource fit_to_blob(const BlobView& blob, sim::SimulationSource so
   for (Pose& p : source.motion) p = retarget.apply(p);
   if (source.tpose) source.tpose = retarget.apply(*source.tpose);
   source.skeleton = skeleton;
-  std::printf("eval: %s: retargeted onto the database skeleton (scale %.4f%s)\n", name.c_str(), double{retarget.scale()},
-              retarget.through_map() ? ", through the joint map" : "");
+  std::printf("eval: %s: retargeted onto the database skeleton (scale %.4f%s)\n", name.c_str(),
+              double{retarget.scale()}, retarget.through_map() ? ", through the joint map" : "");
   return source;
 }
 
@@ -173,12 +175,15 @@ int run_eval(const EvalArgs& a) {
   for (const std::string& m : a.methods) {
     ReconstructionMethod method{};
     if (!parse_method(m.c_str(), &method)) {
-      std::fprintf(stderr, "sparsecap-tool eval: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global, krr)\n", m.c_str());
+      std::fprintf(stderr, "sparsecap-tool eval: unknown method '%s' (ik, nn, blend, linear, kcca, kcca-global, krr)\n",
+                   m.c_str());
       return 1;
     }
     if (method == ReconstructionMethod::kGlobalKernelRidge && !db.view().has_global_model()) {
-      std::fprintf(stderr, "sparsecap-tool eval: %s has no global pose model (bake with --global-features): method krr skipped\n",
-                   a.db.c_str());
+      std::fprintf(
+          stderr,
+          "sparsecap-tool eval: %s has no global pose model (bake with --global-features): method krr skipped\n",
+          a.db.c_str());
       continue;
     }
     options.methods.push_back(method);
@@ -197,10 +202,11 @@ int run_eval(const EvalArgs& a) {
     const std::pair<const char*, KernelWidthRule> rules[] = {{"std", KernelWidthRule::kStandardDeviation},
                                                              {"mean", KernelWidthRule::kMeanDistance},
                                                              {"median", KernelWidthRule::kMedianDistance}};
-    const auto* rule = std::find_if(std::begin(rules), std::end(rules),
-                                    [&](const auto& r) { return a.kcca_width_rule == r.first; });
+    const auto* rule =
+        std::find_if(std::begin(rules), std::end(rules), [&](const auto& r) { return a.kcca_width_rule == r.first; });
     if (rule == std::end(rules)) {
-      std::fprintf(stderr, "sparsecap-tool eval: unknown kernel width rule '%s' (std, mean, median)\n", a.kcca_width_rule.c_str());
+      std::fprintf(stderr, "sparsecap-tool eval: unknown kernel width rule '%s' (std, mean, median)\n",
+                   a.kcca_width_rule.c_str());
       return 1;
     }
     options.base.regression.kcca_width_rule = rule->second;
@@ -217,7 +223,8 @@ int run_eval(const EvalArgs& a) {
       return 1;
     }
   }
-  for (const auto& [text, out] : {std::pair{&a.leg_swivel, &options.base.leg_swivel}, std::pair{&a.arm_swivel, &options.base.arm_swivel}}) {
+  for (const auto& [text, out] :
+       {std::pair{&a.leg_swivel, &options.base.leg_swivel}, std::pair{&a.arm_swivel, &options.base.arm_swivel}}) {
     if (*text == "pose") {
       *out = LimbSwivel::kKeepPose;
     } else if (*text == "sensor") {
@@ -237,7 +244,8 @@ int run_eval(const EvalArgs& a) {
   if (a.input_filter_kind == sensor_filter_kind_name(SensorFilterKind::kOneEuro)) {
     options.base.input_filter_options.kind = SensorFilterKind::kOneEuro;
   } else if (a.input_filter_kind != sensor_filter_kind_name(SensorFilterKind::kKalman)) {
-    std::fprintf(stderr, "sparsecap-tool eval: unknown --input-filter-kind '%s' (kalman, one-euro)\n", a.input_filter_kind.c_str());
+    std::fprintf(stderr, "sparsecap-tool eval: unknown --input-filter-kind '%s' (kalman, one-euro)\n",
+                 a.input_filter_kind.c_str());
     return 1;
   }
   if (a.one_euro.size() == 4) {
@@ -247,7 +255,9 @@ int run_eval(const EvalArgs& a) {
     f.rotation_min_cutoff_hz = a.one_euro[2];
     f.rotation_beta = a.one_euro[3];
   } else if (!a.one_euro.empty()) {
-    std::fprintf(stderr, "sparsecap-tool eval: --one-euro takes four numbers, POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA\n");
+    std::fprintf(
+        stderr,
+        "sparsecap-tool eval: --one-euro takes four numbers, POS_MIN_CUTOFF_HZ,POS_BETA,ROT_MIN_CUTOFF_HZ,ROT_BETA\n");
     return 1;
   }
   if (!options.base.input_filter_options.validate()) {
@@ -274,13 +284,15 @@ int run_eval(const EvalArgs& a) {
   sim_options.arms_down_wobble_rad = degrees_to_radians(a.arms_down_wobble_deg);
   eval::CalibrationProtocol protocol{};
   if (!eval::parse_calibration_protocol(a.calibration, &protocol)) {
-    std::fprintf(stderr, "sparsecap-tool eval: unknown calibration '%s' (free, mark, mark-known-scale)\n", a.calibration.c_str());
+    std::fprintf(stderr, "sparsecap-tool eval: unknown calibration '%s' (free, mark, mark-known-scale)\n",
+                 a.calibration.c_str());
     return 1;
   }
-  std::printf("eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d, calibration %s%s\n",
-              static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on",
-              a.no_noise ? "off" : "on", a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol),
-              a.arms_down ? ", arms-down hold on" : "");
+  std::printf(
+      "eval: seed %llu, body scale %.2f, offsets %s, noise %s, dropouts %.1f/min, rate %.0f Hz, k %d, calibration "
+      "%s%s\n",
+      static_cast<unsigned long long>(a.seed), a.body_scale, a.no_offsets ? "off" : "on", a.no_noise ? "off" : "on",
+      a.dropouts_per_minute, a.rate_hz, a.k, eval::to_string(protocol), a.arms_down ? ", arms-down hold on" : "");
   if (a.sway_mm > 0.0f || a.tremor_mm > 0.0f || a.own_tpose_deg > 0.0f || a.noise_per_axis) {
     std::printf("eval: performer: position noise %.1f mm %s, sway %.1f mm, tremor %.1f mm, own T-pose %.1f deg\n",
                 1e3 * double{sim_options.position_noise_m}, a.noise_per_axis ? "per axis" : "RMS", double{a.sway_mm},
@@ -320,13 +332,16 @@ int run_eval(const EvalArgs& a) {
     std::vector<eval::RecordingResult> results;
     for (const eval::ConformanceRecording& r : recordings) {
       TPoseDetectorOptions detector;
-      if (a.own_tpose_prior_deg >= 0.0f) detector.calibration.own_tpose_rms_rad = degrees_to_radians(a.own_tpose_prior_deg);
+      if (a.own_tpose_prior_deg >= 0.0f)
+        detector.calibration.own_tpose_rms_rad = degrees_to_radians(a.own_tpose_prior_deg);
       results.push_back(eval::evaluate_recording(db.view(), r, product, detector));
       const eval::RecordingResult& last = results.back();
       if (last.calibrated) {
-        std::printf("eval: %s: calibrated at %.2f s, scale %.4f, %d shoulder pivots, offsets %.1f cm rms, aligned by %s (yaw %.2f deg)\n",
-                    last.name.c_str(), last.calibrated_at_s, double{last.scale}, last.arm_pivots, double{last.rms_offset_cm},
-                    last.aligned_by_path ? "the root path" : "the pelvis heading", last.align_yaw_deg);
+        std::printf(
+            "eval: %s: calibrated at %.2f s, scale %.4f, %d shoulder pivots, offsets %.1f cm rms, aligned by %s (yaw "
+            "%.2f deg)\n",
+            last.name.c_str(), last.calibrated_at_s, double{last.scale}, last.arm_pivots, double{last.rms_offset_cm},
+            last.aligned_by_path ? "the root path" : "the pelvis heading", last.align_yaw_deg);
       } else {
         std::printf("eval: %s: not calibrated: %s\n", last.name.c_str(), last.error.c_str());
       }
@@ -352,15 +367,15 @@ int run_eval(const EvalArgs& a) {
   const std::vector<TestClip> tests = select_tests(a);
   for (std::size_t i = 0; i < tests.size(); ++i) {
     const TestClip& t = tests[i];
-    const sim::SimulationSource source =
-        fit_to_blob(db.view(), sim::load_simulation_source(t.file, t.metres_per_unit, t.fps, t.tpose), t.name, a.joint_map);
+    const sim::SimulationSource source = fit_to_blob(
+        db.view(), sim::load_simulation_source(t.file, t.metres_per_unit, t.fps, t.tpose), t.name, a.joint_map);
     sim::SimulationOptions clip_options = sim_options;
     clip_options.seed = sim_options.seed + i;  // one stream per clip, printed below
     sim::Recording recording;
     CalibrationOptions calibration;
     if (a.own_tpose_prior_deg >= 0.0f) calibration.own_tpose_rms_rad = degrees_to_radians(a.own_tpose_prior_deg);
-    takes.push_back(
-        eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording, protocol, calibration));
+    takes.push_back(eval::simulated_take(db.view(), source, a.rate_hz, clip_options, t.name, t.set, &recording,
+                                         protocol, calibration));
     std::printf("eval: %-40s set %s, %zu steps, seed %llu\n", t.name.c_str(), t.set.c_str(), takes.back().frames.size(),
                 static_cast<unsigned long long>(clip_options.seed));
     if (!a.sensors_out.empty()) {
@@ -378,7 +393,8 @@ int run_eval(const EvalArgs& a) {
   }
   const std::vector<eval::EvalRow> rows = eval::run_evaluation(db.view(), takes, options);
   if (rows.empty()) {
-    std::fprintf(stderr, "sparsecap-tool eval: no requested method and sensor setup can run on %s (see above)\n", a.db.c_str());
+    std::fprintf(stderr, "sparsecap-tool eval: no requested method and sensor setup can run on %s (see above)\n",
+                 a.db.c_str());
     return 1;
   }
   eval::print_table(rows, stdout);
@@ -390,7 +406,8 @@ int run_eval(const EvalArgs& a) {
     std::filesystem::create_directories(a.report_dir);
     const std::filesystem::path page = std::filesystem::path(a.report_dir) / "report.html";
     Skeleton skeleton;
-    if (db.view().load_skeleton(&skeleton) != Result::ok || !(std::ofstream(page) << eval::html_report(rows, skeleton))) {
+    if (db.view().load_skeleton(&skeleton) != Result::ok ||
+        !(std::ofstream(page) << eval::html_report(rows, skeleton))) {
       std::fprintf(stderr, "sparsecap-tool eval: cannot write %s\n", page.string().c_str());
       return 1;
     }
@@ -412,25 +429,34 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   CLI::App* cmd = app.add_subcommand("eval", "Accuracy benchmark: simulated trackers on test clips, every method");
   cmd->add_option("--db", a->db, "Database blob")->required();
   auto* manifest = cmd->add_option("--test", a->manifest, "Test clips: a manifest in the clips.tsv format");
-  cmd->add_option("--recordings", a->recordings,
-                  "Conformance recordings: a recordings.tsv (shared/recordings/README.md); each is calibrated with the "
-                  "product's defaults (free protocol) and scored against its clip in the room frame; exit 2 when one does "
-                  "not calibrate")
+  cmd->add_option(
+         "--recordings", a->recordings,
+         "Conformance recordings: a recordings.tsv (shared/recordings/README.md); each is calibrated with the "
+         "product's defaults (free protocol) and scored against its clip in the room frame; exit 2 when one does "
+         "not calibrate")
       ->excludes(manifest);
   cmd->add_option("files", a->files, "Test clips: BVH files (instead of --test)")->excludes(manifest);
   cmd->add_option("--set", a->sets, "Named test set NAME=GLOB[,GLOB...] on the manifest's path column; repeatable")
       ->needs(manifest);
   cmd->add_option("--include", a->includes, "Glob of test clips (set 'test'); repeatable")->needs(manifest);
   cmd->add_option("--exclude", a->excludes, "Glob of clips to leave out; repeatable")->needs(manifest);
-  cmd->add_option("--methods", a->methods, "Methods: ik,nn,blend,linear,kcca,kcca-global,krr (krr needs a blob with the global model)")->delimiter(',');
-  cmd->add_option("--sensors", a->sensors, "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands), 2 (pelvis, rhand), 4 (pelvis, hands, head), 6 (the blob's first six), 1 (rhand alone: a blob baked with --sensors rhand)")->delimiter(',');
+  cmd->add_option("--methods", a->methods,
+                  "Methods: ik,nn,blend,linear,kcca,kcca-global,krr (krr needs a blob with the global model)")
+      ->delimiter(',');
+  cmd->add_option("--sensors", a->sensors,
+                  "Sensor setups: 5 (pelvis, hands, ankles), 3 (pelvis, hands), 2 (pelvis, rhand), 4 (pelvis, hands, "
+                  "head), 6 (the blob's first six), 1 (rhand alone: a blob baked with --sensors rhand)")
+      ->delimiter(',');
   cmd->add_option("--seed", a->seed, "Seed of the sensor simulation (clip i uses seed + i)");
   cmd->add_option("--json", a->json, "Write the rows as JSON");
-  cmd->add_option("--report", a->report_dir, "Write DIR/report.html: one self-contained page of the tables, per-frame error plots and the poses played side by side");
+  cmd->add_option("--report", a->report_dir,
+                  "Write DIR/report.html: one self-contained page of the tables, per-frame error plots and the poses "
+                  "played side by side");
   cmd->add_option("--out-dir", a->out_dir, "Write reconstructed BVH per method and per-frame error plots (SVG)");
   cmd->add_option("--sensors-out", a->sensors_out, "Write the simulated recording(s) as CSV");
   cmd->add_option("--rate", a->rate_hz, "Rate the test clips are played at, Hz")->check(CLI::PositiveNumber);
-  cmd->add_option("--body-scale", a->body_scale, "Performer size relative to the clip (0.9, 1.1)")->check(CLI::PositiveNumber);
+  cmd->add_option("--body-scale", a->body_scale, "Performer size relative to the clip (0.9, 1.1)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--dropouts", a->dropouts_per_minute, "Sensor dropout bursts per minute");
   cmd->add_option("--k", a->k, "Neighbours per frame")->check(CLI::Range(1, 32));
   cmd->add_option("--calibration", a->calibration,
@@ -438,9 +464,12 @@ void add_eval_command(CLI::App& app, int& exit_status) {
                   "mark; body scale fitted; default), mark-known-scale (also a measured body scale)");
   cmd->add_option("--joint-map", a->joint_map,
                   "Test clips of another hierarchy than the blob's: a joint map file or builtin (bake --joint-map)");
-  cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)")->capture_default_str();
-  cmd->add_option("--leg-swivel", a->leg_swivel, "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
-  cmd->add_option("--arm-swivel", a->arm_swivel, "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
+  cmd->add_option("--knn-leaves", a->knn_leaves, "Approximate kNN: kd-tree leaves visited per query (0 = exact)")
+      ->capture_default_str();
+  cmd->add_option("--leg-swivel", a->leg_swivel,
+                  "Knee placement by IK: sensor (from the foot's orientation; default) or pose (as predicted)");
+  cmd->add_option("--arm-swivel", a->arm_swivel,
+                  "Elbow placement by IK: sensor (from the hand's orientation; default) or pose");
   cmd->add_option("--arm-swivel-weight", a->arm_swivel_weight,
                   "With --arm-swivel sensor: share of the sensor's side, 0..1 (default: the method's own, 1; krr 0.5)")
       ->check(CLI::Range(0.0, 1.0));
@@ -449,16 +478,19 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--kcca-bases", a->regression.kcca_bases, "Kernel CCA: canonical bases l (default 5)")
       ->check(CLI::Range(1, 64));
-  cmd->add_option("--kcca-width-rule", a->kcca_width_rule,
-                  "Kernel CCA: Gaussian width rule std (the paper's: RMS distance to the mean), mean or median pairwise distance");
-  cmd->add_option("--kcca-width-scale", a->kcca_width_scale, "Kernel CCA: multipliers INPUT,OUTPUT of the widths (default 1,1)")
+  cmd->add_option(
+      "--kcca-width-rule", a->kcca_width_rule,
+      "Kernel CCA: Gaussian width rule std (the paper's: RMS distance to the mean), mean or median pairwise distance");
+  cmd->add_option("--kcca-width-scale", a->kcca_width_scale,
+                  "Kernel CCA: multipliers INPUT,OUTPUT of the widths (default 1,1)")
       ->delimiter(',');
   cmd->add_option("--kcca-regularisation", a->regression.kcca_regularisation,
                   "Kernel CCA: kappa relative to the mean kernel eigenvalue (default 0.05)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--filter-alpha", a->filter.alpha, "Eq. 6 filter: pull toward the prediction, 0..1 (default 0.3)")
       ->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--filter-beta", a->filter.beta, "Eq. 6 filter: share of the last displacement continued, 0..1 (default 0.4)")
+  cmd->add_option("--filter-beta", a->filter.beta,
+                  "Eq. 6 filter: share of the last displacement continued, 0..1 (default 0.4)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
@@ -472,31 +504,37 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--far-blend", a->far_start, "Blend toward IK only from this nearest squared feature distance...");
   cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");
   cmd->add_flag("--arms-down", a->arms_down,
-                "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that measures the shoulders)");
+                "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that "
+                "measures the shoulders)");
   cmd->add_option("--arms-down-wobble", a->arms_down_wobble_deg,
                   "With --arms-down: the collars and elbows also turn by up to this many degrees in the arms-down hold "
                   "(a swing that is not quite rigid; default 0)")
       ->check(CLI::Range(0.0f, 45.0f));
   cmd->add_flag("--no-offsets", a->no_offsets, "Simulate trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Simulate trackers without noise");
-  cmd->add_option("--position-noise", a->position_noise_mm, "Position noise, mm RMS (per axis with --noise-per-axis); default 3")
+  cmd->add_option("--position-noise", a->position_noise_mm,
+                  "Position noise, mm RMS (per axis with --noise-per-axis); default 3")
       ->check(CLI::Range(0.0f, 100.0f));
   cmd->add_option("--rotation-noise", a->rotation_noise_deg, "Orientation noise, RMS angle in degrees; default 0.5")
       ->check(CLI::Range(0.0f, 30.0f));
   cmd->add_option("--own-tpose-prior", a->own_tpose_prior_deg,
                   "The calibration's prior RMS on the performer's own T-pose, degrees (0: hold the database's exactly)")
       ->check(CLI::Range(0.0f, 45.0f));
-  cmd->add_flag("--noise-per-axis", a->noise_per_axis, "--position-noise is each axis's sigma (the conformance recordings' way)");
-  cmd->add_option("--sway", a->sway_mm, "Postural sway in the holds, mm at the pelvis (x2 at the hands, x0.2 at the ankles)")
+  cmd->add_flag("--noise-per-axis", a->noise_per_axis,
+                "--position-noise is each axis's sigma (the conformance recordings' way)");
+  cmd->add_option("--sway", a->sway_mm,
+                  "Postural sway in the holds, mm at the pelvis (x2 at the hands, x0.2 at the ankles)")
       ->check(CLI::Range(0.0f, 100.0f));
-  cmd->add_option("--tremor", a->tremor_mm, "Hand tremor in the holds, mm amplitude at 9 Hz")->check(CLI::Range(0.0f, 50.0f));
+  cmd->add_option("--tremor", a->tremor_mm, "Hand tremor in the holds, mm amplitude at 9 Hz")
+      ->check(CLI::Range(0.0f, 50.0f));
   cmd->add_option("--own-tpose", a->own_tpose_deg,
                   "The performer's own T-pose: arms 0.5-1 x DEG low, elbows bent and hands turned as much")
       ->check(CLI::Range(0.0f, 45.0f));
   cmd->add_flag("--no-filter", a->no_filter, "Disable the temporal filter of eq. 6");
   cmd->add_flag("--no-ik", a->no_ik, "Disable the limb IK");
   cmd->callback([a, &exit_status] {
-    if (a->manifest.empty() && a->files.empty() && a->recordings.empty()) throw CLI::ValidationError("eval", "give --test MANIFEST, BVH files or --recordings TSV");
+    if (a->manifest.empty() && a->files.empty() && a->recordings.empty())
+      throw CLI::ValidationError("eval", "give --test MANIFEST, BVH files or --recordings TSV");
     exit_status = run_reporting_errors("eval", [&] { return run_eval(*a); });
   });
 }

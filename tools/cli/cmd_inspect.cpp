@@ -47,7 +47,8 @@ void print_layout(std::span<const std::byte> bytes) {
     std::printf("section table: out of range\n");
     return;
   }
-  const std::uint64_t table_hash = blob::blob_hash64(bytes.subspan(h.section_table_offset, count * sizeof(blob::SectionEntry)));
+  const std::uint64_t table_hash =
+      blob::blob_hash64(bytes.subspan(h.section_table_offset, count * sizeof(blob::SectionEntry)));
   std::printf("section table at %" PRIu64 ", checksum %s\n", h.section_table_offset,
               table_hash == h.section_table_checksum ? "ok" : "BAD");
   std::printf("  %-4s  %12s  %12s  %10s  %6s  %s\n", "id", "offset", "size", "count", "elem", "checksum");
@@ -56,12 +57,14 @@ void print_layout(std::span<const std::byte> bytes) {
     std::memcpy(&e, bytes.data() + h.section_table_offset + i * sizeof e, sizeof e);
     const char* status = "out of range";
     if (in_range(bytes.size(), e.offset, e.size)) {
-      status = blob::blob_hash64(bytes.subspan(static_cast<std::size_t>(e.offset), static_cast<std::size_t>(e.size))) == e.checksum
+      status = blob::blob_hash64(bytes.subspan(static_cast<std::size_t>(e.offset), static_cast<std::size_t>(e.size))) ==
+                       e.checksum
                    ? "ok"
                    : "BAD";
     }
-    std::printf("  %-4s  %12" PRIu64 "  %12" PRIu64 "  %10" PRIu64 "  %6u  %s%s%s\n", name_of(e.id).c_str(), e.offset, e.size,
-                e.element_count, e.element_size, status, blob::known_section_index(e.id) < 0 ? " (unknown kind)" : "",
+    std::printf("  %-4s  %12" PRIu64 "  %12" PRIu64 "  %10" PRIu64 "  %6u  %s%s%s\n", name_of(e.id).c_str(), e.offset,
+                e.size, e.element_count, e.element_size, status,
+                blob::known_section_index(e.id) < 0 ? " (unknown kind)" : "",
                 (e.flags & blob::kSectionFlagRequired) != 0 ? "" : " (optional)");
   }
 }
@@ -72,15 +75,17 @@ void print_contents(const BlobView& v, int clips) {
               in.pose_count, in.clip_count, in.joint_count, in.animated_joint_count, v.pose_record_size(),
               v.has_calibration_pose() ? "with" : "without");
   if (v.has_calibration_pose()) {
-    static const char* const kSources[] = {"a clip's T-pose frame", "a given frame (bake --tpose-from)",
-                                           "the skeleton's rest pose (a T-pose)",
-                                           "synthesised from the skeleton (arms horizontal, palms down, legs straight)"};
+    static const char* const kSources[] = {
+        "a clip's T-pose frame", "a given frame (bake --tpose-from)", "the skeleton's rest pose (a T-pose)",
+        "synthesised from the skeleton (arms horizontal, palms down, legs straight)"};
     const std::uint32_t source = (in.flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
     std::printf("calibration T-pose: %s\n", kSources[source]);
   }
-  std::printf("features: D = %u (rows of %u floats); PCA d = %u keeps %.1f%% of the variance (total %.4g); tree splits on m = %u\n",
-              in.feature_dimension, in.feature_stride, in.pca_dimension, 100.0 * in.explained_variance, in.total_variance,
-              in.tree_dimension);
+  std::printf(
+      "features: D = %u (rows of %u floats); PCA d = %u keeps %.1f%% of the variance (total %.4g); tree splits on m = "
+      "%u\n",
+      in.feature_dimension, in.feature_stride, in.pca_dimension, 100.0 * in.explained_variance, in.total_variance,
+      in.tree_dimension);
   std::printf("kd-tree: %u nodes, %u leaves, depth %u, at most %u points per leaf\n", in.node_count, in.leaf_count,
               in.tree_depth, in.max_leaf_size);
   std::printf("bytes per pose: %.1f\n", static_cast<double>(v.bytes().size()) / in.pose_count);
@@ -90,8 +95,8 @@ void print_contents(const BlobView& v, int clips) {
     const blob::SensorRecord& r = s.sensors[i];
     std::printf(" %s=%s", r.name.data(), v.joints()[static_cast<std::size_t>(r.joint)].name.data());
   }
-  std::printf("; weights c_p %.3g c_q %.3g c_v %.3g c_w %.3g c_d %.3g c_e %.3g\n", s.weights[0], s.weights[1], s.weights[2],
-              s.weights[3], s.weights[4], s.weights[5]);
+  std::printf("; weights c_p %.3g c_q %.3g c_v %.3g c_w %.3g c_d %.3g c_e %.3g\n", s.weights[0], s.weights[1],
+              s.weights[2], s.weights[3], s.weights[4], s.weights[5]);
   if (v.unknown_section_count() > 0) {
     std::printf("note: %d section(s) of a newer minor version were skipped\n", v.unknown_section_count());
   }
@@ -100,8 +105,8 @@ void print_contents(const BlobView& v, int clips) {
               "rate Hz", "src frame");
   for (std::size_t i = 0; i < shown; ++i) {
     const blob::ClipRecord& c = v.clips()[i];
-    std::printf("  %-44s  %9u  %9u  %8.2f  %8u\n", c.name.data(), c.first_pose, c.pose_count, static_cast<double>(c.rate_hz),
-                c.source_frame_offset);
+    std::printf("  %-44s  %9u  %9u  %8.2f  %8u\n", c.name.data(), c.first_pose, c.pose_count,
+                static_cast<double>(c.rate_hz), c.source_frame_offset);
   }
 }
 
@@ -135,10 +140,12 @@ int run_inspect(const InspectArgs& a) {
 
 void add_inspect_command(CLI::App& app, int& exit_status) {
   auto args = std::make_shared<InspectArgs>();
-  CLI::App* cmd = app.add_subcommand("inspect", "Verify a motion database blob and print its header, sections, counts and clips");
+  CLI::App* cmd =
+      app.add_subcommand("inspect", "Verify a motion database blob and print its header, sections, counts and clips");
   cmd->add_option("blob", args->path, "Blob file")->required();
   cmd->add_option("--clips", args->clips, "Clips to list (0: all)");
-  cmd->add_flag("--structure", args->structure, "Verify at the structure level only (skips the bulk arrays' checksums)");
+  cmd->add_flag("--structure", args->structure,
+                "Verify at the structure level only (skips the bulk arrays' checksums)");
   cmd->callback([args, &exit_status] { exit_status = run_inspect(*args); });
 }
 

@@ -29,7 +29,8 @@ int run_repair_take(const std::vector<std::string>& files) {
     std::printf("%s: Frames: %lld -> %lld (the complete frame lines)", file.c_str(),
                 static_cast<long long>(report.header_frame_count), static_cast<long long>(report.frame_lines));
     if (report.dropped_tail_bytes > 0) {
-      std::printf(", dropped an incomplete last line of %llu bytes", static_cast<unsigned long long>(report.dropped_tail_bytes));
+      std::printf(", dropped an incomplete last line of %llu bytes",
+                  static_cast<unsigned long long>(report.dropped_tail_bytes));
     }
     std::printf(", %s\n", report.in_place ? "rewritten in place" : "written to a copy renamed over the file");
   }
@@ -41,7 +42,8 @@ int run_repair_take(const std::vector<std::string>& files) {
 void add_repair_take_command(CLI::App& app, int& exit_status) {
   auto files = std::make_shared<std::vector<std::string>>();
   CLI::App* command = app.add_subcommand(
-      "repair-take", "Rewrite the Frames: count of BVH takes cut by a crash or power cut to their complete frame lines");
+      "repair-take",
+      "Rewrite the Frames: count of BVH takes cut by a crash or power cut to their complete frame lines");
   command->add_option("files", *files, "BVH takes to repair")->required();
   command->callback([files, &exit_status] { exit_status = run_repair_take(*files); });
 }

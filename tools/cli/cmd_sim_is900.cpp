@@ -41,9 +41,10 @@ int run_sim_is900(const SimIs900Args& a) {
   playback_options.simulation.arms_down_hold_s = a.arms_down_hold_s;
   playback_options.simulation.mounting_offsets = !a.no_offsets;
   if (a.no_noise) playback_options.simulation.position_noise_m = playback_options.simulation.rotation_noise_rad = 0.0f;
-  if (a.clip.empty() == a.recording.empty()) throw std::invalid_argument("give --clip FILE.bvh or --recording FILE.csv, not both");
-  const emu::ClipPlayback playback =
-      a.recording.empty() ? emu::simulate_clip_playback(a.clip, playback_options) : emu::load_recording_playback(a.recording);
+  if (a.clip.empty() == a.recording.empty())
+    throw std::invalid_argument("give --clip FILE.bvh or --recording FILE.csv, not both");
+  const emu::ClipPlayback playback = a.recording.empty() ? emu::simulate_clip_playback(a.clip, playback_options)
+                                                         : emu::load_recording_playback(a.recording);
 
   emu::Is900EmulatorOptions options;
   options.baud = a.baud;
@@ -68,12 +69,14 @@ int run_sim_is900(const SimIs900Args& a) {
   if (a.recording.empty()) {
     std::printf("sim-is900: %s, %zu frames at %.1f Hz (clip %.1f fps%s, T-pose %s), %s, seed %llu\n", a.clip.c_str(),
                 playback.frames.size(), playback.rate_hz, playback.clip_fps,
-                playback.from_manifest ? " from clips.tsv" : " from the header", playback.frame0_is_tpose ? "frame 0"
-                : playback.tpose_synthesised ? "synthesised" : "rest pose",
+                playback.from_manifest ? " from clips.tsv" : " from the header",
+                playback.frame0_is_tpose     ? "frame 0"
+                : playback.tpose_synthesised ? "synthesised"
+                                             : "rest pose",
                 a.once ? "once" : "looping", static_cast<unsigned long long>(a.seed));
   } else {
-    std::printf("sim-is900: recording %s, %zu steps at %.2f Hz (its own time line), %s\n", a.recording.c_str(), playback.frames.size(),
-                playback.rate_hz, a.once ? "once" : "looping");
+    std::printf("sim-is900: recording %s, %zu steps at %.2f Hz (its own time line), %s\n", a.recording.c_str(),
+                playback.frames.size(), playback.rate_hz, a.once ? "once" : "looping");
   }
   std::printf("sim-is900: stations");
   for (std::size_t i = 0; i < static_cast<std::size_t>(emulator.station_count()); ++i) {
@@ -87,13 +90,14 @@ int run_sim_is900(const SimIs900Args& a) {
 
   const emu::LoopStats loop = emu::run_emulator_loop(emulator, link, g_stop);
   const emu::Is900EmulatorStats& s = emulator.stats();
-  std::printf("sim-is900: sent %llu bytes (%llu dropped unread), %llu data records in %llu cycles (%llu skipped: link "
-              "busy), %llu replies; received %llu bytes, %llu commands (%llu ignored); %llu reboots\n",
-              static_cast<unsigned long long>(loop.bytes_written), static_cast<unsigned long long>(loop.bytes_dropped),
-              static_cast<unsigned long long>(s.data_records), static_cast<unsigned long long>(s.cycles),
-              static_cast<unsigned long long>(s.cycles_skipped), static_cast<unsigned long long>(s.system_records),
-              static_cast<unsigned long long>(loop.bytes_read), static_cast<unsigned long long>(s.commands),
-              static_cast<unsigned long long>(s.ignored_commands), static_cast<unsigned long long>(s.reboots));
+  std::printf(
+      "sim-is900: sent %llu bytes (%llu dropped unread), %llu data records in %llu cycles (%llu skipped: link "
+      "busy), %llu replies; received %llu bytes, %llu commands (%llu ignored); %llu reboots\n",
+      static_cast<unsigned long long>(loop.bytes_written), static_cast<unsigned long long>(loop.bytes_dropped),
+      static_cast<unsigned long long>(s.data_records), static_cast<unsigned long long>(s.cycles),
+      static_cast<unsigned long long>(s.cycles_skipped), static_cast<unsigned long long>(s.system_records),
+      static_cast<unsigned long long>(loop.bytes_read), static_cast<unsigned long long>(s.commands),
+      static_cast<unsigned long long>(s.ignored_commands), static_cast<unsigned long long>(s.reboots));
   return 0;
 }
 
@@ -101,15 +105,18 @@ int run_sim_is900(const SimIs900Args& a) {
 
 void add_sim_is900_command(CLI::App& app, int& exit_status) {
   auto a = std::make_shared<SimIs900Args>();
-  CLI::App* cmd = app.add_subcommand("sim-is900", "IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip or a tracker recording");
+  CLI::App* cmd = app.add_subcommand(
+      "sim-is900", "IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip or a tracker recording");
   cmd->add_option("--clip", a->clip, "BVH clip played as the trackers (cmu-daz sensors)")->check(CLI::ExistingFile);
-  cmd->add_option("--recording", a->recording,
-                  "Tracker recording (CSV, docs/recording-format.md) played as it is, at its own rate: sensors pelvis, lhand, "
-                  "rhand, lankle, rankle are stations 1-5 (instead of --clip; the simulation options do not apply)")
+  cmd->add_option(
+         "--recording", a->recording,
+         "Tracker recording (CSV, docs/recording-format.md) played as it is, at its own rate: sensors pelvis, lhand, "
+         "rhand, lankle, rankle are stations 1-5 (instead of --clip; the simulation options do not apply)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--link", a->link, "Path of the symlink to the pty's slave side (the 'serial port')")->required();
   cmd->add_option("--baud", a->baud, "Simulated link speed; bytes/s = baud / 10")->check(CLI::Range(300, 4000000));
-  cmd->add_option("--rate", a->rate_hz, "Tracker update rate, Hz (default: the clip's true rate)")->check(CLI::PositiveNumber);
+  cmd->add_option("--rate", a->rate_hz, "Tracker update rate, Hz (default: the clip's true rate)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "Seed of the sensor simulation and of the faults");
   cmd->add_option("--fault", a->faults,
                   "Faults, comma-separated, each kind[:key=value...]: split[:max=7:gap=5] garbage[:p=0.05:max=8] "
@@ -117,23 +124,25 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
                   "lost[:station=2:at=4:for=2:every=0] status54");
   cmd->add_option("--reboot-time", a->reboot_s, "Seconds the box is silent after ^Y (a real one: 15-20)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--once", a->once, "Play the clip once and exit (default: loop)");
   cmd->add_flag("--start-on-stream", a->start_on_stream,
                 "Start the clip or recording when the host first turns continuous output on (C), not at power-up");
-  cmd->add_option("--arms-down-hold", a->arms_down_hold_s,
-                  "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
-                  "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")
+  cmd->add_option(
+         "--arms-down-hold", a->arms_down_hold_s,
+         "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
+         "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--stations", a->stations,
-                  "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as stations 1-N; "
-                  "the others send nothing and read 0 in the l* reply (default: all 5; VRPN's driver handles 4)")
+  cmd->add_option(
+         "--stations", a->stations,
+         "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as stations 1-N; "
+         "the others send nothing and read 0 in the l* reply (default: all 5; VRPN's driver handles 4)")
       ->check(CLI::PositiveNumber);
   cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
-  cmd->callback([a, &exit_status] {
-    exit_status = run_reporting_errors("sim-is900", [&] { return run_sim_is900(*a); });
-  });
+  cmd->callback(
+      [a, &exit_status] { exit_status = run_reporting_errors("sim-is900", [&] { return run_sim_is900(*a); }); });
 }
 
 }  // namespace sparsecap::cli

@@ -33,7 +33,8 @@ void add_synth_clip_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--seconds", a->seconds, "Length")->check(CLI::Range(1.0, 3600.0));
   cmd->add_option("--fps", a->fps, "Frame rate")->check(CLI::Range(10.0, 240.0));
   cmd->add_option("--seed", a->seed, "Seed of the motion");
-  cmd->callback([a, &exit_status] { exit_status = run_reporting_errors("synth-clip", [&] { return run_synth_clip(*a); }); });
+  cmd->callback(
+      [a, &exit_status] { exit_status = run_reporting_errors("synth-clip", [&] { return run_synth_clip(*a); }); });
 }
 
 }  // namespace sparsecap::cli

@@ -109,7 +109,8 @@ Result RawCaptureReader::open(const char* path) {
     return error ? Result::io_error : Result::invalid_argument;
   }
   if (std::memcmp(header.data(), kMagic.data(), kMagic.size()) != 0 ||
-      get_u32(header.data() + 8) != static_cast<std::uint32_t>(kRawCaptureVersion) || get_u32(header.data() + 12) != 0) {
+      get_u32(header.data() + 8) != static_cast<std::uint32_t>(kRawCaptureVersion) ||
+      get_u32(header.data() + 12) != 0) {
     close();
     return Result::invalid_argument;
   }
@@ -123,7 +124,8 @@ Result RawCaptureReader::next(RawCaptureChunk* out) {
   if (got == 0 && std::feof(file_) != 0) return Result::no_data;
   if (got != h.size()) return std::ferror(file_) != 0 ? Result::io_error : Result::invalid_argument;
   const std::uint32_t length = get_u32(h.data() + 4);
-  if (!known_kind(h[0]) || h[1] != 0 || h[2] != 0 || h[3] != 0 || length > static_cast<std::uint32_t>(kRawCaptureMaxChunk)) {
+  if (!known_kind(h[0]) || h[1] != 0 || h[2] != 0 || h[3] != 0 ||
+      length > static_cast<std::uint32_t>(kRawCaptureMaxChunk)) {
     return Result::invalid_argument;
   }
   const auto kind = static_cast<RawCaptureKind>(h[0]);
@@ -228,7 +230,9 @@ Result Is900CaptureReplaySource::_read_frame(double timeout_s, SourceFrame* out)
         stats.bytes_received += chunk_.bytes.size();
         stats.bytes_discarded += chunk_.bytes.size();
         break;
-      case RawCaptureKind::sent: stats.bytes_sent += chunk_.bytes.size(); break;
+      case RawCaptureKind::sent:
+        stats.bytes_sent += chunk_.bytes.size();
+        break;
       case RawCaptureKind::parser_reset:
         parser_.reset();
         tally_.on_parser_reset();

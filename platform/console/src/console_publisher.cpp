@@ -82,7 +82,9 @@ void ConsolePublisher::on_loop(const live::DaemonView& view) noexcept {
   }
   const bool take_changed = view.take.recording != last_recording_;
   last_recording_ = view.take.recording;
-  if (!calibration_changed && !take_changed && last_publish_s_ >= 0.0 && view.now_s - last_publish_s_ < 1.0 / kPublishHz) return;
+  if (!calibration_changed && !take_changed && last_publish_s_ >= 0.0 &&
+      view.now_s - last_publish_s_ < 1.0 / kPublishHz)
+    return;
   // Rate and latency over windows of about a second.
   const live::RunCounters& c = *view.counters;
   if (window_start_s_ < 0.0) {
@@ -128,7 +130,9 @@ void ConsolePublisher::fill(const live::DaemonView& view, ConsoleSnapshot* s) {
   // Calibration: the state, the failing check now, the hold, the active calibration's quality.
   const double countdown = cal.countdown_left_s(view.now_s);
   const bool holding = detector.state() == TPoseState::kHolding;
-  const char* state = cal.pending() ? (countdown > 0.0 ? "countdown" : holding ? "holding" : "requested")
+  const char* state = cal.pending()  ? (countdown > 0.0 ? "countdown"
+                                        : holding       ? "holding"
+                                                        : "requested")
                       : cal.active() ? "calibrated"
                       : holding      ? "holding"
                                      : "waiting";
@@ -136,9 +140,12 @@ void ConsolePublisher::fill(const live::DaemonView& view, ConsoleSnapshot* s) {
   live::StatusLine::format_calibration(view.now_s, cal, "", s->calibration_text);
   s->refusal[0] = '\0';
   if ((cal.pending() || !cal.active()) && !holding && countdown <= 0.0) {
-    const TPoseCheck& check = detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
-    if (check.rejection != TPoseRejection::kNone) (void)format_check(check, cal.sensor_set(), s->refusal);
-    else copy_text(&s->refusal, describe(detector.last_rejection()));
+    const TPoseCheck& check =
+        detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+    if (check.rejection != TPoseRejection::kNone)
+      (void)format_check(check, cal.sensor_set(), s->refusal);
+    else
+      copy_text(&s->refusal, describe(detector.last_rejection()));
   } else if (!cal.pending() && cal.failure().rejection != TPoseRejection::kNone) {
     (void)format_check(cal.failure(), cal.sensor_set(), s->refusal);
   }
@@ -188,14 +195,16 @@ void ConsolePublisher::fill(const live::DaemonView& view, ConsoleSnapshot* s) {
     out.tracked = t.was_tracked;
     out.age_s = t.last_tracked_s >= 0.0 ? static_cast<float>(view.now_s - t.last_tracked_s) : -1.0f;
     int recent = 0;
-    for (int k = 0; k < t.stored; ++k) recent += view.now_s - t.times[static_cast<std::size_t>(k)] <= kRateWindowS ? 1 : 0;
+    for (int k = 0; k < t.stored; ++k)
+      recent += view.now_s - t.times[static_cast<std::size_t>(k)] <= kRateWindowS ? 1 : 0;
     out.rate_hz = static_cast<float>(recent / kRateWindowS);
     out.noise_mm = static_cast<float>(1e3 * std::sqrt(t.mean_square));
     out.noise_at_calibration_mm = cal.active() ? static_cast<float>(1e3 * t.noise_at_calibration_m) : -1.0f;
     out.dropouts = t.dropouts;
     if (f != nullptr && i < f->sensor_count) {
       const Vec3& p = f->samples[static_cast<std::size_t>(i)].position;
-      const Vec3 m = cal.active() ? Vec3(cal.calibration().model_from_tracker * p) : Vec3(is900_from_model_axes().conjugate() * p);
+      const Vec3 m =
+          cal.active() ? Vec3(cal.calibration().model_from_tracker * p) : Vec3(is900_from_model_axes().conjugate() * p);
       out.position = {m.x(), m.y(), m.z()};
     }
   }

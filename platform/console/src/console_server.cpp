@@ -36,7 +36,8 @@ bool parse_http_address(const std::string& text, std::string* host, int* port) {
     if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
     if (h.empty()) return false;
   }
-  if (p.empty() || p.size() > 5 || !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; })) return false;
+  if (p.empty() || p.size() > 5 || !std::all_of(p.begin(), p.end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return false;
   const int n = std::stoi(p);
   if (n < 0 || n > 65535) return false;  // 0: a free port, picked at start
   *host = h;
@@ -82,7 +83,8 @@ bool is_take_name(const std::string& name) {
   if (name.size() < 5 || name.size() > 120 || name[0] == '.' || name.find("..") != std::string::npos) return false;
   if (name.compare(name.size() - 4, 4, ".bvh") != 0) return false;
   return std::all_of(name.begin(), name.end(), [](char c) {
-    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' ||
+           c == '-';
   });
 }
 
@@ -126,7 +128,8 @@ class DeadlineStream final : public httplib::Stream {
   void address(bool local, std::string& ip, int& port) const {
     sockaddr_storage a{};
     socklen_t n = sizeof(a);
-    const int r = local ? ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n) : ::getpeername(fd_, reinterpret_cast<sockaddr*>(&a), &n);
+    const int r = local ? ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n)
+                        : ::getpeername(fd_, reinterpret_cast<sockaddr*>(&a), &n);
     ip.clear();
     port = 0;
     if (r != 0) return;
@@ -308,8 +311,9 @@ struct ConsoleServer::Impl {
       const std::string why = action(req);
       const bool coded = why.size() > 4 && why[0] == '4';
       if (!why.empty()) res.status = coded ? std::stoi(why.substr(0, 3)) : 409;
-      res.set_content(why.empty() ? "{\"ok\":true}\n" : "{\"error\":\"" + json_escape(coded ? why.substr(4) : why) + "\"}\n",
-                      "application/json");
+      res.set_content(
+          why.empty() ? "{\"ok\":true}\n" : "{\"error\":\"" + json_escape(coded ? why.substr(4) : why) + "\"}\n",
+          "application/json");
     });
     server.Get(path, [](const httplib::Request&, httplib::Response& res) {
       res.status = 405;
@@ -357,7 +361,8 @@ void ConsoleServer::Impl::routes() {
     res.set_header("Cache-Control", "no-cache");
     auto last = std::make_shared<std::uint64_t>(0);
     res.set_chunked_content_provider("text/event-stream", [this, last](size_t, httplib::DataSink& sink) {
-      if (!in_memory) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long long>(1e6 / options.events_hz)));
+      if (!in_memory)
+        std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long long>(1e6 / options.events_hz)));
       if (stopping.load()) return false;
       ConsoleSnapshot s;
       publisher->read(&s);
@@ -384,8 +389,9 @@ void ConsoleServer::Impl::routes() {
     std::sort(takes.begin(), takes.end());
     std::string out = "{\"folder\":\"" + json_escape(options.take_folder) + "\",\"takes\":[";
     for (std::size_t i = 0; i < takes.size(); ++i) {
-      out += (i > 0 ? "," : "") + std::string("{\"name\":\"") + json_escape(takes[i].first) + "\",\"bytes\":" +
-             std::to_string(takes[i].second) + ",\"recording\":" + (takes[i].first == s.take_name.data() ? "true" : "false") + "}";
+      out += (i > 0 ? "," : "") + std::string("{\"name\":\"") + json_escape(takes[i].first) +
+             "\",\"bytes\":" + std::to_string(takes[i].second) +
+             ",\"recording\":" + (takes[i].first == s.take_name.data() ? "true" : "false") + "}";
     }
     res.set_content(out + "]}\n", "application/json");
   });
@@ -453,8 +459,11 @@ std::string ConsoleServer::start(const ConsoleServerOptions& options, ConsolePub
   Impl& m = *impl_;
   if (m.configured) return "the console server was started before";
   m.configure(options, publisher);
-  m.port = options.port == 0 ? m.server.bind_to_any_port(options.host) : (m.server.bind_to_port(options.host, options.port) ? options.port : -1);
-  if (m.port <= 0) return "--http " + options.host + ":" + std::to_string(options.port) + ": cannot listen (address in use or not local)";
+  m.port = options.port == 0 ? m.server.bind_to_any_port(options.host)
+                             : (m.server.bind_to_port(options.host, options.port) ? options.port : -1);
+  if (m.port <= 0)
+    return "--http " + options.host + ":" + std::to_string(options.port) +
+           ": cannot listen (address in use or not local)";
   m.listener = std::thread([&m] { m.server.listen_after_bind(); });
   return "";
 }
@@ -469,7 +478,8 @@ void ConsoleServer::stop() {
 
 int ConsoleServer::port() const { return impl_->port; }
 
-std::string ConsoleServer::serve_bytes(const ConsoleServerOptions& options, ConsolePublisher* publisher, std::string_view request) {
+std::string ConsoleServer::serve_bytes(const ConsoleServerOptions& options, ConsolePublisher* publisher,
+                                       std::string_view request) {
   Impl& m = *impl_;
   if (m.listener.joinable()) return "";
   if (!m.configured) {

@@ -37,8 +37,10 @@ struct Json {
     out += '"';
   }
   void open(const char* k, char bracket) {
-    if (k != nullptr) key(k);
-    else if (!first) out += ',';
+    if (k != nullptr)
+      key(k);
+    else if (!first)
+      out += ',';
     out += bracket;
     first = true;
   }

@@ -19,7 +19,8 @@ std::string set_fifo_priority(int priority) {
   sched_param param{};
   param.sched_priority = priority;
   if (::sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
-    return "SCHED_FIFO priority " + std::to_string(priority) + ": " + std::strerror(errno) + " (needs CAP_SYS_NICE or RLIMIT_RTPRIO)";
+    return "SCHED_FIFO priority " + std::to_string(priority) + ": " + std::strerror(errno) +
+           " (needs CAP_SYS_NICE or RLIMIT_RTPRIO)";
   }
   return "";
 }

@@ -11,8 +11,8 @@ namespace sparsecap::live {
 
 BvhRecorder::~BvhRecorder() { close(); }
 
-std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton, double frame_time_s, double sync_interval_s,
-                              SyncMode mode) {
+std::string BvhRecorder::open(const std::string& path, const Skeleton& skeleton, double frame_time_s,
+                              double sync_interval_s, SyncMode mode) {
   close();
   mode_ = mode;
   if (skeleton.joint_count() < 1) return "the skeleton has no joints";

@@ -20,7 +20,6 @@
 #include "sparsecap/core/reconstructor.h"
 #include "sparsecap/core/sample_gate.h"
 #include "sparsecap/core/tpose_detector.h"
-#include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/hal/is900_source.h"
 #include "sparsecap/hal/serial_transport.h"
 #include "sparsecap/live/board.h"
@@ -29,6 +28,7 @@
 #include "sparsecap/live/live_calibration.h"
 #include "sparsecap/live/status_line.h"
 #include "sparsecap/live/vmc_sender.h"
+#include "sparsecap/platform/calibration_report.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/platform/session_start.h"
 
@@ -74,12 +74,14 @@ struct Pipeline : platform::CalibrationStart {
 };
 
 std::string start_pipeline(const RunConfig& config, const BlobView& blob, Pipeline* p) {
-  if (std::string why = platform::start_calibration(blob, platform::detector_options_for_mark(config.mark), p); !why.empty()) {
+  if (std::string why = platform::start_calibration(blob, platform::detector_options_for_mark(config.mark), p);
+      !why.empty()) {
     return why;
   }
   ReconstructorConfig rc;
   std::string why;
-  if (!platform::reconstructor_config(blob, {config.method, config.k, config.temporal_filter, config.ik}, &rc, &why)) return why;
+  if (!platform::reconstructor_config(blob, {config.method, config.k, config.temporal_filter, config.ik}, &rc, &why))
+    return why;
   rc.input_filter = config.input_filter;
   return platform::start_reconstructor(blob, rc, &p->reconstructor);
 }
@@ -113,9 +115,12 @@ VmcCalibrationState vmc_state(const LiveCalibration& cal) {
   if (cal.pending()) return VmcCalibrationState::calibrating;
   if (cal.active()) return VmcCalibrationState::calibrated;
   switch (cal.detector().state()) {
-    case TPoseState::kWaiting: return VmcCalibrationState::waiting;
-    case TPoseState::kHolding: return VmcCalibrationState::calibrating;
-    case TPoseState::kCalibrated: return VmcCalibrationState::calibrated;
+    case TPoseState::kWaiting:
+      return VmcCalibrationState::waiting;
+    case TPoseState::kHolding:
+      return VmcCalibrationState::calibrating;
+    case TPoseState::kCalibrated:
+      return VmcCalibrationState::calibrated;
   }
   return VmcCalibrationState::uncalibrated;
 }
@@ -124,7 +129,8 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
   const double processed = static_cast<double>(c.reconstructed + c.before_calibration);
   const double span = c.last_frame_s - c.first_frame_s;
   std::printf(
-      "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu reconstructed=%llu "
+      "sparsecap run: summary: seconds=%.1f rate_hz=%.2f received=%llu superseded=%llu before_calibration=%llu "
+      "reconstructed=%llu "
       "reconstruct_failures=%llu streamed=%llu streamed_poses=%llu stream_errors=%llu recorded=%llu record_errors=%llu "
       "rejected=%llu incomplete=%llu implausible_samples=%llu "
       "latency_mean_ms=%.3f latency_max_ms=%.3f bringups=%llu reconnects=%llu watchdog_resets=%llu vmc=%s record=%s "
@@ -137,8 +143,8 @@ void print_summary(const RunCounters& c, double seconds, bool vmc, bool record) 
       static_cast<unsigned long long>(c.streamed_poses), static_cast<unsigned long long>(c.stream_errors),
       static_cast<unsigned long long>(c.recorded), static_cast<unsigned long long>(c.record_errors),
       static_cast<unsigned long long>(c.rejected), static_cast<unsigned long long>(c.incomplete),
-      static_cast<unsigned long long>(c.implausible_samples), processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0, 1e3 * c.latency_max_s,
-      static_cast<unsigned long long>(c.bringups), static_cast<unsigned long long>(c.reconnects),
+      static_cast<unsigned long long>(c.implausible_samples), processed > 0 ? 1e3 * c.latency_sum_s / processed : 0.0,
+      1e3 * c.latency_max_s, static_cast<unsigned long long>(c.bringups), static_cast<unsigned long long>(c.reconnects),
       static_cast<unsigned long long>(c.watchdog_resets), vmc ? "on" : "off", record ? "on" : "off",
       static_cast<unsigned long long>(c.calibrations), static_cast<unsigned long long>(c.calibration_requests),
       static_cast<unsigned long long>(c.calibration_failures), static_cast<unsigned long long>(c.takes),
@@ -169,7 +175,8 @@ void install_signal_handlers() {
 std::string configure_source(const RunConfig& config, int sensor_count, hal::Is900SerialSourceConfig* out) {
   std::vector<char> stations;
   if (!parse_stations(config.stations, &stations) || out->link.stations.set(stations) != Result::ok) {
-    return "stations '" + config.stations + "': give one IS-900 station character (1-9, A-C) per sensor, comma-separated";
+    return "stations '" + config.stations +
+           "': give one IS-900 station character (1-9, A-C) per sensor, comma-separated";
   }
   if (static_cast<int>(stations.size()) != sensor_count) {
     return "stations '" + config.stations + "': the database's sensor set has " + std::to_string(sensor_count) +
@@ -177,7 +184,8 @@ std::string configure_source(const RunConfig& config, int sensor_count, hal::Is9
   }
   if (out->serial.set_path(config.port) != Result::ok) return "port '" + config.port + "' is not a usable path";
   out->serial.baud = config.baud;
-  if (out->validate() != Result::ok) return "baud " + std::to_string(config.baud) + " (9600, 19200, 38400, 57600, 115200)";
+  if (out->validate() != Result::ok)
+    return "baud " + std::to_string(config.baud) + " (9600, 19200, 38400, 57600, 115200)";
   return "";
 }
 
@@ -207,7 +215,8 @@ std::string open_control_port(const RunConfig& config, ControlPort* control) {
   if (address != "off" && parse_host_port(address, &host, &port)) {
     if (const std::string why = control->open(host, port); !why.empty()) {
       if (!by_default) return why;
-      std::fprintf(stderr, "sparsecap run: warning: %s: no VMC calibration requests (--control HOST:PORT or off)\n", why.c_str());
+      std::fprintf(stderr, "sparsecap run: warning: %s: no VMC calibration requests (--control HOST:PORT or off)\n",
+                   why.c_str());
     }
   }
   return "";
@@ -216,7 +225,8 @@ std::string open_control_port(const RunConfig& config, ControlPort* control) {
 /// Board settings, after every start-up allocation: MCL_FUTURE then keeps them resident.
 std::string apply_board_settings(const RunConfig& config) {
   if (config.lock_memory) {
-    if (const std::string why = lock_memory(); !why.empty()) std::fprintf(stderr, "sparsecap run: warning: %s\n", why.c_str());
+    if (const std::string why = lock_memory(); !why.empty())
+      std::fprintf(stderr, "sparsecap run: warning: %s\n", why.c_str());
   }
   if (config.sched_fifo > 0) {
     if (const std::string why = set_fifo_priority(config.sched_fifo); !why.empty()) return why;
@@ -228,13 +238,18 @@ std::string apply_board_settings(const RunConfig& config) {
 }
 
 void print_start_banner(const RunConfig& config, const Pipeline& p, const ControlPort& control, bool reading_keys) {
-  std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n", config.db.c_str(),
-              p.set.count, config.port.c_str(), config.baud, config.stations.c_str(), method_name(p.reconstructor.config().method),
-              config.vmc.empty() ? "off" : config.vmc.c_str(), config.record.empty() ? "off" : config.record.c_str());
-  std::printf("sparsecap run: hold the T-pose still to calibrate (arms down for a second before it: the shoulders and the body scale are measured too)\n");
-  std::printf("sparsecap run: calibrate again: %s, SIGUSR1 (kill -USR1 %d)%s (a %.1f s countdown, then hold the T-pose)\n",
-              control.is_open() ? ("VMC /VMC/Ext/Set/Calib/Exec on UDP port " + std::to_string(control.port())).c_str() : "no control port",
-              static_cast<int>(::getpid()), reading_keys ? ", the 'c' key" : "", config.calibration_countdown_s);
+  std::printf("sparsecap run: %s, %d sensors on %s at %d baud (stations %s), method %s; VMC %s; record %s\n",
+              config.db.c_str(), p.set.count, config.port.c_str(), config.baud, config.stations.c_str(),
+              method_name(p.reconstructor.config().method), config.vmc.empty() ? "off" : config.vmc.c_str(),
+              config.record.empty() ? "off" : config.record.c_str());
+  std::printf(
+      "sparsecap run: hold the T-pose still to calibrate (arms down for a second before it: the shoulders and the body "
+      "scale are measured too)\n");
+  std::printf(
+      "sparsecap run: calibrate again: %s, SIGUSR1 (kill -USR1 %d)%s (a %.1f s countdown, then hold the T-pose)\n",
+      control.is_open() ? ("VMC /VMC/Ext/Set/Calib/Exec on UDP port " + std::to_string(control.port())).c_str()
+                        : "no control port",
+      static_cast<int>(::getpid()), reading_keys ? ", the 'c' key" : "", config.calibration_countdown_s);
   std::fflush(stdout);
 }
 
@@ -279,13 +294,14 @@ void poll_calibration_requests(const RunConfig& config, double now, bool from_co
   c.control_requests = control.counters().exec;
   c.control_garbage = control.counters().garbage;
   if (from_control + from_keys > 0 || from_signal || from_console) {
-    const char* by = from_signal         ? "SIGUSR1"
-                     : from_control > 0  ? "the control port"
-                     : from_console      ? "the console"
-                                         : "the 'c' key";
+    const char* by = from_signal        ? "SIGUSR1"
+                     : from_control > 0 ? "the control port"
+                     : from_console     ? "the console"
+                                        : "the 'c' key";
     status.clear();
     if (cal.request(now)) {
-      std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by, config.calibration_countdown_s);
+      std::printf("sparsecap run: calibration requested by %s: hold the T-pose in %.1f s\n", by,
+                  config.calibration_countdown_s);
     } else {
       std::printf("sparsecap run: calibration request by %s ignored: one is pending\n", by);
     }
@@ -304,7 +320,8 @@ void watch_source(const RunConfig& config, const hal::Is900SerialSource& source,
   c.bringups = s.bringups;
   c.rejected = s.rejected;
   c.incomplete = s.frames_incomplete;
-  if (source.state() == hal::SourceState::disconnected && source.last_error() != loop.port_error && source.last_error()[0] != '\0') {
+  if (source.state() == hal::SourceState::disconnected && source.last_error() != loop.port_error &&
+      source.last_error()[0] != '\0') {
     // Why the port is unusable, on stderr whatever the status line (--status off included).
     loop.port_error = source.last_error();
     describe_port_problem(config.port.c_str(), loop.port_problem.data(), loop.port_problem.size());
@@ -340,13 +357,15 @@ void open_take(const RunConfig& config, const Pipeline& p, const LiveCalibration
   take_skeleton = p.skeleton;
   take_skeleton.scale(cal.calibration().scale);
   const std::string path = takes.names.path(++takes.number);
-  if (const std::string why = recorder.open(path, take_skeleton, 1.0 / takes.rate_hz, config.record_sync_s); !why.empty()) {
+  if (const std::string why = recorder.open(path, take_skeleton, 1.0 / takes.rate_hz, config.record_sync_s);
+      !why.empty()) {
     std::fprintf(stderr, "sparsecap run: recording off: %s\n", why.c_str());
   } else {
     ++c.takes;
     takes.path = path;
     takes.started_s = now_s;
-    std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), takes.rate_hz, cal.number());
+    std::printf("sparsecap run: recording %s at %.2f Hz (calibration #%d)\n", path.c_str(), takes.rate_hz,
+                cal.number());
   }
 }
 
@@ -366,8 +385,8 @@ void start_take(const RunConfig& config, const Pipeline& p, const LiveCalibratio
 
 /// The console's stop and start of a take (with --record only): stop closes the current take;
 /// start opens the next one with the active calibration, or at the calibration.
-void handle_take_requests(const RunConfig& config, const Pipeline& p, const LiveCalibration& cal, const DaemonRequests& asked,
-                          double now, Takes& takes, StatusLine& status, RunCounters& c) {
+void handle_take_requests(const RunConfig& config, const Pipeline& p, const LiveCalibration& cal,
+                          const DaemonRequests& asked, double now, Takes& takes, StatusLine& status, RunCounters& c) {
   if (config.record.empty()) return;
   if (asked.stop_take && !takes.stopped) {
     status.clear();
@@ -379,8 +398,10 @@ void handle_take_requests(const RunConfig& config, const Pipeline& p, const Live
   if (asked.start_take && (takes.stopped || takes.path.empty())) {
     status.clear();
     takes.stopped = false;
-    if (cal.active() && takes.rate_hz > 0.0) open_take(config, p, cal, now, takes, c);
-    else std::printf("sparsecap run: take requested by the console: recording starts at the calibration\n");
+    if (cal.active() && takes.rate_hz > 0.0)
+      open_take(config, p, cal, now, takes, c);
+    else
+      std::printf("sparsecap run: take requested by the console: recording starts at the calibration\n");
     std::fflush(stdout);
   }
 }
@@ -449,7 +470,8 @@ void stream_frame(const LiveCalibration& cal, double time_s, const Reconstructed
 
 /// The frame's latency into c and the status line; live sensors are those of out (the frame's
 /// reconstruction under a calibration, else null) that are tracked now.
-void report_frame(const TrackerFrame& f, double latency, const ReconstructedFrame* out, StatusLine& status, RunCounters& c) {
+void report_frame(const TrackerFrame& f, double latency, const ReconstructedFrame* out, StatusLine& status,
+                  RunCounters& c) {
   c.latency_sum_s += latency;
   if (latency > c.latency_max_s) c.latency_max_s = latency;
   std::uint32_t tracked = 0;
@@ -463,15 +485,19 @@ void report_frame(const TrackerFrame& f, double latency, const ReconstructedFram
 /// open included): recorded + record_errors = reconstructed.
 void record_frame(const Pose& room_pose, double time_s, Takes& takes, StatusLine& status, RunCounters& c) {
   BvhRecorder& recorder = takes.recorders[static_cast<std::size_t>(takes.current)];
-  if (recorder.is_open() && recorder.write_frame(room_pose, time_s) == Result::ok) ++c.recorded;
-  else ++c.record_errors;
+  if (recorder.is_open() && recorder.write_frame(room_pose, time_s) == Result::ok)
+    ++c.recorded;
+  else
+    ++c.record_errors;
   c.record_failing = !recorder.is_open() || recorder.writing_failed();
   c.record_errno = recorder.last_write_errno();
   if (recorder.is_open() && c.record_failing != takes.failing) {
     status.clear();
     if (c.record_failing) {
-      std::fprintf(stderr, "sparsecap run: recording: %s: frames are not recorded until it can write again (streaming goes on)\n",
-                   std::strerror(c.record_errno));
+      std::fprintf(
+          stderr,
+          "sparsecap run: recording: %s: frames are not recorded until it can write again (streaming goes on)\n",
+          std::strerror(c.record_errno));
     } else {
       std::fprintf(stderr, "sparsecap run: recording again, in the same take (%llu frames missing so far)\n",
                    static_cast<unsigned long long>(recorder.frames_lost()));
@@ -496,15 +522,18 @@ int run_capture_daemon(const RunConfig& config, DaemonObserver* observer) {
   Takes takes;
   if (!config.record.empty()) {
     if (const std::string why = takes.names.init(config.record); !why.empty()) return fail("--record " + why);
-    if (const std::string why = BvhRecorder::check_path(takes.names.path(1)); !why.empty()) return fail("--record " + why);
+    if (const std::string why = BvhRecorder::check_path(takes.names.path(1)); !why.empty())
+      return fail("--record " + why);
   }
   // Signals first, so that a stop during start-up still ends cleanly.
   install_signal_handlers();
 
   platform::Database db;
-  if (const std::string why = platform::open_database(config.db, &db); !why.empty()) return fail(config.db + ": " + why);
+  if (const std::string why = platform::open_database(config.db, &db); !why.empty())
+    return fail(config.db + ": " + why);
   auto pipeline = std::make_unique<Pipeline>();
-  if (const std::string why = start_pipeline(config, db.view(), pipeline.get()); !why.empty()) return fail(config.db + ": " + why);
+  if (const std::string why = start_pipeline(config, db.view(), pipeline.get()); !why.empty())
+    return fail(config.db + ": " + why);
   Pipeline& p = *pipeline;
 
   hal::Is900SerialSourceConfig source_config;
@@ -512,7 +541,8 @@ int run_capture_daemon(const RunConfig& config, DaemonObserver* observer) {
   std::unique_ptr<hal::SerialTransport> transport = make_transport(config);
   hal::SteadyClock clock;
   hal::Is900SerialSource source(source_config, *transport, clock);
-  if (source.open() != Result::ok || source.start() != Result::ok) return fail(std::string("tracker source: ") + source.last_error());
+  if (source.open() != Result::ok || source.start() != Result::ok)
+    return fail(std::string("tracker source: ") + source.last_error());
 
   VmcSender vmc;
   if (const std::string why = start_vmc(config, p, &vmc); !why.empty()) return fail(why);
@@ -578,8 +608,10 @@ int run_capture_daemon(const RunConfig& config, DaemonObserver* observer) {
           ++c.reconstruct_failures;
         }
       }
-      if (vmc.bone_count() > 0) stream_frame(cal, f.time_s - loop.start_s, sent_pose ? &out : nullptr, loop.room_pose, vmc, c);
-      if (sent_pose && !config.record.empty() && !takes.stopped) record_frame(loop.room_pose, f.time_s, takes, status, c);
+      if (vmc.bone_count() > 0)
+        stream_frame(cal, f.time_s - loop.start_s, sent_pose ? &out : nullptr, loop.room_pose, vmc, c);
+      if (sent_pose && !config.record.empty() && !takes.stopped)
+        record_frame(loop.room_pose, f.time_s, takes, status, c);
       report_frame(f, clock.now_s() - f.time_s, cal.active() && sent_pose ? &out : nullptr, status, c);
     } else if (r != Result::timeout) {
       status.clear();
@@ -588,7 +620,8 @@ int run_capture_daemon(const RunConfig& config, DaemonObserver* observer) {
     }
     status.maybe_draw(clock.now_s(), source.state(), cal, c);
     if (observer != nullptr) {
-      show_observer(*observer, config, p, cal, source, r == Result::ok ? &frame : nullptr, loop, takes, vmc, c, clock.now_s());
+      show_observer(*observer, config, p, cal, source, r == Result::ok ? &frame : nullptr, loop, takes, vmc, c,
+                    clock.now_s());
     }
   }
   status.clear();

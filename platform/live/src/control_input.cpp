@@ -39,8 +39,8 @@ std::size_t osc_string(std::span<const std::uint8_t> data, std::size_t at, std::
 }
 
 std::int32_t big_endian_i32(const std::uint8_t* p) {
-  return static_cast<std::int32_t>((std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) |
-                                   std::uint32_t{p[3]});
+  return static_cast<std::int32_t>((std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) |
+                                   (std::uint32_t{p[2]} << 8) | std::uint32_t{p[3]});
 }
 
 /// One OSC message; false when malformed.
@@ -106,7 +106,8 @@ std::string ControlPort::open(const std::string& host, int port) {
   hints.ai_flags = AI_PASSIVE;
   addrinfo* found = nullptr;
   const std::string service = std::to_string(port);
-  if (const int e = ::getaddrinfo(host.empty() ? nullptr : host.c_str(), service.c_str(), &hints, &found); e != 0 || found == nullptr) {
+  if (const int e = ::getaddrinfo(host.empty() ? nullptr : host.c_str(), service.c_str(), &hints, &found);
+      e != 0 || found == nullptr) {
     return "control port " + host + ":" + service + ": " + ::gai_strerror(e);
   }
   const int fd = ::socket(found->ai_family, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -120,8 +121,10 @@ std::string ControlPort::open(const std::string& host, int port) {
   sockaddr_storage bound{};
   socklen_t length = sizeof bound;
   if (::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length) == 0) {
-    if (bound.ss_family == AF_INET) port_ = ntohs(reinterpret_cast<const sockaddr_in*>(&bound)->sin_port);
-    else if (bound.ss_family == AF_INET6) port_ = ntohs(reinterpret_cast<const sockaddr_in6*>(&bound)->sin6_port);
+    if (bound.ss_family == AF_INET)
+      port_ = ntohs(reinterpret_cast<const sockaddr_in*>(&bound)->sin_port);
+    else if (bound.ss_family == AF_INET6)
+      port_ = ntohs(reinterpret_cast<const sockaddr_in6*>(&bound)->sin6_port);
   }
   socket_ = fd;
   counters_ = {};
@@ -185,7 +188,8 @@ int TerminalKeys::poll() {
   // VMIN = VTIME = 0: read() returns at once with what was typed (0 bytes: nothing).
   const ssize_t n = ::read(0, keys.data(), keys.size());
   int requests = 0;
-  for (ssize_t i = 0; i < n; ++i) requests += keys[static_cast<std::size_t>(i)] == 'c' || keys[static_cast<std::size_t>(i)] == 'C';
+  for (ssize_t i = 0; i < n; ++i)
+    requests += keys[static_cast<std::size_t>(i)] == 'c' || keys[static_cast<std::size_t>(i)] == 'C';
   return requests;
 }
 

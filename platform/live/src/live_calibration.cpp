@@ -66,8 +66,8 @@ std::string TakeNames::init(const std::string& record) {
     const std::string name = entry.path().filename().string();
     int n = 0;
     char tail = 0;
-    if (name.size() > 9 && name.rfind("take-", 0) == 0 && std::sscanf(name.c_str(), "take-%d.bv%c", &n, &tail) == 2 && tail == 'h' &&
-        name.size() == name.find(".bvh") + 4 && n >= first_) {
+    if (name.size() > 9 && name.rfind("take-", 0) == 0 && std::sscanf(name.c_str(), "take-%d.bv%c", &n, &tail) == 2 &&
+        tail == 'h' && name.size() == name.find(".bvh") + 4 && n >= first_) {
       first_ = n + 1;
     }
   }

@@ -15,16 +15,61 @@ namespace {
 constexpr int kBauds[] = {9600, 19200, 38400, 57600, 115200};
 
 /// Unity's HumanBodyBones names (without LastBone).
-constexpr std::string_view kHumanBodyBones[] = {
-    "Hips", "LeftUpperLeg", "RightUpperLeg", "LeftLowerLeg", "RightLowerLeg", "LeftFoot", "RightFoot", "Spine", "Chest",
-    "UpperChest", "Neck", "Head", "LeftShoulder", "RightShoulder", "LeftUpperArm", "RightUpperArm", "LeftLowerArm",
-    "RightLowerArm", "LeftHand", "RightHand", "LeftToes", "RightToes", "LeftEye", "RightEye", "Jaw", "LeftThumbProximal",
-    "LeftThumbIntermediate", "LeftThumbDistal", "LeftIndexProximal", "LeftIndexIntermediate", "LeftIndexDistal",
-    "LeftMiddleProximal", "LeftMiddleIntermediate", "LeftMiddleDistal", "LeftRingProximal", "LeftRingIntermediate",
-    "LeftRingDistal", "LeftLittleProximal", "LeftLittleIntermediate", "LeftLittleDistal", "RightThumbProximal",
-    "RightThumbIntermediate", "RightThumbDistal", "RightIndexProximal", "RightIndexIntermediate", "RightIndexDistal",
-    "RightMiddleProximal", "RightMiddleIntermediate", "RightMiddleDistal", "RightRingProximal", "RightRingIntermediate",
-    "RightRingDistal", "RightLittleProximal", "RightLittleIntermediate", "RightLittleDistal"};
+constexpr std::string_view kHumanBodyBones[] = {"Hips",
+                                                "LeftUpperLeg",
+                                                "RightUpperLeg",
+                                                "LeftLowerLeg",
+                                                "RightLowerLeg",
+                                                "LeftFoot",
+                                                "RightFoot",
+                                                "Spine",
+                                                "Chest",
+                                                "UpperChest",
+                                                "Neck",
+                                                "Head",
+                                                "LeftShoulder",
+                                                "RightShoulder",
+                                                "LeftUpperArm",
+                                                "RightUpperArm",
+                                                "LeftLowerArm",
+                                                "RightLowerArm",
+                                                "LeftHand",
+                                                "RightHand",
+                                                "LeftToes",
+                                                "RightToes",
+                                                "LeftEye",
+                                                "RightEye",
+                                                "Jaw",
+                                                "LeftThumbProximal",
+                                                "LeftThumbIntermediate",
+                                                "LeftThumbDistal",
+                                                "LeftIndexProximal",
+                                                "LeftIndexIntermediate",
+                                                "LeftIndexDistal",
+                                                "LeftMiddleProximal",
+                                                "LeftMiddleIntermediate",
+                                                "LeftMiddleDistal",
+                                                "LeftRingProximal",
+                                                "LeftRingIntermediate",
+                                                "LeftRingDistal",
+                                                "LeftLittleProximal",
+                                                "LeftLittleIntermediate",
+                                                "LeftLittleDistal",
+                                                "RightThumbProximal",
+                                                "RightThumbIntermediate",
+                                                "RightThumbDistal",
+                                                "RightIndexProximal",
+                                                "RightIndexIntermediate",
+                                                "RightIndexDistal",
+                                                "RightMiddleProximal",
+                                                "RightMiddleIntermediate",
+                                                "RightMiddleDistal",
+                                                "RightRingProximal",
+                                                "RightRingIntermediate",
+                                                "RightRingDistal",
+                                                "RightLittleProximal",
+                                                "RightLittleIntermediate",
+                                                "RightLittleDistal"};
 
 /// The check of each string setting, shared by the file reader (which adds FILE:LINE) and
 /// check_run_config (command-line values): "" when fine, else what is wrong.
@@ -106,42 +151,65 @@ class ConfigReader {
         if (name == "method") {
           string_value(key, node, &config_->method);
           checked(key, check_method(config_->method));
-        } else if (name == "k") int_value(key, node, 1, 32, &config_->k);
-        else if (name == "temporal_filter") bool_value(key, node, &config_->temporal_filter);
-        else if (name == "ik") bool_value(key, node, &config_->ik);
-        else if (name == "input_filter") bool_value(key, node, &config_->input_filter);
-        else if (name == "mark") mark_value(key, node);
-        else unknown(key, section);
+        } else if (name == "k")
+          int_value(key, node, 1, 32, &config_->k);
+        else if (name == "temporal_filter")
+          bool_value(key, node, &config_->temporal_filter);
+        else if (name == "ik")
+          bool_value(key, node, &config_->ik);
+        else if (name == "input_filter")
+          bool_value(key, node, &config_->input_filter);
+        else if (name == "mark")
+          mark_value(key, node);
+        else
+          unknown(key, section);
       } else if (section == "calibration") {
-        if (name == "countdown_s") double_value(key, node, 0.0, 60.0, &config_->calibration_countdown_s);
-        else if (name == "control") string_value(key, node, &config_->control);
-        else unknown(key, section);
+        if (name == "countdown_s")
+          double_value(key, node, 0.0, 60.0, &config_->calibration_countdown_s);
+        else if (name == "control")
+          string_value(key, node, &config_->control);
+        else
+          unknown(key, section);
       } else if (section == "vmc") {
         if (name == "target") {
           string_value(key, node, &config_->vmc);
-          if (error_.empty() && config_->vmc.empty()) fail(key, "'target' must not be empty (leave it out for no streaming)");
+          if (error_.empty() && config_->vmc.empty())
+            fail(key, "'target' must not be empty (leave it out for no streaming)");
           checked(key, check_vmc_target(config_->vmc));
         } else if (name == "bones") {
           bones_value(key, node);
-        }
-        else unknown(key, section);
+        } else
+          unknown(key, section);
       } else if (section == "record") {
-        if (name == "path") string_value(key, node, &config_->record);
-        else if (name == "sync_s") double_value(key, node, 0.01, 60.0, &config_->record_sync_s);
-        else unknown(key, section);
+        if (name == "path")
+          string_value(key, node, &config_->record);
+        else if (name == "sync_s")
+          double_value(key, node, 0.01, 60.0, &config_->record_sync_s);
+        else
+          unknown(key, section);
       } else if (section == "run") {
-        if (name == "seconds") double_value(key, node, 0.0, 1e9, &config_->seconds);
-        else if (name == "status") status_value(key, node);
-        else if (name == "http") string_value(key, node, &config_->http);
-        else if (name == "http_token_file") string_value(key, node, &config_->http_token_file);
-        else unknown(key, section);
+        if (name == "seconds")
+          double_value(key, node, 0.0, 1e9, &config_->seconds);
+        else if (name == "status")
+          status_value(key, node);
+        else if (name == "http")
+          string_value(key, node, &config_->http);
+        else if (name == "http_token_file")
+          string_value(key, node, &config_->http_token_file);
+        else
+          unknown(key, section);
       } else if (section == "board") {
-        if (name == "lock_memory") bool_value(key, node, &config_->lock_memory);
-        else if (name == "sched_fifo") int_value(key, node, 0, 99, &config_->sched_fifo);
-        else if (name == "cpu") int_value(key, node, -1, 1023, &config_->cpu);
-        else unknown(key, section);
+        if (name == "lock_memory")
+          bool_value(key, node, &config_->lock_memory);
+        else if (name == "sched_fifo")
+          int_value(key, node, 0, 99, &config_->sched_fifo);
+        else if (name == "cpu")
+          int_value(key, node, -1, 1023, &config_->cpu);
+        else
+          unknown(key, section);
       } else {
-        fail(section_key, "unknown section [" + std::string(section) + "] (tracker, reconstruction, calibration, vmc, record, run, board)");
+        fail(section_key, "unknown section [" + std::string(section) +
+                              "] (tracker, reconstruction, calibration, vmc, record, run, board)");
       }
     }
   }
@@ -156,29 +224,43 @@ class ConfigReader {
     fail(key, "unknown key '" + std::string(key.str()) + "' in [" + std::string(section) + "]");
   }
   void string_value(const toml::key& key, const toml::node& node, std::string* out) {
-    if (const auto v = node.value<std::string>(); v && node.is_string()) *out = *v;
-    else fail(key, "'" + std::string(key.str()) + "' must be a string");
+    if (const auto v = node.value<std::string>(); v && node.is_string())
+      *out = *v;
+    else
+      fail(key, "'" + std::string(key.str()) + "' must be a string");
   }
   void bool_value(const toml::key& key, const toml::node& node, bool* out) {
-    if (node.is_boolean()) *out = *node.value<bool>();
-    else fail(key, "'" + std::string(key.str()) + "' must be true or false");
+    if (node.is_boolean())
+      *out = *node.value<bool>();
+    else
+      fail(key, "'" + std::string(key.str()) + "' must be true or false");
   }
   void int_value(const toml::key& key, const toml::node& node, long long lo, long long hi, int* out) {
     const auto v = node.is_integer() ? node.value<long long>() : std::nullopt;
-    if (v && *v >= lo && *v <= hi) *out = static_cast<int>(*v);
-    else fail(key, "'" + std::string(key.str()) + "' must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    if (v && *v >= lo && *v <= hi)
+      *out = static_cast<int>(*v);
+    else
+      fail(key, "'" + std::string(key.str()) + "' must be an integer in [" + std::to_string(lo) + ", " +
+                    std::to_string(hi) + "]");
   }
   void double_value(const toml::key& key, const toml::node& node, double lo, double hi, double* out) {
     const auto v = node.is_number() ? node.value<double>() : std::nullopt;
-    if (v && std::isfinite(*v) && *v >= lo && *v <= hi) *out = *v;
-    else fail(key, "'" + std::string(key.str()) + "' must be a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    if (v && std::isfinite(*v) && *v >= lo && *v <= hi)
+      *out = *v;
+    else
+      fail(key, "'" + std::string(key.str()) + "' must be a number in [" + std::to_string(lo) + ", " +
+                    std::to_string(hi) + "]");
   }
   void status_value(const toml::key& key, const toml::node& node) {
     const auto v = node.value<std::string>();
-    if (v && *v == "auto") config_->status = StatusMode::automatic;
-    else if (v && *v == "on") config_->status = StatusMode::always;
-    else if (v && *v == "off") config_->status = StatusMode::never;
-    else fail(key, "'status' must be \"auto\", \"on\" or \"off\"");
+    if (v && *v == "auto")
+      config_->status = StatusMode::automatic;
+    else if (v && *v == "on")
+      config_->status = StatusMode::always;
+    else if (v && *v == "off")
+      config_->status = StatusMode::never;
+    else
+      fail(key, "'status' must be \"auto\", \"on\" or \"off\"");
   }
   void mark_value(const toml::key& key, const toml::node& node) {
     const toml::array* array = node.as_array();
@@ -186,22 +268,32 @@ class ConfigReader {
     if (array != nullptr) {
       for (const toml::node& element : *array) {
         const auto v = element.is_number() ? element.value<double>() : std::nullopt;
-        if (!v || !std::isfinite(*v)) { mark.clear(); break; }
+        if (!v || !std::isfinite(*v)) {
+          mark.clear();
+          break;
+        }
         mark.push_back(static_cast<float>(*v));
       }
     }
-    if (mark.size() != 4 && mark.size() != 5) fail(key, "'mark' must be [YAW_DEG, X, Y, Z] or [YAW_DEG, X, Y, Z, SCALE]");
-    else if (const std::string why = check_mark(mark); !why.empty()) fail(key, why);
-    else config_->mark = mark;
+    if (mark.size() != 4 && mark.size() != 5)
+      fail(key, "'mark' must be [YAW_DEG, X, Y, Z] or [YAW_DEG, X, Y, Z, SCALE]");
+    else if (const std::string why = check_mark(mark); !why.empty())
+      fail(key, why);
+    else
+      config_->mark = mark;
   }
   void bones_value(const toml::key& key, const toml::node& node) {
     const toml::table* table = node.as_table();
     if (table == nullptr) return fail(key, "'bones' must be a table of joint = \"HumanBodyBone\"");
     for (auto&& [joint, bone] : *table) {
       const auto v = bone.value<std::string>();
-      if (!v || !bone.is_string()) return fail(joint, "bone of joint '" + std::string(joint.str()) + "' must be a string");
-      if (!v->empty() && std::find(std::begin(kHumanBodyBones), std::end(kHumanBodyBones), *v) == std::end(kHumanBodyBones)) {
-        return fail(joint, "'" + *v + "' is not a Unity HumanBodyBones name (Hips, Spine, LeftUpperArm, ...; \"\" drops the joint)");
+      if (!v || !bone.is_string())
+        return fail(joint, "bone of joint '" + std::string(joint.str()) + "' must be a string");
+      if (!v->empty() &&
+          std::find(std::begin(kHumanBodyBones), std::end(kHumanBodyBones), *v) == std::end(kHumanBodyBones)) {
+        return fail(
+            joint,
+            "'" + *v + "' is not a Unity HumanBodyBones name (Hips, Spine, LeftUpperArm, ...; \"\" drops the joint)");
       }
       config_->vmc_bones.emplace_back(std::string(joint.str()), *v);
       config_->vmc_bone_sources.push_back(path_ + ":" + std::to_string(joint.source().begin.line));
@@ -260,8 +352,9 @@ bool parse_host_port(const std::string& text, std::string* out_host, int* out_po
 std::string check_run_config(const RunConfig& config) {
   if (config.db.empty()) return "no database: --db BLOB or db = \"...\" in the config file";
   if (config.port.empty()) return "no tracker port: --port DEV or [tracker] port = \"...\"";
-  for (const std::string& why : {check_vmc_target(config.vmc), check_transport(config.transport), check_baud(config.baud),
-                                 check_stations(config.stations), check_method(config.method), check_mark(config.mark)}) {
+  for (const std::string& why :
+       {check_vmc_target(config.vmc), check_transport(config.transport), check_baud(config.baud),
+        check_stations(config.stations), check_method(config.method), check_mark(config.mark)}) {
     if (!why.empty()) return why;
   }
   std::string host;

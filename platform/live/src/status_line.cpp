@@ -40,7 +40,8 @@ void StatusLine::on_frame(double, double latency_s, int live, int sensors, std::
   sensors_ = sensors;
 }
 
-void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, const char* made_at, std::span<char> out) {
+void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, const char* made_at,
+                                    std::span<char> out) {
   if (out.empty()) return;
   out[0] = '\0';
   std::size_t at = 0;
@@ -55,9 +56,12 @@ void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, co
       append(out, &at, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
     } else {
       append(out, &at, "calibrating: waiting for T-pose (");
-      const TPoseCheck& check = detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
-      if (check.rejection != TPoseRejection::kNone) append_check(out, &at, check, cal.sensor_set());
-      else append(out, &at, "%s", describe(detector.last_rejection()));
+      const TPoseCheck& check =
+          detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+      if (check.rejection != TPoseRejection::kNone)
+        append_check(out, &at, check, cal.sensor_set());
+      else
+        append(out, &at, "%s", describe(detector.last_rejection()));
       append(out, &at, ")");
     }
   } else if (cal.active()) {
@@ -71,9 +75,12 @@ void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, co
   } else {
     // The last step's failing check, or the best window's when the last step failed none.
     append(out, &at, "waiting for T-pose (");
-    const TPoseCheck& check = detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
-    if (check.rejection != TPoseRejection::kNone) append_check(out, &at, check, cal.sensor_set());
-    else append(out, &at, "%s", describe(detector.last_rejection()));
+    const TPoseCheck& check =
+        detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+    if (check.rejection != TPoseRejection::kNone)
+      append_check(out, &at, check, cal.sensor_set());
+    else
+      append(out, &at, "%s", describe(detector.last_rejection()));
     append(out, &at, ")");
   }
 }
@@ -87,23 +94,24 @@ void StatusLine::maybe_draw(double now_s, hal::SourceState state, const LiveCali
     shown_number_ = cal.number();
     const std::time_t t = std::time(nullptr);
     std::tm local{};
-    if (::localtime_r(&t, &local) == nullptr || std::strftime(made_at_.data(), made_at_.size(), "%H:%M:%S", &local) == 0) {
+    if (::localtime_r(&t, &local) == nullptr ||
+        std::strftime(made_at_.data(), made_at_.size(), "%H:%M:%S", &local) == 0) {
       made_at_[0] = '\0';
     }
   }
   format_calibration(now_s, cal, made_at_.data(), calibration_);
   // A take that is not growing says so at once (within kPeriodS).
-  const char* record = !c.record_failing           ? ""
-                       : c.record_errno == ENOSPC  ? " DISK FULL"
-                       : c.record_errno == EDQUOT  ? " DISK QUOTA"
-                       : c.record_errno == EFBIG   ? " FILE LIMIT"
-                       : c.record_errno == 0       ? " NOT RECORDING"
-                                                   : " WRITE ERROR";
+  const char* record = !c.record_failing          ? ""
+                       : c.record_errno == ENOSPC ? " DISK FULL"
+                       : c.record_errno == EDQUOT ? " DISK QUOTA"
+                       : c.record_errno == EFBIG  ? " FILE LIMIT"
+                       : c.record_errno == 0      ? " NOT RECORDING"
+                                                  : " WRITE ERROR";
   std::snprintf(text_.data(), text_.size(),
                 "%-12s %6.1f Hz  latency %5.2f ms (max %5.2f)  live %d/%d  %s  rec %llu%s  vmc %llu",
                 hal::describe(state), frames_ / elapsed, frames_ > 0 ? 1e3 * latency_sum_s_ / frames_ : 0.0,
-                1e3 * latency_max_s_, live_, sensors_, calibration_.data(), static_cast<unsigned long long>(c.recorded), record,
-                static_cast<unsigned long long>(c.streamed));
+                1e3 * latency_max_s_, live_, sensors_, calibration_.data(), static_cast<unsigned long long>(c.recorded),
+                record, static_cast<unsigned long long>(c.streamed));
   std::fprintf(stderr, in_place_ ? "\r\033[K%s" : "%s\n", text_.data());
   std::fflush(stderr);
   drawn_ = in_place_;

@@ -6,10 +6,10 @@
 
 #include <lo/lo.h>
 
-#include "sparsecap/platform/humanoid_bone_map.h"
 #include <netdb.h>
 #include <sys/socket.h>
 #include <unistd.h>
+#include "sparsecap/platform/humanoid_bone_map.h"
 
 namespace sparsecap::live {
 namespace {
@@ -89,7 +89,8 @@ std::string VmcSender::init(const Skeleton& skeleton, const Pose& tpose,
   for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
     const Quat local = tpose.local_rotations[static_cast<std::size_t>(j)].normalized();
     tpose_world[static_cast<std::size_t>(j)] =
-        skeleton.parent(j) < 0 ? local : (tpose_world[static_cast<std::size_t>(skeleton.parent(j))] * local).normalized();
+        skeleton.parent(j) < 0 ? local
+                               : (tpose_world[static_cast<std::size_t>(skeleton.parent(j))] * local).normalized();
   }
   std::vector<int> bone_of_joint(static_cast<std::size_t>(skeleton.joint_count()), -1);
   for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {  // skeleton order: parents first
@@ -152,7 +153,8 @@ std::string VmcSender::init(const Skeleton& skeleton, const Pose& tpose,
   pose_bundles_.push_back({current, lo_bundle_length(current)});
   std::size_t longest = status_bundle_.length;
   for (const Bundle& b : pose_bundles_) longest = std::max(longest, b.length);
-  if (longest > kVmcMaxBundleBytes) return "a VMC bone message does not fit a bundle of " + std::to_string(kVmcMaxBundleBytes) + " bytes";
+  if (longest > kVmcMaxBundleBytes)
+    return "a VMC bone message does not fit a bundle of " + std::to_string(kVmcMaxBundleBytes) + " bytes";
   buffer_.assign(longest + 64, 0);
 
   addrinfo hints{};
@@ -197,7 +199,8 @@ Result VmcSender::send(double time_s, VmcCalibrationState state, bool tracking_o
       set_transform_args(b.message, 1, world.translation, bone_rotation_[i]);
     } else {
       const Quat parent_inverse = bone_rotation_[static_cast<std::size_t>(b.parent)].conjugate();
-      const Vec3 parent_position = world_[static_cast<std::size_t>(bones_[static_cast<std::size_t>(b.parent)].joint)].translation;
+      const Vec3 parent_position =
+          world_[static_cast<std::size_t>(bones_[static_cast<std::size_t>(b.parent)].joint)].translation;
       set_transform_args(b.message, 1, parent_inverse * (world.translation - parent_position),
                          (parent_inverse * bone_rotation_[i]).normalized());
     }
@@ -211,7 +214,8 @@ Result VmcSender::send(double time_s, VmcCalibrationState state, bool tracking_o
 
 Result VmcSender::send_bundle(const Bundle& bundle) {
   std::size_t size = buffer_.size();
-  if (bundle.length > buffer_.size() || lo_bundle_serialise(as_bundle(bundle.bundle), buffer_.data(), &size) == nullptr) {
+  if (bundle.length > buffer_.size() ||
+      lo_bundle_serialise(as_bundle(bundle.bundle), buffer_.data(), &size) == nullptr) {
     ++send_errors_;
     return Result::io_error;
   }

@@ -87,14 +87,16 @@ RecordingReadResult read_recording(std::string_view text) {
     std::size_t start = 0;
     for (;;) {
       const std::size_t comma = row.find(',', start);
-      const std::string_view field = row.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+      const std::string_view field =
+          row.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
       if (count < kFieldCount) fields[static_cast<std::size_t>(count)] = field;
       ++count;
       if (comma == std::string_view::npos) break;
       start = comma + 1;
     }
     if (count != kFieldCount) {
-      return fail(line, "expected " + std::to_string(kFieldCount) + " comma-separated fields, found " + std::to_string(count));
+      return fail(
+          line, "expected " + std::to_string(kFieldCount) + " comma-separated fields, found " + std::to_string(count));
     }
 
     double t = 0.0;
@@ -104,7 +106,8 @@ RecordingReadResult read_recording(std::string_view text) {
       return fail(line, "bad sensor name " + shown(name) + " (1 to " + std::to_string(kMaxSensorNameLength) +
                             " printable characters, no spaces, commas or quotes)");
     }
-    static constexpr const char* kNames[kFieldCount] = {"t", "sensor", "px", "py", "pz", "qw", "qx", "qy", "qz", "tracked"};
+    static constexpr const char* kNames[kFieldCount] = {"t",  "sensor", "px", "py", "pz",
+                                                        "qw", "qx",     "qy", "qz", "tracked"};
     std::array<float, 7> v{};
     for (int i = 0; i < 7; ++i) {
       const auto f = static_cast<std::size_t>(i + 2);
@@ -170,7 +173,8 @@ std::optional<platform::TextError> check_recording(const Recording& recording) {
   for (std::size_t i = 0; i < recording.sensors.size(); ++i) {
     if (!valid_name(recording.sensors[i])) return error_at(0, "bad sensor name " + shown(recording.sensors[i]));
     for (std::size_t j = 0; j < i; ++j) {
-      if (recording.sensors[i] == recording.sensors[j]) return error_at(0, "duplicate sensor name " + shown(recording.sensors[i]));
+      if (recording.sensors[i] == recording.sensors[j])
+        return error_at(0, "duplicate sensor name " + shown(recording.sensors[i]));
     }
   }
   std::vector<bool> seen;
@@ -187,7 +191,8 @@ std::optional<platform::TextError> check_recording(const Recording& recording) {
         return error_at(0, where + ": sensor index " + std::to_string(sample.sensor) + " out of range");
       }
       const std::string& name = recording.sensors[static_cast<std::size_t>(sample.sensor)];
-      if (seen[static_cast<std::size_t>(sample.sensor)]) return error_at(0, where + ": sensor " + shown(name) + " twice");
+      if (seen[static_cast<std::size_t>(sample.sensor)])
+        return error_at(0, where + ": sensor " + shown(name) + " twice");
       seen[static_cast<std::size_t>(sample.sensor)] = true;
       if (!finite(sample.position)) return error_at(0, where + ", sensor " + shown(name) + ": position not finite");
       if (!unit_quaternion(sample.orientation)) {
@@ -201,12 +206,14 @@ std::optional<platform::TextError> check_recording(const Recording& recording) {
 std::vector<int> map_sensors(const Recording& recording, const SensorSet& sensor_set) {
   std::vector<int> map(static_cast<std::size_t>(sensor_set.count), -1);
   for (int i = 0; i < sensor_set.count; ++i) {
-    map[static_cast<std::size_t>(i)] = recording.find_sensor(sensor_set.sensors[static_cast<std::size_t>(i)].name_view());
+    map[static_cast<std::size_t>(i)] =
+        recording.find_sensor(sensor_set.sensors[static_cast<std::size_t>(i)].name_view());
   }
   return map;
 }
 
-std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set, std::uint64_t* out_rejected) {
+std::vector<TrackerFrame> to_tracker_frames(const Recording& recording, const SensorSet& sensor_set,
+                                            std::uint64_t* out_rejected) {
   SampleGate gate;
   const std::vector<int> map = map_sensors(recording, sensor_set);
   std::vector<int> set_index(recording.sensors.size(), -1);

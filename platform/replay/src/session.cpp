@@ -39,7 +39,8 @@ std::optional<CalibratedSession> calibrate_session(const BlobView& blob, const s
     (void)format_check(detector.best_check(), set, why);
     if (on_demand) {
       char when[96];
-      std::snprintf(when, sizeof when, "no still T-pose between %.2f s and %.2f s (best window: ", timing.calibrate_at_s,
+      std::snprintf(when, sizeof when,
+                    "no still T-pose between %.2f s and %.2f s (best window: ", timing.calibrate_at_s,
                     timing.calibrate_at_s + options.on_demand_wait_s);
       return fail(std::string(when) + why.data() + ")");
     }

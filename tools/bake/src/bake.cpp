@@ -23,9 +23,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 bool matches_any(const std::string& path, const std::vector<std::string>& globs) {
   return std::any_of(globs.begin(), globs.end(),
@@ -45,14 +43,26 @@ struct Preset {
 const std::vector<Preset>& presets() {
   static const std::vector<Preset> kPresets = {
       {"cmu-daz",
-       {{"pelvis", {"hip"}}, {"lhand", {"lHand"}}, {"rhand", {"rHand"}}, {"lankle", {"lFoot"}},
-        {"rankle", {"rFoot"}}, {"head", {"head"}}}},
+       {{"pelvis", {"hip"}},
+        {"lhand", {"lHand"}},
+        {"rhand", {"rHand"}},
+        {"lankle", {"lFoot"}},
+        {"rankle", {"rFoot"}},
+        {"head", {"head"}}}},
       {"cmu-iclone",
-       {{"pelvis", {"CC_Base_Hip"}}, {"lhand", {"CC_Base_L_Hand"}}, {"rhand", {"CC_Base_R_Hand"}},
-        {"lankle", {"CC_Base_L_Foot"}}, {"rankle", {"CC_Base_R_Foot"}}, {"head", {"CC_Base_Head"}}}},
+       {{"pelvis", {"CC_Base_Hip"}},
+        {"lhand", {"CC_Base_L_Hand"}},
+        {"rhand", {"CC_Base_R_Hand"}},
+        {"lankle", {"CC_Base_L_Foot"}},
+        {"rankle", {"CC_Base_R_Foot"}},
+        {"head", {"CC_Base_Head"}}}},
       {"cmu-hahne",
-       {{"pelvis", {"Hips"}}, {"lhand", {"LeftHand", "LeftWrist"}}, {"rhand", {"RightHand", "RightWrist"}},
-        {"lankle", {"LeftFoot", "LeftAnkle"}}, {"rankle", {"RightFoot", "RightAnkle"}}, {"head", {"Head"}}}},
+       {{"pelvis", {"Hips"}},
+        {"lhand", {"LeftHand", "LeftWrist"}},
+        {"rhand", {"RightHand", "RightWrist"}},
+        {"lankle", {"LeftFoot", "LeftAnkle"}},
+        {"rankle", {"RightFoot", "RightAnkle"}},
+        {"head", {"Head"}}}},
   };
   return kPresets;
 }
@@ -213,7 +223,8 @@ LimbJoints preset_limbs(const Skeleton& skeleton) {
   const Preset* preset = pick_preset(skeleton, "");
   if (preset == nullptr) return limbs;
   JointIndex* slots[] = {&limbs.pelvis, &limbs.lhand, &limbs.rhand, &limbs.lfoot, &limbs.rfoot, &limbs.head};
-  for (std::size_t i = 0; i < 6 && i < preset->sensors.size(); ++i) *slots[i] = find_preset_joint(skeleton, preset->sensors[i]);
+  for (std::size_t i = 0; i < 6 && i < preset->sensors.size(); ++i)
+    *slots[i] = find_preset_joint(skeleton, preset->sensors[i]);
   return limbs;
 }
 
@@ -303,7 +314,8 @@ void subsample_poses(std::size_t count, tools::BlobContents* contents, std::vect
     for (; kept < count; ++kept) {
       const std::size_t pose = kept * n / count;
       if (pose >= end) break;
-      if (cut.pose_count == 0) cut.source_frame_offset = clip.source_frame_offset + static_cast<std::uint32_t>(pose - clip.first_pose);
+      if (cut.pose_count == 0)
+        cut.source_frame_offset = clip.source_frame_offset + static_cast<std::uint32_t>(pose - clip.first_pose);
       roots.push_back(contents->root_translations[pose]);
       rotations.insert(rotations.end(), contents->rotations.begin() + static_cast<std::ptrdiff_t>(pose * joints),
                        contents->rotations.begin() + static_cast<std::ptrdiff_t>((pose + 1) * joints));
@@ -324,7 +336,8 @@ void subsample_poses(std::size_t count, tools::BlobContents* contents, std::vect
 tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const BakeOptions& options,
                                BakeReport* out_report) {
   if (sources.empty()) throw BakeError("nothing to bake: no source clips");
-  if (!(options.rate_hz > 0.0) || options.speeds.empty()) throw BakeError("the database rate and speeds must be positive");
+  if (!(options.rate_hz > 0.0) || options.speeds.empty())
+    throw BakeError("the database rate and speeds must be positive");
   for (double s : options.speeds) {
     if (!(s > 0.0)) throw BakeError("playback speeds must be positive");
   }
@@ -343,14 +356,16 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     std::vector<Skeleton> skeletons;
     std::vector<std::string> names;
     for (const BakeSource& source : sources) {
-      skeletons.push_back(without_root_chain(read_clip(source.name, source.file, source.fps, source.metres_per_unit, nullptr).skeleton));
+      skeletons.push_back(without_root_chain(
+          read_clip(source.name, source.file, source.fps, source.metres_per_unit, nullptr).skeleton));
       names.push_back(source.name);
     }
     canonical = without_root_chain(mean_skeleton(skeletons, names));
     report.canonical_skeleton = "the mean of the " + std::to_string(skeletons.size()) + " clips' skeletons";
   } else if (!options.skeleton.empty()) {
     canonical = without_root_chain(
-        read_clip(options.skeleton, options.skeleton, 0.0, tools::guess_metres_per_unit(options.skeleton), nullptr).skeleton);
+        read_clip(options.skeleton, options.skeleton, 0.0, tools::guess_metres_per_unit(options.skeleton), nullptr)
+            .skeleton);
     report.canonical_skeleton = options.skeleton;
   }
   std::optional<JointMap> file_map;
@@ -397,9 +412,9 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
           clip_tpose = skeleton_tpose(skeleton, preset_limbs(skeleton));
         }
       }
-      retarget.emplace(contents.skeleton, skeleton, canonical_map ? &*canonical_map : nullptr, clip_map ? &*clip_map : nullptr,
-                       canonical_tpose ? &*canonical_tpose : nullptr, clip_tpose ? &*clip_tpose : nullptr, limbs.lfoot,
-                       source.name);
+      retarget.emplace(contents.skeleton, skeleton, canonical_map ? &*canonical_map : nullptr,
+                       clip_map ? &*clip_map : nullptr, canonical_tpose ? &*canonical_tpose : nullptr,
+                       clip_tpose ? &*clip_tpose : nullptr, limbs.lfoot, source.name);
       clip_report.retargeted = true;
       clip_report.through_map = retarget->through_map();
       clip_report.folded_root_joints = retarget->folded_root_joints();
@@ -423,13 +438,15 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
       const auto differs = [&](const Pose& kept) {
         for (int j = 1; j < all[0].joint_count; ++j) {
           const auto k = static_cast<std::size_t>(j);
-          if (rotation_angle_between(kept.local_rotations[k], all[0].local_rotations[k]) > degrees_to_radians(1.0f)) return true;
+          if (rotation_angle_between(kept.local_rotations[k], all[0].local_rotations[k]) > degrees_to_radians(1.0f))
+            return true;
         }
         return false;
       };
       if (!calibration) {
         calibration = all[0];
-      } else if (differs(*calibration) && std::all_of(contents.more_calibration_poses.begin(), contents.more_calibration_poses.end(), differs) &&
+      } else if (differs(*calibration) &&
+                 std::all_of(contents.more_calibration_poses.begin(), contents.more_calibration_poses.end(), differs) &&
                  contents.more_calibration_poses.size() < blob::kMaxExtraCalibrationPoses) {
         contents.more_calibration_poses.push_back(all[0]);
       }
@@ -483,12 +500,14 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     if (options.progress) options.progress(source_index + 1, sources.size(), contents.root_translations.size());
   }
 
-  if (contents.root_translations.empty()) throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
+  if (contents.root_translations.empty())
+    throw BakeError("nothing left to bake: every clip is shorter than 3 frames after trimming");
   // The calibration T-pose when the clips hold none, or the one given (docs/retargeting.md).
   if (!options.tpose_from.empty()) {
     if (!canonical_tpose) canonical_tpose = calibration ? *calibration : skeleton_tpose(contents.skeleton, limbs);
     const JointMap builtin = JointMap::builtin_for(contents.skeleton);
-    calibration = read_given_tpose(options.tpose_from, contents.skeleton, *canonical_tpose, canonical_map ? &*canonical_map : &builtin);
+    calibration = read_given_tpose(options.tpose_from, contents.skeleton, *canonical_tpose,
+                                   canonical_map ? &*canonical_map : &builtin);
     report.calibration_source = TPoseSource::kGivenFrame;
   } else if (!calibration && limbs.complete(contents.skeleton)) {
     calibration = skeleton_tpose(contents.skeleton, limbs, &report.calibration_source);

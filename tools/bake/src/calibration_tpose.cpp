@@ -27,7 +27,8 @@ bool is_ancestor(const Skeleton& skeleton, JointIndex ancestor, JointIndex j) {
 
 bool name_contains(std::string_view name, std::string_view part) {
   std::string lower(name);
-  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return lower.find(part) != std::string::npos;
 }
 
@@ -53,7 +54,9 @@ JointIndex find_thumb(const Skeleton& skeleton, JointIndex hand) {
   return kNoJoint;
 }
 
-float elevation_deg(const Vec3& d) { return radians_to_degrees(std::asin(std::clamp(d.normalized().y(), -1.0f, 1.0f))); }
+float elevation_deg(const Vec3& d) {
+  return radians_to_degrees(std::asin(std::clamp(d.normalized().y(), -1.0f, 1.0f)));
+}
 
 }  // namespace
 
@@ -69,10 +72,14 @@ bool LimbJoints::complete(const Skeleton& skeleton) const {
 
 const char* to_string(TPoseSource source) {
   switch (source) {
-    case TPoseSource::kClipFrame: return "a clip's T-pose frame";
-    case TPoseSource::kGivenFrame: return "the frame given with --tpose-from";
-    case TPoseSource::kRestPose: return "the skeleton's rest pose (a T-pose)";
-    case TPoseSource::kSynthesised: return "synthesised from the skeleton (arms horizontal, palms down, legs straight)";
+    case TPoseSource::kClipFrame:
+      return "a clip's T-pose frame";
+    case TPoseSource::kGivenFrame:
+      return "the frame given with --tpose-from";
+    case TPoseSource::kRestPose:
+      return "the skeleton's rest pose (a T-pose)";
+    case TPoseSource::kSynthesised:
+      return "synthesised from the skeleton (arms horizontal, palms down, legs straight)";
   }
   return "?";
 }
@@ -140,7 +147,8 @@ Pose synthesise_tpose(const Skeleton& skeleton, const LimbJoints& limbs) {
     target[static_cast<std::size_t>(j)] = direction.normalized();
     toward[static_cast<std::size_t>(j)] = end;
   };
-  for (JointIndex j = skeleton.parent(limbs.head); j != kNoJoint; j = skeleton.parent(j)) set(j, Vec3::UnitY(), limbs.head);
+  for (JointIndex j = skeleton.parent(limbs.head); j != kNoJoint; j = skeleton.parent(j))
+    set(j, Vec3::UnitY(), limbs.head);
   set(limbs.head, Vec3::UnitY(), kNoJoint);
   for (const auto& [foot, unused] : {std::pair{limbs.lfoot, 0}, std::pair{limbs.rfoot, 0}}) {
     (void)unused;

@@ -31,15 +31,17 @@ SampleSplit split_samples(const tools::BlobContents& c, const GlobalModelFitOpti
   SampleSplit split;
   for (std::size_t ci = 0; ci < c.clips.size(); ++ci) {
     const tools::BlobClip& clip = c.clips[ci];
-    const bool held_out = o.validation_every > 1 &&
-                          ci % static_cast<std::size_t>(o.validation_every) == static_cast<std::size_t>(o.validation_every - 1);
+    const bool held_out = o.validation_every > 1 && ci % static_cast<std::size_t>(o.validation_every) ==
+                                                        static_cast<std::size_t>(o.validation_every - 1);
     std::vector<std::uint32_t>& into = held_out ? split.validation : split.training;
-    for (std::uint32_t p = 0; p < clip.pose_count; p += static_cast<std::uint32_t>(stride)) into.push_back(clip.first_pose + p);
+    for (std::uint32_t p = 0; p < clip.pose_count; p += static_cast<std::uint32_t>(stride))
+      into.push_back(clip.first_pose + p);
   }
   if (split.validation.size() > o.max_validation_samples) {
     std::vector<std::uint32_t> kept;
     const std::size_t m = split.validation.size();
-    for (std::size_t i = 0; i < o.max_validation_samples; ++i) kept.push_back(split.validation[i * m / o.max_validation_samples]);
+    for (std::size_t i = 0; i < o.max_validation_samples; ++i)
+      kept.push_back(split.validation[i * m / o.max_validation_samples]);
     split.validation = std::move(kept);
   }
   if (split.training.empty()) {  // everything held out (a one-clip database with validation_every 1)
@@ -58,7 +60,9 @@ struct NormalEquations {
   double count = 0.0;
 
   NormalEquations(Eigen::Index r, Eigen::Index outputs)
-      : zz(Eigen::MatrixXd::Zero(r, r)), zy(Eigen::MatrixXd::Zero(r, outputs)), z_sum(Eigen::VectorXd::Zero(r)),
+      : zz(Eigen::MatrixXd::Zero(r, r)),
+        zy(Eigen::MatrixXd::Zero(r, outputs)),
+        z_sum(Eigen::VectorXd::Zero(r)),
         y_sum(Eigen::VectorXd::Zero(outputs)) {}
 
   void add(const MatrixXfR& z, const MatrixXfR& y) {
@@ -97,8 +101,10 @@ struct NormalEquations {
 
 tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const GlobalModelFitOptions& o) {
   const auto bad = [](const std::string& what) { throw std::invalid_argument("global model: " + what); };
-  if (o.feature_count < 1 || o.feature_count > static_cast<int>(blob::kMaxGlobalFeatures)) bad("random feature count not in 1..8192");
-  if (o.ridge_candidates.empty() || o.ridge_candidates.size() > blob::kMaxRidgeCandidates) bad("1..8 regulariser candidates");
+  if (o.feature_count < 1 || o.feature_count > static_cast<int>(blob::kMaxGlobalFeatures))
+    bad("random feature count not in 1..8192");
+  if (o.ridge_candidates.empty() || o.ridge_candidates.size() > blob::kMaxRidgeCandidates)
+    bad("1..8 regulariser candidates");
   for (const float l : o.ridge_candidates) {
     if (!(l > 0.0f) || !std::isfinite(l)) bad("regulariser candidates must be positive");
   }
@@ -138,7 +144,8 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
   {
     std::uniform_int_distribution<std::size_t> pick(0, split.training.size() - 1);
     const auto feature = [&](std::uint32_t pose) {
-      return Eigen::Map<const Eigen::VectorXf>(c.features.data() + static_cast<std::size_t>(pose) * static_cast<std::size_t>(dim), dim);
+      return Eigen::Map<const Eigen::VectorXf>(
+          c.features.data() + static_cast<std::size_t>(pose) * static_cast<std::size_t>(dim), dim);
     };
     for (int i = 0; i < 4000; ++i) {
       const std::uint32_t a = split.training[pick(random)], b = split.training[pick(random)];
@@ -146,7 +153,8 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
     }
   }
   if (distances.empty()) bad("too few training samples for a bandwidth");
-  std::nth_element(distances.begin(), distances.begin() + static_cast<std::ptrdiff_t>(distances.size() / 2), distances.end());
+  std::nth_element(distances.begin(), distances.begin() + static_cast<std::ptrdiff_t>(distances.size() / 2),
+                   distances.end());
   const float median = distances[distances.size() / 2];
   if (!(median > 0.0f)) bad("every training feature is the same");
   const float sigma = o.bandwidth_factor * median;
@@ -165,14 +173,15 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
   const float scale = std::sqrt(2.0f / static_cast<float>(r));
 
   // Random features and targets of a run of samples.
-  const auto features_of = [&](const std::vector<std::uint32_t>& poses, std::size_t begin, std::size_t end, MatrixXfR* z,
-                               MatrixXfR* y) {
+  const auto features_of = [&](const std::vector<std::uint32_t>& poses, std::size_t begin, std::size_t end,
+                               MatrixXfR* z, MatrixXfR* y) {
     const auto rows = static_cast<Eigen::Index>(end - begin);
     MatrixXfR x(rows, dim);
     y->resize(rows, outputs);
     for (Eigen::Index i = 0; i < rows; ++i) {
       const std::uint32_t p = poses[begin + static_cast<std::size_t>(i)];
-      x.row(i) = Eigen::Map<const Eigen::RowVectorXf>(c.features.data() + static_cast<std::size_t>(p) * static_cast<std::size_t>(dim), dim);
+      x.row(i) = Eigen::Map<const Eigen::RowVectorXf>(
+          c.features.data() + static_cast<std::size_t>(p) * static_cast<std::size_t>(dim), dim);
       for (std::size_t o2 = 0; o2 < model.joints.size(); ++o2) {
         const Vec3 v = rotation_log(model.mean_rotations[o2].conjugate() * rotation(p, model.joints[o2]));
         y->row(i).segment<3>(static_cast<Eigen::Index>(3 * o2)) = v.transpose();
@@ -209,8 +218,7 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
       const float lambda = o.ridge_candidates[ci];
       float error_deg = std::numeric_limits<float>::infinity();
       if (training.solve(lambda, &coefficients, &intercept)) {
-        const MatrixXfR predicted =
-            (zv * coefficients.cast<float>()).rowwise() + intercept.cast<float>().transpose();
+        const MatrixXfR predicted = (zv * coefficients.cast<float>()).rowwise() + intercept.cast<float>().transpose();
         double sum = 0.0;
         for (Eigen::Index i = 0; i < predicted.rows(); ++i) {
           for (Eigen::Index j = 0; j < outputs; j += 3) {
@@ -219,7 +227,8 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
             sum += static_cast<double>(rotation_angle_between(a, b));
           }
         }
-        error_deg = static_cast<float>(sum / static_cast<double>(predicted.rows() * (outputs / 3)) * 180.0 / std::numbers::pi);
+        error_deg =
+            static_cast<float>(sum / static_cast<double>(predicted.rows() * (outputs / 3)) * 180.0 / std::numbers::pi);
       }
       record.candidate_ridge[ci] = lambda;
       record.candidate_rotation_deg[ci] = std::isfinite(error_deg) ? error_deg : -1.0f;
@@ -228,7 +237,9 @@ tools::GlobalModelContents fit_global_model(const tools::BlobContents& c, const 
         record.ridge = lambda;
         record.validation_rotation_deg = error_deg;
       }
-      if (o.progress) o.progress("regulariser on held-out clips", static_cast<double>(ci + 1) / static_cast<double>(o.ridge_candidates.size()));
+      if (o.progress)
+        o.progress("regulariser on held-out clips",
+                   static_cast<double>(ci + 1) / static_cast<double>(o.ridge_candidates.size()));
     }
     record.candidate_count = static_cast<std::uint32_t>(o.ridge_candidates.size());
     record.validation_count = static_cast<std::uint32_t>(split.validation.size());

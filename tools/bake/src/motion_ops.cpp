@@ -7,8 +7,7 @@
 
 namespace sparsecap::bake {
 
-std::vector<Pose> resample(const std::vector<Pose>& poses, double source_rate_hz, double target_rate_hz,
-                           double speed) {
+std::vector<Pose> resample(const std::vector<Pose>& poses, double source_rate_hz, double target_rate_hz, double speed) {
   if (poses.size() < 2) return poses;
   const double duration_s = static_cast<double>(poses.size() - 1) / source_rate_hz;
   const double step_s = speed / target_rate_hz;
@@ -81,9 +80,9 @@ std::vector<JointIndex> mirror_map(const Skeleton& skeleton, std::string* out_er
     const JointIndex twin = twins[static_cast<std::size_t>(j)];
     const JointIndex parent = skeleton.parent(joint);
     const JointIndex twin_parent = skeleton.parent(twin);
-    const bool parents_agree =
-        parent == kNoJoint ? twin_parent == kNoJoint
-                           : twin_parent != kNoJoint && twins[static_cast<std::size_t>(parent)] == twin_parent;
+    const bool parents_agree = parent == kNoJoint
+                                   ? twin_parent == kNoJoint
+                                   : twin_parent != kNoJoint && twins[static_cast<std::size_t>(parent)] == twin_parent;
     if (!parents_agree) {
       if (out_error != nullptr) {
         *out_error = "joint '" + std::string(skeleton.name(joint)) + "' mirrors to '" +
@@ -119,8 +118,7 @@ JointIndex find_head_joint(const Skeleton& skeleton) {
 
 bool head_is_flipped(const Pose& pose, JointIndex head, float max_angle_rad) {
   if (head == kNoJoint) return false;
-  return rotation_angle_between(pose.local_rotations[static_cast<std::size_t>(head)], Quat::Identity()) >
-         max_angle_rad;
+  return rotation_angle_between(pose.local_rotations[static_cast<std::size_t>(head)], Quat::Identity()) > max_angle_rad;
 }
 
 }  // namespace sparsecap::bake

@@ -58,7 +58,8 @@ JointMap parse_joint_map(std::string_view text, const std::string& origin) {
     if (!(words >> bone) || (words >> extra)) {
       throw BakeError(origin + ":" + std::to_string(number) + ": a joint map line is JOINT BONE (or JOINT = BONE)");
     }
-    if (!map.bone_of(joint).empty()) throw BakeError(origin + ":" + std::to_string(number) + ": joint '" + joint + "' is listed twice");
+    if (!map.bone_of(joint).empty())
+      throw BakeError(origin + ":" + std::to_string(number) + ": joint '" + joint + "' is listed twice");
     map.entries.emplace_back(joint, bone);
   }
   if (map.entries.empty()) throw BakeError(origin + ": the joint map names no joint");
@@ -76,8 +77,8 @@ JointMap read_joint_map(const std::filesystem::path& file) {
 std::string hierarchy_difference(const Skeleton& canonical, const Skeleton& clip) {
   const JointIndex root = clip.find(canonical.name(0));
   if (root == kNoJoint) {
-    return "the first joint that differs is the root: the clip has no joint " + quoted(canonical.name(0)) + " (its root is " +
-           quoted(clip.name(0)) + ")";
+    return "the first joint that differs is the root: the clip has no joint " + quoted(canonical.name(0)) +
+           " (its root is " + quoted(clip.name(0)) + ")";
   }
   for (JointIndex a = clip.parent(root); a != kNoJoint; a = clip.parent(a)) {
     if (clip.child_count(a) != 1) {
@@ -87,12 +88,15 @@ std::string hierarchy_difference(const Skeleton& canonical, const Skeleton& clip
   const int folded = depth_of(clip, root);
   for (JointIndex c = 0; c < canonical.joint_count(); ++c) {
     const int s = c + folded;
-    if (s >= clip.joint_count()) return "the first joint that differs is " + quoted(canonical.name(c)) + ": the clip lacks it";
+    if (s >= clip.joint_count())
+      return "the first joint that differs is " + quoted(canonical.name(c)) + ": the clip lacks it";
     const auto sj = static_cast<JointIndex>(s);
-    const bool same_parent = c == 0 || (clip.parent(sj) != kNoJoint && clip.name(clip.parent(sj)) == canonical.name(canonical.parent(c)));
+    const bool same_parent =
+        c == 0 || (clip.parent(sj) != kNoJoint && clip.name(clip.parent(sj)) == canonical.name(canonical.parent(c)));
     if (clip.name(sj) != canonical.name(c) || !same_parent) {
-      return "the first joint that differs is " + quoted(canonical.name(c)) + " (child of " + parent_name(canonical, c) +
-             "): the clip has " + quoted(clip.name(sj)) + " (child of " + parent_name(clip, sj) + ") there";
+      return "the first joint that differs is " + quoted(canonical.name(c)) + " (child of " +
+             parent_name(canonical, c) + "): the clip has " + quoted(clip.name(sj)) + " (child of " +
+             parent_name(clip, sj) + ") there";
     }
   }
   if (clip.joint_count() > canonical.joint_count() + folded) {
@@ -116,7 +120,8 @@ Skeleton without_root_chain(const Skeleton& skeleton) {
     const JointIndex parent = j == root ? kNoJoint : static_cast<JointIndex>(skeleton.parent(j) - root);
     const Vec3 offset = j == root ? Vec3(position + skeleton.rest_offset(j)) : skeleton.rest_offset(j);
     if (out.add_joint(skeleton.name(j), parent, offset) != Result::ok) return skeleton;
-    if (skeleton.has_end_site(j) && out.set_end_site(static_cast<JointIndex>(j - root), skeleton.end_site_offset(j)) != Result::ok) {
+    if (skeleton.has_end_site(j) &&
+        out.set_end_site(static_cast<JointIndex>(j - root), skeleton.end_site_offset(j)) != Result::ok) {
       return skeleton;
     }
   }
@@ -143,8 +148,8 @@ float chain_length_to(const Skeleton& skeleton, JointIndex end, JointIndex stop)
 }  // namespace
 
 Retargeter::Retargeter(const Skeleton& canonical, const Skeleton& clip, const JointMap* canonical_map,
-                       const JointMap* clip_map, const Pose* canonical_tpose,
-                       const Pose* clip_tpose, JointIndex canonical_ankle, const std::string& clip_name)
+                       const JointMap* clip_map, const Pose* canonical_tpose, const Pose* clip_tpose,
+                       JointIndex canonical_ankle, const std::string& clip_name)
     : canonical_(&canonical), clip_(&clip) {
   const auto n = static_cast<std::size_t>(canonical.joint_count());
   source_.assign(n, kNoJoint);
@@ -157,7 +162,8 @@ Retargeter::Retargeter(const Skeleton& canonical, const Skeleton& clip, const Jo
       throw BakeError(clip_name + ": its hierarchy differs from the database skeleton's: " + difference +
                       "; give --joint-map FILE (or builtin) to say how the joints correspond");
     }
-    if (canonical_tpose == nullptr || clip_tpose == nullptr) throw BakeError(clip_name + ": retargeting through a joint map needs T-poses");
+    if (canonical_tpose == nullptr || clip_tpose == nullptr)
+      throw BakeError(clip_name + ": retargeting through a joint map needs T-poses");
     through_map_ = true;
     for (JointIndex c = 0; c < canonical.joint_count(); ++c) {
       const std::string_view bone = canonical_map->bone_of(canonical.name(c));
@@ -175,7 +181,8 @@ Retargeter::Retargeter(const Skeleton& canonical, const Skeleton& clip, const Jo
       }
     }
     canonical_tpose_world_ = world_rotations(canonical, *canonical_tpose);
-    canonical_tpose_local_.assign(canonical_tpose->local_rotations.begin(), canonical_tpose->local_rotations.begin() + static_cast<std::ptrdiff_t>(n));
+    canonical_tpose_local_.assign(canonical_tpose->local_rotations.begin(),
+                                  canonical_tpose->local_rotations.begin() + static_cast<std::ptrdiff_t>(n));
     clip_tpose_world_inverse_ = world_rotations(clip, *clip_tpose);
     for (Quat& q : clip_tpose_world_inverse_) q = q.conjugate();
   }
@@ -190,9 +197,11 @@ Retargeter::Retargeter(const Skeleton& canonical, const Skeleton& clip, const Jo
         std::vector<Transform> world(static_cast<std::size_t>(s.joint_count()));
         for (JointIndex j = 0; j < s.joint_count(); ++j) {
           const JointIndex p = s.parent(j);
-          world[static_cast<std::size_t>(j)] = p < 0 ? tpose.local(j) : world[static_cast<std::size_t>(p)] * tpose.local(j);
+          world[static_cast<std::size_t>(j)] =
+              p < 0 ? tpose.local(j) : world[static_cast<std::size_t>(p)] * tpose.local(j);
         }
-        return world[static_cast<std::size_t>(root)].translation.y() - world[static_cast<std::size_t>(ankle)].translation.y();
+        return world[static_cast<std::size_t>(root)].translation.y() -
+               world[static_cast<std::size_t>(ankle)].translation.y();
       };
       canonical_leg = height(canonical, *canonical_tpose, 0, canonical_ankle);
       clip_leg = height(clip, *clip_tpose, source_[0], clip_ankle);
@@ -217,12 +226,15 @@ Pose Retargeter::apply(const Pose& clip_pose) const {
   const JointIndex root = source_[0];
   // The root: the clip root's chain down to the joint that corresponds to the canonical root.
   Transform root_world = clip_pose.local(root);
-  for (JointIndex a = clip.parent(root); a != kNoJoint; a = clip.parent(a)) root_world = clip_pose.local(a) * root_world;
+  for (JointIndex a = clip.parent(root); a != kNoJoint; a = clip.parent(a))
+    root_world = clip_pose.local(a) * root_world;
   out.local_translations[0] = root_world.translation * scale_;
   if (!through_map_) {
-    out.local_rotations[0] = folded_ == 0 ? clip_pose.local_rotations[static_cast<std::size_t>(root)] : root_world.rotation.normalized();
+    out.local_rotations[0] =
+        folded_ == 0 ? clip_pose.local_rotations[static_cast<std::size_t>(root)] : root_world.rotation.normalized();
     for (JointIndex c = 1; c < canonical.joint_count(); ++c) {
-      out.local_rotations[static_cast<std::size_t>(c)] = clip_pose.local_rotations[static_cast<std::size_t>(source_[static_cast<std::size_t>(c)])];
+      out.local_rotations[static_cast<std::size_t>(c)] =
+          clip_pose.local_rotations[static_cast<std::size_t>(source_[static_cast<std::size_t>(c)])];
     }
     return out;
   }
@@ -236,9 +248,11 @@ Pose Retargeter::apply(const Pose& clip_pose) const {
       const auto sk = static_cast<std::size_t>(s);
       world[k] = (clip_world[sk] * clip_tpose_world_inverse_[sk] * canonical_tpose_world_[k]).normalized();
     } else {
-      world[k] = p == kNoJoint ? canonical_tpose_local_[k] : (world[static_cast<std::size_t>(p)] * canonical_tpose_local_[k]).normalized();
+      world[k] = p == kNoJoint ? canonical_tpose_local_[k]
+                               : (world[static_cast<std::size_t>(p)] * canonical_tpose_local_[k]).normalized();
     }
-    out.local_rotations[k] = p == kNoJoint ? world[k] : (world[static_cast<std::size_t>(p)].conjugate() * world[k]).normalized();
+    out.local_rotations[k] =
+        p == kNoJoint ? world[k] : (world[static_cast<std::size_t>(p)].conjugate() * world[k]).normalized();
   }
   return out;
 }
@@ -265,8 +279,10 @@ Skeleton mean_skeleton(const std::vector<Skeleton>& skeletons, const std::vector
   const float inv = 1.0f / static_cast<float>(skeletons.size());
   for (std::size_t c = 0; c < n; ++c) {
     const auto j = static_cast<JointIndex>(c);
-    if (out.add_joint(mean.name(j), mean.parent(j), offsets[c] * inv) != Result::ok) throw BakeError("cannot build the mean skeleton");
-    if (mean.has_end_site(j) && out.set_end_site(j, ends[c] * inv) != Result::ok) throw BakeError("cannot build the mean skeleton");
+    if (out.add_joint(mean.name(j), mean.parent(j), offsets[c] * inv) != Result::ok)
+      throw BakeError("cannot build the mean skeleton");
+    if (mean.has_end_site(j) && out.set_end_site(j, ends[c] * inv) != Result::ok)
+      throw BakeError("cannot build the mean skeleton");
   }
   return out;
 }

@@ -67,7 +67,8 @@ struct Metric {
 
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
-  const auto i = static_cast<std::size_t>(std::min<double>(static_cast<double>(v.size() - 1), std::ceil(p * static_cast<double>(v.size())) - 1));
+  const auto i = static_cast<std::size_t>(
+      std::min<double>(static_cast<double>(v.size() - 1), std::ceil(p * static_cast<double>(v.size())) - 1));
   return v[i];
 }
 
@@ -82,7 +83,8 @@ class Bench {
   /// Runs every query with one implementation; fills the row and, when truth is given, recall.
   template <typename F>
   void measure(std::uint32_t n, int k, const std::string& impl, const std::vector<float>& queries, int dim, F&& search,
-               const std::vector<std::vector<std::uint32_t>>* truth, std::vector<std::vector<std::uint32_t>>* out_results) {
+               const std::vector<std::vector<std::uint32_t>>* truth,
+               std::vector<std::vector<std::uint32_t>>* out_results) {
     const std::size_t count = queries.size() / static_cast<std::size_t>(dim);
     std::vector<double> times;
     times.reserve(count);
@@ -110,8 +112,8 @@ class Bench {
     r.recall = truth != nullptr ? hits / (static_cast<double>(k) * static_cast<double>(count)) : -1;
     r.leaves = leaves / static_cast<double>(count);
     r.full_distances = fulls / static_cast<double>(count);
-    std::printf("  %8u  k=%-2d %-22s p50 %9.1f us  p99 %9.1f us  max %9.1f us  leaves %8.1f  full %8.1f  recall %s\n", n, k,
-                impl.c_str(), r.p50_us, r.p99_us, r.max_us, r.leaves, r.full_distances,
+    std::printf("  %8u  k=%-2d %-22s p50 %9.1f us  p99 %9.1f us  max %9.1f us  leaves %8.1f  full %8.1f  recall %s\n",
+                n, k, impl.c_str(), r.p50_us, r.p99_us, r.max_us, r.leaves, r.full_distances,
                 r.recall < 0 ? "-" : std::to_string(r.recall).substr(0, 5).c_str());
     std::fflush(stdout);
     rows_.push_back(r);
@@ -270,7 +272,9 @@ int run(const Args& a) {
     std::vector<float> queries(static_cast<std::size_t>(a.queries) * static_cast<std::size_t>(dim));
     for (std::uint32_t i = 0; i < a.queries; ++i) {
       const float* row = v.feature_row(pick(rng));
-      for (int j = 0; j < dim; ++j) queries[i * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)] = row[j] + static_cast<float>(sigma) * gauss(rng);
+      for (int j = 0; j < dim; ++j)
+        queries[i * static_cast<std::size_t>(dim) + static_cast<std::size_t>(j)] =
+            row[j] + static_cast<float>(sigma) * gauss(rng);
     }
     std::vector<float> features(static_cast<std::size_t>(n) * static_cast<std::size_t>(dim));
     for (std::uint32_t p = 0; p < n; ++p) {
@@ -290,7 +294,8 @@ int run(const Args& a) {
     build.leaf_size = a.leaf_size;
     build.pca_dimension = a.pca_dimension;
     tools::BlobBuildReport report;
-    const std::string path = (std::filesystem::path(a.work_dir) / ("sparsecap-bench-" + std::to_string(n) + ".blob")).string();
+    const std::string path =
+        (std::filesystem::path(a.work_dir) / ("sparsecap-bench-" + std::to_string(n) + ".blob")).string();
     const auto t = Clock::now();
     {
       const tools::BlobBytes bytes = tools::build_blob(contents, build, &report);

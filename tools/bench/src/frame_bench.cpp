@@ -19,9 +19,9 @@
 #endif
 
 #include "sparsecap/bake/bake.h"
+#include "sparsecap/core/reconstructor.h"
 #include "sparsecap/eval/evaluate.h"
 #include "sparsecap/eval/simulated_take.h"
-#include "sparsecap/core/reconstructor.h"
 #include "sparsecap/platform/database.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -33,7 +33,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // References the whole-frame time is compared with (docs/results.md, "Frame time").
-constexpr double kSeedPaperFrameUs = 12500.0;  // 80 fps, 2013 Core i7, databases up to 47k poses
+constexpr double kSeedPaperFrameUs = 12500.0;   // 80 fps, 2013 Core i7, databases up to 47k poses
 constexpr double kIs900PeriodUs = 1e6 / 180.0;  // one IS-900 update at 180 Hz
 constexpr const char* kStages[] = {"features", "knn", "model", "pose", "filter", "ik", "frame"};
 constexpr int kStageCount = 7;
@@ -83,7 +83,8 @@ std::string baked_database(const FrameBenchOptions& o, const tools::ClipManifest
   // Poses of one copy at the database rate, from the manifest's frame counts.
   double one_copy = 0.0;
   for (const tools::ClipManifestEntry& e : manifest.clips) {
-    if (std::none_of(sources.begin(), sources.end(), [&](const bake::BakeSource& s) { return s.name == e.path; })) continue;
+    if (std::none_of(sources.begin(), sources.end(), [&](const bake::BakeSource& s) { return s.name == e.path; }))
+      continue;
     const double fps = e.true_fps > 0.0 ? e.true_fps : (e.header_fps > 0.0 ? e.header_fps : o.rate_hz);
     one_copy += std::max(0, e.frames - 10) * o.rate_hz / fps;
   }
@@ -194,8 +195,10 @@ std::vector<StageRow> run_frame_bench(const FrameBenchOptions& o) {
     CPU_ZERO(&cpus);
     const int cpu_count = sched_getaffinity(0, sizeof cpus, &cpus) == 0 ? CPU_COUNT(&cpus) : -1;
     std::printf("bench: scheduling %s priority %d, %d CPU(s) allowed\n",
-                policy == SCHED_FIFO ? "SCHED_FIFO" : policy == SCHED_RR ? "SCHED_RR" : "SCHED_OTHER", param.sched_priority,
-                cpu_count);
+                policy == SCHED_FIFO ? "SCHED_FIFO"
+                : policy == SCHED_RR ? "SCHED_RR"
+                                     : "SCHED_OTHER",
+                param.sched_priority, cpu_count);
   }
   std::vector<std::string> blobs = o.blobs;
   if (blobs.empty()) {
@@ -212,12 +215,12 @@ std::vector<StageRow> run_frame_bench(const FrameBenchOptions& o) {
     }
     const BlobView& view = db.view();
     sim::SimulationOptions sim_options;  // seed 1: the same performer and noise for every database
-    const eval::EvalTake take =
-        eval::simulated_take(view, source, o.rate_hz, sim_options, o.input_clip, "bench", nullptr, eval::CalibrationProtocol::kMark);
+    const eval::EvalTake take = eval::simulated_take(view, source, o.rate_hz, sim_options, o.input_clip, "bench",
+                                                     nullptr, eval::CalibrationProtocol::kMark);
     if (o.verbose) {
       std::printf("bench: %s: %u poses; input %s, %zu steps at %.0f Hz (%zu of the T-pose hold), %d frames measured\n",
-                  path.c_str(), view.pose_count(), o.input_clip.c_str(), take.frames.size(), o.rate_hz, take.first_scored,
-                  o.frames);
+                  path.c_str(), view.pose_count(), o.input_clip.c_str(), take.frames.size(), o.rate_hz,
+                  take.first_scored, o.frames);
       std::fflush(stdout);
     }
     for (const ReconstructionMethod method : methods) {
@@ -233,8 +236,8 @@ std::vector<StageRow> run_frame_bench(const FrameBenchOptions& o) {
         if (o.callgrind) continue;
         for (int s = 0; s < kStageCount; ++s) {
           const auto& v = times.us[static_cast<std::size_t>(s)];
-          rows.push_back({kStages[s], method_name(method), view.pose_count(), k, percentile(v, 0.5), percentile(v, 0.99),
-                          percentile(v, 1.0), -1});
+          rows.push_back({kStages[s], method_name(method), view.pose_count(), k, percentile(v, 0.5),
+                          percentile(v, 0.99), percentile(v, 1.0), -1});
         }
       }
     }
@@ -255,9 +258,11 @@ void print_frame_bench(const std::vector<StageRow>& rows, std::FILE* out) {
     if (r.stage != "frame") continue;
     runs.push_back({r.method, r.db_poses, r.k});
     if (std::find(sizes.begin(), sizes.end(), r.db_poses) == sizes.end()) sizes.push_back(r.db_poses);
-    if (std::find(configs.begin(), configs.end(), std::pair{r.method, r.k}) == configs.end()) configs.emplace_back(r.method, r.k);
+    if (std::find(configs.begin(), configs.end(), std::pair{r.method, r.k}) == configs.end())
+      configs.emplace_back(r.method, r.k);
   }
-  const auto find = [&](const std::string& stage, const std::string& method, std::uint32_t n, int k) -> const StageRow* {
+  const auto find = [&](const std::string& stage, const std::string& method, std::uint32_t n,
+                        int k) -> const StageRow* {
     for (const StageRow& r : rows) {
       if (r.stage == stage && r.method == method && r.db_poses == n && r.k == k) return &r;
     }
@@ -277,8 +282,9 @@ void print_frame_bench(const std::vector<StageRow>& rows, std::FILE* out) {
     }
     std::fprintf(out, "\n");
   }
-  std::fprintf(out, "\nwhole frame beside the references: seed paper 12,500 us a frame (80 fps, 2013 Core i7, <= 47k "
-                    "poses); IS-900 update period %.0f us (180 Hz)\n",
+  std::fprintf(out,
+               "\nwhole frame beside the references: seed paper 12,500 us a frame (80 fps, 2013 Core i7, <= 47k "
+               "poses); IS-900 update period %.0f us (180 Hz)\n",
                kIs900PeriodUs);
   std::fprintf(out, "%-11s %3s", "method", "k");
   for (const std::uint32_t n : sizes) std::fprintf(out, "  %9u p50 / p99 us", n);

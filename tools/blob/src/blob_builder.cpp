@@ -20,15 +20,14 @@ namespace {
 using blob::SectionId;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 [[noreturn]] void bad_input(const std::string& what) { throw std::invalid_argument("blob builder: " + what); }
 
 template <std::size_t N>
 void copy_name(std::array<char, N>& field, std::string_view name, const char* what) {
-  if (name.size() >= N) bad_input(std::string(what) + " '" + std::string(name) + "' longer than " + std::to_string(N - 1) + " bytes");
+  if (name.size() >= N)
+    bad_input(std::string(what) + " '" + std::string(name) + "' longer than " + std::to_string(N - 1) + " bytes");
   field.fill('\0');
   std::copy(name.begin(), name.end(), field.begin());
 }
@@ -139,7 +138,8 @@ Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
   // Components by decreasing variance (ties: lower index first).
   std::vector<std::size_t> order(dim);
   std::iota(order.begin(), order.end(), std::size_t{0});
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return cov[a * dim + a] > cov[b * dim + b]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return cov[a * dim + a] > cov[b * dim + b]; });
   for (const std::size_t k : order) pca.component_variance.push_back(std::max(0.0, cov[k * dim + k]));
 
   const int max_d = std::min<int>(static_cast<int>(dim), static_cast<int>(blob::kMaxTreeDimension) - 1);
@@ -147,7 +147,8 @@ Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
   if (d <= 0) {
     d = 0;
     double kept = 0.0;
-    while (d < static_cast<int>(dim) && (pca.total_variance <= 0.0 || kept < o.explained_variance * pca.total_variance)) {
+    while (d < static_cast<int>(dim) &&
+           (pca.total_variance <= 0.0 || kept < o.explained_variance * pca.total_variance)) {
       kept += pca.component_variance[static_cast<std::size_t>(d)];
       ++d;
     }
@@ -177,7 +178,8 @@ Pca compute_pca(const BlobContents& c, const BlobBuildOptions& o) {
       if (std::fabs(v[j]) > std::fabs(v[largest])) largest = j;
     }
     const double scale = (v[largest] < 0.0 ? -1.0 : 1.0) / std::sqrt(norm);
-    for (std::size_t j = 0; j < dim; ++j) pca.basis[static_cast<std::size_t>(i) * dim + j] = static_cast<float>(v[j] * scale);
+    for (std::size_t j = 0; j < dim; ++j)
+      pca.basis[static_cast<std::size_t>(i) * dim + j] = static_cast<float>(v[j] * scale);
   }
   return pca;
 }
@@ -305,8 +307,10 @@ void validate_poses(const BlobContents& c) {
   for (std::size_t i = 0; i < udim; ++i) {
     if (c.normalisation_scale[i] < 0.0f) bad_input("negative normalisation scale");
   }
-  if (c.rotations.size() != n * static_cast<std::size_t>(joints)) bad_input("rotations must hold pose count x joint count quaternions");
-  for (std::size_t i = 0; i < n; ++i) check_finite(c.root_translations[i].data(), 3, "root translation of pose " + std::to_string(i));
+  if (c.rotations.size() != n * static_cast<std::size_t>(joints))
+    bad_input("rotations must hold pose count x joint count quaternions");
+  for (std::size_t i = 0; i < n; ++i)
+    check_finite(c.root_translations[i].data(), 3, "root translation of pose " + std::to_string(i));
   for (std::size_t i = 0; i < c.rotations.size(); ++i) {
     check_finite(c.rotations[i].coeffs().data(), 4, "rotation");
     check_unit(c.rotations[i], "rotation of pose " + std::to_string(i / static_cast<std::size_t>(joints)));
@@ -320,15 +324,19 @@ void validate_clips_and_calibration(const BlobContents& c, const BlobBuildOption
   if (c.clips.empty()) bad_input("no clips");
   std::uint64_t cursor = 0;
   for (const BlobClip& clip : c.clips) {
-    if (clip.first_pose != cursor || clip.pose_count == 0) bad_input("clips must tile the poses in order: " + clip.name);
+    if (clip.first_pose != cursor || clip.pose_count == 0)
+      bad_input("clips must tile the poses in order: " + clip.name);
     if (!std::isfinite(clip.rate_hz) || clip.rate_hz <= 0.0f) bad_input("clip rate must be positive: " + clip.name);
     cursor += clip.pose_count;
   }
   if (cursor != n) bad_input("clips cover " + std::to_string(cursor) + " poses, not " + std::to_string(n));
   if (c.calibration_pose && c.calibration_pose->joint_count != joints) bad_input("calibration pose joint count");
-  if (!c.more_calibration_poses.empty() && !c.calibration_pose) bad_input("further calibration poses without the first");
-  if (c.calibration_pose_source > 3 || (c.calibration_pose_source != 0 && !c.calibration_pose)) bad_input("a calibration pose source out of 0..3 or without the pose");
-  if (c.more_calibration_poses.size() > blob::kMaxExtraCalibrationPoses) bad_input("more than 16 further calibration poses");
+  if (!c.more_calibration_poses.empty() && !c.calibration_pose)
+    bad_input("further calibration poses without the first");
+  if (c.calibration_pose_source > 3 || (c.calibration_pose_source != 0 && !c.calibration_pose))
+    bad_input("a calibration pose source out of 0..3 or without the pose");
+  if (c.more_calibration_poses.size() > blob::kMaxExtraCalibrationPoses)
+    bad_input("more than 16 further calibration poses");
   for (const Pose& p : c.more_calibration_poses) {
     if (p.joint_count != joints) bad_input("calibration pose joint count");
   }
@@ -344,8 +352,10 @@ void validate_global_model(const BlobContents& c) {
   const std::size_t r = g.feature_count();
   if (r == 0 || r > blob::kMaxGlobalFeatures) bad_input("global model random feature count not in 1..8192");
   if (g.projection.size() != r * udim) bad_input("global model projection must hold R x D floats");
-  if (g.joints.empty() || g.joints.size() != g.mean_rotations.size()) bad_input("global model joints and mean rotations differ in count");
-  if (g.coefficients.size() != (r + 1) * 3 * g.joints.size()) bad_input("global model coefficients must hold (R + 1) x 3J floats");
+  if (g.joints.empty() || g.joints.size() != g.mean_rotations.size())
+    bad_input("global model joints and mean rotations differ in count");
+  if (g.coefficients.size() != (r + 1) * 3 * g.joints.size())
+    bad_input("global model coefficients must hold (R + 1) x 3J floats");
   check_finite(g.projection.data(), g.projection.size(), "global model projection");
   check_finite(g.phases.data(), g.phases.size(), "global model phases");
   check_finite(g.coefficients.data(), g.coefficients.size(), "global model coefficients");
@@ -373,7 +383,8 @@ AnimatedJoints find_animated_joints(const BlobContents& c, const BlobBuildOption
     const Quat q0 = c.rotations[static_cast<std::size_t>(j)];
     bool constant = true;
     for (std::size_t i = 1; i < n && constant; ++i) {
-      const Quat q = same_hemisphere(c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(j)], q0);
+      const Quat q =
+          same_hemisphere(c.rotations[i * static_cast<std::size_t>(joints) + static_cast<std::size_t>(j)], q0);
       constant = (q.coeffs() - q0.coeffs()).cwiseAbs().maxCoeff() <= o.constant_rotation_tolerance;
     }
     blob::AnimatedJointRecord& r = a.records[static_cast<std::size_t>(j)];
@@ -409,8 +420,8 @@ struct Layout {
 Layout plan_layout(const BlobContents& c, const blob::SectionCounts& counts) {
   Layout layout;
   for (const blob::SectionKind& kind : blob::kSectionKinds) {
-    const bool present = kind.id == SectionId::kCalibrationPose    ? c.calibration_pose.has_value()
-                         : kind.id == SectionId::kCalibrationPoses ? !c.more_calibration_poses.empty()
+    const bool present = kind.id == SectionId::kCalibrationPose                 ? c.calibration_pose.has_value()
+                         : kind.id == SectionId::kCalibrationPoses              ? !c.more_calibration_poses.empty()
                          : kind.presence == blob::SectionPresence::kGlobalModel ? c.global_model.has_value()
                                                                                 : true;
     if (!present) continue;
@@ -442,7 +453,10 @@ struct BlobParts {
 class SectionWriter {
  public:
   SectionWriter(const BlobParts& parts, const Layout& layout, std::byte* base)
-      : p_(parts), c_(parts.c), layout_(layout), base_(base),
+      : p_(parts),
+        c_(parts.c),
+        layout_(layout),
+        base_(base),
         udim_(static_cast<std::size_t>(parts.c.feature_dimension())),
         row_bytes_(static_cast<std::uint32_t>(parts.counts.feature_stride * sizeof(float))) {}
 
@@ -485,7 +499,8 @@ class SectionWriter {
     info.explained_variance = static_cast<float>(p_.pca.explained);
     info.total_variance = static_cast<float>(p_.pca.total_variance);
     for (int i = 0; i < p_.pca.dimension; ++i) {
-      info.component_variance[static_cast<std::size_t>(i)] = static_cast<float>(p_.pca.component_variance[static_cast<std::size_t>(i)]);
+      info.component_variance[static_cast<std::size_t>(i)] =
+          static_cast<float>(p_.pca.component_variance[static_cast<std::size_t>(i)]);
     }
     put(base_, offset_of(SectionId::kInfo), info);
   }
@@ -627,10 +642,12 @@ class SectionWriter {
   }
 
   void write_calibration() {
-    if (c_.calibration_pose) write_calibration_record(*c_.calibration_pose, base_ + offset_of(SectionId::kCalibrationPose));
+    if (c_.calibration_pose)
+      write_calibration_record(*c_.calibration_pose, base_ + offset_of(SectionId::kCalibrationPose));
     const std::uint32_t record = blob::calibration_record_size(static_cast<std::uint32_t>(c_.skeleton.joint_count()));
     for (std::size_t i = 0; i < c_.more_calibration_poses.size(); ++i) {
-      write_calibration_record(c_.more_calibration_poses[i], base_ + offset_of(SectionId::kCalibrationPoses) + i * record);
+      write_calibration_record(c_.more_calibration_poses[i],
+                               base_ + offset_of(SectionId::kCalibrationPoses) + i * record);
     }
   }
 
@@ -650,7 +667,8 @@ class SectionWriter {
       std::memcpy(projection + i * row_bytes_, g.projection.data() + i * udim_, udim_ * sizeof(float));
     }
     std::memcpy(base_ + offset_of(SectionId::kGlobalPhases), g.phases.data(), r * sizeof(float));
-    std::memcpy(base_ + offset_of(SectionId::kGlobalCoefficients), g.coefficients.data(), g.coefficients.size() * sizeof(float));
+    std::memcpy(base_ + offset_of(SectionId::kGlobalCoefficients), g.coefficients.data(),
+                g.coefficients.size() * sizeof(float));
     std::uint64_t off = offset_of(SectionId::kGlobalMeanPose);
     for (std::size_t i = 0; i < g.joints.size(); ++i) {
       const Quat q = g.mean_rotations[i].normalized();
@@ -690,7 +708,7 @@ void write_table_and_header(const BlobContents& c, const Layout& layout, std::by
   h.magic = blob::kMagic;
   h.format_major = blob::kFormatMajor;
   // The lowest minor that describes this blob, so that older readers keep reading what they can.
-  h.format_minor = c.global_model                      ? blob::kMinorWithGlobalModel
+  h.format_minor = c.global_model                     ? blob::kMinorWithGlobalModel
                    : c.more_calibration_poses.empty() ? std::uint16_t{0}
                                                       : blob::kMinorWithCalibrationPoses;
   h.endian_marker = blob::kEndianMarker;
@@ -703,7 +721,8 @@ void write_table_and_header(const BlobContents& c, const Layout& layout, std::by
   h.section_table_offset = layout.table_offset;
   h.section_count = static_cast<std::uint32_t>(layout.plan.size());
   h.source_hash = c.source_hash;
-  h.section_table_checksum = blob::blob_hash64({base + layout.table_offset, layout.plan.size() * sizeof(blob::SectionEntry)});
+  h.section_table_checksum =
+      blob::blob_hash64({base + layout.table_offset, layout.plan.size() * sizeof(blob::SectionEntry)});
   put(base, 0, h);
   h.header_checksum = blob::blob_hash64({base, offsetof(blob::FileHeader, header_checksum)});
   put(base, 0, h);
@@ -735,7 +754,8 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   const Pca pca = compute_pca(c, o);
   const int m = pca.dimension + 1;
   const auto stride = static_cast<std::uint32_t>(blob::round_up(udim, blob::kFeatureStrideMultiple));
-  const auto reduced_stride = static_cast<std::uint32_t>(blob::round_up(static_cast<std::uint64_t>(m), blob::kReducedStrideMultiple));
+  const auto reduced_stride =
+      static_cast<std::uint32_t>(blob::round_up(static_cast<std::uint64_t>(m), blob::kReducedStrideMultiple));
   const std::vector<float> reduced = reduce(c, pca, static_cast<int>(reduced_stride));
   const double seconds_pca = seconds_since(start);
 

@@ -85,7 +85,8 @@ void latent_clip(const Model& m, std::uint64_t activity_seed, Random& noise, std
   out.resize(static_cast<std::size_t>(count) * l);
   for (std::uint32_t t = 0; t < count; ++t) {
     for (std::size_t i = 0; i < l; ++i) {
-      v[i] += (-omega[i] * omega[i] * z[i] - 2.0 * zeta[i] * omega[i] * v[i]) * kDt + sigma[i] * sqrt_dt * noise.gaussian();
+      v[i] +=
+          (-omega[i] * omega[i] * z[i] - 2.0 * zeta[i] * omega[i] * v[i]) * kDt + sigma[i] * sqrt_dt * noise.gaussian();
       z[i] += v[i] * kDt;
       out[t * l + i] = m.scale[i] * (centre[i] + z[i]);
     }
@@ -118,7 +119,8 @@ void embed(const Model& m, const SyntheticDatabaseOptions& o, Random& rng, const
 
 SensorSet make_sensor_set(const SyntheticDatabaseOptions& o) {
   if (o.sensor_count < 1 || o.sensor_count > kMaxSensors) throw std::invalid_argument("synthetic: sensor count");
-  if (o.joint_count < o.sensor_count || o.joint_count > kMaxJoints) throw std::invalid_argument("synthetic: joint count");
+  if (o.joint_count < o.sensor_count || o.joint_count > kMaxJoints)
+    throw std::invalid_argument("synthetic: joint count");
   SensorSet s;
   const char* names[] = {"pelvis", "lhand", "rhand", "lankle", "rankle", "head"};
   for (int i = 0; i < o.sensor_count; ++i) {
@@ -145,7 +147,8 @@ Skeleton make_skeleton(const SyntheticDatabaseOptions& o) {
 
 Quat unit(double w, double x, double y, double z) {
   const double n = std::sqrt(w * w + x * x + y * y + z * z);
-  return Quat(static_cast<float>(w / n), static_cast<float>(x / n), static_cast<float>(y / n), static_cast<float>(z / n));
+  return Quat(static_cast<float>(w / n), static_cast<float>(x / n), static_cast<float>(y / n),
+              static_cast<float>(z / n));
 }
 
 /// Raw features (and latent states) of count poses in clips of clip_length poses. Database
@@ -176,7 +179,8 @@ void generate(const Model& m, const SyntheticDatabaseOptions& o, std::uint64_t n
         embed(m, o, rng, z, f);
       }
       if (latent_out != nullptr) {
-        std::copy(z, z + m.latent, latent_out->data() + static_cast<std::size_t>(done + t) * static_cast<std::size_t>(m.latent));
+        std::copy(z, z + m.latent,
+                  latent_out->data() + static_cast<std::size_t>(done + t) * static_cast<std::size_t>(m.latent));
       }
     }
     done += n;
@@ -271,8 +275,8 @@ BlobContents make_synthetic_database(const SyntheticDatabaseOptions& o) {
     c.calibration_pose = p;
   }
   SourceHasher hasher;
-  const std::string description = "synthetic:" + std::to_string(o.pose_count) + ":" + std::to_string(o.sensor_count) + ":" +
-                                  std::to_string(o.latent_dimension) + ":" + std::to_string(o.isotropic) + ":" +
+  const std::string description = "synthetic:" + std::to_string(o.pose_count) + ":" + std::to_string(o.sensor_count) +
+                                  ":" + std::to_string(o.latent_dimension) + ":" + std::to_string(o.isotropic) + ":" +
                                   std::to_string(o.seed);
   hasher.add(description, {});
   c.source_hash = hasher.digest();

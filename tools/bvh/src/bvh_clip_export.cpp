@@ -28,8 +28,8 @@ std::optional<TextError> check_bvh_clip(const BvhClip& clip) {
   for (std::size_t i = 0; i < clip.motion.size(); ++i) {
     if (!std::isfinite(clip.motion[i])) {
       const std::size_t columns = static_cast<std::size_t>(clip.channel_count());
-      return TextError{0, "frame " + std::to_string(i / columns) + " channel " + std::to_string(i % columns) +
-                              " is not finite"};
+      return TextError{
+          0, "frame " + std::to_string(i / columns) + " channel " + std::to_string(i % columns) + " is not finite"};
     }
   }
   return std::nullopt;
@@ -38,8 +38,9 @@ std::optional<TextError> check_bvh_clip(const BvhClip& clip) {
 std::optional<TextError> write_bvh_header(const BvhClip& clip, std::string& out, int frames_field_width,
                                           std::size_t* out_frames_field_offset) {
   platform::BvhHeaderFields fields;
-  if (std::optional<TextError> error = platform::write_bvh_header(
-          clip.joints, clip.frame_count, clip.frame_time_s, platform::BvhFieldWidths{frames_field_width, 0}, out, &fields)) {
+  if (std::optional<TextError> error =
+          platform::write_bvh_header(clip.joints, clip.frame_count, clip.frame_time_s,
+                                     platform::BvhFieldWidths{frames_field_width, 0}, out, &fields)) {
     return error;
   }
   if (out_frames_field_offset != nullptr) *out_frames_field_offset = fields.frames_offset;

@@ -111,14 +111,17 @@ std::optional<TextError> repair_bvh_take(const std::filesystem::path& path, BvhR
     const std::string field = std::string(width - count.size(), ' ') + count;
     bool ok = true;
     if (report.dropped_tail_bytes > 0) ok = ::ftruncate(fd, static_cast<off_t>(complete_end)) == 0 && ::fsync(fd) == 0;
-    ok = ok && ::pwrite(fd, field.data(), field.size(), static_cast<off_t>(field_begin)) == static_cast<ssize_t>(field.size()) &&
+    ok = ok &&
+         ::pwrite(fd, field.data(), field.size(), static_cast<off_t>(field_begin)) ==
+             static_cast<ssize_t>(field.size()) &&
          ::fsync(fd) == 0;
     const TextError failure = io_error(path, "cannot rewrite");
     ::close(fd);
     if (!ok) return failure;
   } else {
     // A field too narrow for the count: a repaired copy beside the file, renamed over it.
-    const std::string repaired = text.substr(0, field_begin) + " " + count + text.substr(field_end, complete_end - field_end);
+    const std::string repaired =
+        text.substr(0, field_begin) + " " + count + text.substr(field_end, complete_end - field_end);
     std::filesystem::path temp = path;
     temp += ".repair-" + std::to_string(::getpid());
     const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

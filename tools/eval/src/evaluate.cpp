@@ -16,8 +16,8 @@ namespace {
 
 double percentile(std::vector<float> values, double q) {
   if (values.empty()) return 0.0;
-  const auto i = static_cast<std::size_t>(std::min<double>(static_cast<double>(values.size() - 1),
-                                                           std::floor(q * static_cast<double>(values.size()))));
+  const auto i = static_cast<std::size_t>(
+      std::min<double>(static_cast<double>(values.size() - 1), std::floor(q * static_cast<double>(values.size()))));
   std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(i), values.end());
   return values[i];
 }
@@ -42,8 +42,9 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
   for (int count : options.sensor_counts) {
     const SensorSetup setup = sensor_setup(set, count);
     if (setup.mask == 0) {
-      std::fprintf(stderr, "eval: no %d-sensor setup with this blob's sensors (1: the right hand alone, a blob baked "
-                           "with --sensors rhand; 2: pelvis + rhand; 3: + lhand; 4: + head; 5, 6: the blob's first ones)\n",
+      std::fprintf(stderr,
+                   "eval: no %d-sensor setup with this blob's sensors (1: the right hand alone, a blob baked "
+                   "with --sensors rhand; 2: pelvis + rhand; 3: + lhand; 4: + head; 5, 6: the blob's first ones)\n",
                    count);
       continue;
     }
@@ -58,8 +59,8 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
       config.enabled_sensors = setup.mask;
       Reconstructor reconstructor;
       if (const Result r = reconstructor.init(blob, config); r != Result::ok) {
-        std::fprintf(stderr, "eval: method %s with %d sensors cannot start on this blob: %s\n", method_name(method), count,
-                     describe(r));
+        std::fprintf(stderr, "eval: method %s with %d sensors cannot start on this blob: %s\n", method_name(method),
+                     count, describe(r));
         continue;
       }
       std::map<std::string, std::pair<MetricAccumulator, std::vector<float>>> per_set;
@@ -79,8 +80,17 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
         }
         MetricAccumulator acc;
         acc.add_take(predicted, truth, joints, take.rate_hz);
-        EvalRow row{method_name(method), count, take.set_name, take.name, acc.result(),
-                    percentile(times, 0.5), percentile(times, 0.99), {}, {}, {}, 0.0};
+        EvalRow row{method_name(method),
+                    count,
+                    take.set_name,
+                    take.name,
+                    acc.result(),
+                    percentile(times, 0.5),
+                    percentile(times, 0.99),
+                    {},
+                    {},
+                    {},
+                    0.0};
         for (std::size_t f = 0; f < predicted.size(); ++f) {
           MetricAccumulator one;
           one.add_take({predicted[f]}, {truth[f]}, joints, take.rate_hz);
@@ -100,16 +110,25 @@ std::vector<EvalRow> run_evaluation(const BlobView& blob, const std::vector<Eval
           const auto layout = tools::default_bvh_channel_layout(skeleton);
           if (tools::bvh_from_poses(skeleton, layout, 0.01f, 1.0 / take.rate_hz, poses, clip) == Result::ok) {
             std::filesystem::create_directories(options.out_dir);
-            (void)tools::write_bvh_file(std::filesystem::path(options.out_dir) /
-                                            (safe_file_name(take.name) + "." + method_name(method) + "." +
-                                             std::to_string(count) + ".bvh"),
-                                        clip);
+            (void)tools::write_bvh_file(
+                std::filesystem::path(options.out_dir) /
+                    (safe_file_name(take.name) + "." + method_name(method) + "." + std::to_string(count) + ".bvh"),
+                clip);
           }
         }
       }
       for (auto& [set_name, pooled] : per_set) {
-        rows.push_back({method_name(method), count, set_name, "all", pooled.first.result(),
-                        percentile(pooled.second, 0.5), percentile(pooled.second, 0.99), {}, {}, {}, 0.0});
+        rows.push_back({method_name(method),
+                        count,
+                        set_name,
+                        "all",
+                        pooled.first.result(),
+                        percentile(pooled.second, 0.5),
+                        percentile(pooled.second, 0.99),
+                        {},
+                        {},
+                        {},
+                        0.0});
       }
     }
   }

@@ -30,7 +30,8 @@ void append_frame(std::string* out, const std::vector<Vec3>& joints) {
   *out += '[';
   for (std::size_t j = 0; j < joints.size(); ++j) {
     if (j > 0) *out += ',';
-    *out += '[' + number(joints[j].x(), "%.3f") + ',' + number(joints[j].y(), "%.3f") + ',' + number(joints[j].z(), "%.3f") + ']';
+    *out += '[' + number(joints[j].x(), "%.3f") + ',' + number(joints[j].y(), "%.3f") + ',' +
+            number(joints[j].z(), "%.3f") + ']';
   }
   *out += ']';
 }
@@ -135,25 +136,28 @@ std::string html_report(const std::vector<EvalRow>& rows, const Skeleton& skelet
   std::string data = "{\"table\":[";
   bool first = true;
   for (const EvalRow& r : rows) {
-    data += (first ? "" : ",") + std::string("{\"method\":\"") + escape_json(r.method) + "\",\"sensors\":" + std::to_string(r.sensors) +
-            ",\"test\":\"" + escape_json(r.test) + "\",\"clip\":\"" + escape_json(r.clip) + "\",\"mpjpe_cm\":" + number(r.metrics.mpjpe_cm) +
-            ",\"ee_cm\":" + number(r.metrics.ee_cm) + ",\"rot_deg\":" + number(r.metrics.rot_deg) + ",\"jitter\":" + number(r.metrics.jitter) +
-            ",\"p50_us\":" + number(r.time_p50_us) + "}";
+    data += (first ? "" : ",") + std::string("{\"method\":\"") + escape_json(r.method) +
+            "\",\"sensors\":" + std::to_string(r.sensors) + ",\"test\":\"" + escape_json(r.test) + "\",\"clip\":\"" +
+            escape_json(r.clip) + "\",\"mpjpe_cm\":" + number(r.metrics.mpjpe_cm) +
+            ",\"ee_cm\":" + number(r.metrics.ee_cm) + ",\"rot_deg\":" + number(r.metrics.rot_deg) +
+            ",\"jitter\":" + number(r.metrics.jitter) + ",\"p50_us\":" + number(r.time_p50_us) + "}";
     first = false;
   }
   data += "],\"parents\":[";
   for (int j = 0; j < skeleton.joint_count(); ++j) data += (j > 0 ? "," : "") + std::to_string(skeleton.parent(j));
   data += "],\"clip\":";
   // The first clip of the per-clip rows, its sensor count: every method's row of it.
-  const auto chosen = std::find_if(rows.begin(), rows.end(), [](const EvalRow& r) { return r.clip != "all" && !r.frame_truth.empty(); });
+  const auto chosen = std::find_if(rows.begin(), rows.end(),
+                                   [](const EvalRow& r) { return r.clip != "all" && !r.frame_truth.empty(); });
   if (chosen == rows.end()) {
     data += "null}";
   } else {
     const double rate = chosen->rate_hz > 0.0 ? chosen->rate_hz : 60.0;
     const std::size_t step = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(rate / 30.0)));
     const std::size_t frames = std::min(chosen->frame_truth.size(), static_cast<std::size_t>(kReportSeconds * rate));
-    data += "{\"name\":\"" + escape_json(chosen->clip) + "\",\"sensors\":" + std::to_string(chosen->sensors) + ",\"rate\":" + number(rate) +
-            ",\"step\":" + std::to_string(step) + ",\"errors_length\":" + std::to_string(frames) + ",\"truth\":[";
+    data += "{\"name\":\"" + escape_json(chosen->clip) + "\",\"sensors\":" + std::to_string(chosen->sensors) +
+            ",\"rate\":" + number(rate) + ",\"step\":" + std::to_string(step) +
+            ",\"errors_length\":" + std::to_string(frames) + ",\"truth\":[";
     for (std::size_t f = 0; f < frames; f += step) {
       if (f > 0) data += ',';
       append_frame(&data, chosen->frame_truth[f]);

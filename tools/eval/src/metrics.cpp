@@ -12,7 +12,8 @@ namespace sparsecap::eval {
 namespace {
 
 bool contains_any(std::string_view name, std::initializer_list<std::string_view> parts) {
-  return std::any_of(parts.begin(), parts.end(), [&](std::string_view p) { return name.find(p) != std::string_view::npos; });
+  return std::any_of(parts.begin(), parts.end(),
+                     [&](std::string_view p) { return name.find(p) != std::string_view::npos; });
 }
 
 constexpr double kDegreesPerRadian = 57.29577951308232;
@@ -86,10 +87,9 @@ double end_effector_lag(const std::vector<FrameJoints>& predicted, const std::ve
 
 MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints) {
   MetricJoints out;
-  static constexpr std::string_view kDazBody[] = {"hip",     "abdomen", "chest",    "neck",     "head",
-                                                  "lCollar", "rCollar", "lShldr",   "rShldr",   "lForeArm",
-                                                  "rForeArm", "lHand",  "rHand",    "lThigh",   "rThigh",
-                                                  "lShin",   "rShin",   "lFoot",    "rFoot"};
+  static constexpr std::string_view kDazBody[] = {
+      "hip",      "abdomen", "chest", "neck",   "head",   "lCollar", "rCollar", "lShldr", "rShldr", "lForeArm",
+      "rForeArm", "lHand",   "rHand", "lThigh", "rThigh", "lShin",   "rShin",   "lFoot",  "rFoot"};
   bool daz = true;
   for (std::string_view name : kDazBody) daz = daz && skeleton.find(name) != kNoJoint;
   // Other shared families: the 19 joints their humanoid bone map names (the same bones).
@@ -107,8 +107,8 @@ MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<J
   } else {
     for (int j = 0; j < skeleton.joint_count(); ++j) {
       const std::string_view name = skeleton.name(static_cast<JointIndex>(j));
-      if (!contains_any(name, {"Thumb", "Index", "Mid", "Ring", "Pinky", "Finger", "Toe", "Eye", "eye", "Jaw",
-                               "Tongue", "Teeth", "Facial", "Breast", "thumb", "index", "finger"})) {
+      if (!contains_any(name, {"Thumb", "Index", "Mid", "Ring", "Pinky", "Finger", "Toe", "Eye", "eye", "Jaw", "Tongue",
+                               "Teeth", "Facial", "Breast", "thumb", "index", "finger"})) {
         out.body.push_back(static_cast<JointIndex>(j));
       }
     }
@@ -136,9 +136,8 @@ void MetricAccumulator::add_take(const std::vector<FrameJoints>& predicted, cons
   for (std::size_t f = 0; f < n; ++f) {
     const FrameJoints& p = predicted[f];
     const FrameJoints& t = truth[f];
-    if (joints.head != kNoJoint &&
-        rotation_angle_between(t.local_rotations[static_cast<std::size_t>(joints.head)], Quat::Identity()) >
-            joints.max_truth_head_rotation_rad) {
+    if (joints.head != kNoJoint && rotation_angle_between(t.local_rotations[static_cast<std::size_t>(joints.head)],
+                                                          Quat::Identity()) > joints.max_truth_head_rotation_rad) {
       ++corrupt_frames;
       continue;
     }

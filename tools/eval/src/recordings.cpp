@@ -145,14 +145,16 @@ RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecord
   const tools::ClipManifestResult manifest = tools::read_clip_manifest(rec.mocap_folder / "clips.tsv");
   float metres_per_unit = 0.01f;
   if (manifest.ok()) {
-    if (const tools::ClipManifestEntry* e = manifest.manifest.find(rec.clip_path)) metres_per_unit = e->metres_per_unit();
+    if (const tools::ClipManifestEntry* e = manifest.manifest.find(rec.clip_path))
+      metres_per_unit = e->metres_per_unit();
   }
   const sim::SimulationSource clip = sim::load_simulation_source(rec.clip, metres_per_unit, rec.gt_fps, true);
   std::vector<JointIndex> to_clip(static_cast<std::size_t>(skeleton.joint_count()), kNoJoint);
   for (JointIndex j = 0; j < skeleton.joint_count(); ++j) {
     to_clip[static_cast<std::size_t>(j)] = clip.skeleton.find(skeleton.name(j));
     if (to_clip[static_cast<std::size_t>(j)] == kNoJoint) {
-      throw std::runtime_error(rec.clip.string() + ": has no joint '" + std::string(skeleton.name(j)) + "' of the database skeleton");
+      throw std::runtime_error(rec.clip.string() + ": has no joint '" + std::string(skeleton.name(j)) +
+                               "' of the database skeleton");
     }
   }
   // Scored steps: motion step k = recording step at motion_start_s + k / 60 against clip frame
@@ -272,13 +274,16 @@ RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecord
 }
 
 void print_recording_table(const std::vector<RecordingResult>& results, std::FILE* out) {
-  std::fprintf(out, "| recording | conditions | calibrated | scale | pivots | method | MPJPE cm | MPJPE-rr cm | rot deg | EE cm | jitter m/s^3 | path-heading deg |\n");
+  std::fprintf(out,
+               "| recording | conditions | calibrated | scale | pivots | method | MPJPE cm | MPJPE-rr cm | rot deg | "
+               "EE cm | jitter m/s^3 | path-heading deg |\n");
   std::fprintf(out, "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   std::map<std::string, std::vector<const EvalRow*>> per_method;
   int calibrated = 0;
   for (const RecordingResult& r : results) {
     if (!r.calibrated) {
-      std::fprintf(out, "| %s | %s | no: %s | | | | | | | | | |\n", r.name.c_str(), r.conditions.c_str(), r.error.c_str());
+      std::fprintf(out, "| %s | %s | no: %s | | | | | | | | | |\n", r.name.c_str(), r.conditions.c_str(),
+                   r.error.c_str());
       continue;
     }
     ++calibrated;
@@ -286,9 +291,9 @@ void print_recording_table(const std::vector<RecordingResult>& results, std::FIL
       const Metrics& m = row.metrics;
       char angle[32] = "-";
       if (r.aligned_by_path) std::snprintf(angle, sizeof angle, "%.2f", r.path_heading_deg);
-      std::fprintf(out, "| %s | %s | at %.2f s | %.3f | %d | %s | %.2f | %.2f | %.1f | %.2f | %.0f | %s |\n", r.name.c_str(),
-                   r.conditions.c_str(), r.calibrated_at_s, double{r.scale}, r.arm_pivots, row.method.c_str(), m.mpjpe_cm,
-                   m.mpjpe_rr_cm, m.rot_deg, m.ee_cm, m.jitter, angle);
+      std::fprintf(out, "| %s | %s | at %.2f s | %.3f | %d | %s | %.2f | %.2f | %.1f | %.2f | %.0f | %s |\n",
+                   r.name.c_str(), r.conditions.c_str(), r.calibrated_at_s, double{r.scale}, r.arm_pivots,
+                   row.method.c_str(), m.mpjpe_cm, m.mpjpe_rr_cm, m.rot_deg, m.ee_cm, m.jitter, angle);
       per_method[row.method].push_back(&row);
     }
   }
@@ -303,8 +308,9 @@ void print_recording_table(const std::vector<RecordingResult>& results, std::FIL
       jitter += row->metrics.jitter;
     }
     const double k = static_cast<double>(rows.size());
-    std::fprintf(out, "mean over recordings, %s: MPJPE %.2f cm, MPJPE-rr %.2f cm, rot %.1f deg, EE %.2f cm, jitter %.0f m/s^3\n",
-                 method.c_str(), mpjpe / k, rr / k, rot / k, ee / k, jitter / k);
+    std::fprintf(
+        out, "mean over recordings, %s: MPJPE %.2f cm, MPJPE-rr %.2f cm, rot %.1f deg, EE %.2f cm, jitter %.0f m/s^3\n",
+        method.c_str(), mpjpe / k, rr / k, rot / k, ee / k, jitter / k);
   }
 }
 

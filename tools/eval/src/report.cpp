@@ -12,14 +12,14 @@ void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
   std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %5s %7s %8s %8s\n", "method", "sen", "test",
                "clip", "MPJPE", "MPJPErr", "rot", "MPJRE", "EE", "jitter", "jit_gt", "lag", "eelag", "skate", "p50_us",
                "p99_us");
-  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %5s %7s %8s %8s\n", "", "", "", "", "cm", "cm",
-               "deg", "deg", "cm", "m/s3", "m/s3", "frame", "frame", "cm/s", "", "");
+  std::fprintf(out, "%-12s %3s %-5s %-34s %7s %7s %6s %6s %6s %8s %8s %5s %5s %7s %8s %8s\n", "", "", "", "", "cm",
+               "cm", "deg", "deg", "cm", "m/s3", "m/s3", "frame", "frame", "cm/s", "", "");
   auto print_row = [&](const EvalRow& r) {
     const Metrics& m = r.metrics;
-    std::fprintf(out, "%-12s %3d %-5s %-34.34s %7.2f %7.2f %6.1f %6.1f %6.2f %8.0f %8.0f %5.2f %5.2f %7.1f %8.1f %8.1f\n",
-                 r.method.c_str(), r.sensors, r.test.c_str(), r.clip.c_str(), m.mpjpe_cm, m.mpjpe_rr_cm, m.rot_deg,
-                 m.mpjre_deg, m.ee_cm, m.jitter, m.jitter_gt, m.lag_frames, m.ee_lag_frames, m.skate_cms, r.time_p50_us,
-                 r.time_p99_us);
+    std::fprintf(
+        out, "%-12s %3d %-5s %-34.34s %7.2f %7.2f %6.1f %6.1f %6.2f %8.0f %8.0f %5.2f %5.2f %7.1f %8.1f %8.1f\n",
+        r.method.c_str(), r.sensors, r.test.c_str(), r.clip.c_str(), m.mpjpe_cm, m.mpjpe_rr_cm, m.rot_deg, m.mpjre_deg,
+        m.ee_cm, m.jitter, m.jitter_gt, m.lag_frames, m.ee_lag_frames, m.skate_cms, r.time_p50_us, r.time_p99_us);
   };
   // Aggregates first, then per clip.
   for (const EvalRow& r : rows) {
@@ -37,7 +37,9 @@ void print_table(const std::vector<EvalRow>& rows, std::FILE* out) {
       continue;
     }
     noted.push_back(r.clip);
-    std::fprintf(out, "note: %s: %zu of %zu scored frames left out of MPJPE/rot/MPJRE/EE (ground-truth head turned beyond 120 degrees)\n",
+    std::fprintf(out,
+                 "note: %s: %zu of %zu scored frames left out of MPJPE/rot/MPJRE/EE (ground-truth head turned beyond "
+                 "120 degrees)\n",
                  r.clip.c_str(), r.metrics.corrupt_frames, r.metrics.frames);
   }
 }
@@ -51,7 +53,8 @@ double json_number(double v) { return tools::json_rounded(v, 6); }
 
 void print_per_joint_table(const std::vector<EvalRow>& rows, const Skeleton& skeleton,
                            const std::vector<JointIndex>& body_joints, std::FILE* out) {
-  std::fprintf(out, "\nper joint (rotation deg / position cm), aggregate rows:\n%-12s %3s %-5s", "method", "sen", "test");
+  std::fprintf(out, "\nper joint (rotation deg / position cm), aggregate rows:\n%-12s %3s %-5s", "method", "sen",
+               "test");
   for (JointIndex j : body_joints) std::fprintf(out, " %11.11s", skeleton.name(j).data());
   std::fprintf(out, "\n");
   for (const EvalRow& r : rows) {
@@ -93,8 +96,8 @@ std::string rows_to_json(const std::vector<EvalRow>& rows) {
 }
 
 std::string per_frame_error_svg(const std::vector<EvalRow>& rows, int sensors) {
-  static constexpr const char* kColours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
-                                             "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+  static constexpr const char* kColours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+                                             "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
   const double width = 1200, height = 400, margin = 50;
   std::size_t frames = 1;
   float top = 1.0f;

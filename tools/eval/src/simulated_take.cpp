@@ -11,7 +11,8 @@
 namespace sparsecap::eval {
 
 bool parse_calibration_protocol(const std::string& text, CalibrationProtocol* out) {
-  for (const CalibrationProtocol p : {CalibrationProtocol::kFree, CalibrationProtocol::kMark, CalibrationProtocol::kMarkKnownScale}) {
+  for (const CalibrationProtocol p :
+       {CalibrationProtocol::kFree, CalibrationProtocol::kMark, CalibrationProtocol::kMarkKnownScale}) {
     if (text == to_string(p)) {
       *out = p;
       return true;
@@ -22,9 +23,12 @@ bool parse_calibration_protocol(const std::string& text, CalibrationProtocol* ou
 
 const char* to_string(CalibrationProtocol protocol) {
   switch (protocol) {
-    case CalibrationProtocol::kFree: return "free";
-    case CalibrationProtocol::kMark: return "mark";
-    case CalibrationProtocol::kMarkKnownScale: return "mark-known-scale";
+    case CalibrationProtocol::kFree:
+      return "free";
+    case CalibrationProtocol::kMark:
+      return "mark";
+    case CalibrationProtocol::kMarkKnownScale:
+      return "mark-known-scale";
   }
   return "?";
 }
@@ -48,24 +52,26 @@ EvalTake simulated_take(const BlobView& blob, const sim::SimulationSource& sourc
     database_tpose.local_translations[0] = motion.front().local_translations[0];
     hold = database_tpose;
   }
-  const sim::Simulation simulation = sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, rate_hz, set, sim_options);
+  const sim::Simulation simulation =
+      sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, rate_hz, set, sim_options);
   TPoseDetectorOptions detector;
   detector.calibration = calibration;
   if (on_mark) {
     detector.use_mark = true;
-    detector.mark = sim::mark_frame(simulation.truth.room,
-                                    protocol == CalibrationProtocol::kMarkKnownScale ? simulation.truth.body_scale : 0.0f);
+    detector.mark = sim::mark_frame(
+        simulation.truth.room, protocol == CalibrationProtocol::kMarkKnownScale ? simulation.truth.body_scale : 0.0f);
     detector.calibration.center_tpose_horizontally = true;
   }
   if (on_mark) {
     // What `sparsecap replay --mark` needs to calibrate the written recording the same way.
-    std::printf("eval: %s: mark %.4f,%.5f,%.5f,%.5f%s\n", name.c_str(), double{radians_to_degrees(detector.mark.facing_yaw_rad)},
-                double{detector.mark.translation.x()}, double{detector.mark.translation.y()},
-                double{detector.mark.translation.z()},
+    std::printf("eval: %s: mark %.4f,%.5f,%.5f,%.5f%s\n", name.c_str(),
+                double{radians_to_degrees(detector.mark.facing_yaw_rad)}, double{detector.mark.translation.x()},
+                double{detector.mark.translation.y()}, double{detector.mark.translation.z()},
                 detector.mark.scale > 0.0f ? ("," + std::to_string(detector.mark.scale)).c_str() : "");
   }
   std::string why;
-  const auto session = replay::calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
+  const auto session =
+      replay::calibrate_session(blob, sim::to_tracker_frames(simulation.recording, set), &why, detector);
   if (!session) throw std::runtime_error(name + ": " + why);
   const Calibration& cal = session->calibration;
   std::printf("eval: %s: calibrated at %.2f s against T-pose %d: body scale %.4f (simulated %.4f)\n", name.c_str(),

@@ -59,10 +59,11 @@ ClipPlayback simulate_clip_playback(const std::filesystem::path& clip, const Cli
       hold->local_translations[0].z() = motion.front().local_translations[0].z();
     }
   }
-  const sim::Simulation simulation = sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, out.rate_hz, set,
-                                                   options.simulation);
+  const sim::Simulation simulation =
+      sim::simulate(source.skeleton, hold ? &*hold : nullptr, motion, out.rate_hz, set, options.simulation);
   out.frames = sim::to_tracker_frames(simulation.recording, set);
-  for (int i = 0; i < set.count; ++i) out.sensor_names.emplace_back(set.sensors[static_cast<std::size_t>(i)].name_view());
+  for (int i = 0; i < set.count; ++i)
+    out.sensor_names.emplace_back(set.sensors[static_cast<std::size_t>(i)].name_view());
   out.arms_down_frames = simulation.truth.arms_down_steps;
   out.arms_down_transition_frames = simulation.truth.arms_down_transition_steps;
   out.hold_frames = simulation.truth.hold_steps;

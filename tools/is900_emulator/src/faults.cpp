@@ -15,8 +15,9 @@ struct KindName {
   const char* name;
 };
 constexpr KindName kKinds[] = {
-    {FaultKind::split, "split"},     {FaultKind::garbage, "garbage"},   {FaultKind::bitflip, "bitflip"},
-    {FaultKind::unknown_station, "unknown"}, {FaultKind::silence, "silence"}, {FaultKind::reboot, "reboot"},
+    {FaultKind::split, "split"},     {FaultKind::garbage, "garbage"},
+    {FaultKind::bitflip, "bitflip"}, {FaultKind::unknown_station, "unknown"},
+    {FaultKind::silence, "silence"}, {FaultKind::reboot, "reboot"},
     {FaultKind::lost, "lost"},       {FaultKind::short_status, "status54"},
 };
 
@@ -32,14 +33,35 @@ FaultSpec defaults(FaultKind kind) {
   FaultSpec f;
   f.kind = kind;
   switch (kind) {
-    case FaultKind::garbage: f.p = 0.05; f.max_bytes = 8; break;
-    case FaultKind::bitflip: f.p = 0.01; break;
-    case FaultKind::unknown_station: f.p = 0.05; f.station = '7'; break;
-    case FaultKind::silence: f.at_s = 5.0; f.for_s = 3.0; break;
-    case FaultKind::reboot: f.at_s = 10.0; break;
-    case FaultKind::lost: f.at_s = 4.0; f.for_s = 2.0; f.station = '2'; break;
-    case FaultKind::split: f.max_bytes = 7; f.gap_ms = 5.0; break;
-    case FaultKind::short_status: break;
+    case FaultKind::garbage:
+      f.p = 0.05;
+      f.max_bytes = 8;
+      break;
+    case FaultKind::bitflip:
+      f.p = 0.01;
+      break;
+    case FaultKind::unknown_station:
+      f.p = 0.05;
+      f.station = '7';
+      break;
+    case FaultKind::silence:
+      f.at_s = 5.0;
+      f.for_s = 3.0;
+      break;
+    case FaultKind::reboot:
+      f.at_s = 10.0;
+      break;
+    case FaultKind::lost:
+      f.at_s = 4.0;
+      f.for_s = 2.0;
+      f.station = '2';
+      break;
+    case FaultKind::split:
+      f.max_bytes = 7;
+      f.gap_ms = 5.0;
+      break;
+    case FaultKind::short_status:
+      break;
   }
   return f;
 }
@@ -159,8 +181,7 @@ std::string format_fault(const FaultSpec& f) {
       std::snprintf(text, sizeof text, "reboot:at=%g:every=%g", f.at_s, f.every_s);
       break;
     case FaultKind::lost:
-      std::snprintf(text, sizeof text, "lost:station=%c:at=%g:for=%g:every=%g", f.station, f.at_s, f.for_s,
-                    f.every_s);
+      std::snprintf(text, sizeof text, "lost:station=%c:at=%g:for=%g:every=%g", f.station, f.at_s, f.for_s, f.every_s);
       break;
     case FaultKind::short_status:
       std::snprintf(text, sizeof text, "status54");

@@ -44,8 +44,8 @@ Is900Emulator::Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOpti
                                 std::to_string(station_count_));
   }
   if (options_.stations < 0 || options_.stations > station_count_) {
-    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(station_count_) + " stations (the clip's sensors), not " +
-                                std::to_string(options_.stations));
+    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(station_count_) +
+                                " stations (the clip's sensors), not " + std::to_string(options_.stations));
   }
   if (options_.stations > 0) station_count_ = options_.stations;
   if (options_.baud < 300) throw std::invalid_argument("IS-900 emulator: baud below 300");
@@ -151,7 +151,9 @@ void Is900Emulator::run_until(double t) {
         }
       }
       ++next_cycle_;
-      if (!options_.loop && next_cycle_ >= frames_.size() + first_cycle_ && (stream_started_ || !options_.start_on_stream)) ended_ = true;
+      if (!options_.loop && next_cycle_ >= frames_.size() + first_cycle_ &&
+          (stream_started_ || !options_.start_on_stream))
+        ended_ = true;
     }
   }
   release(t);
@@ -308,11 +310,24 @@ void Is900Emulator::start_reboot(double t) {
 void Is900Emulator::command_byte(std::uint8_t c, double t) {
   if (rebooting_) return;  // deaf while booting
   switch (c) {
-    case 0x19: ++stats_.commands; start_reboot(t); return;      // ^Y
-    case 0x13: ++stats_.commands; suspended_ = true; return;    // ^S
-    case 0x11: ++stats_.commands; suspended_ = false; return;   // ^Q
-    case 0x0B: ++stats_.commands; saved_ = config_; return;     // ^K
-    default: break;
+    case 0x19:
+      ++stats_.commands;
+      start_reboot(t);
+      return;  // ^Y
+    case 0x13:
+      ++stats_.commands;
+      suspended_ = true;
+      return;  // ^S
+    case 0x11:
+      ++stats_.commands;
+      suspended_ = false;
+      return;  // ^Q
+    case 0x0B:
+      ++stats_.commands;
+      saved_ = config_;
+      return;  // ^K
+    default:
+      break;
   }
   if (in_line_) {
     if (c == '\r' || c == '\n') {
@@ -336,7 +351,9 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
   }
   ++stats_.commands;
   switch (c) {
-    case 'c': config_.continuous = false; break;
+    case 'c':
+      config_.continuous = false;
+      break;
     case 'C':
       config_.continuous = true;
       if (options_.start_on_stream && !stream_started_) {
@@ -344,11 +361,21 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
         first_cycle_ = next_cycle_;
       }
       break;
-    case 'F': config_.format.mode = hal::Is900Mode::ascii; break;
-    case 'f': config_.format.mode = hal::Is900Mode::binary; break;
-    case 'U': config_.format.units = hal::Is900Units::inches; break;
-    case 'u': config_.format.units = hal::Is900Units::centimetres; break;
-    case 'S': reply_status(); break;
+    case 'F':
+      config_.format.mode = hal::Is900Mode::ascii;
+      break;
+    case 'f':
+      config_.format.mode = hal::Is900Mode::binary;
+      break;
+    case 'U':
+      config_.format.units = hal::Is900Units::inches;
+      break;
+    case 'u':
+      config_.format.units = hal::Is900Units::centimetres;
+      break;
+    case 'S':
+      reply_status();
+      break;
     case 'P': {
       const auto k = static_cast<std::uint64_t>(std::floor(t * options_.update_rate_hz));
       if (!ended_) run_cycle(k, t, true);
@@ -373,8 +400,8 @@ void Is900Emulator::line_command(double t) {
     const int slot = slot_of(line[1]);
     if (line.size() == 2) {
       ++stats_.commands;
-      reply(hal::encode_is900_output_list_reply(hal::is900_station_id(slot), config_.output_lists[slot].codes(),
-                                                buffer, &size));
+      reply(hal::encode_is900_output_list_reply(hal::is900_station_id(slot), config_.output_lists[slot].codes(), buffer,
+                                                &size));
       return;
     }
     if (line[2] == ',') {
@@ -402,8 +429,8 @@ void Is900Emulator::line_command(double t) {
   } else if (line[0] == 'l' && line == "l*") {
     ++stats_.commands;
     const std::uint32_t present = (1u << station_count_) - 1u;
-    reply(hal::encode_is900_station_state_reply(config_.enabled_mask & present, hal::kIs900StationStateFlags,
-                                                buffer, &size));
+    reply(hal::encode_is900_station_state_reply(config_.enabled_mask & present, hal::kIs900StationStateFlags, buffer,
+                                                &size));
     return;
   } else if (line[0] == 'l' && line.size() == 4 && slot_of(line[1]) >= 0 && line[2] == ',' &&
              (line[3] == '0' || line[3] == '1')) {

@@ -27,8 +27,9 @@ ClipPlayback load_recording_playback(const std::filesystem::path& path) {
   for (std::size_t k = 0; k < steps; ++k) {
     const double off = (recording.steps[k].time_s - first) * rate - static_cast<double>(k);
     if (std::abs(off) > kRecordingTimeTolerance) {
-      throw std::invalid_argument(path.string() + ": step " + std::to_string(k) + " at t = " + std::to_string(recording.steps[k].time_s) +
-                                  " s is off the recording's " + std::to_string(rate) + " Hz time line (the emulator plays a fixed rate)");
+      throw std::invalid_argument(
+          path.string() + ": step " + std::to_string(k) + " at t = " + std::to_string(recording.steps[k].time_s) +
+          " s is off the recording's " + std::to_string(rate) + " Hz time line (the emulator plays a fixed rate)");
     }
   }
   ClipPlayback out;
@@ -39,7 +40,8 @@ ClipPlayback load_recording_playback(const std::filesystem::path& path) {
       s.orientation.normalize();
     }
   }
-  for (int i = 0; i < set.count; ++i) out.sensor_names.emplace_back(set.sensors[static_cast<std::size_t>(i)].name_view());
+  for (int i = 0; i < set.count; ++i)
+    out.sensor_names.emplace_back(set.sensors[static_cast<std::size_t>(i)].name_view());
   out.rate_hz = out.clip_fps = rate;
   return out;
 }

@@ -60,7 +60,8 @@ Skeleton synth_humanoid(const HumanoidOptions& options) {
         std::string parent = p + "Hand";
         for (int seg = 0; seg < (f == 0 ? 2 : 3); ++seg) {  // a two-segment thumb
           const std::string name = p + "Finger" + std::to_string(f) + std::to_string(seg);
-          const Vec3 offset = seg == 0 ? Vec3(0.08f * side, 0, 0.03f * (static_cast<float>(f) - 1.5f)) : Vec3(0.03f * side, 0, 0);
+          const Vec3 offset =
+              seg == 0 ? Vec3(0.08f * side, 0, 0.03f * (static_cast<float>(f) - 1.5f)) : Vec3(0.03f * side, 0, 0);
           add(name, parent.c_str(), offset);
           parent = name;
         }
@@ -83,9 +84,10 @@ Skeleton synth_humanoid(const HumanoidOptions& options) {
 
 SensorSet humanoid_sensor_set(const Skeleton& skeleton) {
   SensorSet set;
-  for (const auto& [sensor, joint_name] : {std::pair{"pelvis", "hip"}, {"lhand", "lHand"}, {"rhand", "rHand"},
-                                           {"lankle", "lFoot"}, {"rankle", "rFoot"}}) {
-    if (set.add(sensor, joint(skeleton, joint_name)) != Result::ok) throw std::runtime_error(std::string("cannot add sensor ") + sensor);
+  for (const auto& [sensor, joint_name] :
+       {std::pair{"pelvis", "hip"}, {"lhand", "lHand"}, {"rhand", "rHand"}, {"lankle", "lFoot"}, {"rankle", "rFoot"}}) {
+    if (set.add(sensor, joint(skeleton, joint_name)) != Result::ok)
+      throw std::runtime_error(std::string("cannot add sensor ") + sensor);
   }
   set.pelvis_forward_local = Vec3::UnitZ();
   return set;
@@ -126,8 +128,8 @@ int write_humanoid_clip(const std::filesystem::path& path, const HumanoidMotionO
   const Skeleton skeleton = synth_humanoid();
   const std::vector<Pose> poses = humanoid_motion(skeleton, options);
   tools::BvhClip clip;
-  if (tools::bvh_from_poses(skeleton, tools::default_bvh_channel_layout(skeleton), 0.01f, 1.0 / options.fps, poses, clip) !=
-      Result::ok) {
+  if (tools::bvh_from_poses(skeleton, tools::default_bvh_channel_layout(skeleton), 0.01f, 1.0 / options.fps, poses,
+                            clip) != Result::ok) {
     throw std::runtime_error("the poses cannot be written as BVH");
   }
   if (const auto e = tools::write_bvh_file(path, clip)) throw std::runtime_error(e->format(path.string()));

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <string_view>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
@@ -79,7 +79,8 @@ Pose arms_lowered(const Skeleton& skeleton, const SensorSet& set, const Pose& he
     check(shoulder != kNoJoint, "a hand sensor's joint has no shoulder (grandparent) to lower the arm about");
     const Vec3 shoulder_to_hand = world[at(hand)].translation - world[at(shoulder)].translation;
     const Vec3 axis = Vec3::UnitY().cross(shoulder_to_hand);
-    check(axis.norm() > 1e-3f * shoulder_to_hand.norm(), "a hand lies straight above or below its shoulder in the held pose");
+    check(axis.norm() > 1e-3f * shoulder_to_hand.norm(),
+          "a hand lies straight above or below its shoulder in the held pose");
     const Quat world_turn(Eigen::AngleAxisf(angle_rad, axis.normalized()));
     const JointIndex above_shoulder = skeleton.parent(shoulder);
     const Quat parent_world = above_shoulder == kNoJoint ? Quat::Identity() : world[at(above_shoulder)].rotation;
@@ -121,7 +122,9 @@ Pose own_tpose(const Skeleton& skeleton, const SensorSet& set, const Pose& held,
       const JointIndex parent = skeleton.parent(j);
       const Quat parent_world = parent == kNoJoint ? Quat::Identity() : world[at(parent)].rotation;
       Quat& local = out.local_rotations[at(j)];
-      local = (parent_world.conjugate() * Quat(Eigen::AngleAxisf(static_cast<float>(angle), axis)) * parent_world * local).normalized();
+      local =
+          (parent_world.conjugate() * Quat(Eigen::AngleAxisf(static_cast<float>(angle), axis)) * parent_world * local)
+              .normalized();
     };
     std::vector<Transform> world(at(skeleton.joint_count()));
     check(ForwardKinematicsJob{&skeleton, &out, world}.run() == Result::ok, "the held pose is not valid");
@@ -175,18 +178,22 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     const JointIndex j = sensor_set.sensors[static_cast<std::size_t>(i)].joint;
     check(j >= 0 && j < skeleton.joint_count(), "a sensor names a joint the skeleton does not have");
   }
-  for (const Pose& p : motion) check(p.joint_count == skeleton.joint_count(), "a motion pose has the wrong joint count");
+  for (const Pose& p : motion)
+    check(p.joint_count == skeleton.joint_count(), "a motion pose has the wrong joint count");
   check(tpose == nullptr || tpose->joint_count == skeleton.joint_count(), "the T-pose has the wrong joint count");
   check(std::isfinite(o.body_scale) && o.body_scale > 0.0f, "body_scale must be positive");
   check(o.offset_min_m >= 0.0f && o.offset_min_m <= o.offset_max_m, "offset_min_m must lie in [0, offset_max_m]");
-  check(o.offset_min_rad >= 0.0f && o.offset_min_rad <= o.offset_max_rad, "offset_min_rad must lie in [0, offset_max_rad]");
+  check(o.offset_min_rad >= 0.0f && o.offset_min_rad <= o.offset_max_rad,
+        "offset_min_rad must lie in [0, offset_max_rad]");
   check(o.position_noise_m >= 0.0f && o.rotation_noise_rad >= 0.0f, "noise must not be negative");
   check(o.room_half_extent_m >= 0.0f, "room_half_extent_m must not be negative");
   check(o.tpose_hold_s >= 0.0 && o.transition_s >= 0.0 && o.arms_down_hold_s >= 0.0 && o.arms_down_transition_s >= 0.0,
         "durations must not be negative");
-  check(std::isfinite(o.arms_down_angle_rad) && o.arms_down_angle_rad > 0.0f && o.arms_down_angle_rad < static_cast<float>(kPi),
+  check(std::isfinite(o.arms_down_angle_rad) && o.arms_down_angle_rad > 0.0f &&
+            o.arms_down_angle_rad < static_cast<float>(kPi),
         "arms_down_angle_rad must lie in (0, pi)");
-  check(std::isfinite(o.arms_down_wobble_rad) && o.arms_down_wobble_rad >= 0.0f, "arms_down_wobble_rad must not be negative");
+  check(std::isfinite(o.arms_down_wobble_rad) && o.arms_down_wobble_rad >= 0.0f,
+        "arms_down_wobble_rad must not be negative");
   check(o.dropouts_per_minute >= 0.0 && o.dropout_min_s > 0.0 && o.dropout_min_s <= o.dropout_max_s,
         "dropout rate must not be negative and 0 < dropout_min_s <= dropout_max_s");
 
@@ -254,7 +261,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
   const bool hold = o.tpose_hold_s > 0.0;
   const bool arms_down_hold = hold && o.arms_down_hold_s > 0.0;
   truth.arms_down_steps = arms_down_hold ? hold_step_count(o.arms_down_hold_s, rate_hz) : 0;
-  truth.arms_down_transition_steps = arms_down_hold ? static_cast<int>(std::lround(o.arms_down_transition_s * rate_hz)) : 0;
+  truth.arms_down_transition_steps =
+      arms_down_hold ? static_cast<int>(std::lround(o.arms_down_transition_s * rate_hz)) : 0;
   truth.hold_steps = hold_step_count(o.tpose_hold_s, rate_hz);
   truth.transition_steps = hold ? static_cast<int>(std::lround(o.transition_s * rate_hz)) : 0;
   const std::size_t steps = static_cast<std::size_t>(truth.motion_start_step()) + motion.size();
@@ -268,7 +276,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
   };
   if (arms_down_hold) {
     Random wobble_rng(derive_seed(o.seed, kArmsDownWobbleStream));
-    const Pose lowered = arms_lowered(skeleton, sensor_set, hold_pose, o.arms_down_angle_rad, o.arms_down_wobble_rad, wobble_rng);
+    const Pose lowered =
+        arms_lowered(skeleton, sensor_set, hold_pose, o.arms_down_angle_rad, o.arms_down_wobble_rad, wobble_rng);
     truth.poses.insert(truth.poses.end(), static_cast<std::size_t>(truth.arms_down_steps), placed(lowered));
     append_blend(lowered, hold_pose, truth.arms_down_transition_steps);
   }
@@ -324,7 +333,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     if (o.sway_m <= 0.0f && o.tremor_m <= 0.0f) return Vec3::Zero();
     double fade = 1.0;
     if (k >= hold_end) {
-      if (truth.transition_steps <= 0 || k >= hold_end + static_cast<std::size_t>(truth.transition_steps)) return Vec3::Zero();
+      if (truth.transition_steps <= 0 || k >= hold_end + static_cast<std::size_t>(truth.transition_steps))
+        return Vec3::Zero();
       fade = 1.0 - static_cast<double>(k - hold_end + 1) / static_cast<double>(truth.transition_steps + 1);
     }
     const auto s = static_cast<std::size_t>(i);
@@ -332,7 +342,8 @@ Simulation simulate(const Skeleton& skeleton, const Pose* tpose, std::span<const
     const double sway = o.sway_m * sway_weight[s];
     const Vec3 model(static_cast<float>(sway * std::sin(2.0 * kPi * o.sway_hz[0] * t + phase[s][0])), 0.0f,
                      static_cast<float>(sway * std::sin(2.0 * kPi * o.sway_hz[1] * t + phase[s][1])));
-    const Vec3 tremor = tremor_axis[s] * static_cast<float>(o.tremor_m * std::sin(2.0 * kPi * o.tremor_hz * t + phase[s][2]));
+    const Vec3 tremor =
+        tremor_axis[s] * static_cast<float>(o.tremor_m * std::sin(2.0 * kPi * o.tremor_hz * t + phase[s][2]));
     return static_cast<float>(fade) * (model + tremor);
   };
   const double rotation_sigma = o.rotation_noise_rad / std::sqrt(3.0);
@@ -397,7 +408,8 @@ SimulationSource load_simulation_source(const std::filesystem::path& file, float
   if (first >= r.clip.frame_count) fail("no motion after the T-pose and its blend-in");
   source.motion.resize(static_cast<std::size_t>(r.clip.frame_count - first));
   for (int f = first; f < r.clip.frame_count; ++f) {
-    if (tools::bvh_frame_to_pose(r.clip, f, metres_per_unit, source.motion[static_cast<std::size_t>(f - first)]) != Result::ok) {
+    if (tools::bvh_frame_to_pose(r.clip, f, metres_per_unit, source.motion[static_cast<std::size_t>(f - first)]) !=
+        Result::ok) {
       fail("bad frame " + std::to_string(f));
     }
   }

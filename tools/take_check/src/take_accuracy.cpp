@@ -21,7 +21,8 @@ BodyJoints body_joints(const Skeleton& skeleton) {
     for (const auto& [joint, bone] : map) {
       if (skeleton.name(j) != joint) continue;
       int parent = -1;
-      for (JointIndex a = skeleton.parent(j); a >= 0 && parent < 0; a = skeleton.parent(a)) parent = listed[static_cast<std::size_t>(a)];
+      for (JointIndex a = skeleton.parent(j); a >= 0 && parent < 0; a = skeleton.parent(a))
+        parent = listed[static_cast<std::size_t>(a)];
       listed[static_cast<std::size_t>(j)] = static_cast<int>(m.bones.size());
       m.bones.push_back(bone);
       m.joints.push_back(j);
@@ -48,7 +49,8 @@ PelvisFramePositions positions_of_pose(const Skeleton& skeleton, const BodyJoint
 }
 
 std::vector<double> track_clip_errors(const std::vector<PelvisFramePositions>& clip,
-                                      const std::vector<PelvisFramePositions>& received, std::vector<int>* out_matched_frames) {
+                                      const std::vector<PelvisFramePositions>& received,
+                                      std::vector<int>* out_matched_frames) {
   auto error = [&](std::size_t f, const PelvisFramePositions& r) {
     double sum = 0.0;
     for (std::size_t j = 0; j < r.size(); ++j) sum += static_cast<double>((clip[f][j] - r[j]).norm());
@@ -85,13 +87,17 @@ std::vector<PelvisFramePositions> bvh_positions(const std::filesystem::path& pat
   const tools::BvhReadResult read = tools::read_bvh_file(path, options);
   if (!read.ok()) throw std::runtime_error(read.error->format(path.string()));
   Skeleton skeleton;
-  if (tools::bvh_to_skeleton(read.clip, 0.01f, skeleton) != Result::ok) throw std::runtime_error(path.string() + ": unusable skeleton");
+  if (tools::bvh_to_skeleton(read.clip, 0.01f, skeleton) != Result::ok)
+    throw std::runtime_error(path.string() + ": unusable skeleton");
   const BodyJoints joints = body_joints(skeleton);
-  if (joints.joints.empty() || joints.parent.front() != -1) throw std::runtime_error(path.string() + ": no body joints of a known skeleton family (platform/humanoid_bone_map.h)");
+  if (joints.joints.empty() || joints.parent.front() != -1)
+    throw std::runtime_error(path.string() +
+                             ": no body joints of a known skeleton family (platform/humanoid_bone_map.h)");
   std::vector<PelvisFramePositions> out;
   Pose pose;
   for (int f = 0; f < read.clip.frame_count; ++f) {
-    if (tools::bvh_frame_to_pose(read.clip, f, 0.01f, pose) != Result::ok) throw std::runtime_error(path.string() + ": bad frame");
+    if (tools::bvh_frame_to_pose(read.clip, f, 0.01f, pose) != Result::ok)
+      throw std::runtime_error(path.string() + ": bad frame");
     out.push_back(positions_of_pose(skeleton, joints, pose));
   }
   return out;

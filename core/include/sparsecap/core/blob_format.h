@@ -82,28 +82,28 @@ constexpr std::uint32_t fourcc(char a, char b, char c, char d) {
 }
 
 enum class SectionId : std::uint32_t {
-  kInfo = fourcc('I', 'N', 'F', 'O'),              ///< DatabaseInfo: every count, once
-  kSkeleton = fourcc('S', 'K', 'E', 'L'),          ///< JointRecord per joint
-  kSensorSet = fourcc('S', 'E', 'N', 'S'),         ///< one SensorSetRecord
-  kNormalisation = fourcc('N', 'O', 'R', 'M'),     ///< rows: mean, scale (feature_stride floats)
-  kProjection = fourcc('P', 'R', 'O', 'J'),        ///< rows: centre, then d basis vectors
-  kFeatures = fourcc('F', 'E', 'A', 'T'),          ///< N rows of feature_stride floats, tree order
-  kReducedPoints = fourcc('R', 'E', 'D', 'U'),     ///< N rows of reduced_stride floats, tree order
-  kTreeNodes = fourcc('T', 'R', 'E', 'E'),         ///< TreeNodeRecord, depth-first pre-order
-  kPermutation = fourcc('P', 'E', 'R', 'M'),       ///< u32 per tree position: its pose index
-  kInversePermutation = fourcc('I', 'P', 'R', 'M'),///< u32 per pose index: its tree position
-  kAnimatedJoints = fourcc('A', 'N', 'I', 'M'),    ///< AnimatedJointRecord per joint
-  kPoses = fourcc('P', 'O', 'S', 'E'),             ///< N pose records, pose order
-  kClips = fourcc('C', 'L', 'I', 'P'),             ///< ClipRecord per clip
-  kCalibrationPose = fourcc('C', 'A', 'L', 'I'),   ///< one full pose (optional)
-  kCalibrationPoses = fourcc('C', 'A', 'L', 'X'),  ///< further calibration poses (1.1, optional)
+  kInfo = fourcc('I', 'N', 'F', 'O'),                ///< DatabaseInfo: every count, once
+  kSkeleton = fourcc('S', 'K', 'E', 'L'),            ///< JointRecord per joint
+  kSensorSet = fourcc('S', 'E', 'N', 'S'),           ///< one SensorSetRecord
+  kNormalisation = fourcc('N', 'O', 'R', 'M'),       ///< rows: mean, scale (feature_stride floats)
+  kProjection = fourcc('P', 'R', 'O', 'J'),          ///< rows: centre, then d basis vectors
+  kFeatures = fourcc('F', 'E', 'A', 'T'),            ///< N rows of feature_stride floats, tree order
+  kReducedPoints = fourcc('R', 'E', 'D', 'U'),       ///< N rows of reduced_stride floats, tree order
+  kTreeNodes = fourcc('T', 'R', 'E', 'E'),           ///< TreeNodeRecord, depth-first pre-order
+  kPermutation = fourcc('P', 'E', 'R', 'M'),         ///< u32 per tree position: its pose index
+  kInversePermutation = fourcc('I', 'P', 'R', 'M'),  ///< u32 per pose index: its tree position
+  kAnimatedJoints = fourcc('A', 'N', 'I', 'M'),      ///< AnimatedJointRecord per joint
+  kPoses = fourcc('P', 'O', 'S', 'E'),               ///< N pose records, pose order
+  kClips = fourcc('C', 'L', 'I', 'P'),               ///< ClipRecord per clip
+  kCalibrationPose = fourcc('C', 'A', 'L', 'I'),     ///< one full pose (optional)
+  kCalibrationPoses = fourcc('C', 'A', 'L', 'X'),    ///< further calibration poses (1.1, optional)
   // The global pose model (1.2, optional; all five or none): kernel ridge regression on random
   // Fourier features, features -> joint rotations (docs/blob-format.md).
-  kGlobalModel = fourcc('G', 'M', 'O', 'D'),       ///< one GlobalModelRecord
-  kGlobalProjection = fourcc('G', 'P', 'R', 'J'),  ///< R rows of feature_stride floats: frequencies
-  kGlobalPhases = fourcc('G', 'P', 'H', 'S'),      ///< R floats: phases, in [0, 2 pi]
-  kGlobalCoefficients = fourcc('G', 'C', 'O', 'E'),///< R + 1 rows of output_dimension floats
-  kGlobalMeanPose = fourcc('G', 'M', 'E', 'A'),    ///< GlobalModelJointRecord per output joint
+  kGlobalModel = fourcc('G', 'M', 'O', 'D'),         ///< one GlobalModelRecord
+  kGlobalProjection = fourcc('G', 'P', 'R', 'J'),    ///< R rows of feature_stride floats: frequencies
+  kGlobalPhases = fourcc('G', 'P', 'H', 'S'),        ///< R floats: phases, in [0, 2 pi]
+  kGlobalCoefficients = fourcc('G', 'C', 'O', 'E'),  ///< R + 1 rows of output_dimension floats
+  kGlobalMeanPose = fourcc('G', 'M', 'E', 'A'),      ///< GlobalModelJointRecord per output joint
 };
 
 /// Four-character name of a section id ("INFO"), or "????" for a non-printable id. Writes
@@ -136,23 +136,23 @@ inline constexpr std::uint32_t kInfoFlagCalibrationSourceMask = 3u << kInfoCalib
 
 /// The first 128 bytes of a blob.
 struct FileHeader {
-  std::array<char, 8> magic;          ///< kMagic
-  std::uint16_t format_major;         ///< kFormatMajor
-  std::uint16_t format_minor;         ///< kFormatMinor of the writer
-  std::uint32_t endian_marker;        ///< kEndianMarker as a native little-endian u32
-  std::uint8_t size_of_float;         ///< 4
-  std::uint8_t size_of_index;         ///< 4 (u32 pose indices and tree positions)
-  std::uint8_t size_of_header;        ///< 128
-  std::uint8_t size_of_section_entry; ///< 64
-  std::uint32_t section_alignment;    ///< kSectionAlignment
-  std::uint64_t file_size;            ///< total bytes, equal to the buffer's size
-  std::uint64_t section_table_offset; ///< multiple of kSectionAlignment, after the header
-  std::uint32_t section_count;        ///< entries in the table, 1..kMaxSections
-  std::uint32_t flags;                ///< 0 in format 1.0
-  std::uint64_t source_hash;          ///< hash of the sources the blob was baked from (docs)
-  std::uint64_t section_table_checksum;  ///< blob_hash64 of the section table's bytes
-  std::array<std::uint8_t, 56> reserved; ///< zero in format 1.0
-  std::uint64_t header_checksum;      ///< blob_hash64 of bytes [0, 120) of the file
+  std::array<char, 8> magic;              ///< kMagic
+  std::uint16_t format_major;             ///< kFormatMajor
+  std::uint16_t format_minor;             ///< kFormatMinor of the writer
+  std::uint32_t endian_marker;            ///< kEndianMarker as a native little-endian u32
+  std::uint8_t size_of_float;             ///< 4
+  std::uint8_t size_of_index;             ///< 4 (u32 pose indices and tree positions)
+  std::uint8_t size_of_header;            ///< 128
+  std::uint8_t size_of_section_entry;     ///< 64
+  std::uint32_t section_alignment;        ///< kSectionAlignment
+  std::uint64_t file_size;                ///< total bytes, equal to the buffer's size
+  std::uint64_t section_table_offset;     ///< multiple of kSectionAlignment, after the header
+  std::uint32_t section_count;            ///< entries in the table, 1..kMaxSections
+  std::uint32_t flags;                    ///< 0 in format 1.0
+  std::uint64_t source_hash;              ///< hash of the sources the blob was baked from (docs)
+  std::uint64_t section_table_checksum;   ///< blob_hash64 of the section table's bytes
+  std::array<std::uint8_t, 56> reserved;  ///< zero in format 1.0
+  std::uint64_t header_checksum;          ///< blob_hash64 of bytes [0, 120) of the file
 };
 static_assert(std::is_trivially_copyable_v<FileHeader> && std::is_standard_layout_v<FileHeader>);
 static_assert(sizeof(FileHeader) == 128);
@@ -170,16 +170,16 @@ static_assert(offsetof(FileHeader, header_checksum) == 120);
 
 /// One entry of the section table (64 bytes).
 struct SectionEntry {
-  std::uint32_t id;             ///< SectionId (fourcc)
-  std::uint16_t version;        ///< layout version of this section kind: 1
-  std::uint16_t flags;          ///< kSectionFlagRequired, ...
-  std::uint64_t offset;         ///< from the start of the file, multiple of kSectionAlignment
-  std::uint64_t size;           ///< bytes, == element_count * element_size
-  std::uint64_t element_count;  ///< records (or rows) in the section
-  std::uint32_t element_size;   ///< bytes per record (or row)
-  std::uint32_t reserved0;      ///< zero
-  std::uint64_t checksum;       ///< blob_hash64 of the section's size bytes
-  std::array<std::uint8_t, 16> reserved; ///< zero
+  std::uint32_t id;                       ///< SectionId (fourcc)
+  std::uint16_t version;                  ///< layout version of this section kind: 1
+  std::uint16_t flags;                    ///< kSectionFlagRequired, ...
+  std::uint64_t offset;                   ///< from the start of the file, multiple of kSectionAlignment
+  std::uint64_t size;                     ///< bytes, == element_count * element_size
+  std::uint64_t element_count;            ///< records (or rows) in the section
+  std::uint32_t element_size;             ///< bytes per record (or row)
+  std::uint32_t reserved0;                ///< zero
+  std::uint64_t checksum;                 ///< blob_hash64 of the section's size bytes
+  std::array<std::uint8_t, 16> reserved;  ///< zero
 };
 static_assert(std::is_trivially_copyable_v<SectionEntry> && std::is_standard_layout_v<SectionEntry>);
 static_assert(sizeof(SectionEntry) == 64);
@@ -193,24 +193,24 @@ static_assert(offsetof(SectionEntry, checksum) == 40);
 
 /// INFO: the one place every count lives; every other section is checked against it.
 struct DatabaseInfo {
-  std::uint32_t pose_count;            ///< N
-  std::uint32_t joint_count;           ///< J, 1..kMaxJoints
-  std::uint32_t animated_joint_count;  ///< A, 0..J: joints whose rotation POSE stores
-  std::uint32_t clip_count;            ///< C, >= 1
-  std::uint32_t feature_dimension;     ///< D, == the sensor set's feature_dimension()
-  std::uint32_t feature_stride;        ///< floats per FEATURES row: round_up(D, 8)
-  std::uint32_t pca_dimension;         ///< d, 1..kMaxTreeDimension - 1, <= D
-  std::uint32_t tree_dimension;        ///< m = d + 1 (the last coordinate is the residual norm)
-  std::uint32_t reduced_stride;        ///< floats per REDUCED_POINTS row: round_up(m, 4)
-  std::uint32_t node_count;            ///< TREE records
-  std::uint32_t leaf_count;            ///< leaves among them
-  std::uint32_t tree_depth;            ///< nodes on the longest root-to-leaf path
-  std::uint32_t max_leaf_size;         ///< bound on points per leaf, <= kMaxLeafSize
-  std::uint32_t flags;                 ///< kInfoFlagHasCalibrationPose
-  float explained_variance;            ///< fraction of the features' variance the PCA keeps
-  float total_variance;                ///< trace of the features' covariance
+  std::uint32_t pose_count;                                 ///< N
+  std::uint32_t joint_count;                                ///< J, 1..kMaxJoints
+  std::uint32_t animated_joint_count;                       ///< A, 0..J: joints whose rotation POSE stores
+  std::uint32_t clip_count;                                 ///< C, >= 1
+  std::uint32_t feature_dimension;                          ///< D, == the sensor set's feature_dimension()
+  std::uint32_t feature_stride;                             ///< floats per FEATURES row: round_up(D, 8)
+  std::uint32_t pca_dimension;                              ///< d, 1..kMaxTreeDimension - 1, <= D
+  std::uint32_t tree_dimension;                             ///< m = d + 1 (the last coordinate is the residual norm)
+  std::uint32_t reduced_stride;                             ///< floats per REDUCED_POINTS row: round_up(m, 4)
+  std::uint32_t node_count;                                 ///< TREE records
+  std::uint32_t leaf_count;                                 ///< leaves among them
+  std::uint32_t tree_depth;                                 ///< nodes on the longest root-to-leaf path
+  std::uint32_t max_leaf_size;                              ///< bound on points per leaf, <= kMaxLeafSize
+  std::uint32_t flags;                                      ///< kInfoFlagHasCalibrationPose
+  float explained_variance;                                 ///< fraction of the features' variance the PCA keeps
+  float total_variance;                                     ///< trace of the features' covariance
   std::array<float, kMaxTreeDimension> component_variance;  ///< variance per kept component
-  std::array<std::uint8_t, 64> reserved;  ///< zero
+  std::array<std::uint8_t, 64> reserved;                    ///< zero
 };
 static_assert(std::is_trivially_copyable_v<DatabaseInfo> && std::is_standard_layout_v<DatabaseInfo>);
 static_assert(sizeof(DatabaseInfo) == 256);
@@ -224,8 +224,8 @@ struct JointRecord {
   std::uint8_t has_end_site;                       ///< 0 or 1
   std::uint8_t reserved0;
   std::uint32_t reserved1;
-  std::array<float, 3> rest_offset;                ///< metres, in the parent's frame
-  std::array<float, 3> end_site_offset;            ///< metres, in the joint's frame; 0 if none
+  std::array<float, 3> rest_offset;      ///< metres, in the parent's frame
+  std::array<float, 3> end_site_offset;  ///< metres, in the joint's frame; 0 if none
 };
 static_assert(std::is_trivially_copyable_v<JointRecord> && std::is_standard_layout_v<JointRecord>);
 static_assert(sizeof(JointRecord) == 96);
@@ -244,12 +244,12 @@ static_assert(sizeof(SensorRecord) == 24);
 
 /// SENS: the sensor set and the metric weights the features were computed with (192 bytes).
 struct SensorSetRecord {
-  std::uint32_t sensor_count;                           ///< 1..kMaxSensors
-  std::uint32_t feature_dimension;                      ///< == DatabaseInfo::feature_dimension
-  std::array<float, kFeatureTermCount> weights;         ///< c_p, c_q, c_v, c_w, c_d, c_e
+  std::uint32_t sensor_count;                    ///< 1..kMaxSensors
+  std::uint32_t feature_dimension;               ///< == DatabaseInfo::feature_dimension
+  std::array<float, kFeatureTermCount> weights;  ///< c_p, c_q, c_v, c_w, c_d, c_e
   std::array<float, 3> pelvis_forward_local;
   std::uint32_t reserved0;
-  std::array<SensorRecord, kMaxSensors> sensors;        ///< unused slots zero
+  std::array<SensorRecord, kMaxSensors> sensors;  ///< unused slots zero
 };
 static_assert(std::is_trivially_copyable_v<SensorSetRecord> && std::is_standard_layout_v<SensorSetRecord>);
 static_assert(sizeof(SensorSetRecord) == 192);
@@ -294,19 +294,17 @@ constexpr std::uint32_t pose_record_size(std::uint32_t animated_joint_count) {
 }
 /// The CALI record: root translation (3 floats), one zero float, then J quaternions (w, x, y, z).
 /// CALX holds 1..kMaxExtraCalibrationPoses more records of the same layout.
-constexpr std::uint32_t calibration_record_size(std::uint32_t joint_count) {
-  return 16u + 16u * joint_count;
-}
+constexpr std::uint32_t calibration_record_size(std::uint32_t joint_count) { return 16u + 16u * joint_count; }
 
 /// CLIP: one clip (96 bytes). Clips tile the poses: clip 0 starts at pose 0 and each clip
 /// starts where the previous one ends.
 struct ClipRecord {
   std::array<char, kMaxClipNameLength + 1> name;  ///< source name, zero-terminated
-  std::uint32_t first_pose;           ///< first pose index of the clip
-  std::uint32_t pose_count;           ///< >= 1
-  float rate_hz;                      ///< sample rate of the poses in the database, > 0
-  std::uint32_t source_frame_offset;  ///< source file frame of the clip's first pose
-  std::uint32_t flags;                ///< builder-defined (e.g. mirrored); not interpreted
+  std::uint32_t first_pose;                       ///< first pose index of the clip
+  std::uint32_t pose_count;                       ///< >= 1
+  float rate_hz;                                  ///< sample rate of the poses in the database, > 0
+  std::uint32_t source_frame_offset;              ///< source file frame of the clip's first pose
+  std::uint32_t flags;                            ///< builder-defined (e.g. mirrored); not interpreted
   std::array<std::uint32_t, 3> reserved;
 };
 static_assert(std::is_trivially_copyable_v<ClipRecord> && std::is_standard_layout_v<ClipRecord>);
@@ -320,21 +318,21 @@ static_assert(offsetof(ClipRecord, first_pose) == 64);
 /// and output joint i (GMEA record i) gets the local rotation mean_i * exp(y[3i .. 3i+2])
 /// (rotation vector, radians). The sqrt(2 / R) of the random-feature map is folded into C.
 struct GlobalModelRecord {
-  std::uint32_t feature_count;        ///< R random features, 1..kMaxGlobalFeatures
-  std::uint32_t input_dimension;      ///< == DatabaseInfo::feature_dimension
-  std::uint32_t output_joint_count;   ///< GMEA records, 1..joint_count - 1
-  std::uint32_t output_dimension;     ///< 3 * output_joint_count
-  std::uint32_t training_count;       ///< samples the final model was fitted on
-  std::uint32_t validation_count;     ///< held-out samples the regulariser was chosen on
-  std::uint32_t seed;                 ///< of the frequencies and phases
-  std::uint32_t candidate_count;      ///< regulariser candidates tried, 0..kMaxRidgeCandidates
-  float bandwidth;                    ///< Gaussian kernel sigma, standardised feature units, > 0
-  float bandwidth_factor;             ///< sigma / the median pairwise feature distance, > 0
-  float ridge;                        ///< chosen lambda per training sample, > 0
-  float validation_rotation_deg;      ///< mean joint rotation error on validation at `ridge`
-  std::array<float, kMaxRidgeCandidates> candidate_ridge;         ///< tried lambdas; unused 0
+  std::uint32_t feature_count;                             ///< R random features, 1..kMaxGlobalFeatures
+  std::uint32_t input_dimension;                           ///< == DatabaseInfo::feature_dimension
+  std::uint32_t output_joint_count;                        ///< GMEA records, 1..joint_count - 1
+  std::uint32_t output_dimension;                          ///< 3 * output_joint_count
+  std::uint32_t training_count;                            ///< samples the final model was fitted on
+  std::uint32_t validation_count;                          ///< held-out samples the regulariser was chosen on
+  std::uint32_t seed;                                      ///< of the frequencies and phases
+  std::uint32_t candidate_count;                           ///< regulariser candidates tried, 0..kMaxRidgeCandidates
+  float bandwidth;                                         ///< Gaussian kernel sigma, standardised feature units, > 0
+  float bandwidth_factor;                                  ///< sigma / the median pairwise feature distance, > 0
+  float ridge;                                             ///< chosen lambda per training sample, > 0
+  float validation_rotation_deg;                           ///< mean joint rotation error on validation at `ridge`
+  std::array<float, kMaxRidgeCandidates> candidate_ridge;  ///< tried lambdas; unused 0
   std::array<float, kMaxRidgeCandidates> candidate_rotation_deg;  ///< their validation errors
-  std::array<std::uint8_t, 144> reserved;  ///< zero
+  std::array<std::uint8_t, 144> reserved;                         ///< zero
 };
 static_assert(std::is_trivially_copyable_v<GlobalModelRecord> && std::is_standard_layout_v<GlobalModelRecord>);
 static_assert(sizeof(GlobalModelRecord) == 256);
@@ -365,15 +363,15 @@ enum class SectionPresence : std::uint8_t {
 enum class SectionCount : std::uint8_t {
   kOne = 0,
   kTwo = 1,
-  kJoints = 2,              ///< J
-  kPoses = 3,               ///< N
-  kPcaPlusOne = 4,          ///< d + 1
-  kTreeNodes = 5,           ///< DatabaseInfo::node_count
-  kClips = 6,               ///< C
-  kGlobalFeatures = 7,      ///< R (GlobalModelRecord::feature_count)
+  kJoints = 2,                 ///< J
+  kPoses = 3,                  ///< N
+  kPcaPlusOne = 4,             ///< d + 1
+  kTreeNodes = 5,              ///< DatabaseInfo::node_count
+  kClips = 6,                  ///< C
+  kGlobalFeatures = 7,         ///< R (GlobalModelRecord::feature_count)
   kGlobalFeaturesPlusOne = 8,  ///< R + 1
-  kGlobalOutputJoints = 9,  ///< GlobalModelRecord::output_joint_count
-  kListed = 10,             ///< as the section table lists it, 1..kMaxExtraCalibrationPoses (CALX)
+  kGlobalOutputJoints = 9,     ///< GlobalModelRecord::output_joint_count
+  kListed = 10,                ///< as the section table lists it, 1..kMaxExtraCalibrationPoses (CALX)
 };
 
 /// What a section's element size follows from.
@@ -390,7 +388,7 @@ enum class SectionElement : std::uint8_t {
 /// verifier checks against.
 struct SectionKind {
   SectionId id;
-  std::uint16_t minor;       ///< the format minor that introduced it
+  std::uint16_t minor;  ///< the format minor that introduced it
   SectionPresence presence;
   /// The builder sets kSectionFlagRequired: a reader that does not know the kind must reject
   /// the blob. Off only for the global model, an extra method an older reader may skip.
@@ -404,27 +402,47 @@ struct SectionKind {
 
 /// Every section kind of this format version, in the order the builder writes them.
 inline constexpr std::array<SectionKind, 20> kSectionKinds = {{
-    // id                            minor                        presence                       flag   bulk   count                                  element                              record size
-    {SectionId::kInfo,                0,                          SectionPresence::kAlways,      true,  false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(DatabaseInfo)},
-    {SectionId::kSkeleton,            0,                          SectionPresence::kAlways,      true,  false, SectionCount::kJoints,                 SectionElement::kRecord,             sizeof(JointRecord)},
-    {SectionId::kSensorSet,           0,                          SectionPresence::kAlways,      true,  false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(SensorSetRecord)},
-    {SectionId::kNormalisation,       0,                          SectionPresence::kAlways,      true,  false, SectionCount::kTwo,                    SectionElement::kFeatureRow,         0},
-    {SectionId::kProjection,          0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPcaPlusOne,             SectionElement::kFeatureRow,         0},
-    {SectionId::kTreeNodes,           0,                          SectionPresence::kAlways,      true,  false, SectionCount::kTreeNodes,              SectionElement::kRecord,             sizeof(TreeNodeRecord)},
-    {SectionId::kPermutation,         0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPoses,                  SectionElement::kRecord,             sizeof(std::uint32_t)},
-    {SectionId::kInversePermutation,  0,                          SectionPresence::kAlways,      true,  false, SectionCount::kPoses,                  SectionElement::kRecord,             sizeof(std::uint32_t)},
-    {SectionId::kAnimatedJoints,      0,                          SectionPresence::kAlways,      true,  false, SectionCount::kJoints,                 SectionElement::kRecord,             sizeof(AnimatedJointRecord)},
-    {SectionId::kClips,               0,                          SectionPresence::kAlways,      true,  false, SectionCount::kClips,                  SectionElement::kRecord,             sizeof(ClipRecord)},
-    {SectionId::kCalibrationPose,     0,                          SectionPresence::kOptional,    true,  false, SectionCount::kOne,                    SectionElement::kCalibrationRecord,  0},
-    {SectionId::kCalibrationPoses,    kMinorWithCalibrationPoses, SectionPresence::kOptional,    true,  false, SectionCount::kListed,                 SectionElement::kCalibrationRecord,  0},
-    {SectionId::kGlobalModel,         kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kOne,                    SectionElement::kRecord,             sizeof(GlobalModelRecord)},
-    {SectionId::kGlobalProjection,    kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeatures,         SectionElement::kFeatureRow,         0},
-    {SectionId::kGlobalPhases,        kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeatures,         SectionElement::kRecord,             sizeof(float)},
-    {SectionId::kGlobalCoefficients,  kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalFeaturesPlusOne,  SectionElement::kOutputRow,          0},
-    {SectionId::kGlobalMeanPose,      kMinorWithGlobalModel,      SectionPresence::kGlobalModel, false, false, SectionCount::kGlobalOutputJoints,     SectionElement::kRecord,             sizeof(GlobalModelJointRecord)},
-    {SectionId::kReducedPoints,       0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kReducedRow,         0},
-    {SectionId::kFeatures,            0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kFeatureRow,         0},
-    {SectionId::kPoses,               0,                          SectionPresence::kAlways,      true,  true,  SectionCount::kPoses,                  SectionElement::kPoseRecord,         0},
+    // id                            minor                        presence                       flag   bulk   count
+    // element                              record size
+    {SectionId::kInfo, 0, SectionPresence::kAlways, true, false, SectionCount::kOne, SectionElement::kRecord,
+     sizeof(DatabaseInfo)},
+    {SectionId::kSkeleton, 0, SectionPresence::kAlways, true, false, SectionCount::kJoints, SectionElement::kRecord,
+     sizeof(JointRecord)},
+    {SectionId::kSensorSet, 0, SectionPresence::kAlways, true, false, SectionCount::kOne, SectionElement::kRecord,
+     sizeof(SensorSetRecord)},
+    {SectionId::kNormalisation, 0, SectionPresence::kAlways, true, false, SectionCount::kTwo,
+     SectionElement::kFeatureRow, 0},
+    {SectionId::kProjection, 0, SectionPresence::kAlways, true, false, SectionCount::kPcaPlusOne,
+     SectionElement::kFeatureRow, 0},
+    {SectionId::kTreeNodes, 0, SectionPresence::kAlways, true, false, SectionCount::kTreeNodes, SectionElement::kRecord,
+     sizeof(TreeNodeRecord)},
+    {SectionId::kPermutation, 0, SectionPresence::kAlways, true, false, SectionCount::kPoses, SectionElement::kRecord,
+     sizeof(std::uint32_t)},
+    {SectionId::kInversePermutation, 0, SectionPresence::kAlways, true, false, SectionCount::kPoses,
+     SectionElement::kRecord, sizeof(std::uint32_t)},
+    {SectionId::kAnimatedJoints, 0, SectionPresence::kAlways, true, false, SectionCount::kJoints,
+     SectionElement::kRecord, sizeof(AnimatedJointRecord)},
+    {SectionId::kClips, 0, SectionPresence::kAlways, true, false, SectionCount::kClips, SectionElement::kRecord,
+     sizeof(ClipRecord)},
+    {SectionId::kCalibrationPose, 0, SectionPresence::kOptional, true, false, SectionCount::kOne,
+     SectionElement::kCalibrationRecord, 0},
+    {SectionId::kCalibrationPoses, kMinorWithCalibrationPoses, SectionPresence::kOptional, true, false,
+     SectionCount::kListed, SectionElement::kCalibrationRecord, 0},
+    {SectionId::kGlobalModel, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false, SectionCount::kOne,
+     SectionElement::kRecord, sizeof(GlobalModelRecord)},
+    {SectionId::kGlobalProjection, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false,
+     SectionCount::kGlobalFeatures, SectionElement::kFeatureRow, 0},
+    {SectionId::kGlobalPhases, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false,
+     SectionCount::kGlobalFeatures, SectionElement::kRecord, sizeof(float)},
+    {SectionId::kGlobalCoefficients, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false,
+     SectionCount::kGlobalFeaturesPlusOne, SectionElement::kOutputRow, 0},
+    {SectionId::kGlobalMeanPose, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false,
+     SectionCount::kGlobalOutputJoints, SectionElement::kRecord, sizeof(GlobalModelJointRecord)},
+    {SectionId::kReducedPoints, 0, SectionPresence::kAlways, true, true, SectionCount::kPoses,
+     SectionElement::kReducedRow, 0},
+    {SectionId::kFeatures, 0, SectionPresence::kAlways, true, true, SectionCount::kPoses, SectionElement::kFeatureRow,
+     0},
+    {SectionId::kPoses, 0, SectionPresence::kAlways, true, true, SectionCount::kPoses, SectionElement::kPoseRecord, 0},
 }};
 
 /// Number of section kinds this reader knows.
@@ -476,25 +494,59 @@ struct SectionShape {
 constexpr SectionShape section_shape(const SectionKind& kind, const SectionCounts& c) {
   SectionShape s;
   switch (kind.count) {
-    case SectionCount::kOne: s.element_count = 1; break;
-    case SectionCount::kTwo: s.element_count = 2; break;
-    case SectionCount::kJoints: s.element_count = c.joint_count; break;
-    case SectionCount::kPoses: s.element_count = c.pose_count; break;
-    case SectionCount::kPcaPlusOne: s.element_count = c.pca_dimension + 1; break;
-    case SectionCount::kTreeNodes: s.element_count = c.node_count; break;
-    case SectionCount::kClips: s.element_count = c.clip_count; break;
-    case SectionCount::kGlobalFeatures: s.element_count = c.global_feature_count; break;
-    case SectionCount::kGlobalFeaturesPlusOne: s.element_count = c.global_feature_count + 1; break;
-    case SectionCount::kGlobalOutputJoints: s.element_count = c.global_output_joint_count; break;
-    case SectionCount::kListed: s.element_count = c.listed_count; break;
+    case SectionCount::kOne:
+      s.element_count = 1;
+      break;
+    case SectionCount::kTwo:
+      s.element_count = 2;
+      break;
+    case SectionCount::kJoints:
+      s.element_count = c.joint_count;
+      break;
+    case SectionCount::kPoses:
+      s.element_count = c.pose_count;
+      break;
+    case SectionCount::kPcaPlusOne:
+      s.element_count = c.pca_dimension + 1;
+      break;
+    case SectionCount::kTreeNodes:
+      s.element_count = c.node_count;
+      break;
+    case SectionCount::kClips:
+      s.element_count = c.clip_count;
+      break;
+    case SectionCount::kGlobalFeatures:
+      s.element_count = c.global_feature_count;
+      break;
+    case SectionCount::kGlobalFeaturesPlusOne:
+      s.element_count = c.global_feature_count + 1;
+      break;
+    case SectionCount::kGlobalOutputJoints:
+      s.element_count = c.global_output_joint_count;
+      break;
+    case SectionCount::kListed:
+      s.element_count = c.listed_count;
+      break;
   }
   switch (kind.element) {
-    case SectionElement::kRecord: s.element_size = kind.record_size; break;
-    case SectionElement::kFeatureRow: s.element_size = c.feature_stride * sizeof(float); break;
-    case SectionElement::kReducedRow: s.element_size = c.reduced_stride * sizeof(float); break;
-    case SectionElement::kPoseRecord: s.element_size = pose_record_size(static_cast<std::uint32_t>(c.animated_joint_count)); break;
-    case SectionElement::kCalibrationRecord: s.element_size = calibration_record_size(static_cast<std::uint32_t>(c.joint_count)); break;
-    case SectionElement::kOutputRow: s.element_size = c.global_output_dimension * sizeof(float); break;
+    case SectionElement::kRecord:
+      s.element_size = kind.record_size;
+      break;
+    case SectionElement::kFeatureRow:
+      s.element_size = c.feature_stride * sizeof(float);
+      break;
+    case SectionElement::kReducedRow:
+      s.element_size = c.reduced_stride * sizeof(float);
+      break;
+    case SectionElement::kPoseRecord:
+      s.element_size = pose_record_size(static_cast<std::uint32_t>(c.animated_joint_count));
+      break;
+    case SectionElement::kCalibrationRecord:
+      s.element_size = calibration_record_size(static_cast<std::uint32_t>(c.joint_count));
+      break;
+    case SectionElement::kOutputRow:
+      s.element_size = c.global_output_dimension * sizeof(float);
+      break;
   }
   return s;
 }

@@ -107,8 +107,8 @@ float rotation_spread_limit(const StillnessLimits& limits, const TPoseSamples& w
 /// invalid_argument for sensor_count outside [1, kMaxSensors], no frames, a frame with a
 /// different sensor_count, a negative or non-finite smoothing_s, or a null out; ok otherwise
 /// (untracked samples make that sensor's mean untracked; they are left out of its mean).
-Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second,
-                            int sensor_count, TPoseSamples* out, double smoothing_s = 0.0);
+Result average_tpose_frames(std::span<const TrackerFrame> first, std::span<const TrackerFrame> second, int sensor_count,
+                            TPoseSamples* out, double smoothing_s = 0.0);
 
 /// The result of a calibration: the shared map, the shared scale and the mounting offsets.
 struct Calibration {

@@ -34,8 +34,8 @@ struct Neighbour {
 struct KnnStats {
   std::uint32_t nodes_visited = 0;
   std::uint32_t leaves_visited = 0;
-  std::uint32_t points_bounded = 0;    ///< reduced-space lower bounds computed
-  std::uint32_t full_distances = 0;    ///< full-dimension distances computed (started)
+  std::uint32_t points_bounded = 0;  ///< reduced-space lower bounds computed
+  std::uint32_t full_distances = 0;  ///< full-dimension distances computed (started)
 };
 
 /// Squared distance between two feature rows of `stride` floats (zero padded), accumulated in

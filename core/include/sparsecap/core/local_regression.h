@@ -55,7 +55,8 @@
 //     a^T (Kx^2 + kappa_x Kx) a = a^T (Kx + kappa_x I) g = g^T P_y g / rho^2 = e^T e = 1.
 //   (A part of a along 1, the null space of Kx, changes nothing below: k(q) sums to zero.)
 //   Keep the l <= min(kcca_bases, m - 1) leading pairs with rho_j > kcca_min_correlation and
-//   rho_j^2 > 1e-12 rho_1^2 (m - 1: centring leaves P_x the null vector 1). Reduced data (paper: x_bar = X_hat^T x_tilde):
+//   rho_j^2 > 1e-12 rho_1^2 (m - 1: centring leaves P_x the null vector 1). Reduced data (paper: x_bar = X_hat^T
+//   x_tilde):
 //     x_bar_i = A_hat^T Kx e_i  = (G E_l)^T e_i                      (training input i)
 //     y_bar_i = B_hat^T Ky e_i  = (P_y X_bar diag(1/rho))^T e_i      (training output i),
 //                               B_hat = (Ky + kappa_y I)^-1 Kx A_hat diag(1/rho)
@@ -209,7 +210,7 @@ struct LocalRegressionScratch {
   MatM gram, a_map;       ///< l x l normal equations; A^T
   VecM lambda, values;    ///< eigenvalues, descending
   VecM rho, col_mean, kq, v0, v1, v2, coef, distance;
-  MatMX xc;               ///< centred inputs (PCA)
+  MatMX xc;  ///< centred inputs (PCA)
   VecX mu_x, qc;
   VecY mu_y, acc;
   int order[kM] = {};

@@ -40,9 +40,8 @@ struct Transform {
 enum class EulerOrder : std::uint8_t { kXYZ, kXZY, kYXZ, kYZX, kZXY, kZYX };
 
 /// All six orders, for iteration.
-inline constexpr EulerOrder kAllEulerOrders[] = {EulerOrder::kXYZ, EulerOrder::kXZY,
-                                                 EulerOrder::kYXZ, EulerOrder::kYZX,
-                                                 EulerOrder::kZXY, EulerOrder::kZYX};
+inline constexpr EulerOrder kAllEulerOrders[] = {EulerOrder::kXYZ, EulerOrder::kXZY, EulerOrder::kYXZ,
+                                                 EulerOrder::kYZX, EulerOrder::kZXY, EulerOrder::kZYX};
 
 /// Axis index (0 = X, 1 = Y, 2 = Z) of the i-th listed angle of an order, i in [0, 3).
 int euler_axis(EulerOrder order, int i);

@@ -40,11 +40,11 @@ namespace sparsecap {
 
 /// The method of one run: the paper's and the baselines of docs/evaluation.
 enum class ReconstructionMethod : std::uint8_t {
-  kIkOnly = 0,       ///< the database T-pose, root from the pelvis sensor, limbs by IK
-  kNearest = 1,      ///< the nearest database pose
-  kBlend = 2,        ///< weighted blend of the neighbours
-  kLocalLinear = 3,  ///< local linear (PCA) regression on the neighbours
-  kKernelCca = 4,    ///< local kernel CCA regression (the paper)
+  kIkOnly = 0,           ///< the database T-pose, root from the pelvis sensor, limbs by IK
+  kNearest = 1,          ///< the nearest database pose
+  kBlend = 2,            ///< weighted blend of the neighbours
+  kLocalLinear = 3,      ///< local linear (PCA) regression on the neighbours
+  kKernelCca = 4,        ///< local kernel CCA regression (the paper)
   kGlobalKernelCca = 5,  ///< one kernel CCA fitted at init on an even subsample of the database
   /// The blob's global pose model (kernel ridge regression on random Fourier features, baked
   /// offline; format 1.2): no neighbour search, cost independent of the database's size. With

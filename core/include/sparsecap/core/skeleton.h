@@ -22,8 +22,7 @@ class Skeleton {
   /// index for every later one. rest_offset is the joint origin in the parent's frame, metres.
   /// Fails with capacity_exceeded past kMaxJoints or a name longer than kMaxJointNameLength,
   /// bad_hierarchy for a wrong parent, invalid_argument for an empty or duplicate name.
-  Result add_joint(std::string_view name, JointIndex parent, const Vec3& rest_offset,
-                   JointIndex* out_index = nullptr);
+  Result add_joint(std::string_view name, JointIndex parent, const Vec3& rest_offset, JointIndex* out_index = nullptr);
 
   /// Gives joint j an End Site: a leaf point at end_offset in joint j's frame (metres).
   /// Fails with invalid_argument for a joint index out of range.

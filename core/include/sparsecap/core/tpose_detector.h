@@ -67,16 +67,16 @@ enum class TPoseState : std::uint8_t {
 /// Why the last step did not count towards a hold.
 enum class TPoseRejection : std::uint8_t {
   kNone,
-  kNotTracked,           ///< a sensor was not tracked
-  kMoving,               ///< a sensor moved or turned beyond the stillness limits
+  kNotTracked,  ///< a sensor was not tracked
+  kMoving,      ///< a sensor moved or turned beyond the stillness limits
   kHandsNotLevel,
   kArmsNotSpread,
   kHandsNotAtShoulders,
   kPelvisOffCentre,
   kNotStanding,
-  kCalibrationFailed,    ///< the hold completed but quality().passed was false
-  kArmsDown,             ///< a still arms-down hold, remembered for the calibration
-  kNoHoldAtRequest,      ///< an on-demand calibration found no still T-pose in its time
+  kCalibrationFailed,  ///< the hold completed but quality().passed was false
+  kArmsDown,           ///< a still arms-down hold, remembered for the calibration
+  kNoHoldAtRequest,    ///< an on-demand calibration found no still T-pose in its time
 };
 
 /// One check's verdict on a candidate window, for messages that tell the truth: which check

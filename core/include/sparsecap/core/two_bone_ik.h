@@ -140,9 +140,7 @@ struct LimbTargetList {
 
   /// Appends a target; capacity_exceeded past kMaxSensors.
   Result add(const LimbTarget& target);
-  std::span<const LimbTarget> view() const {
-    return {targets.data(), static_cast<std::size_t>(count)};
-  }
+  std::span<const LimbTarget> view() const { return {targets.data(), static_cast<std::size_t>(count)}; }
 };
 
 /// Applies TwoBoneIkJob to several limbs (hands and ankles) in list order, with one forward

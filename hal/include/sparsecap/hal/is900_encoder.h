@@ -13,8 +13,8 @@ namespace sparsecap::hal {
 
 /// Values of one data record. Only the items of the output list are written.
 struct Is900RecordValues {
-  char station = '1';         ///< `1`-`9`, `A`-`C` (lower case accepted, written as given)
-  std::uint8_t status = ' ';  ///< status character
+  char station = '1';              ///< `1`-`9`, `A`-`C` (lower case accepted, written as given)
+  std::uint8_t status = ' ';       ///< status character
   Vec3 position_m = Vec3::Zero();  ///< metres, IS-900 frame; written in the format's units
   /// Written as given by items 11 and 20 (not normalised, sign kept), so tests can send non-unit
   /// or negative-w quaternions; items 4 and 19 write its Euler angles (normalised first).
@@ -32,13 +32,12 @@ struct Is900RecordValues {
 /// out is too short. Angles of item 19 are wrapped into [-180, 180); 16-bit quaternion
 /// components are clamped to [-1, 32764/32768].
 [[nodiscard]] Result encode_is900_data_record(const Is900RecordValues& values, const Is900OutputList& list,
-                                              const Is900Format& format, std::span<std::uint8_t> out,
-                                              int* out_size);
+                                              const Is900Format& format, std::span<std::uint8_t> out, int* out_size);
 
 /// The two encodings of the system status record.
 enum class Is900StatusLength : std::uint8_t {
-  full,   ///< 55 bytes, the Fastrak layout
-  short_, ///< 54 bytes, later firmware: one of the six blanks after the BIT error is dropped
+  full,    ///< 55 bytes, the Fastrak layout
+  short_,  ///< 54 bytes, later firmware: one of the six blanks after the BIT error is dropped
 };
 
 /// Values of a system status record. Layout written: `2`, station, `S`, 3 hex flag characters,
@@ -76,8 +75,7 @@ std::uint16_t is900_status_flags(const Is900StatusValues& values);
 
 /// Writes the reply to `MS`: `31S`, the mode as 3 upper-case hex characters, CR LF.
 /// invalid_argument when mode >= 0x1000.
-[[nodiscard]] Result encode_is900_timestamp_mode_reply(std::uint16_t mode, std::span<std::uint8_t> out,
-                                                       int* out_size);
+[[nodiscard]] Result encode_is900_timestamp_mode_reply(std::uint16_t mode, std::span<std::uint8_t> out, int* out_size);
 
 /// Writes any `2`/`3` record: type, station, command, text, CR LF. invalid_argument for a bad
 /// type, station or command, or a non-printable character; capacity_exceeded beyond

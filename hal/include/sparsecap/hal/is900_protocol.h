@@ -39,8 +39,7 @@ inline constexpr int kIs900MaxDataRecordBytes = 256;
 inline constexpr int kIs900MaxSystemRecordBytes = 96;
 /// Longest record of either kind.
 inline constexpr int kIs900MaxRecordBytes =
-    kIs900MaxDataRecordBytes > kIs900MaxSystemRecordBytes ? kIs900MaxDataRecordBytes
-                                                          : kIs900MaxSystemRecordBytes;
+    kIs900MaxDataRecordBytes > kIs900MaxSystemRecordBytes ? kIs900MaxDataRecordBytes : kIs900MaxSystemRecordBytes;
 /// Most `%2d` codes an output-list reply carries.
 inline constexpr int kIs900MaxReplyCodes = 32;
 /// Flag characters of an `l*` reply (`21l`).
@@ -224,8 +223,8 @@ class Is900Config {
 /// frame (X forward, Y right, Z down) and the normalised orientation (sensor to reference);
 /// sample.tracked is false when the record carried tracking status 0, true otherwise.
 struct Is900DataEvent {
-  char station = 0;        ///< canonical station ID (`1`-`9`, `A`-`C`)
-  int sensor_index = 0;    ///< from the configuration
+  char station = 0;           ///< canonical station ID (`1`-`9`, `A`-`C`)
+  int sensor_index = 0;       ///< from the configuration
   std::uint8_t status = ' ';  ///< the record's status character, as received
   TrackerSample sample{};
   bool has_position = false;     ///< item 2 or 18 present (else position is zero)
@@ -244,11 +243,11 @@ struct Is900DataEvent {
 /// System status record `2?S` (54 or 55 bytes).
 struct Is900StatusEvent {
   char station = '1';
-  std::uint16_t flags = 0;     ///< the 3 hex flag characters as a 12-bit value
-  bool binary = false;         ///< flags bit 0
-  bool centimetres = false;    ///< flags bit 1 (false: inches)
-  bool continuous = false;     ///< flags bit 3
-  int record_bytes = 0;        ///< 55 or 54
+  std::uint16_t flags = 0;   ///< the 3 hex flag characters as a 12-bit value
+  bool binary = false;       ///< flags bit 0
+  bool centimetres = false;  ///< flags bit 1 (false: inches)
+  bool continuous = false;   ///< flags bit 3
+  int record_bytes = 0;      ///< 55 or 54
   /// Everything after the flag characters up to (not including) CR LF / LF: BIT error, firmware
   /// version, system id. Not zero-terminated.
   std::array<char, kIs900StatusRecordBytes> text{};
@@ -278,9 +277,9 @@ struct Is900TimestampModeEvent {
 
 /// Any other `2`/`3` record (or one of the above whose fields do not parse), as text.
 struct Is900TextEvent {
-  std::uint8_t type = '2';     ///< `2` or `3`
-  std::uint8_t station = '1';  ///< second byte as received
-  std::uint8_t command = 0;    ///< third byte
+  std::uint8_t type = '2';                              ///< `2` or `3`
+  std::uint8_t station = '1';                           ///< second byte as received
+  std::uint8_t command = 0;                             ///< third byte
   std::array<char, kIs900MaxSystemRecordBytes> text{};  ///< whole record without CR LF / LF
   int text_length = 0;
 };
@@ -327,11 +326,11 @@ struct Is900Counters {
   std::uint64_t bytes_received = 0;
   std::uint64_t bytes_in_records = 0;  ///< bytes of accepted data and system records
   std::uint64_t bytes_in_unknown_station_records = 0;
-  std::uint64_t bytes_skipped = 0;  ///< bytes slid over while out of sync
-  std::uint64_t records_accepted = 0;  ///< data records decoded and delivered
-  std::uint64_t status_records = 0;    ///< `2`/`3` records delivered (any kind)
-  std::uint64_t unknown_station_records = 0;  ///< data records of unconfigured or unmapped stations
-  std::uint64_t resyncs = 0;  ///< times the parser lost sync (started sliding)
+  std::uint64_t bytes_skipped = 0;                            ///< bytes slid over while out of sync
+  std::uint64_t records_accepted = 0;                         ///< data records decoded and delivered
+  std::uint64_t status_records = 0;                           ///< `2`/`3` records delivered (any kind)
+  std::uint64_t unknown_station_records = 0;                  ///< data records of unconfigured or unmapped stations
+  std::uint64_t resyncs = 0;                                  ///< times the parser lost sync (started sliding)
   std::array<std::uint64_t, kIs900RejectReasons> rejected{};  ///< by Is900Reject
 
   std::uint64_t rejected_total() const;

@@ -122,22 +122,22 @@ struct SourceStats {
   std::uint64_t rejected = 0;         ///< parser rejections (all reasons)
   std::uint64_t resyncs = 0;          ///< times the parser lost sync
   std::uint64_t frames_completed = 0;
-  std::uint64_t frames_incomplete = 0;  ///< completed with at least one sensor missing
-  std::uint64_t frames_delivered = 0;   ///< returned by read_frame
-  std::uint64_t frames_superseded = 0;  ///< completed, never returned (a newer one was)
-  std::uint64_t read_timeouts = 0;      ///< read_frame calls that returned timeout
-  std::uint64_t bringups = 0;           ///< bring-up sequences started
-  std::uint64_t bringup_failures = 0;   ///< bring-ups abandoned (no status, units, list)
-  std::uint64_t units_mismatches = 0;   ///< status records reporting other units than set
-  std::uint64_t output_list_mismatches = 0;  ///< `O{n}` replies differing from the list set
-  std::uint64_t output_lists_unverified = 0; ///< `O{n}` queries without a reply (tolerated)
-  std::uint64_t watchdog_resets = 0;    ///< no record for the watchdog period while streaming
-  std::uint64_t open_attempts = 0;      ///< transport opens tried
+  std::uint64_t frames_incomplete = 0;        ///< completed with at least one sensor missing
+  std::uint64_t frames_delivered = 0;         ///< returned by read_frame
+  std::uint64_t frames_superseded = 0;        ///< completed, never returned (a newer one was)
+  std::uint64_t read_timeouts = 0;            ///< read_frame calls that returned timeout
+  std::uint64_t bringups = 0;                 ///< bring-up sequences started
+  std::uint64_t bringup_failures = 0;         ///< bring-ups abandoned (no status, units, list)
+  std::uint64_t units_mismatches = 0;         ///< status records reporting other units than set
+  std::uint64_t output_list_mismatches = 0;   ///< `O{n}` replies differing from the list set
+  std::uint64_t output_lists_unverified = 0;  ///< `O{n}` queries without a reply (tolerated)
+  std::uint64_t watchdog_resets = 0;          ///< no record for the watchdog period while streaming
+  std::uint64_t open_attempts = 0;            ///< transport opens tried
   std::uint64_t open_failures = 0;
-  std::uint64_t link_losses = 0;        ///< read/write errors that closed the link
-  std::uint64_t reconnects = 0;         ///< streaming again after a link loss
-  std::uint64_t capture_errors = 0;     ///< raw capture writes that failed (capture stops)
-  double last_record_time_s = 0.0;      ///< host time of the newest data record
+  std::uint64_t link_losses = 0;     ///< read/write errors that closed the link
+  std::uint64_t reconnects = 0;      ///< streaming again after a link loss
+  std::uint64_t capture_errors = 0;  ///< raw capture writes that failed (capture stops)
+  double last_record_time_s = 0.0;   ///< host time of the newest data record
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -214,7 +214,10 @@ class FrameQueue {
   /// empty.
   int take_newest(SourceFrame* out);
   int size() const { return count_; }
-  void clear() { count_ = 0; head_ = 0; }
+  void clear() {
+    count_ = 0;
+    head_ = 0;
+  }
 
  private:
   std::array<SourceFrame, kCapacity> frames_{};

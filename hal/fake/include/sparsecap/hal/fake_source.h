@@ -15,7 +15,7 @@ struct FakeSourceConfig {
     synthetic,  ///< fixed_samples plus a slow deterministic sway: position moves on a small
                 ///< circle (radius 5 cm, 0.5 Hz, phase per sensor), orientation turns about Z (+-10 deg)
   };
-  int sensor_count = 6;  ///< 1..kMaxSensors
+  int sensor_count = 6;    ///< 1..kMaxSensors
   double rate_hz = 120.0;  ///< > 0
   Motion motion = Motion::synthetic;
   /// Base readings per sensor (tracked flags are ignored: see untracked_*).

@@ -90,7 +90,7 @@ enum class ReplayPacing : std::uint8_t {
 };
 
 struct Is900CaptureReplayConfig {
-  FixedPath path{};  ///< the capture file
+  FixedPath path{};        ///< the capture file
   Is900LinkConfig link{};  ///< the same stations and list the capture was made with
   ReplayPacing pacing = ReplayPacing::as_fast_as_possible;
   double speed = 1.0;  ///< recorded pacing: > 0, 2 = twice as fast

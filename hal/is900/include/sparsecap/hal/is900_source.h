@@ -50,8 +50,8 @@ struct Is900SerialSourceConfig {
   int units_attempts = 3;           ///< `u` + `S` rounds before the bring-up is abandoned
   bool verify_output_lists = true;  ///< query `O{n}` after setting it
   double list_reply_timeout_s = 0.3;
-  double watchdog_s = 2.0;          ///< no data record this long while streaming -> reconfigure
-  double backoff_initial_s = 0.5;   ///< first wait before reopening
+  double watchdog_s = 2.0;         ///< no data record this long while streaming -> reconfigure
+  double backoff_initial_s = 0.5;  ///< first wait before reopening
   double backoff_max_s = 8.0;
   /// Optional raw capture of every byte with host receive times (is900_capture.h); not owned,
   /// must be open before start() and outlive the source. Write errors stop capturing and count
@@ -125,13 +125,13 @@ class Is900SerialSource final : public TrackerSource, private Is900EventSink {
   double step_deadline_ = 0.0;
   double retry_at_ = 0.0;
   double backoff_s_ = 0.5;
-  int attempts_ = 0;         ///< of the current step
-  int station_ = 0;          ///< sensor whose list is being set
+  int attempts_ = 0;  ///< of the current step
+  int station_ = 0;   ///< sensor whose list is being set
   bool list_retried_ = false;
-  bool link_lost_ = false;   ///< a loss happened since the last time streaming began
+  bool link_lost_ = false;  ///< a loss happened since the last time streaming began
   bool send_failed_ = false;
   bool capturing_ = false;
-  double feed_time_ = 0.0;   ///< host receive time of the bytes being fed
+  double feed_time_ = 0.0;  ///< host receive time of the bytes being fed
   bool status_pending_ = false;
   Is900StatusEvent status_{};
   bool list_pending_ = false;

@@ -36,10 +36,10 @@ class ConsolePublisher final : public live::DaemonObserver {
  private:
   struct SensorTrack {
     bool have_previous = false, have_two = false, was_tracked = false;
-    std::array<float, 3> p1{}, p2{};    ///< the last two tracked positions (tracker frame)
-    double mean_square = 0.0;           ///< EMA of |second difference|^2 / 6, m^2
+    std::array<float, 3> p1{}, p2{};  ///< the last two tracked positions (tracker frame)
+    double mean_square = 0.0;         ///< EMA of |second difference|^2 / 6, m^2
     double last_tracked_s = -1.0;
-    std::array<double, 64> times{};     ///< ring of recent tracked-sample times (rate)
+    std::array<double, 64> times{};  ///< ring of recent tracked-sample times (rate)
     int next = 0, stored = 0;
     double noise_at_calibration_m = -1.0;
     std::uint64_t dropouts = 0;

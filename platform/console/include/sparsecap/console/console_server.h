@@ -22,15 +22,15 @@ namespace sparsecap::console {
 
 struct ConsoleServerOptions {
   std::string host = "127.0.0.1";
-  int port = 0;                 ///< 0 picks a free port (port())
-  std::string token;            ///< "" = control actions need none (loopback only)
-  std::string take_folder;      ///< where the takes are; "" = none
+  int port = 0;             ///< 0 picks a free port (port())
+  std::string token;        ///< "" = control actions need none (loopback only)
+  std::string take_folder;  ///< where the takes are; "" = none
   int max_clients = 16;
   double request_timeout_s = 5.0;
   int write_timeout_s = 5;
   std::size_t max_body_bytes = 4096;
   int max_headers = 64;
-  double events_hz = 30.0;      ///< server-sent events rate
+  double events_hz = 30.0;  ///< server-sent events rate
 };
 
 /// "PORT" or "HOST:PORT" (HOST may be [v6]); false when malformed or the port is outside

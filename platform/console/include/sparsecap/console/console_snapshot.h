@@ -20,12 +20,12 @@ namespace sparsecap::console {
 struct SensorSnapshot {
   std::array<char, kMaxSensorNameLength + 1> name{};
   bool tracked = false;
-  float rate_hz = 0.0f;        ///< tracked samples per second over the last second
-  float age_s = -1.0f;         ///< since its last tracked sample; < 0 before one
-  float noise_mm = 0.0f;       ///< position noise now (see ConsolePublisher)
+  float rate_hz = 0.0f;                   ///< tracked samples per second over the last second
+  float age_s = -1.0f;                    ///< since its last tracked sample; < 0 before one
+  float noise_mm = 0.0f;                  ///< position noise now (see ConsolePublisher)
   float noise_at_calibration_mm = -1.0f;  ///< the same estimate when the active calibration was made; < 0 before one
-  std::uint64_t dropouts = 0;  ///< tracked -> untracked transitions
-  std::array<float, 3> position{};  ///< where it measures, room metres (model axes: Y up)
+  std::uint64_t dropouts = 0;             ///< tracked -> untracked transitions
+  std::array<float, 3> position{};        ///< where it measures, room metres (model axes: Y up)
 };
 
 struct ConsoleSnapshot {
@@ -43,11 +43,11 @@ struct ConsoleSnapshot {
   std::array<char, 160> refusal{};           ///< why a hold is refused now ("" when none is)
   float hold_progress = 0.0f;                ///< 0..1 of the hold
   float countdown_left_s = 0.0f;
-  int calibration_number = 0;                ///< 0 before the first
+  int calibration_number = 0;  ///< 0 before the first
   std::uint64_t calibration_requests = 0, calibration_failures = 0;
   float scale = 0.0f, rms_offset_cm = 0.0f, max_offset_cm = 0.0f, rms_offset_deg = 0.0f, offset_cost = 0.0f;
   float position_spread_mm = 0.0f, scale_spread = 0.0f, pivot_residual_mm = 0.0f;
-  int arm_pivots = 0;                         ///< arms-down hold used: shoulder pivots measured
+  int arm_pivots = 0;  ///< arms-down hold used: shoulder pivots measured
   std::array<char, 96> arms_down_note{};
   // The pose (room metres, model axes) and the trackers.
   bool pose_valid = false;
@@ -93,9 +93,9 @@ class SnapshotBuffer {
  private:
   static constexpr unsigned kFresh = 4u, kIndex = 3u;
   std::array<ConsoleSnapshot, 3> copies_{};
-  unsigned back_ = 0;                  ///< writer's
-  std::atomic<unsigned> middle_{1};    ///< published (| kFresh when not yet read)
-  unsigned front_ = 2;                 ///< readers', under read_mutex_
+  unsigned back_ = 0;                ///< writer's
+  std::atomic<unsigned> middle_{1};  ///< published (| kFresh when not yet read)
+  unsigned front_ = 2;               ///< readers', under read_mutex_
   std::mutex read_mutex_;
 };
 

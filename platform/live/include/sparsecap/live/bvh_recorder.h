@@ -73,9 +73,9 @@ class BvhRecorder {
   static std::string check_path(const std::string& path);
 
   /// Appends one frame (a pose of the skeleton) captured at monotonic time now_s (the times
-  /// give the frame time), and syncs when the interval has passed. io_error when the write failed (the frame is not counted, the file is
-  /// cut back to the previous whole line, writing_failed() becomes true until a write
-  /// succeeds), invalid_argument when not open.
+  /// give the frame time), and syncs when the interval has passed. io_error when the write failed (the frame is not
+  /// counted, the file is cut back to the previous whole line, writing_failed() becomes true until a write succeeds),
+  /// invalid_argument when not open.
   [[nodiscard]] Result write_frame(const Pose& pose, double now_s);
   /// Writes the count and syncs now. io_error when that failed.
   [[nodiscard]] Result sync();

@@ -16,19 +16,20 @@ namespace sparsecap::live {
 /// with recording on, recorded + record_errors = reconstructed (a take that could not be
 /// opened, a full disk, the file size limit: every frame not written is a record error).
 struct RunCounters {
-  std::uint64_t received = 0;           ///< frames the tracker source delivered
-  std::uint64_t superseded = 0;         ///< frames the source completed but never delivered
-  std::uint64_t before_calibration = 0; ///< fed to the T-pose detector only
+  std::uint64_t received = 0;            ///< frames the tracker source delivered
+  std::uint64_t superseded = 0;          ///< frames the source completed but never delivered
+  std::uint64_t before_calibration = 0;  ///< fed to the T-pose detector only
   std::uint64_t reconstructed = 0;
   std::uint64_t reconstruct_failures = 0;
-  std::uint64_t streamed = 0;           ///< VMC bundles sent
-  std::uint64_t streamed_poses = 0;     ///< of which carried a pose
+  std::uint64_t streamed = 0;        ///< VMC bundles sent
+  std::uint64_t streamed_poses = 0;  ///< of which carried a pose
   std::uint64_t stream_errors = 0;
-  std::uint64_t recorded = 0;           ///< BVH frame lines written
+  std::uint64_t recorded = 0;  ///< BVH frame lines written
   std::uint64_t record_errors = 0;
-  std::uint64_t rejected = 0;           ///< records the IS-900 parser refused (all reasons)
-  std::uint64_t incomplete = 0;         ///< frames completed with at least one sensor missing
-  std::uint64_t implausible_samples = 0;  ///< tracked samples no tracker or body can give (SampleGate), untracked instead
+  std::uint64_t rejected = 0;    ///< records the IS-900 parser refused (all reasons)
+  std::uint64_t incomplete = 0;  ///< frames completed with at least one sensor missing
+  std::uint64_t implausible_samples =
+      0;  ///< tracked samples no tracker or body can give (SampleGate), untracked instead
   /// The take is not growing (the last frame write failed: a full disk, the file size limit):
   /// the status line says so; a VMC sender may read it for its OK state. record_errno: why.
   bool record_failing = false;

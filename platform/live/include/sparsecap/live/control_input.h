@@ -22,9 +22,9 @@ namespace sparsecap::live {
 
 /// What one datagram held.
 struct ControlParse {
-  int ready = 0;   ///< /VMC/Ext/Set/Calib/Ready messages
-  int exec = 0;    ///< /VMC/Ext/Set/Calib/Exec messages with an int argument
-  int other = 0;   ///< other well-formed OSC messages (ignored)
+  int ready = 0;         ///< /VMC/Ext/Set/Calib/Ready messages
+  int exec = 0;          ///< /VMC/Ext/Set/Calib/Exec messages with an int argument
+  int other = 0;         ///< other well-formed OSC messages (ignored)
   bool garbage = false;  ///< not OSC: nothing of it is used (the counts are then 0)
 };
 
@@ -35,9 +35,9 @@ ControlParse parse_vmc_control(std::span<const std::uint8_t> datagram);
 struct ControlCounters {
   std::uint64_t datagrams = 0;  ///< received
   std::uint64_t ready = 0;
-  std::uint64_t exec = 0;       ///< calibration requests received
-  std::uint64_t ignored = 0;    ///< well-formed OSC messages of other addresses
-  std::uint64_t garbage = 0;    ///< datagrams that were not OSC
+  std::uint64_t exec = 0;     ///< calibration requests received
+  std::uint64_t ignored = 0;  ///< well-formed OSC messages of other addresses
+  std::uint64_t garbage = 0;  ///< datagrams that were not OSC
 };
 
 class ControlPort {

@@ -12,8 +12,8 @@
 
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/core/tpose_detector.h"
-#include "sparsecap/live/live_calibration.h"
 #include "sparsecap/hal/tracker_source.h"
+#include "sparsecap/live/live_calibration.h"
 
 namespace sparsecap::live {
 
@@ -30,9 +30,11 @@ class StatusLine {
   void on_frame(double time_s, double latency_s, int live, int sensors, std::uint32_t tracked = ~0u);
   /// Draws when 0.5 s passed since the last draw.
   /// now_s is in the tracker frames' time base (the countdown's).
-  void maybe_draw(double now_s, hal::SourceState state, const LiveCalibration& calibration, const RunCounters& counters);
+  void maybe_draw(double now_s, hal::SourceState state, const LiveCalibration& calibration,
+                  const RunCounters& counters);
   /// Formats the calibration part of the line into out (NUL-terminated, truncated to fit).
-  static void format_calibration(double now_s, const LiveCalibration& calibration, const char* made_at, std::span<char> out);
+  static void format_calibration(double now_s, const LiveCalibration& calibration, const char* made_at,
+                                 std::span<char> out);
   /// Erases the line in place (before other output); nothing when not drawn in place.
   void clear();
 
@@ -47,8 +49,8 @@ class StatusLine {
   int live_ = 0, sensors_ = 0;
   std::uint32_t tracked_ = ~0u;
   const SensorSet* set_ = nullptr;
-  int shown_number_ = 0;               ///< calibration whose wall-clock time made_at_ holds
-  std::array<char, 16> made_at_{};     ///< "HH:MM:SS", local time
+  int shown_number_ = 0;            ///< calibration whose wall-clock time made_at_ holds
+  std::array<char, 16> made_at_{};  ///< "HH:MM:SS", local time
   std::array<char, 192> calibration_{};
   std::array<char, 320> text_{};
 };

@@ -63,7 +63,8 @@ class VmcSender {
   /// resolves host:port and opens the socket. Allocates. Returns "" or why it failed (no bone
   /// mapped, a T-pose of another skeleton, host unknown, socket).
   std::string init(const Skeleton& skeleton, const Pose& tpose,
-                   const std::vector<std::pair<std::string, std::string>>& overrides, const std::string& host, int port);
+                   const std::vector<std::pair<std::string, std::string>>& overrides, const std::string& host,
+                   int port);
 
   /// Sends one frame: T (time_s, seconds since the daemon started: a float keeps ms for days)
   /// and OK always; with pose (a pose of the init skeleton) the root and every bone too, spread
@@ -85,9 +86,9 @@ class VmcSender {
   struct Bone {
     JointIndex joint = -1;
     std::string name;
-    int parent = -1;  ///< index in bones_ of the nearest mapped ancestor, -1 for none
+    int parent = -1;                              ///< index in bones_ of the nearest mapped ancestor, -1 for none
     Quat tpose_world_inverse = Quat::Identity();  ///< W_b(T-pose)^-1
-    void* message = nullptr;  ///< lo_message
+    void* message = nullptr;                      ///< lo_message
   };
   struct Bundle {
     void* bundle = nullptr;  ///< lo_bundle
@@ -101,7 +102,7 @@ class VmcSender {
   const Skeleton* skeleton_ = nullptr;
   std::vector<Transform> world_;     ///< per joint, of the frame being sent
   std::vector<Quat> bone_rotation_;  ///< per bone, G_b of the frame being sent
-  void* time_message_ = nullptr;  ///< lo_message
+  void* time_message_ = nullptr;     ///< lo_message
   void* ok_message_ = nullptr;
   void* root_message_ = nullptr;
   Bundle status_bundle_;              ///< T, OK

@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
+#include "sparsecap/bake/calibration_tpose.h"
+#include "sparsecap/bake/global_model_fit.h"
 #include "sparsecap/core/sensor_set.h"
 #include "sparsecap/tools/blob_builder.h"
 #include "sparsecap/tools/clip_manifest.h"
-#include "sparsecap/bake/calibration_tpose.h"
-#include "sparsecap/bake/global_model_fit.h"
 
 namespace sparsecap::bake {
 

@@ -72,8 +72,8 @@ class Retargeter {
   /// "clip_name: ..." when the hierarchies differ and no map relates them, or a map leaves the
   /// canonical root or the ankle without a counterpart.
   Retargeter(const Skeleton& canonical, const Skeleton& clip, const JointMap* canonical_map, const JointMap* clip_map,
-             const Pose* canonical_tpose,
-             const Pose* clip_tpose, JointIndex canonical_ankle, const std::string& clip_name);
+             const Pose* canonical_tpose, const Pose* clip_tpose, JointIndex canonical_ankle,
+             const std::string& clip_name);
 
   /// The canonical pose of one clip pose.
   Pose apply(const Pose& clip_pose) const;

@@ -25,8 +25,9 @@ struct FrameBenchOptions {
   /// Clips baked into the databases: manifest path globs, and the ones left out (the default
   /// leaves out the test clips of the dev split, docs/results.md).
   std::vector<std::string> train_includes{"cmu-daz/*"};
-  std::vector<std::string> train_excludes{"cmu-daz/135/*", "cmu-daz/014/14_37.bvh", "cmu-daz/salsa-060-061/salsa_07.bvh",
-                                          "cmu-daz/salsa-060-061/salsa_22.bvh", "cmu-daz/088/88_11.bvh"};
+  std::vector<std::string> train_excludes{"cmu-daz/135/*", "cmu-daz/014/14_37.bvh",
+                                          "cmu-daz/salsa-060-061/salsa_07.bvh", "cmu-daz/salsa-060-061/salsa_22.bvh",
+                                          "cmu-daz/088/88_11.bvh"};
   /// Where baked databases are kept between runs.
   std::string db_dir = "/tmp/sparsecap-bench-db";
   /// The input clip (manifest path) and the rate it is played at, Hz.

@@ -85,10 +85,11 @@ void* aligned_alloc(std::size_t alignment, std::size_t n) {
 }
 #else
 extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
-                                                        void (*free_hook)(const volatile void*));
+                                                         void (*free_hook)(const volatile void*));
 namespace {
 void on_sanitizer_malloc(const volatile void*, std::size_t n) { sparsecap::heap_counter::note_allocation(n); }
 void on_sanitizer_free(const volatile void*) {}
-const int g_sanitizer_hooks_installed = __sanitizer_install_malloc_and_free_hooks(on_sanitizer_malloc, on_sanitizer_free);
+const int g_sanitizer_hooks_installed =
+    __sanitizer_install_malloc_and_free_hooks(on_sanitizer_malloc, on_sanitizer_free);
 }  // namespace
 #endif

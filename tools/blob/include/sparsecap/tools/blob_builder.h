@@ -28,11 +28,13 @@ struct Aligned64Allocator {
   template <typename U>
   Aligned64Allocator(const Aligned64Allocator<U>&) noexcept {}
   T* allocate(std::size_t n) {
-    return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{blob::kSectionAlignment}));
+    return static_cast<T*>(::operator new (n * sizeof(T), std::align_val_t{blob::kSectionAlignment}));
   }
-  void deallocate(T* p, std::size_t) noexcept { ::operator delete(p, std::align_val_t{blob::kSectionAlignment}); }
+  void deallocate(T* p, std::size_t) noexcept { ::operator delete (p, std::align_val_t{blob::kSectionAlignment}); }
   template <typename U>
-  bool operator==(const Aligned64Allocator<U>&) const noexcept { return true; }
+  bool operator==(const Aligned64Allocator<U>&) const noexcept {
+    return true;
+  }
 };
 
 /// Bytes of a blob, 64-byte aligned in memory.
@@ -40,12 +42,12 @@ using BlobBytes = std::vector<std::byte, Aligned64Allocator<std::byte>>;
 
 /// One clip of the database: poses [first_pose, first_pose + pose_count).
 struct BlobClip {
-  std::string name;                      ///< source name (at most 63 bytes), e.g. "cmu-daz/014/14_04.bvh"
+  std::string name;  ///< source name (at most 63 bytes), e.g. "cmu-daz/014/14_04.bvh"
   std::uint32_t first_pose = 0;
   std::uint32_t pose_count = 0;
-  float rate_hz = 60.0f;                 ///< rate of the poses in the database
-  std::uint32_t source_frame_offset = 0; ///< source file frame of the clip's first pose
-  std::uint32_t flags = 0;               ///< free for the bake (e.g. mirrored); not interpreted
+  float rate_hz = 60.0f;                  ///< rate of the poses in the database
+  std::uint32_t source_frame_offset = 0;  ///< source file frame of the clip's first pose
+  std::uint32_t flags = 0;                ///< free for the bake (e.g. mirrored); not interpreted
 };
 
 /// The global pose model (GMOD ... GMEA, format 1.2) in memory; see blob::GlobalModelRecord for

@@ -34,7 +34,7 @@ struct NanoflannPoints {
 
 /// A kd-tree over NanoflannPoints, L2 (squared) distances, the dimension given at run time,
 /// 32-bit point indices.
-using NanoflannTree =
-    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, NanoflannPoints>, NanoflannPoints, -1, std::uint32_t>;
+using NanoflannTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, NanoflannPoints>,
+                                                          NanoflannPoints, -1, std::uint32_t>;
 
 }  // namespace sparsecap::tools

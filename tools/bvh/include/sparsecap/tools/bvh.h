@@ -25,13 +25,13 @@ namespace sparsecap::tools {
 
 /// The file-level types and the writer are the board's (platform/bvh_writer.h, the one BVH
 /// writer); tools/bvh adds the clip, the reader and the conversions.
+using platform::bvh_channel_name;
 using platform::BvhChannel;
 using platform::BvhJoint;
 using platform::channel_axis;
 using platform::is_rotation;
 using platform::kMaxBvhChannelsPerJoint;
 using platform::kMaxBvhFrameCount;
-using platform::bvh_channel_name;
 using platform::write_bvh_frame;
 
 /// The channel named name (ASCII case-insensitive, "zROTATION" works); nullopt for anything else.

@@ -13,11 +13,11 @@ namespace sparsecap::tools {
 
 /// What repair_bvh_take found and did.
 struct BvhRepairReport {
-  std::int64_t header_frame_count = 0;  ///< the count the file declared
-  std::int64_t frame_lines = 0;         ///< complete frame lines, the count written
-  std::uint64_t dropped_tail_bytes = 0; ///< bytes of an incomplete last line removed
-  bool changed = false;                 ///< false: the file was already consistent
-  bool in_place = false;                ///< the count field was rewritten in place (it was wide enough)
+  std::int64_t header_frame_count = 0;   ///< the count the file declared
+  std::int64_t frame_lines = 0;          ///< complete frame lines, the count written
+  std::uint64_t dropped_tail_bytes = 0;  ///< bytes of an incomplete last line removed
+  bool changed = false;                  ///< false: the file was already consistent
+  bool in_place = false;                 ///< the count field was rewritten in place (it was wide enough)
 };
 
 /// Makes the file's `Frames:` count equal its complete frame lines and drops an incomplete last

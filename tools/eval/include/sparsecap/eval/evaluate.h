@@ -7,10 +7,10 @@
 #include <string>
 #include <vector>
 
-#include "sparsecap/eval/eval_take.h"
-#include "sparsecap/eval/metrics.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/reconstructor.h"
+#include "sparsecap/eval/eval_take.h"
+#include "sparsecap/eval/metrics.h"
 
 namespace sparsecap::eval {
 

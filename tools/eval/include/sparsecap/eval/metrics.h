@@ -37,9 +37,9 @@ struct MetricJoints {
 
 /// The 19 body joints of evaluation.md when the skeleton has the cmu-daz names; the 19 its
 /// family's humanoid bone map names (platform/humanoid_bone_map.h: cmu-iclone, cmu-hahne) when
-/// it has them all; otherwise every joint that is neither a finger, toe, eye nor face bone. end_effectors and feet come from the
-/// given sensor joints (every sensor joint except the root; feet are those whose name holds
-/// "Foot", "Ankle" or "foot").
+/// it has them all; otherwise every joint that is neither a finger, toe, eye nor face bone. end_effectors and feet come
+/// from the given sensor joints (every sensor joint except the root; feet are those whose name holds "Foot", "Ankle" or
+/// "foot").
 MetricJoints default_metric_joints(const Skeleton& skeleton, const std::vector<JointIndex>& sensor_joints);
 
 /// Foot-plant thresholds of the skate metric: a foot is planted in a ground-truth frame when its

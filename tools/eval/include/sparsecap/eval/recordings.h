@@ -13,22 +13,22 @@
 #include <string>
 #include <vector>
 
-#include "sparsecap/eval/evaluate.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/tpose_detector.h"
+#include "sparsecap/eval/evaluate.h"
 
 namespace sparsecap::eval {
 
 /// One row of recordings.tsv.
 struct ConformanceRecording {
-  std::filesystem::path file;     ///< the CSV, resolved against the TSV's folder
-  std::string name;               ///< the file's stem
-  std::filesystem::path clip;     ///< the ground-truth BVH, resolved against ../mocap
-  std::string clip_path;          ///< as written (e.g. cmu-daz/135/martial_03.bvh)
+  std::filesystem::path file;          ///< the CSV, resolved against the TSV's folder
+  std::string name;                    ///< the file's stem
+  std::filesystem::path clip;          ///< the ground-truth BVH, resolved against ../mocap
+  std::string clip_path;               ///< as written (e.g. cmu-daz/135/martial_03.bvh)
   std::filesystem::path mocap_folder;  ///< where clip_path is relative to (its clips.tsv gives the units)
   double gt_fps = 0.0;
   double motion_start_s = 0.0;
-  std::string conditions;         ///< noise, sway, own T-pose and arms-down columns, for the table
+  std::string conditions;  ///< noise, sway, own T-pose and arms-down columns, for the table
 };
 
 /// Reads recordings.tsv (tab-separated, header row with at least file, gt_clip, gt_fps,
@@ -42,7 +42,7 @@ struct RecordingResult {
   std::string name;
   std::string conditions;
   bool calibrated = false;
-  std::string error;           ///< why it did not calibrate or reconstruct ("" when it did)
+  std::string error;  ///< why it did not calibrate or reconstruct ("" when it did)
   double calibrated_at_s = 0.0;
   float scale = 0.0f;
   int arm_pivots = 0;
@@ -53,7 +53,7 @@ struct RecordingResult {
   double align_yaw_deg = 0.0;
   double path_heading_deg = 0.0;
   bool aligned_by_path = false;
-  std::vector<EvalRow> rows;   ///< one per method
+  std::vector<EvalRow> rows;  ///< one per method
 };
 
 /// Calibrates (detector options as given: the defaults are the product's) and reconstructs

@@ -44,13 +44,13 @@ enum class FaultKind : std::uint8_t {
 /// One fault of a --fault list. Only the fields of its kind are used.
 struct FaultSpec {
   FaultKind kind = FaultKind::split;
-  double p = 0.05;        ///< garbage, bitflip, unknown_station
-  int max_bytes = 7;      ///< split: largest piece; garbage: largest burst
-  double gap_ms = 5.0;    ///< split: largest pause between pieces
-  double at_s = 5.0;      ///< silence, reboot, lost: first start
-  double for_s = 3.0;     ///< silence, lost: duration
-  double every_s = 0.0;   ///< silence, reboot, lost: period (0: once)
-  char station = '2';     ///< lost: the station; unknown_station: the ID sent ('7' by default)
+  double p = 0.05;       ///< garbage, bitflip, unknown_station
+  int max_bytes = 7;     ///< split: largest piece; garbage: largest burst
+  double gap_ms = 5.0;   ///< split: largest pause between pieces
+  double at_s = 5.0;     ///< silence, reboot, lost: first start
+  double for_s = 3.0;    ///< silence, lost: duration
+  double every_s = 0.0;  ///< silence, reboot, lost: period (0: once)
+  char station = '2';    ///< lost: the station; unknown_station: the ID sent ('7' by default)
 };
 
 /// Parses a fault list: faults separated by commas, each `kind[:key=value]...`, kinds split,
@@ -66,11 +66,11 @@ std::string format_fault(const FaultSpec& fault);
 
 /// What the box is set to: what ^K saves and what it comes back with after a reboot.
 struct Is900BoxConfig {
-  hal::Is900Format format{};       ///< mode (f/F) and units (u/U)
-  bool continuous = false;         ///< C / c
-  bool timestamp_us = false;       ///< Mt (true) / MT (false)
+  hal::Is900Format format{};                                                ///< mode (f/F) and units (u/U)
+  bool continuous = false;                                                  ///< C / c
+  bool timestamp_us = false;                                                ///< Mt (true) / MT (false)
   std::array<hal::Is900OutputList, hal::kIs900MaxStations> output_lists{};  ///< per slot
-  std::uint32_t enabled_mask = 0;  ///< bit i: station slot i enabled (l{n},1)
+  std::uint32_t enabled_mask = 0;                                           ///< bit i: station slot i enabled (l{n},1)
 };
 
 /// The power-up state of a box never saved: continuous ASCII in inches, every station with a
@@ -78,11 +78,11 @@ struct Is900BoxConfig {
 Is900BoxConfig factory_config(int station_count);
 
 struct Is900EmulatorOptions {
-  int baud = 115200;             ///< link speed; bytes per second = baud / 10
-  double update_rate_hz = 120.0; ///< tracker update cycles per second = frames of the clip per second
-  bool loop = true;              ///< false: no data records after the last frame
-  double reboot_s = 2.0;         ///< silent time after ^Y (a real box: 15-20 s)
-  std::uint64_t seed = 1;        ///< of the fault injection
+  int baud = 115200;              ///< link speed; bytes per second = baud / 10
+  double update_rate_hz = 120.0;  ///< tracker update cycles per second = frames of the clip per second
+  bool loop = true;               ///< false: no data records after the last frame
+  double reboot_s = 2.0;          ///< silent time after ^Y (a real box: 15-20 s)
+  std::uint64_t seed = 1;         ///< of the fault injection
   std::vector<FaultSpec> faults;
   /// true: the clip starts with the host's first C (continuous output on): cycles before it
   /// play frame 0, and cycle k after it plays frame k - (that cycle). A recording then plays on
@@ -98,21 +98,21 @@ struct Is900EmulatorOptions {
 /// What the emulator did since construction.
 struct Is900EmulatorStats {
   std::uint64_t bytes_sent = 0;
-  std::uint64_t writes = 0;             ///< non-empty advance() outputs
-  std::uint64_t cycles = 0;             ///< update cycles that produced records
-  std::uint64_t cycles_skipped = 0;     ///< cycles dropped because the link was still busy
-  std::uint64_t data_records = 0;       ///< records of real stations (a flipped one included)
-  std::uint64_t polled_records = 0;     ///< of those, sent for P
-  std::uint64_t system_records = 0;     ///< replies (S, O{n}, l*, MS)
-  std::uint64_t encode_failures = 0;    ///< records the encoder refused (value out of its field)
+  std::uint64_t writes = 0;           ///< non-empty advance() outputs
+  std::uint64_t cycles = 0;           ///< update cycles that produced records
+  std::uint64_t cycles_skipped = 0;   ///< cycles dropped because the link was still busy
+  std::uint64_t data_records = 0;     ///< records of real stations (a flipped one included)
+  std::uint64_t polled_records = 0;   ///< of those, sent for P
+  std::uint64_t system_records = 0;   ///< replies (S, O{n}, l*, MS)
+  std::uint64_t encode_failures = 0;  ///< records the encoder refused (value out of its field)
   std::uint64_t garbage_bytes = 0;
   std::uint64_t bit_flips = 0;
   std::uint64_t unknown_station_records = 0;
-  std::uint64_t lost_samples = 0;       ///< records sent with tracking status 0
+  std::uint64_t lost_samples = 0;  ///< records sent with tracking status 0
   std::uint64_t reboots = 0;
   std::uint64_t host_bytes = 0;
-  std::uint64_t commands = 0;           ///< commands recognised and executed
-  std::uint64_t ignored_commands = 0;   ///< accepted and ignored (alignment, filters, unknown)
+  std::uint64_t commands = 0;          ///< commands recognised and executed
+  std::uint64_t ignored_commands = 0;  ///< accepted and ignored (alignment, filters, unknown)
 };
 
 /// The tracker state machine. frames: the clip, one TrackerFrame per update cycle, sensors in
@@ -174,7 +174,7 @@ class Is900Emulator {
 
   double now_ = 0.0;
   std::uint64_t next_cycle_ = 0;
-  std::uint64_t first_cycle_ = 0;    // start_on_stream: the cycle of the host's first C
+  std::uint64_t first_cycle_ = 0;  // start_on_stream: the cycle of the host's first C
   bool stream_started_ = false;
   double timestamp_zero_s_ = 0.0;
   bool suspended_ = false;
@@ -191,9 +191,9 @@ class Is900Emulator {
   std::vector<std::uint8_t> ready_;  // released, not yet returned by advance()
   double wire_free_s_ = 0.0;         // when the wire finishes the last byte released
   double last_release_s_ = 0.0;
-  double next_piece_s_ = 0.0;        // split fault: earliest start of the next piece
+  double next_piece_s_ = 0.0;  // split fault: earliest start of the next piece
   int piece_bytes_ = 1;
-  bool ended_ = false;               // clip played to its end (no loop)
+  bool ended_ = false;  // clip played to its end (no loop)
 };
 
 }  // namespace sparsecap::emu

@@ -35,7 +35,8 @@ inline std::string json_rows_text(const std::vector<JsonRow>& rows) {
 inline double json_rounded(double value, int significant_digits) {
   if (!std::isfinite(value)) return value;
   char text[64];
-  const char* const end = std::to_chars(text, text + sizeof text, value, std::chars_format::general, significant_digits).ptr;
+  const char* const end =
+      std::to_chars(text, text + sizeof text, value, std::chars_format::general, significant_digits).ptr;
   double rounded = value;
   std::from_chars(text, end, rounded);
   return rounded;

@@ -44,8 +44,8 @@ std::vector<PelvisFramePositions> bvh_positions(const std::filesystem::path& pat
 
 struct TakeAccuracy {
   int frames = 0;
-  int motion_frames = 0;  ///< matched past clip frame 10 (the T-pose hold and blend match frame 0)
-  double median_m = 0, mean_m = 0;              ///< over all frames
+  int motion_frames = 0;            ///< matched past clip frame 10 (the T-pose hold and blend match frame 0)
+  double median_m = 0, mean_m = 0;  ///< over all frames
   double motion_median_m = 0, motion_mean_m = 0;  ///< over motion frames
 };
 /// Summarises per-frame errors; matched: the clip frame of each.
