@@ -399,21 +399,11 @@ TEST_CASE("write then read is bit-exact on a random clip") {
     // Mix plain angles with values across the whole float range, zeros and denormals.
     const float v = uniform(rng);
     switch (i % 5) {
-      case 0:
-        clip.motion.push_back(v);
-        break;
-      case 1:
-        clip.motion.push_back(std::ldexp(v, exponent(rng)));
-        break;
-      case 2:
-        clip.motion.push_back(std::nextafter(v, 1e9f));
-        break;
-      case 3:
-        clip.motion.push_back(i % 2 ? 0.0f : -0.0f);
-        break;
-      default:
-        clip.motion.push_back(std::numeric_limits<float>::denorm_min() * static_cast<float>(i % 7));
-        break;
+      case 0: clip.motion.push_back(v); break;
+      case 1: clip.motion.push_back(std::ldexp(v, exponent(rng))); break;
+      case 2: clip.motion.push_back(std::nextafter(v, 1e9f)); break;
+      case 3: clip.motion.push_back(i % 2 ? 0.0f : -0.0f); break;
+      default: clip.motion.push_back(std::numeric_limits<float>::denorm_min() * static_cast<float>(i % 7)); break;
     }
   }
   REQUIRE_FALSE(check_bvh_clip(clip).has_value());

@@ -565,21 +565,11 @@ TEST_CASE("IK stays finite on random degenerate chains, targets and poles") {
     const Vec3 b = w0[at(rc.chain.mid)].translation;
     Vec3 t;
     switch (pick(rng)) {
-      case 0:
-        t = a;
-        break;  // on the root
-      case 1:
-        t = a + (c - a) * 0.5f;
-        break;  // along the current chain
-      case 2:
-        t = a + (c - a) * 3.0f;
-        break;  // beyond, along the chain
-      case 3:
-        t = a + (b - a) * 0.7f;
-        break;  // along the upper bone
-      default:
-        t = a + random_unit(rng) * std::uniform_real_distribution<float>(0.0f, 1.5f)(rng);
-        break;
+      case 0: t = a; break;                   // on the root
+      case 1: t = a + (c - a) * 0.5f; break;  // along the current chain
+      case 2: t = a + (c - a) * 3.0f; break;  // beyond, along the chain
+      case 3: t = a + (b - a) * 0.7f; break;  // along the upper bone
+      default: t = a + random_unit(rng) * std::uniform_real_distribution<float>(0.0f, 1.5f)(rng); break;
     }
     TwoBoneIkOptions options;
     options.swivel = static_cast<SwivelSource>(pick(rng) % 3);

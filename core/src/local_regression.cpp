@@ -672,18 +672,12 @@ Result LocalRegressionJob::run() const {
 
   RegressionFallback fallback = RegressionFallback::kNone;
   switch (config.method) {
-    case RegressionMethod::kNearest:
-      run_nearest(s, d, out_prediction, info);
-      break;
+    case RegressionMethod::kNearest: run_nearest(s, d, out_prediction, info); break;
     case RegressionMethod::kBlend:
       if (!run_blend(s, d, config, out_prediction, info)) fallback = RegressionFallback::kSolverFailure;
       break;
-    case RegressionMethod::kLocalLinear:
-      fallback = run_local_linear(s, d, config, out_prediction, info);
-      break;
-    case RegressionMethod::kKernelCca:
-      fallback = run_kernel_cca(s, d, config, out_prediction, info);
-      break;
+    case RegressionMethod::kLocalLinear: fallback = run_local_linear(s, d, config, out_prediction, info); break;
+    case RegressionMethod::kKernelCca: fallback = run_kernel_cca(s, d, config, out_prediction, info); break;
   }
   if (fallback != RegressionFallback::kNone) {
     const LocalRegressionInfo partial = info;

@@ -145,12 +145,9 @@ bool ReconstructorConfig::validate() const {
 
 MethodSwivelWeight method_swivel_weight(ReconstructionMethod method) {
   switch (method) {
-    case ReconstructionMethod::kIkOnly:
-      return {1.0f, 1.0f};
-    case ReconstructionMethod::kGlobalKernelRidge:
-      return {0.5f, 0.5f};
-    default:
-      return {1.0f, 1.0f};
+    case ReconstructionMethod::kIkOnly: return {1.0f, 1.0f};
+    case ReconstructionMethod::kGlobalKernelRidge: return {0.5f, 0.5f};
+    default: return {1.0f, 1.0f};
   }
 }
 
@@ -647,18 +644,10 @@ Result Reconstructor::State::fit_local_model(int m, int k, std::uint32_t live, s
   const int dout = 4 * output_joint_count;
   LocalRegressionConfig rc = config.regression;
   switch (config.method) {
-    case ReconstructionMethod::kNearest:
-      rc.method = RegressionMethod::kNearest;
-      break;
-    case ReconstructionMethod::kBlend:
-      rc.method = RegressionMethod::kBlend;
-      break;
-    case ReconstructionMethod::kLocalLinear:
-      rc.method = RegressionMethod::kLocalLinear;
-      break;
-    default:
-      rc.method = RegressionMethod::kKernelCca;
-      break;
+    case ReconstructionMethod::kNearest: rc.method = RegressionMethod::kNearest; break;
+    case ReconstructionMethod::kBlend: rc.method = RegressionMethod::kBlend; break;
+    case ReconstructionMethod::kLocalLinear: rc.method = RegressionMethod::kLocalLinear; break;
+    default: rc.method = RegressionMethod::kKernelCca; break;
   }
   if (rc.method == RegressionMethod::kBlend && rc.blend_count == 0) rc.blend_count = std::min(m, k);
   LocalRegressionInfo info;

@@ -57,18 +57,14 @@ Result SensorFeatureJob::run() const {
       const SensorSample& b = previous[i];
       const SensorSample& c = before_previous[i];
       switch (term) {
-        case FeatureTerm::kPosition:
-          put(heading_from_world * (a.position - heading.translation));
-          break;
+        case FeatureTerm::kPosition: put(heading_from_world * (a.position - heading.translation)); break;
         case FeatureTerm::kOrientation: {
           const Mat3 r = (heading_from_world * a.orientation).toRotationMatrix();
           put(r.col(0));
           put(r.col(1));
           break;
         }
-        case FeatureTerm::kVelocity:
-          put(heading_from_world * ((a.position - b.position) * inv_dt));
-          break;
+        case FeatureTerm::kVelocity: put(heading_from_world * ((a.position - b.position) * inv_dt)); break;
         case FeatureTerm::kAngularVelocity:
           put(heading_from_world * (rotation_log(a.orientation * b.orientation.conjugate()) * inv_dt));
           break;

@@ -19,28 +19,17 @@ Eigen::Vector2f horizontal(const Vec3& p) { return {p.x(), p.y()}; }
 
 const char* describe(TPoseRejection rejection) {
   switch (rejection) {
-    case TPoseRejection::kNone:
-      return "none";
-    case TPoseRejection::kNotTracked:
-      return "a sensor is not tracked";
-    case TPoseRejection::kMoving:
-      return "the performer is moving";
-    case TPoseRejection::kHandsNotLevel:
-      return "the hands are not level";
-    case TPoseRejection::kArmsNotSpread:
-      return "the arms are not spread";
-    case TPoseRejection::kHandsNotAtShoulders:
-      return "the hands are not at shoulder height";
-    case TPoseRejection::kPelvisOffCentre:
-      return "the pelvis is not between the hands";
-    case TPoseRejection::kNotStanding:
-      return "the performer is not standing";
-    case TPoseRejection::kCalibrationFailed:
-      return "the calibration of the hold failed its quality checks";
-    case TPoseRejection::kArmsDown:
-      return "the arms are down (an arms-down hold, remembered for the calibration)";
-    case TPoseRejection::kNoHoldAtRequest:
-      return "no still T-pose was held in the requested time";
+    case TPoseRejection::kNone: return "none";
+    case TPoseRejection::kNotTracked: return "a sensor is not tracked";
+    case TPoseRejection::kMoving: return "the performer is moving";
+    case TPoseRejection::kHandsNotLevel: return "the hands are not level";
+    case TPoseRejection::kArmsNotSpread: return "the arms are not spread";
+    case TPoseRejection::kHandsNotAtShoulders: return "the hands are not at shoulder height";
+    case TPoseRejection::kPelvisOffCentre: return "the pelvis is not between the hands";
+    case TPoseRejection::kNotStanding: return "the performer is not standing";
+    case TPoseRejection::kCalibrationFailed: return "the calibration of the hold failed its quality checks";
+    case TPoseRejection::kArmsDown: return "the arms are down (an arms-down hold, remembered for the calibration)";
+    case TPoseRejection::kNoHoldAtRequest: return "no still T-pose was held in the requested time";
   }
   return "unknown";
 }

@@ -203,15 +203,9 @@ Vec3 pole_side(const Skeleton& skeleton, std::span<const Transform> world, const
   Vec3 n;
   bool have_pole = false;
   switch (options.swivel) {
-    case SwivelSource::kKeepCurrent:
-      have_pole = side_of(g.ab, u, &n);
-      break;
-    case SwivelSource::kPoleDirection:
-      have_pole = side_of(options.pole, u, &n);
-      break;
-    case SwivelSource::kPolePoint:
-      have_pole = side_of(options.pole - g.a, u, &n);
-      break;
+    case SwivelSource::kKeepCurrent: have_pole = side_of(g.ab, u, &n); break;
+    case SwivelSource::kPoleDirection: have_pole = side_of(options.pole, u, &n); break;
+    case SwivelSource::kPolePoint: have_pole = side_of(options.pole - g.a, u, &n); break;
   }
   if (have_pole) return n;
   report->used_fallback_pole = true;

@@ -180,43 +180,23 @@ Result encode_is900_data_record(const Is900RecordValues& values, const Is900Outp
   w.byte(values.status);
   for (const std::uint8_t code : list.codes()) {
     switch (static_cast<Is900Item>(code)) {
-      case Is900Item::space:
-        w.byte(' ');
-        break;
-      case Is900Item::crlf:
-        w.crlf();
-        break;
-      case Is900Item::position:
-        write_floats(w, pos_units, 3, ascii, kIs900AsciiVectorWidth, 2);
-        break;
-      case Is900Item::euler:
-        write_floats(w, euler, 3, ascii, kIs900AsciiVectorWidth, 2);
-        break;
+      case Is900Item::space: w.byte(' '); break;
+      case Is900Item::crlf: w.crlf(); break;
+      case Is900Item::position: write_floats(w, pos_units, 3, ascii, kIs900AsciiVectorWidth, 2); break;
+      case Is900Item::euler: write_floats(w, euler, 3, ascii, kIs900AsciiVectorWidth, 2); break;
       case Is900Item::quaternion:
         write_floats(w, wxyz, 4, ascii, aw.quaternion_component, aw.quaternion_component - 3);
         break;
-      case Is900Item::position16:
-        write16(w, pos_m, 3, kIs900Position16Scale, Range16::fail);
-        break;
-      case Is900Item::euler16:
-        write16(w, euler, 3, kIs900Angle16Scale, Range16::wrap);
-        break;
-      case Is900Item::quaternion16:
-        write16(w, wxyz, 4, kIs900Quaternion16Scale, Range16::clamp);
-        break;
-      case Is900Item::timestamp:
-        write_floats(w, &values.timestamp, 1, ascii, kIs900AsciiTimestampWidth, 3);
-        break;
-      case Is900Item::buttons:
-        write_byte_item(w, values.buttons, ascii, aw.buttons);
-        break;
+      case Is900Item::position16: write16(w, pos_m, 3, kIs900Position16Scale, Range16::fail); break;
+      case Is900Item::euler16: write16(w, euler, 3, kIs900Angle16Scale, Range16::wrap); break;
+      case Is900Item::quaternion16: write16(w, wxyz, 4, kIs900Quaternion16Scale, Range16::clamp); break;
+      case Is900Item::timestamp: write_floats(w, &values.timestamp, 1, ascii, kIs900AsciiTimestampWidth, 3); break;
+      case Is900Item::buttons: write_byte_item(w, values.buttons, ascii, aw.buttons); break;
       case Is900Item::joystick:
         write_byte_item(w, values.joystick_x, ascii, aw.joystick_axis);
         write_byte_item(w, values.joystick_y, ascii, aw.joystick_axis);
         break;
-      case Is900Item::tracking_status:
-        write_byte_item(w, values.tracking_status, ascii, aw.tracking_status);
-        break;
+      case Is900Item::tracking_status: write_byte_item(w, values.tracking_status, ascii, aw.tracking_status); break;
     }
   }
   return w.finish(out_size);

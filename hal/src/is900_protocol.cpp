@@ -147,10 +147,8 @@ bool decode_items(const std::uint8_t* record, const Is900OutputList& list, const
     float v[4] = {0, 0, 0, 0};
     *reason = Is900Reject::bad_value;
     switch (static_cast<Is900Item>(code)) {
-      case Is900Item::space:
-        break;  // checked by Is900OutputList::marks_match
-      case Is900Item::crlf:
-        break;
+      case Is900Item::space: break;  // checked by Is900OutputList::marks_match
+      case Is900Item::crlf: break;
       case Is900Item::position:
         if (!read_floats(p, 3, ascii, kIs900AsciiVectorWidth, v)) return false;
         ev->sample.position = Vec3(v[0], v[1], v[2]) * unit;
@@ -232,10 +230,8 @@ bool is900_item_known(int code) {
     case 21:
     case 22:
     case 23:
-    case 40:
-      return true;
-    default:
-      return false;
+    case 40: return true;
+    default: return false;
   }
 }
 
@@ -253,30 +249,19 @@ int is900_item_bytes(int code, const Is900Format& format) {
   const bool ascii = format.mode == Is900Mode::ascii;
   const AsciiWidths& w = format.ascii_widths;
   switch (code) {
-    case 0:
-      return 1;
-    case 1:
-      return 2;
+    case 0: return 1;
+    case 1: return 2;
     case 2:
-    case 4:
-      return ascii ? 3 * kIs900AsciiVectorWidth : 12;
-    case 11:
-      return ascii ? 4 * w.quaternion_component : 16;
+    case 4: return ascii ? 3 * kIs900AsciiVectorWidth : 12;
+    case 11: return ascii ? 4 * w.quaternion_component : 16;
     case 18:
-    case 19:
-      return ascii ? 0 : 6;
-    case 20:
-      return ascii ? 0 : 8;
-    case 21:
-      return ascii ? kIs900AsciiTimestampWidth : 4;
-    case 22:
-      return ascii ? w.buttons : 1;
-    case 23:
-      return ascii ? 2 * w.joystick_axis : 2;
-    case 40:
-      return ascii ? w.tracking_status : 1;
-    default:
-      return 0;
+    case 19: return ascii ? 0 : 6;
+    case 20: return ascii ? 0 : 8;
+    case 21: return ascii ? kIs900AsciiTimestampWidth : 4;
+    case 22: return ascii ? w.buttons : 1;
+    case 23: return ascii ? 2 * w.joystick_axis : 2;
+    case 40: return ascii ? w.tracking_status : 1;
+    default: return 0;
   }
 }
 
@@ -418,22 +403,14 @@ void Is900EventSink::on_text(const Is900TextEvent&) {}
 
 const char* describe(Is900Reject reason) {
   switch (reason) {
-    case Is900Reject::bad_station:
-      return "no station character after the record type";
-    case Is900Reject::bad_terminator:
-      return "no CR LF or space where the output list puts one";
-    case Is900Reject::bad_value:
-      return "value not finite, unparsable or out of range";
-    case Is900Reject::bad_quaternion:
-      return "quaternion norm too far from 1";
-    case Is900Reject::bad_sync_bit:
-      return "16-bit item without its sync bit";
-    case Is900Reject::unframed_station:
-      return "record of an unconfigured station without a recognisable length";
-    case Is900Reject::bad_system_record:
-      return "system record not printable or too long";
-    case Is900Reject::count_:
-      break;
+    case Is900Reject::bad_station: return "no station character after the record type";
+    case Is900Reject::bad_terminator: return "no CR LF or space where the output list puts one";
+    case Is900Reject::bad_value: return "value not finite, unparsable or out of range";
+    case Is900Reject::bad_quaternion: return "quaternion norm too far from 1";
+    case Is900Reject::bad_sync_bit: return "16-bit item without its sync bit";
+    case Is900Reject::unframed_station: return "record of an unconfigured station without a recognisable length";
+    case Is900Reject::bad_system_record: return "system record not printable or too long";
+    case Is900Reject::count_: break;
   }
   return "unknown reason";
 }

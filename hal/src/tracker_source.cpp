@@ -47,18 +47,12 @@ int StationMap::sensor_of(char id) const {
 
 const char* describe(SourceState state) {
   switch (state) {
-    case SourceState::closed:
-      return "closed";
-    case SourceState::idle:
-      return "idle";
-    case SourceState::disconnected:
-      return "disconnected";
-    case SourceState::configuring:
-      return "configuring";
-    case SourceState::streaming:
-      return "streaming";
-    case SourceState::finished:
-      return "finished";
+    case SourceState::closed: return "closed";
+    case SourceState::idle: return "idle";
+    case SourceState::disconnected: return "disconnected";
+    case SourceState::configuring: return "configuring";
+    case SourceState::streaming: return "streaming";
+    case SourceState::finished: return "finished";
   }
   return "unknown";
 }

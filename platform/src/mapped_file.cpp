@@ -25,14 +25,10 @@ namespace {
 
 int advice_flag(MapOptions::Advice advice) {
   switch (advice) {
-    case MapOptions::Advice::kRandom:
-      return MADV_RANDOM;
-    case MapOptions::Advice::kSequential:
-      return MADV_SEQUENTIAL;
-    case MapOptions::Advice::kWillNeed:
-      return MADV_WILLNEED;
-    case MapOptions::Advice::kNormal:
-      break;
+    case MapOptions::Advice::kRandom: return MADV_RANDOM;
+    case MapOptions::Advice::kSequential: return MADV_SEQUENTIAL;
+    case MapOptions::Advice::kWillNeed: return MADV_WILLNEED;
+    case MapOptions::Advice::kNormal: break;
   }
   return MADV_NORMAL;
 }

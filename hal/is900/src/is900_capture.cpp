@@ -230,9 +230,7 @@ Result Is900CaptureReplaySource::_read_frame(double timeout_s, SourceFrame* out)
         stats.bytes_received += chunk_.bytes.size();
         stats.bytes_discarded += chunk_.bytes.size();
         break;
-      case RawCaptureKind::sent:
-        stats.bytes_sent += chunk_.bytes.size();
-        break;
+      case RawCaptureKind::sent: stats.bytes_sent += chunk_.bytes.size(); break;
       case RawCaptureKind::parser_reset:
         parser_.reset();
         tally_.on_parser_reset();

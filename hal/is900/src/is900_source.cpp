@@ -248,8 +248,7 @@ void Is900SerialSource::on_step_deadline(double now) {
       begin_bringup(now);
       return;
     case Step::idle:
-    case Step::wait_reconnect:
-      return;
+    case Step::wait_reconnect: return;
   }
 }
 

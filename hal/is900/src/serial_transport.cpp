@@ -47,10 +47,8 @@ Result SerialSettings::validate() const {
     case 19200:
     case 38400:
     case 57600:
-    case 115200:
-      return Result::ok;
-    default:
-      return Result::invalid_argument;
+    case 115200: return Result::ok;
+    default: return Result::invalid_argument;
   }
 }
 
@@ -132,16 +130,11 @@ namespace {
 
 speed_t termios_speed(int baud) {
   switch (baud) {
-    case 9600:
-      return B9600;
-    case 19200:
-      return B19200;
-    case 38400:
-      return B38400;
-    case 57600:
-      return B57600;
-    default:
-      return B115200;
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    default: return B115200;
   }
 }
 

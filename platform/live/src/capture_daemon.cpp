@@ -115,12 +115,9 @@ VmcCalibrationState vmc_state(const LiveCalibration& cal) {
   if (cal.pending()) return VmcCalibrationState::calibrating;
   if (cal.active()) return VmcCalibrationState::calibrated;
   switch (cal.detector().state()) {
-    case TPoseState::kWaiting:
-      return VmcCalibrationState::waiting;
-    case TPoseState::kHolding:
-      return VmcCalibrationState::calibrating;
-    case TPoseState::kCalibrated:
-      return VmcCalibrationState::calibrated;
+    case TPoseState::kWaiting: return VmcCalibrationState::waiting;
+    case TPoseState::kHolding: return VmcCalibrationState::calibrating;
+    case TPoseState::kCalibrated: return VmcCalibrationState::calibrated;
   }
   return VmcCalibrationState::uncalibrated;
 }

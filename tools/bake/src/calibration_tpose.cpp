@@ -72,14 +72,10 @@ bool LimbJoints::complete(const Skeleton& skeleton) const {
 
 const char* to_string(TPoseSource source) {
   switch (source) {
-    case TPoseSource::kClipFrame:
-      return "a clip's T-pose frame";
-    case TPoseSource::kGivenFrame:
-      return "the frame given with --tpose-from";
-    case TPoseSource::kRestPose:
-      return "the skeleton's rest pose (a T-pose)";
-    case TPoseSource::kSynthesised:
-      return "synthesised from the skeleton (arms horizontal, palms down, legs straight)";
+    case TPoseSource::kClipFrame: return "a clip's T-pose frame";
+    case TPoseSource::kGivenFrame: return "the frame given with --tpose-from";
+    case TPoseSource::kRestPose: return "the skeleton's rest pose (a T-pose)";
+    case TPoseSource::kSynthesised: return "synthesised from the skeleton (arms horizontal, palms down, legs straight)";
   }
   return "?";
 }

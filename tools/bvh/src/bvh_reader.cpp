@@ -263,8 +263,7 @@ class BvhParser {
         return fail(token.line, "expected a finite number in " + what + ", found " + found(token));
       case NumberStatus::out_of_range:
         return fail(token.line, "number " + found(token) + " in " + what + " is out of float range");
-      default:
-        return fail(token.line, "expected a number in " + what + ", found " + found(token));
+      default: return fail(token.line, "expected a number in " + what + ", found " + found(token));
     }
   }
 

@@ -23,12 +23,9 @@ bool parse_calibration_protocol(const std::string& text, CalibrationProtocol* ou
 
 const char* to_string(CalibrationProtocol protocol) {
   switch (protocol) {
-    case CalibrationProtocol::kFree:
-      return "free";
-    case CalibrationProtocol::kMark:
-      return "mark";
-    case CalibrationProtocol::kMarkKnownScale:
-      return "mark-known-scale";
+    case CalibrationProtocol::kFree: return "free";
+    case CalibrationProtocol::kMark: return "mark";
+    case CalibrationProtocol::kMarkKnownScale: return "mark-known-scale";
   }
   return "?";
 }

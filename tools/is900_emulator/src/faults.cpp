@@ -37,9 +37,7 @@ FaultSpec defaults(FaultKind kind) {
       f.p = 0.05;
       f.max_bytes = 8;
       break;
-    case FaultKind::bitflip:
-      f.p = 0.01;
-      break;
+    case FaultKind::bitflip: f.p = 0.01; break;
     case FaultKind::unknown_station:
       f.p = 0.05;
       f.station = '7';
@@ -48,9 +46,7 @@ FaultSpec defaults(FaultKind kind) {
       f.at_s = 5.0;
       f.for_s = 3.0;
       break;
-    case FaultKind::reboot:
-      f.at_s = 10.0;
-      break;
+    case FaultKind::reboot: f.at_s = 10.0; break;
     case FaultKind::lost:
       f.at_s = 4.0;
       f.for_s = 2.0;
@@ -60,8 +56,7 @@ FaultSpec defaults(FaultKind kind) {
       f.max_bytes = 7;
       f.gap_ms = 5.0;
       break;
-    case FaultKind::short_status:
-      break;
+    case FaultKind::short_status: break;
   }
   return f;
 }
@@ -162,30 +157,18 @@ std::vector<FaultSpec> parse_faults(std::string_view list) {
 std::string format_fault(const FaultSpec& f) {
   char text[128];
   switch (f.kind) {
-    case FaultKind::split:
-      std::snprintf(text, sizeof text, "split:max=%d:gap=%g", f.max_bytes, f.gap_ms);
-      break;
-    case FaultKind::garbage:
-      std::snprintf(text, sizeof text, "garbage:p=%g:max=%d", f.p, f.max_bytes);
-      break;
-    case FaultKind::bitflip:
-      std::snprintf(text, sizeof text, "bitflip:p=%g", f.p);
-      break;
-    case FaultKind::unknown_station:
-      std::snprintf(text, sizeof text, "unknown:p=%g:station=%c", f.p, f.station);
-      break;
+    case FaultKind::split: std::snprintf(text, sizeof text, "split:max=%d:gap=%g", f.max_bytes, f.gap_ms); break;
+    case FaultKind::garbage: std::snprintf(text, sizeof text, "garbage:p=%g:max=%d", f.p, f.max_bytes); break;
+    case FaultKind::bitflip: std::snprintf(text, sizeof text, "bitflip:p=%g", f.p); break;
+    case FaultKind::unknown_station: std::snprintf(text, sizeof text, "unknown:p=%g:station=%c", f.p, f.station); break;
     case FaultKind::silence:
       std::snprintf(text, sizeof text, "silence:at=%g:for=%g:every=%g", f.at_s, f.for_s, f.every_s);
       break;
-    case FaultKind::reboot:
-      std::snprintf(text, sizeof text, "reboot:at=%g:every=%g", f.at_s, f.every_s);
-      break;
+    case FaultKind::reboot: std::snprintf(text, sizeof text, "reboot:at=%g:every=%g", f.at_s, f.every_s); break;
     case FaultKind::lost:
       std::snprintf(text, sizeof text, "lost:station=%c:at=%g:for=%g:every=%g", f.station, f.at_s, f.for_s, f.every_s);
       break;
-    case FaultKind::short_status:
-      std::snprintf(text, sizeof text, "status54");
-      break;
+    case FaultKind::short_status: std::snprintf(text, sizeof text, "status54"); break;
   }
   return text;
 }

@@ -326,8 +326,7 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
       ++stats_.commands;
       saved_ = config_;
       return;  // ^K
-    default:
-      break;
+    default: break;
   }
   if (in_line_) {
     if (c == '\r' || c == '\n') {
@@ -351,9 +350,7 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
   }
   ++stats_.commands;
   switch (c) {
-    case 'c':
-      config_.continuous = false;
-      break;
+    case 'c': config_.continuous = false; break;
     case 'C':
       config_.continuous = true;
       if (options_.start_on_stream && !stream_started_) {
@@ -361,21 +358,11 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
         first_cycle_ = next_cycle_;
       }
       break;
-    case 'F':
-      config_.format.mode = hal::Is900Mode::ascii;
-      break;
-    case 'f':
-      config_.format.mode = hal::Is900Mode::binary;
-      break;
-    case 'U':
-      config_.format.units = hal::Is900Units::inches;
-      break;
-    case 'u':
-      config_.format.units = hal::Is900Units::centimetres;
-      break;
-    case 'S':
-      reply_status();
-      break;
+    case 'F': config_.format.mode = hal::Is900Mode::ascii; break;
+    case 'f': config_.format.mode = hal::Is900Mode::binary; break;
+    case 'U': config_.format.units = hal::Is900Units::inches; break;
+    case 'u': config_.format.units = hal::Is900Units::centimetres; break;
+    case 'S': reply_status(); break;
     case 'P': {
       const auto k = static_cast<std::uint64_t>(std::floor(t * options_.update_rate_hz));
       if (!ended_) run_cycle(k, t, true);

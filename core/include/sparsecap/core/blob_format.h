@@ -494,59 +494,29 @@ struct SectionShape {
 constexpr SectionShape section_shape(const SectionKind& kind, const SectionCounts& c) {
   SectionShape s;
   switch (kind.count) {
-    case SectionCount::kOne:
-      s.element_count = 1;
-      break;
-    case SectionCount::kTwo:
-      s.element_count = 2;
-      break;
-    case SectionCount::kJoints:
-      s.element_count = c.joint_count;
-      break;
-    case SectionCount::kPoses:
-      s.element_count = c.pose_count;
-      break;
-    case SectionCount::kPcaPlusOne:
-      s.element_count = c.pca_dimension + 1;
-      break;
-    case SectionCount::kTreeNodes:
-      s.element_count = c.node_count;
-      break;
-    case SectionCount::kClips:
-      s.element_count = c.clip_count;
-      break;
-    case SectionCount::kGlobalFeatures:
-      s.element_count = c.global_feature_count;
-      break;
-    case SectionCount::kGlobalFeaturesPlusOne:
-      s.element_count = c.global_feature_count + 1;
-      break;
-    case SectionCount::kGlobalOutputJoints:
-      s.element_count = c.global_output_joint_count;
-      break;
-    case SectionCount::kListed:
-      s.element_count = c.listed_count;
-      break;
+    case SectionCount::kOne: s.element_count = 1; break;
+    case SectionCount::kTwo: s.element_count = 2; break;
+    case SectionCount::kJoints: s.element_count = c.joint_count; break;
+    case SectionCount::kPoses: s.element_count = c.pose_count; break;
+    case SectionCount::kPcaPlusOne: s.element_count = c.pca_dimension + 1; break;
+    case SectionCount::kTreeNodes: s.element_count = c.node_count; break;
+    case SectionCount::kClips: s.element_count = c.clip_count; break;
+    case SectionCount::kGlobalFeatures: s.element_count = c.global_feature_count; break;
+    case SectionCount::kGlobalFeaturesPlusOne: s.element_count = c.global_feature_count + 1; break;
+    case SectionCount::kGlobalOutputJoints: s.element_count = c.global_output_joint_count; break;
+    case SectionCount::kListed: s.element_count = c.listed_count; break;
   }
   switch (kind.element) {
-    case SectionElement::kRecord:
-      s.element_size = kind.record_size;
-      break;
-    case SectionElement::kFeatureRow:
-      s.element_size = c.feature_stride * sizeof(float);
-      break;
-    case SectionElement::kReducedRow:
-      s.element_size = c.reduced_stride * sizeof(float);
-      break;
+    case SectionElement::kRecord: s.element_size = kind.record_size; break;
+    case SectionElement::kFeatureRow: s.element_size = c.feature_stride * sizeof(float); break;
+    case SectionElement::kReducedRow: s.element_size = c.reduced_stride * sizeof(float); break;
     case SectionElement::kPoseRecord:
       s.element_size = pose_record_size(static_cast<std::uint32_t>(c.animated_joint_count));
       break;
     case SectionElement::kCalibrationRecord:
       s.element_size = calibration_record_size(static_cast<std::uint32_t>(c.joint_count));
       break;
-    case SectionElement::kOutputRow:
-      s.element_size = c.global_output_dimension * sizeof(float);
-      break;
+    case SectionElement::kOutputRow: s.element_size = c.global_output_dimension * sizeof(float); break;
   }
   return s;
 }
