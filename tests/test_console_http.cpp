@@ -8,7 +8,6 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -56,6 +55,19 @@ std::string read_all(int fd, double seconds, bool* closed = nullptr) {
   return out;
 }
 
+/// The decimal number right after the first occurrence of prefix in text (at least one digit),
+/// or -1 when there is none. (No std::regex: GCC 12 warns inside it under the sanitizers.)
+long number_after(const std::string& text, const std::string& prefix) {
+  const std::size_t at = text.find(prefix);
+  if (at == std::string::npos) return -1;
+  std::size_t i = at + prefix.size();
+  long value = -1;
+  for (; i < text.size() && text[i] >= '0' && text[i] <= '9' && value < 100000000; ++i) {
+    value = (value < 0 ? 0 : value * 10) + (text[i] - '0');
+  }
+  return value;
+}
+
 /// One request on its own connection ("Connection: close" added when absent); the status code
 /// of the answer, 0 when the server closed without one.
 int status_of(int port, const std::string& request, std::string* body = nullptr) {
@@ -64,9 +76,11 @@ int status_of(int port, const std::string& request, std::string* body = nullptr)
   const std::string answer = read_all(fd, 8.0);
   ::close(fd);
   if (body != nullptr) *body = answer;
-  std::smatch m;
-  if (!std::regex_search(answer, m, std::regex("^HTTP/1\\.[01] (\\d{3})"))) return 0;
-  return std::stoi(m[1]);
+  // "HTTP/1.0 NNN" or "HTTP/1.1 NNN" at the very start.
+  if (answer.size() < 12 || (answer.compare(0, 9, "HTTP/1.0 ") != 0 && answer.compare(0, 9, "HTTP/1.1 ") != 0))
+    return 0;
+  const long code = number_after(answer.substr(0, 12), answer.substr(0, 9));
+  return code >= 100 && code <= 999 ? static_cast<int>(code) : 0;
 }
 
 std::string get(const std::string& target, const std::string& headers = "") {
@@ -80,8 +94,7 @@ std::string post(const std::string& target, const std::string& headers = "") {
 long frames_now(int port) {
   std::string body;
   if (status_of(port, get("/api/state"), &body) != 200) return -1;
-  std::smatch m;
-  return std::regex_search(body, m, std::regex("\"frames\":(\\d+)")) ? std::stol(m[1]) : -1;
+  return number_after(body, "\"frames\":");
 }
 
 }  // namespace
@@ -116,9 +129,9 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
   for (const double end = sparsecap::test::now_s() + 20.0; port == 0 && sparsecap::test::now_s() < end;) {
     std::ifstream log(dir / "run.log");
     const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
-    std::smatch m;
-    if (std::regex_search(text, m, std::regex("console on http://127\\.0\\.0\\.1:(\\d+)/")))
-      port = std::stoi(m[1]);
+    const long found = number_after(text, "console on http://127.0.0.1:");
+    if (found > 0 && found <= 65535)
+      port = static_cast<int>(found);
     else
       usleep(50000);
   }
