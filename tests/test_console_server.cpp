@@ -90,6 +90,9 @@ TEST_CASE("the snapshot buffer hands whole snapshots from one writer to many rea
       }
     });
   }
+  // The readers are reading before the writer starts, so the two overlap even on a loaded
+  // machine where a thread may wait for its first slice until the writer is done.
+  while (reads.load() < 3) std::this_thread::yield();
   for (std::uint64_t i = 1; i <= 200000; ++i) {
     console::ConsoleSnapshot& s = buffer.back();
     s.sequence = s.received = s.reconstructed = i;
