@@ -439,12 +439,14 @@ TEST_CASE("masked brute force: the inline scan's neighbours, (distance, pose) or
         const std::vector<Neighbour> got = masked(f.view, f.query(i), k, dims, &count);
         CHECK(count == k);
         require_sorted(got);
-        // Same neighbours and bit-identical distances; only ties may be ordered differently
-        // (by pose here, by tree position there).
+        // Same neighbours and distances; only ties may be ordered differently (by pose here, by
+        // tree position there). Bit-identical on x86-64; on aarch64 the compiler may contract
+        // the two loops' a*b+c into fused multiply-adds differently, hence a relative 1e-5.
+        const auto near = [](float a, float b) { return std::abs(a - b) <= 1e-5f * std::max(1.0f, std::abs(b)); };
         for (std::size_t j = 0; j < got.size(); ++j) {
-          REQUIRE(got[j].distance_sq == reference[j].distance_sq);
-          const bool tied = (j > 0 && got[j - 1].distance_sq == got[j].distance_sq) ||
-                            (j + 1 < got.size() && got[j + 1].distance_sq == got[j].distance_sq);
+          REQUIRE(near(got[j].distance_sq, reference[j].distance_sq));
+          const bool tied = (j > 0 && near(got[j - 1].distance_sq, got[j].distance_sq)) ||
+                            (j + 1 < got.size() && near(got[j + 1].distance_sq, got[j].distance_sq));
           if (!tied) REQUIRE(got[j].pose == reference[j].pose);
           ++compared;
         }

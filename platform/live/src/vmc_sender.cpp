@@ -125,7 +125,8 @@ std::string VmcSender::init(const Skeleton& skeleton, const Pose& tpose,
   for (Bone& b : bones_) (void)lo_message_get_argv(as_message(b.message));
 
   const auto new_bundle = [this] {
-    lo_bundle bundle = lo_bundle_new(LO_TT_IMMEDIATE);
+    // LO_TT_IMMEDIATE's value ({0, 1}), spelled without the macro's C compound literal.
+    lo_bundle bundle = lo_bundle_new(lo_timetag{0U, 1U});
     lo_bundle_add_message(bundle, "/VMC/Ext/T", as_message(time_message_));
     lo_bundle_add_message(bundle, "/VMC/Ext/OK", as_message(ok_message_));
     return bundle;
