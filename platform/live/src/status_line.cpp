@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdarg>
 #include <cstdio>
 #include <ctime>
 
@@ -10,11 +11,14 @@
 namespace sparsecap::live {
 namespace {
 
-/// Appends printf-style text at *at in out, truncated to fit; *at stays within out.
-template <class... Args>
-void append(std::span<char> out, std::size_t* at, const char* format, Args... args) {
+/// Appends printf-style text at *at in out, truncated to fit; *at stays within out. (C varargs
+/// with the format attribute, so that the compilers check every call's format.)
+[[gnu::format(printf, 3, 4)]] void append(std::span<char> out, std::size_t* at, const char* format, ...) {
   if (*at + 1 >= out.size()) return;
-  const int n = std::snprintf(out.data() + *at, out.size() - *at, format, args...);
+  std::va_list args;
+  va_start(args, format);
+  const int n = std::vsnprintf(out.data() + *at, out.size() - *at, format, args);
+  va_end(args);
   if (n > 0) *at = std::min(out.size() - 1, *at + static_cast<std::size_t>(n));
 }
 
