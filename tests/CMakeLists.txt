@@ -199,6 +199,10 @@ sparsecap_add_test(test_run_config SOURCES test_run_config.cpp LIBS sparsecap::l
 sparsecap_add_test(test_bvh_recorder SOURCES test_bvh_recorder.cpp LIBS sparsecap::live)
 # The one BVH writer: whole file = streamed = the live recorder's take, bytes compared.
 sparsecap_add_test(test_bvh_writer SOURCES test_bvh_writer.cpp LIBS sparsecap::live sparsecap_bvh)
+if(CMAKE_CROSSCOMPILING)
+  # qemu-user cannot start threads here: the recorder's background-sync mode runs on the host only.
+  target_compile_definitions(test_bvh_writer PRIVATE SPARSECAP_TEST_NO_THREADS=1)
+endif()
 # VMC as receivers apply it (EVMC4U: local rotations onto a +Z-facing T-pose humanoid).
 sparsecap_add_test(test_vmc_receiver SOURCES test_vmc_receiver.cpp LIBS sparsecap::live sparsecap_bvh NEEDS_SHARED)
 # Special and oversized input files, impossible samples, replay's step timing, and the recorder

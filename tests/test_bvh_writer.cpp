@@ -130,8 +130,14 @@ TEST_CASE("the live recorder's take of a stream is the bytes of sparsecap replay
   const double period = 1.0 / 128.0;
   const std::string live_path = temp_path("live");
   const std::string replay_path = temp_path("replay");
-  for (const live::BvhRecorder::SyncMode mode :
-       {live::BvhRecorder::SyncMode::in_frame_loop, live::BvhRecorder::SyncMode::background}) {
+#if SPARSECAP_TEST_NO_THREADS
+  // Under the cross emulator (qemu-user cannot start threads here): the frame loop's sync only.
+  const std::vector<live::BvhRecorder::SyncMode> modes = {live::BvhRecorder::SyncMode::in_frame_loop};
+#else
+  const std::vector<live::BvhRecorder::SyncMode> modes = {live::BvhRecorder::SyncMode::in_frame_loop,
+                                                          live::BvhRecorder::SyncMode::background};
+#endif
+  for (const live::BvhRecorder::SyncMode mode : modes) {
     live::BvhRecorder recorder;
     REQUIRE(recorder.open(live_path, skeleton, 1.0 / 120.0, 0.05, mode) == "");  // the estimate
     double t = 1000.0;
