@@ -107,7 +107,7 @@ if(SPARSECAP_FUZZ)
   add_test(NAME fuzz_toml_config_corpus COMMAND fuzz_toml_config -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/toml)
   set(sparsecap_fuzz_console "")
   if(SPARSECAP_CONSOLE)
-    #   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/http
+    #   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/console
     # The console's HTTP requests, with the console's sources instrumented.
     get_target_property(sparsecap_console_sources sparsecap_console SOURCES)
     get_target_property(sparsecap_console_dir sparsecap_console SOURCE_DIR)
@@ -117,7 +117,7 @@ if(SPARSECAP_FUZZ)
     target_link_libraries(fuzz_console_http PRIVATE sparsecap::live sparsecap_console_web sparsecap_httplib sparsecap_warnings)
     target_compile_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
     target_link_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
-    add_test(NAME fuzz_console_http_corpus COMMAND fuzz_console_http -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/http)
+    add_test(NAME fuzz_console_http_corpus COMMAND fuzz_console_http -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/console)
     set(sparsecap_fuzz_console fuzz_console_http)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.

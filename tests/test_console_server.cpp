@@ -271,7 +271,7 @@ TEST_CASE("the fuzz corpus's connections are answered from memory, each with a s
   console::ConsoleServerOptions options;
   options.token = "fuzz-token-0123456789";
   options.take_folder = "/nonexistent-sparsecap-takes";
-  const std::filesystem::path corpus = std::filesystem::path(SPARSECAP_SOURCE_DIR) / "tests/fuzz/corpus/http";
+  const std::filesystem::path corpus = std::filesystem::path(SPARSECAP_SOURCE_DIR) / "tests/fuzz/corpus/console";
   int inputs = 0;
   for (const auto& entry : std::filesystem::directory_iterator(corpus)) {
     std::ifstream in(entry.path(), std::ios::binary);

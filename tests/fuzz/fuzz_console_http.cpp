@@ -2,7 +2,7 @@
 // served from memory through the same parser, limits and routes as a socket
 // (ConsoleServer::serve_bytes), with a token set and a take folder that does not exist. Whatever
 // arrives must be answered or dropped without a crash, a sanitizer report or a hang.
-//   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/http
+//   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/console
 // The request parser itself is Debian's compiled cpp-httplib (not instrumented here, so libFuzzer
 // sees the coverage of the console's code only; ASan still checks the library's memory use).
 #include <cstddef>
