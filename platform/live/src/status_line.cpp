@@ -29,6 +29,20 @@ void append_check(std::span<char> out, std::size_t* at, const TPoseCheck& check,
   if (n > 0) *at = std::min(out.size() - 1, *at + static_cast<std::size_t>(n));
 }
 
+/// "PREFIXwaiting for T-pose (WHY)": the last step's failing check, or the best window's when
+/// the last step failed none, or the detector's last rejection.
+void append_waiting_for_tpose(std::span<char> out, std::size_t* at, const char* prefix, const TPoseDetector& detector,
+                              const SensorSet& set) {
+  append(out, at, "%swaiting for T-pose (", prefix);
+  const TPoseCheck& check =
+      detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
+  if (check.rejection != TPoseRejection::kNone)
+    append_check(out, at, check, set);
+  else
+    append(out, at, "%s", describe(detector.last_rejection()));
+  append(out, at, ")");
+}
+
 }  // namespace
 
 StatusLine::StatusLine(bool enabled, bool in_place) : enabled_(enabled), in_place_(in_place) {
@@ -59,14 +73,7 @@ void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, co
     } else if (detector.state() == TPoseState::kHolding) {
       append(out, &at, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
     } else {
-      append(out, &at, "calibrating: waiting for T-pose (");
-      const TPoseCheck& check =
-          detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
-      if (check.rejection != TPoseRejection::kNone)
-        append_check(out, &at, check, cal.sensor_set());
-      else
-        append(out, &at, "%s", describe(detector.last_rejection()));
-      append(out, &at, ")");
+      append_waiting_for_tpose(out, &at, "calibrating: ", detector, cal.sensor_set());
     }
   } else if (cal.active()) {
     if (cal.failure().rejection != TPoseRejection::kNone) {
@@ -77,15 +84,7 @@ void StatusLine::format_calibration(double now_s, const LiveCalibration& cal, co
   } else if (detector.state() == TPoseState::kHolding) {
     append(out, &at, "holding T-pose %3.0f%%", 100.0 * detector.hold_progress());
   } else {
-    // The last step's failing check, or the best window's when the last step failed none.
-    append(out, &at, "waiting for T-pose (");
-    const TPoseCheck& check =
-        detector.last_check().rejection != TPoseRejection::kNone ? detector.last_check() : detector.best_check();
-    if (check.rejection != TPoseRejection::kNone)
-      append_check(out, &at, check, cal.sensor_set());
-    else
-      append(out, &at, "%s", describe(detector.last_rejection()));
-    append(out, &at, ")");
+    append_waiting_for_tpose(out, &at, "", detector, cal.sensor_set());
   }
 }
 
