@@ -20,6 +20,7 @@
 #include <csignal>
 
 #include "run_daemon_test_support.h"
+#include "socket_test_support.h"
 
 namespace {
 
@@ -34,25 +35,6 @@ int connect_to(int port) {
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0);
   return fd;
-}
-
-/// Reads until the peer closes or seconds pass; *closed tells which.
-std::string read_all(int fd, double seconds, bool* closed = nullptr) {
-  std::string out;
-  const double end = sparsecap::test::now_s() + seconds;
-  char buffer[16384];
-  if (closed != nullptr) *closed = false;
-  while (sparsecap::test::now_s() < end) {
-    pollfd p{fd, POLLIN, 0};
-    if (::poll(&p, 1, 20) <= 0) continue;
-    const ssize_t n = ::recv(fd, buffer, sizeof(buffer), 0);
-    if (n <= 0) {
-      if (closed != nullptr) *closed = true;
-      break;
-    }
-    out.append(buffer, static_cast<std::size_t>(n));
-  }
-  return out;
 }
 
 /// The decimal number right after the first occurrence of prefix in text (at least one digit),
@@ -73,7 +55,7 @@ long number_after(const std::string& text, const std::string& prefix) {
 int status_of(int port, const std::string& request, std::string* body = nullptr) {
   const int fd = connect_to(port);
   (void)::send(fd, request.data(), request.size(), MSG_NOSIGNAL);
-  const std::string answer = read_all(fd, 8.0);
+  const std::string answer = sparsecap::test::read_until_closed(fd, 8.0);
   ::close(fd);
   if (body != nullptr) *body = answer;
   // "HTTP/1.0 NNN" or "HTTP/1.1 NNN" at the very start.
@@ -188,7 +170,7 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
     bool closed = false;
     for (std::size_t i = 0; i < 200 && !closed; ++i) {
       if (::send(fd, i < slow.size() ? &slow[i] : "a", 1, MSG_NOSIGNAL) != 1) closed = true;
-      const std::string got = read_all(fd, 0.1, &closed);
+      const std::string got = sparsecap::test::read_until_closed(fd, 0.1, &closed);
       if (!got.empty()) closed = closed || got.find("200 OK") == std::string::npos;
       CHECK(got.find("200 OK") == std::string::npos);
     }
@@ -204,7 +186,7 @@ TEST_CASE("malformed and hostile HTTP gets its answers and capture never stops")
     for (int i = 0; i < 16; ++i) idle.push_back(connect_to(port));
     usleep(200000);
     const int over = connect_to(port);
-    const std::string answer = read_all(over, 2.0);
+    const std::string answer = sparsecap::test::read_until_closed(over, 2.0);
     CHECK(answer.find("503") != std::string::npos);
     ::close(over);
     for (const int fd : idle) ::close(fd);

@@ -23,6 +23,7 @@
 
 #include "calibration_test_support.h"
 #include "counting_allocator.h"
+#include "socket_test_support.h"
 #include "sparsecap/console/console_server.h"
 #include "sparsecap/core/tpose_detector.h"
 #include "sparsecap/live/capture_daemon.h"
@@ -47,25 +48,6 @@ int connect_to(int port, int receive_buffer = 0) {
 
 void send_text(int fd, const std::string& text) {
   REQUIRE(::send(fd, text.data(), text.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(text.size()));
-}
-
-/// Reads until EOF or timeout; returns the bytes read, *eof whether the peer closed.
-std::string read_for(int fd, double seconds, bool* eof = nullptr) {
-  std::string out;
-  const auto end = Clock::now() + std::chrono::milliseconds(static_cast<int>(1e3 * seconds));
-  char buffer[65536];
-  if (eof != nullptr) *eof = false;
-  while (Clock::now() < end) {
-    pollfd p{fd, POLLIN, 0};
-    if (::poll(&p, 1, 50) <= 0) continue;
-    const ssize_t n = ::recv(fd, buffer, sizeof(buffer), 0);
-    if (n <= 0) {
-      if (eof != nullptr) *eof = true;
-      break;
-    }
-    out.append(buffer, static_cast<std::size_t>(n));
-  }
-  return out;
 }
 
 }  // namespace
@@ -189,7 +171,7 @@ TEST_CASE("the frame loop publishes allocation-free at 120 Hz while clients read
     while (!stop.load()) {
       const int fd = connect_to(port);
       send_text(fd, "GET /api/state HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
-      if (read_for(fd, 1.0).find("\"sequence\"") != std::string::npos) ++polls;
+      if (test::read_until_closed(fd, 1.0).find("\"sequence\"") != std::string::npos) ++polls;
       ::close(fd);
     }
   });
@@ -201,7 +183,7 @@ TEST_CASE("the frame loop publishes allocation-free at 120 Hz while clients read
   long stalled_bytes = 0;
   std::thread stall_check([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(5500));
-    stalled_bytes = static_cast<long>(read_for(stalled, 1.0, &eof).size());
+    stalled_bytes = static_cast<long>(test::read_until_closed(stalled, 1.0, &eof).size());
   });
 
   // The frame loop: 120 Hz for 6 s, each turn's publication counted and timed.
