@@ -25,6 +25,7 @@ set(SPARSECAP_SHARED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../shared" CACHE PATH
 
 include(cmake/SparsecapDependencies.cmake)
 include(cmake/SparsecapWarnings.cmake)
+include(cmake/SparsecapLibrary.cmake)
 
 if(SPARSECAP_SANITIZE)
   add_compile_options(-fsanitize=${SPARSECAP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)

@@ -7,15 +7,12 @@
 #   replay/  sparsecap_hal_replay  replay of parsed frames (e.g. a CSV recording read by
 #                                  platform/replay)
 #   fake/    sparsecap_hal_fake    deterministic synthetic or fixed samples
-add_library(sparsecap_hal STATIC
-  src/is900_protocol.cpp
-  src/is900_encoder.cpp
-  src/tracker_source.cpp
-)
-add_library(sparsecap::hal ALIAS sparsecap_hal)
-target_include_directories(sparsecap_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(sparsecap_hal PUBLIC sparsecap::core PRIVATE sparsecap_warnings)
-target_compile_options(sparsecap_hal PRIVATE -fno-exceptions)
+sparsecap_add_library(sparsecap_hal ALIAS sparsecap::hal NO_EXCEPTIONS
+  SOURCES
+    src/is900_protocol.cpp
+    src/is900_encoder.cpp
+    src/tracker_source.cpp
+  PUBLIC sparsecap::core)
 
 add_subdirectory(is900)
 add_subdirectory(replay)

@@ -57,67 +57,62 @@ if(SPARSECAP_FUZZ)
                         "this build uses ${CMAKE_CXX_COMPILER_ID}.")
   endif()
   set(sparsecap_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # sparsecap_add_fuzz(<name> CORPUS <folder> [SOURCES <file>...] [INCLUDES <dir>...] [LIBS <target>...])
+  # The fuzz target fuzz/<name>.cpp with the given sources compiled in (instrumented), and the
+  # ctest test <name>_corpus that replays fuzz/corpus/<folder>.
+  function(sparsecap_add_fuzz name)
+    cmake_parse_arguments(PARSE_ARGV 1 arg "" "CORPUS" "SOURCES;INCLUDES;LIBS")
+    add_executable(${name} fuzz/${name}.cpp ${arg_SOURCES})
+    if(arg_INCLUDES)
+      target_include_directories(${name} PRIVATE ${arg_INCLUDES})
+    endif()
+    target_link_libraries(${name} PRIVATE ${arg_LIBS} sparsecap_warnings)
+    target_compile_options(${name} PRIVATE ${sparsecap_fuzz_flags})
+    target_link_options(${name} PRIVATE ${sparsecap_fuzz_flags})
+    add_test(NAME ${name}_corpus COMMAND ${name} -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${arg_CORPUS})
+  endfunction()
+  # The sources of `target` with absolute paths, in `out`.
+  function(sparsecap_absolute_sources out target)
+    get_target_property(sources ${target} SOURCES)
+    get_target_property(dir ${target} SOURCE_DIR)
+    list(TRANSFORM sources PREPEND "${dir}/")
+    set(${out} ${sources} PARENT_SCOPE)
+  endfunction()
   get_target_property(sparsecap_bvh_sources sparsecap_bvh SOURCES)
-  add_executable(fuzz_bvh_reader fuzz/fuzz_bvh_reader.cpp ${sparsecap_bvh_sources})
-  target_include_directories(fuzz_bvh_reader PRIVATE $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>)
-  target_link_libraries(fuzz_bvh_reader PRIVATE sparsecap::core sparsecap::platform sparsecap_warnings)
-  target_compile_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
-  target_link_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
-  add_test(NAME fuzz_bvh_reader_corpus COMMAND fuzz_bvh_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/bvh)
+  sparsecap_add_fuzz(fuzz_bvh_reader CORPUS bvh SOURCES ${sparsecap_bvh_sources}
+                     INCLUDES $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>
+                     LIBS sparsecap::core sparsecap::platform)
   # The blob verifier (and the queries on whatever it accepts), with all of core instrumented:
   #   build/tests/fuzz_blob_verifier -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/blob
-  get_target_property(sparsecap_core_sources sparsecap_core SOURCES)
-  get_target_property(sparsecap_core_dir sparsecap_core SOURCE_DIR)
-  list(TRANSFORM sparsecap_core_sources PREPEND "${sparsecap_core_dir}/")
-  add_executable(fuzz_blob_verifier fuzz/fuzz_blob_verifier.cpp ${sparsecap_core_sources})
-  target_include_directories(fuzz_blob_verifier PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
-                             $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>)
-  target_link_libraries(fuzz_blob_verifier PRIVATE Eigen3::Eigen sparsecap_warnings)
-  target_compile_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
-  target_link_options(fuzz_blob_verifier PRIVATE ${sparsecap_fuzz_flags})
-  add_test(NAME fuzz_blob_verifier_corpus COMMAND fuzz_blob_verifier -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob)
+  sparsecap_absolute_sources(sparsecap_core_sources sparsecap_core)
+  sparsecap_add_fuzz(fuzz_blob_verifier CORPUS blob SOURCES ${sparsecap_core_sources}
+                     INCLUDES ${CMAKE_CURRENT_SOURCE_DIR} $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>
+                     LIBS Eigen3::Eigen)
   # The IS-900 serial parser, with hal and core instrumented:
   #   build/tests/fuzz_is900_parser -max_total_time=60 -dict=tests/fuzz/is900.dict $(mktemp -d) tests/fuzz/corpus/is900
-  get_target_property(sparsecap_hal_sources sparsecap_hal SOURCES)
-  get_target_property(sparsecap_hal_dir sparsecap_hal SOURCE_DIR)
-  list(TRANSFORM sparsecap_hal_sources PREPEND "${sparsecap_hal_dir}/")
-  add_executable(fuzz_is900_parser fuzz/fuzz_is900_parser.cpp ${sparsecap_hal_sources} ${sparsecap_core_sources})
-  target_include_directories(fuzz_is900_parser PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
-                             $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
-                             $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>)
-  target_link_libraries(fuzz_is900_parser PRIVATE Eigen3::Eigen sparsecap_warnings)
-  target_compile_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
-  target_link_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
-  add_test(NAME fuzz_is900_parser_corpus COMMAND fuzz_is900_parser -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/is900)
+  sparsecap_absolute_sources(sparsecap_hal_sources sparsecap_hal)
+  sparsecap_add_fuzz(fuzz_is900_parser CORPUS is900 SOURCES ${sparsecap_hal_sources} ${sparsecap_core_sources}
+                     INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}
+                              $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
+                              $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>
+                     LIBS Eigen3::Eigen)
   #   build/tests/fuzz_recording_reader -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/recording
   # The tracker recording reader (CSV) of `sparsecap replay`, and the conversion to frames.
-  add_executable(fuzz_recording_reader fuzz/fuzz_recording_reader.cpp ${PROJECT_SOURCE_DIR}/platform/replay/src/recording.cpp)
-  target_include_directories(fuzz_recording_reader PRIVATE ${PROJECT_SOURCE_DIR}/platform/replay/include)
-  target_link_libraries(fuzz_recording_reader PRIVATE sparsecap::core sparsecap::platform sparsecap_warnings)
-  target_compile_options(fuzz_recording_reader PRIVATE ${sparsecap_fuzz_flags})
-  target_link_options(fuzz_recording_reader PRIVATE ${sparsecap_fuzz_flags})
-  add_test(NAME fuzz_recording_reader_corpus COMMAND fuzz_recording_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/recording)
+  sparsecap_add_fuzz(fuzz_recording_reader CORPUS recording SOURCES ${PROJECT_SOURCE_DIR}/platform/replay/src/recording.cpp
+                     INCLUDES ${PROJECT_SOURCE_DIR}/platform/replay/include LIBS sparsecap::core sparsecap::platform)
   #   build/tests/fuzz_toml_config -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/toml
   # The show config (TOML) of `sparsecap run`.
-  add_executable(fuzz_toml_config fuzz/fuzz_toml_config.cpp ${PROJECT_SOURCE_DIR}/platform/live/src/run_config.cpp)
-  target_include_directories(fuzz_toml_config PRIVATE ${PROJECT_SOURCE_DIR}/platform/live/include)
-  target_link_libraries(fuzz_toml_config PRIVATE sparsecap::core sparsecap::platform tomlplusplus::tomlplusplus sparsecap_warnings)
-  target_compile_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
-  target_link_options(fuzz_toml_config PRIVATE ${sparsecap_fuzz_flags})
-  add_test(NAME fuzz_toml_config_corpus COMMAND fuzz_toml_config -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/toml)
+  sparsecap_add_fuzz(fuzz_toml_config CORPUS toml SOURCES ${PROJECT_SOURCE_DIR}/platform/live/src/run_config.cpp
+                     INCLUDES ${PROJECT_SOURCE_DIR}/platform/live/include
+                     LIBS sparsecap::core sparsecap::platform tomlplusplus::tomlplusplus)
   set(sparsecap_fuzz_console "")
   if(SPARSECAP_CONSOLE)
     #   build/tests/fuzz_console_http -max_total_time=60 -dict=tests/fuzz/http.dict $(mktemp -d) tests/fuzz/corpus/console
     # The console's HTTP requests, with the console's sources instrumented.
-    get_target_property(sparsecap_console_sources sparsecap_console SOURCES)
-    get_target_property(sparsecap_console_dir sparsecap_console SOURCE_DIR)
-    list(TRANSFORM sparsecap_console_sources PREPEND "${sparsecap_console_dir}/")
-    add_executable(fuzz_console_http fuzz/fuzz_console_http.cpp ${sparsecap_console_sources})
-    target_include_directories(fuzz_console_http PRIVATE $<TARGET_PROPERTY:sparsecap_console,INTERFACE_INCLUDE_DIRECTORIES>)
-    target_link_libraries(fuzz_console_http PRIVATE sparsecap::live sparsecap_console_web sparsecap_httplib sparsecap_warnings)
-    target_compile_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
-    target_link_options(fuzz_console_http PRIVATE ${sparsecap_fuzz_flags})
-    add_test(NAME fuzz_console_http_corpus COMMAND fuzz_console_http -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/console)
+    sparsecap_absolute_sources(sparsecap_console_sources sparsecap_console)
+    sparsecap_add_fuzz(fuzz_console_http CORPUS console SOURCES ${sparsecap_console_sources}
+                       INCLUDES $<TARGET_PROPERTY:sparsecap_console,INTERFACE_INCLUDE_DIRECTORIES>
+                       LIBS sparsecap::live sparsecap_console_web sparsecap_httplib)
     set(sparsecap_fuzz_console fuzz_console_http)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.
