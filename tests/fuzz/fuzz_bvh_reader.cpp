@@ -7,21 +7,15 @@
 #include <string>
 #include <string_view>
 
+#include "fuzz_support.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
-
-namespace {
-
-void require(bool condition) {
-  if (!condition) std::abort();
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sparsecap;
   using namespace sparsecap::tools;
-  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  using fuzz::require;
+  const std::string_view text = fuzz::input_text(data, size);
   BvhReadOptions options;
   options.trust_frame_lines = size % 2 == 1;  // both modes, picked by the input
   const BvhReadResult read = read_bvh(text, options);

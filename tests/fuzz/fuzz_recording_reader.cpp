@@ -8,19 +8,13 @@
 #include <string_view>
 #include <vector>
 
+#include "fuzz_support.h"
 #include "sparsecap/replay/recording.h"
-
-namespace {
-
-void require(bool condition) {
-  if (!condition) std::abort();
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sparsecap;
-  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  using fuzz::require;
+  const std::string_view text = fuzz::input_text(data, size);
   const replay::RecordingReadResult read = replay::read_recording(text);
   if (!read.ok()) {
     require(!read.error->message.empty() && read.error->line >= 1);

@@ -8,19 +8,13 @@
 #include <string>
 #include <string_view>
 
+#include "fuzz_support.h"
 #include "sparsecap/live/run_config.h"
-
-namespace {
-
-void require(bool condition) {
-  if (!condition) std::abort();
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sparsecap;
-  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  using fuzz::require;
+  const std::string_view text = fuzz::input_text(data, size);
   live::RunConfig config;
   const std::string error = live::parse_run_config(text, "show.toml", &config);
   if (!error.empty()) {
