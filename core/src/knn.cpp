@@ -214,6 +214,24 @@ class Candidates {
   float limit_f_ = kInfinity;
 };
 
+/// The two children of inner node `node` (record `n`) seen from the query's coordinate `v` on the
+/// split dimension: the nearer one, the farther one, and the squared distance from `v` to the
+/// farther one's side of the split. Real is the traversal's precision.
+template <typename Real>
+struct SplitSides {
+  std::uint32_t near_child;
+  std::uint32_t far_child;
+  Real cut;
+};
+
+template <typename Real>
+SplitSides<Real> split_sides(std::uint32_t node, const blob::TreeNodeRecord& n, Real v) {
+  const Real diff_low = v - n.split_low;
+  const Real diff_high = v - n.split_high;
+  if (diff_low + diff_high < Real(0)) return {node + 1, n.right_child, diff_high * diff_high};
+  return {n.right_child, node + 1, diff_low * diff_low};
+}
+
 /// Depth-first traversal, nearer child first, with an explicit stack. An entry either visits a
 /// node (setting dists[dim] = value first, for a far child) or restores dists[dim] after a far
 /// child's subtree; dists[i] is the squared distance from the query to the current cell along
@@ -242,26 +260,13 @@ void depth_first(const BlobView& b, const PreparedQuery& q, Candidates& candidat
       const blob::TreeNodeRecord& n = nodes[node];
       if (n.kind == blob::kNodeLeaf) break;
       const auto s = static_cast<std::size_t>(n.split_dim);
-      const double v = q.reduced[s];
-      const double diff_low = v - n.split_low;
-      const double diff_high = v - n.split_high;
-      std::uint32_t near_child, far_child;
-      double cut;
-      if (diff_low + diff_high < 0.0) {
-        near_child = node + 1;
-        far_child = n.right_child;
-        cut = diff_high * diff_high;
-      } else {
-        near_child = n.right_child;
-        far_child = node + 1;
-        cut = diff_low * diff_low;
-      }
-      const double far_mindist = mindist - dists[s] + cut;
+      const SplitSides<double> sides = split_sides(node, n, static_cast<double>(q.reduced[s]));
+      const double far_mindist = mindist - dists[s] + sides.cut;
       if (far_mindist <= candidates.limit() && top + 2 <= kStackSize) {
         stack[top++] = {kRestore, static_cast<std::int32_t>(s), dists[s], 0.0};
-        stack[top++] = {far_child, static_cast<std::int32_t>(s), cut, far_mindist};
+        stack[top++] = {sides.far_child, static_cast<std::int32_t>(s), sides.cut, far_mindist};
       }
-      node = near_child;
+      node = sides.near_child;
     }
     ++stats.leaves_visited;
     candidates.scan_leaf(b, nodes[node], permutation, stats);
@@ -327,23 +332,10 @@ void best_first(const BlobView& b, const PreparedQuery& q, std::uint32_t max_lea
       ++stats.nodes_visited;
       const blob::TreeNodeRecord& n = nodes[node];
       if (n.kind == blob::kNodeLeaf) return node;
-      const float v = q.reduced[n.split_dim];
-      const float diff_low = v - n.split_low;
-      const float diff_high = v - n.split_high;
-      std::uint32_t near_child, far_child;
-      float cut;
-      if (diff_low + diff_high < 0.0f) {
-        near_child = node + 1;
-        far_child = n.right_child;
-        cut = diff_high * diff_high;
-      } else {
-        near_child = n.right_child;
-        far_child = node + 1;
-        cut = diff_low * diff_low;
-      }
-      const float far_mindist = mindist + cut;
-      if (far_mindist <= candidates.limit_f()) push({far_mindist, far_child});
-      node = near_child;
+      const SplitSides<float> sides = split_sides(node, n, q.reduced[n.split_dim]);
+      const float far_mindist = mindist + sides.cut;
+      if (far_mindist <= candidates.limit_f()) push({far_mindist, sides.far_child});
+      node = sides.near_child;
     }
   };
   // One leaf of lookahead: the next leaf's rows are requested from memory while the current

@@ -304,6 +304,19 @@ void mean_output(Scratch& s, const Samples& d) {
   s.mu_y *= 1.0 / d.m;
 }
 
+/// The common end of the local solvers, from their s.coef: the prediction (combine_centred)
+/// written to `out`, and `info` naming `method` and its `bases`. kSolverFailure (info untouched)
+/// when a predicted number is not finite.
+RegressionFallback finish_centred(Scratch& s, const Samples& d, std::span<float> out, RegressionMethod method,
+                                  int bases, LocalRegressionInfo& info) {
+  mean_output(s, d);
+  combine_centred(s, d);
+  if (!write_prediction(s, d.dout, out)) return RegressionFallback::kSolverFailure;
+  info.used = method;
+  info.bases = bases;
+  return RegressionFallback::kNone;
+}
+
 // ---- nearest and blend ------------------------------------------------------------------------
 
 void run_nearest(Scratch& s, const Samples& d, std::span<float> out, LocalRegressionInfo& info) {
@@ -410,13 +423,9 @@ RegressionFallback run_local_linear(Scratch& s, const Samples& d, const LocalReg
     s.v1.noalias() = s.u.leftCols(r) * s.v0;  // din numbers
     s.coef.noalias() = s.xc * s.v1;
   }
-  mean_output(s, d);
-  combine_centred(s, d);
-  if (!write_prediction(s, d.dout, out)) return RegressionFallback::kSolverFailure;
-  info.used = RegressionMethod::kLocalLinear;
-  info.bases = r;
-  info.explained_variance = static_cast<float>(kept / total);
-  return RegressionFallback::kNone;
+  const RegressionFallback result = finish_centred(s, d, out, RegressionMethod::kLocalLinear, r, info);
+  if (result == RegressionFallback::kNone) info.explained_variance = static_cast<float>(kept / total);
+  return result;
 }
 
 // ---- kernel CCA regression -------------------------------------------------------------------------
@@ -601,12 +610,7 @@ RegressionFallback run_kernel_cca(Scratch& s, const Samples& d, const LocalRegre
   if (s.ldlt.info() != Eigen::Success) return RegressionFallback::kSolverFailure;
   s.ldlt.solveInPlace(s.v2);
   s.coef.noalias() = s.ybar * s.v2;
-  mean_output(s, d);
-  combine_centred(s, d);
-  if (!write_prediction(s, d.dout, out)) return RegressionFallback::kSolverFailure;
-  info.used = RegressionMethod::kKernelCca;
-  info.bases = l;
-  return RegressionFallback::kNone;
+  return finish_centred(s, d, out, RegressionMethod::kKernelCca, l, info);
 }
 
 }  // namespace
