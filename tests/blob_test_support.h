@@ -1,4 +1,5 @@
-// Helpers of the blob suites and the blob fuzz target: aligned copies of blob bytes, and
+// Helpers of the blob suites and the blob fuzz target: aligned copies of blob bytes, the two
+// neighbour searches as one call each, and
 // in-place edits of a blob that keep its checksums consistent, so a test can reach the checks
 // behind the checksums (the fuzz target does the same with its mutated inputs).
 #pragma once
@@ -10,6 +11,7 @@
 #include <span>
 
 #include "sparsecap/core/blob_format.h"
+#include "sparsecap/core/knn.h"
 
 namespace sparsecap::test {
 
@@ -89,6 +91,33 @@ inline void refresh_checksums(std::span<std::byte> b) {
   write_at(b, 0, h);
   h.header_checksum = blob::blob_hash64({b.data(), offsetof(blob::FileHeader, header_checksum)});
   write_at(b, 0, h);
+}
+
+/// The out.size() nearest neighbours of q in v by the kd-tree (KnnSearchJob: exact with the
+/// defaults, approximate with a leaf budget or epsilon); the job's result.
+inline Result tree_neighbours(const BlobView& v, std::span<const float> q, std::span<Neighbour> out,
+                              std::uint32_t max_leaves = 0, float epsilon = 0.0f, KnnStats* stats = nullptr,
+                              int* out_count = nullptr) {
+  KnnSearchJob job;
+  job.blob = &v;
+  job.query = q;
+  job.k = static_cast<int>(out.size());
+  job.max_leaves = max_leaves;
+  job.epsilon = epsilon;
+  job.out_neighbours = out;
+  job.out_stats = stats;
+  job.out_count = out_count;
+  return job.run();
+}
+
+/// The same by scanning every row (BruteForceKnnJob), the reference of the tree search.
+inline Result brute_force_neighbours(const BlobView& v, std::span<const float> q, std::span<Neighbour> out) {
+  BruteForceKnnJob job;
+  job.blob = &v;
+  job.query = q;
+  job.k = static_cast<int>(out.size());
+  job.out_neighbours = out;
+  return job.run();
 }
 
 }  // namespace sparsecap::test

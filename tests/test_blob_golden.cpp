@@ -118,18 +118,8 @@ TEST_CASE("the committed version 1 golden blob verifies and answers the recorded
   for (int i = 0; i < kHeldOutQueries + kPoseQueries; ++i) {
     const std::span<const float> q(queries.data() + static_cast<std::size_t>(i) * dim, dim);
     std::array<Neighbour, kK> tree, brute;
-    KnnSearchJob job;
-    job.blob = &v;
-    job.query = q;
-    job.k = kK;
-    job.out_neighbours = tree;
-    REQUIRE(job.run() == Result::ok);
-    BruteForceKnnJob reference;
-    reference.blob = &v;
-    reference.query = q;
-    reference.k = kK;
-    reference.out_neighbours = brute;
-    REQUIRE(reference.run() == Result::ok);
+    REQUIRE(test::tree_neighbours(v, q, tree) == Result::ok);
+    REQUIRE(test::brute_force_neighbours(v, q, brute) == Result::ok);
     std::string row = "    {";
     for (int j = 0; j < kK; ++j) {
       const auto s = static_cast<std::size_t>(j);

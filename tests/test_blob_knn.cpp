@@ -57,28 +57,14 @@ struct Fixture {
 
 std::vector<Neighbour> brute(const BlobView& v, std::span<const float> q, int k) {
   std::vector<Neighbour> out(static_cast<std::size_t>(k));
-  BruteForceKnnJob job;
-  job.blob = &v;
-  job.query = q;
-  job.k = k;
-  job.out_neighbours = out;
-  REQUIRE(job.run() == Result::ok);
+  REQUIRE(test::brute_force_neighbours(v, q, out) == Result::ok);
   return out;
 }
 
 std::vector<Neighbour> search(const BlobView& v, std::span<const float> q, int k, std::uint32_t max_leaves = 0,
                               float epsilon = 0.0f, KnnStats* stats = nullptr) {
   std::vector<Neighbour> out(static_cast<std::size_t>(k));
-  KnnSearchJob job;
-  job.blob = &v;
-  job.query = q;
-  job.k = k;
-  job.max_leaves = max_leaves;
-  job.epsilon = epsilon;
-  job.out_neighbours = out;
-  job.out_stats = stats;
-  REQUIRE(job.validate());
-  REQUIRE(job.run() == Result::ok);
+  REQUIRE(test::tree_neighbours(v, q, out, max_leaves, epsilon, stats) == Result::ok);
   return out;
 }
 

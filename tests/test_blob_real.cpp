@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "blob_test_support.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/knn.h"
@@ -81,19 +82,9 @@ TEST_CASE("real cmu-daz blob: exact kNN == brute force == nanoflann for k = 1..3
   for (std::size_t i = 0; i < count; ++i) {
     const std::span<const float> q(queries.data() + i * static_cast<std::size_t>(dim), static_cast<std::size_t>(dim));
     std::array<Neighbour, kMaxNeighbours> truth, got;
-    BruteForceKnnJob brute;
-    brute.blob = &db;
-    brute.query = q;
-    brute.k = kMaxNeighbours;
-    brute.out_neighbours = truth;
-    REQUIRE(brute.run() == Result::ok);
+    REQUIRE(test::brute_force_neighbours(db, q, truth) == Result::ok);
     for (int k = 1; k <= kMaxNeighbours; ++k) {
-      KnnSearchJob job;
-      job.blob = &db;
-      job.query = q;
-      job.k = k;
-      job.out_neighbours = got;
-      REQUIRE(job.run() == Result::ok);
+      REQUIRE(test::tree_neighbours(db, q, std::span(got).first(static_cast<std::size_t>(k))) == Result::ok);
       for (int j = 0; j < k; ++j) {
         const auto s = static_cast<std::size_t>(j);
         REQUIRE(got[s].pose == truth[s].pose);
@@ -111,13 +102,7 @@ TEST_CASE("real cmu-daz blob: exact kNN == brute force == nanoflann for k = 1..3
       if (index[s] != truth[s].pose) CHECK(std::fabs(dist[s] - truth[s].distance_sq) <= tolerance);  // a tie
     }
     for (const std::uint32_t budget : {64u, 256u}) {
-      KnnSearchJob approx;
-      approx.blob = &db;
-      approx.query = q;
-      approx.k = 8;
-      approx.max_leaves = budget;
-      approx.out_neighbours = got;
-      REQUIRE(approx.run() == Result::ok);
+      REQUIRE(test::tree_neighbours(db, q, std::span(got).first(8), budget) == Result::ok);
       for (int j = 0; j < 8; ++j) {
         const bool hit = std::any_of(truth.begin(), truth.begin() + 8, [&](const Neighbour& n) {
           return n.pose == got[static_cast<std::size_t>(j)].pose;

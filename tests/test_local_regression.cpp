@@ -102,6 +102,20 @@ struct JobRunner {
   }
 };
 
+/// A problem of m samples and `queries` queries, drawn in that order by draw(xs, ys, count)
+/// (which appends count inputs and outputs).
+template <typename Draw>
+Problem drawn_problem(int m, int queries, int din, int dout, Draw& draw) {
+  Problem p;
+  p.m = m;
+  p.din = din;
+  p.dout = dout;
+  p.queries = queries;
+  draw(p.x, p.y, m);
+  draw(p.qx, p.qy, queries);
+  return p;
+}
+
 /// Outputs as fixed random mixtures of six nonlinear functions of a 3-D latent point t drawn
 /// from [-h, h]^3 (one local neighbourhood); inputs a fixed random linear embedding of t.
 Problem nonlinear_problem(int m, int queries, int din, int dout, float h, unsigned seed) {
@@ -130,14 +144,7 @@ Problem nonlinear_problem(int m, int queries, int din, int dout, float h, unsign
       }
     }
   };
-  Problem p;
-  p.m = m;
-  p.din = din;
-  p.dout = dout;
-  p.queries = queries;
-  draw(p.x, p.y, m);
-  draw(p.qx, p.qy, queries);
-  return p;
+  return drawn_problem(m, queries, din, dout, draw);
 }
 
 /// Inputs on a random 5-D affine subspace of R^din, outputs an exactly affine map of them.
@@ -168,14 +175,7 @@ Problem linear_problem(int m, int queries, int din, int dout, int rank, unsigned
       }
     }
   };
-  Problem p;
-  p.m = m;
-  p.din = din;
-  p.dout = dout;
-  p.queries = queries;
-  draw(p.x, p.y, m);
-  draw(p.qx, p.qy, queries);
-  return p;
+  return drawn_problem(m, queries, din, dout, draw);
 }
 
 /// Random inputs and noisy smooth outputs (for the comparison with the reference).
@@ -562,6 +562,13 @@ TEST_CASE("kernel CCA reports widths, regularisation and correlations") {
 
 // ---- degenerate input ----------------------------------------------------------------------------------
 
+/// The prediction of r's last run is the first sample's output (where the samples' outputs
+/// are all equal, or there is one sample).
+void check_predicts_first_output(const JobRunner& r, const Problem& p) {
+  for (int k = 0; k < p.dout; ++k)
+    CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+}
+
 TEST_CASE("degenerate training sets fall back to blend") {
   auto scratch = make_scratch();
   for (RegressionMethod method : {RegressionMethod::kLocalLinear, RegressionMethod::kKernelCca}) {
@@ -573,8 +580,7 @@ TEST_CASE("degenerate training sets fall back to blend") {
       CHECK(r.info.fallback == RegressionFallback::kTooFewSamples);
       CHECK(r.info.used == RegressionMethod::kBlend);
       CHECK(r.info.requested == method);
-      for (int k = 0; k < p.dout; ++k)
-        CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+      check_predicts_first_output(r, p);
     }
     SUBCASE("identical inputs") {
       Problem p = random_problem(9, 6, 8, 32);
@@ -599,8 +605,7 @@ TEST_CASE("degenerate training sets fall back to blend") {
       JobRunner r(p, scratch.get());
       REQUIRE(r.job(with_method(method), p.query(0)).run() == Result::ok);
       CHECK(r.info.fallback != RegressionFallback::kNone);
-      for (int k = 0; k < p.dout; ++k)
-        CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+      check_predicts_first_output(r, p);
     }
   }
   SUBCASE("identical outputs, varied inputs: kernel CCA has nothing to correlate") {
@@ -609,13 +614,11 @@ TEST_CASE("degenerate training sets fall back to blend") {
     JobRunner r(p, scratch.get());
     REQUIRE(r.job(with_method(RegressionMethod::kKernelCca), p.query(0)).run() == Result::ok);
     CHECK(r.info.fallback == RegressionFallback::kDegenerateOutputs);
-    for (int k = 0; k < p.dout; ++k)
-      CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+    check_predicts_first_output(r, p);
     // Local linear regression needs no output variance: it predicts the constant.
     REQUIRE(r.job(with_method(RegressionMethod::kLocalLinear), p.query(0)).run() == Result::ok);
     CHECK(r.info.fallback == RegressionFallback::kNone);
-    for (int k = 0; k < p.dout; ++k)
-      CHECK(r.prediction[static_cast<std::size_t>(k)] == doctest::Approx(p.y[static_cast<std::size_t>(k)]));
+    check_predicts_first_output(r, p);
   }
   SUBCASE("two samples: one basis") {
     Problem p = random_problem(2, 6, 8, 35);
@@ -705,40 +708,24 @@ TEST_CASE("invalid arguments are rejected before anything is written") {
       j.out_prediction = r.prediction;
       expect_invalid(j);
     }
+    // One broken field (or distance) at a time on an otherwise valid job.
+    const auto broken = [&](auto&& edit) {
+      LocalRegressionJob j = r.job(c, p.query(0));
+      edit(j);
+      expect_invalid(j);
+    };
+    broken([](LocalRegressionJob& j) { j.m = 0; });
+    broken([](LocalRegressionJob& j) { j.m = kMaxTrainingSamples + 1; });
+    broken([](LocalRegressionJob& j) { j.din = kMaxRegressionInput + 1; });
+    broken([](LocalRegressionJob& j) { j.dout = kMaxRegressionOutput + 1; });
+    broken([](LocalRegressionJob& j) { j.scratch = nullptr; });
+    broken([](LocalRegressionJob& j) { j.inputs = j.inputs.first(j.inputs.size() - 1); });
+    broken([](LocalRegressionJob& j) { j.outputs = j.outputs.first(j.outputs.size() - 1); });
+    broken([](LocalRegressionJob& j) { j.query = j.query.first(j.query.size() - 1); });
+    broken([](LocalRegressionJob& j) { j.distances_sq = j.distances_sq.first(j.distances_sq.size() - 1); });
+    broken([&](LocalRegressionJob&) { r.distances[1] = -1.0f; });
+    broken([&](LocalRegressionJob&) { r.distances[1] = nan; });
     LocalRegressionJob j = r.job(c, p.query(0));
-    j.m = 0;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.m = kMaxTrainingSamples + 1;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.din = kMaxRegressionInput + 1;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.dout = kMaxRegressionOutput + 1;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.scratch = nullptr;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.inputs = j.inputs.first(j.inputs.size() - 1);
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.outputs = j.outputs.first(j.outputs.size() - 1);
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.query = j.query.first(j.query.size() - 1);
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    j.distances_sq = j.distances_sq.first(j.distances_sq.size() - 1);
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    r.distances[1] = -1.0f;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
-    r.distances[1] = nan;
-    expect_invalid(j);
-    j = r.job(c, p.query(0));
     LocalRegressionJob short_out = j;
     std::vector<float> small(static_cast<std::size_t>(p.dout - 1));
     short_out.out_prediction = small;

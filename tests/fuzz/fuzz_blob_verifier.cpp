@@ -27,27 +27,18 @@ void exercise(const BlobView& v, const std::uint8_t* data, std::size_t size) {
   const std::span<const float> q(query.data(), static_cast<std::size_t>(v.feature_dimension()));
   std::array<Neighbour, kMaxNeighbours> out;
   for (const std::uint32_t budget : {0u, 4u}) {
-    KnnSearchJob job;
-    job.blob = &v;
-    job.query = q;
-    job.k = 1 + static_cast<int>(size % kMaxNeighbours);
-    job.max_leaves = budget;
-    job.out_neighbours = out;
+    const int k = 1 + static_cast<int>(size % kMaxNeighbours);
     int count = -1;
-    job.out_count = &count;
-    if (job.run() != Result::ok) std::abort();
-    const int expected = std::min<long long>(job.k, v.pose_count());
+    if (test::tree_neighbours(v, q, std::span(out).first(static_cast<std::size_t>(k)), budget, 0.0f, nullptr, &count) !=
+        Result::ok)
+      std::abort();
+    const int expected = std::min<long long>(k, v.pose_count());
     if (count != expected) std::abort();
     for (int i = 0; i < count; ++i) {
       if (out[static_cast<std::size_t>(i)].pose >= v.pose_count()) std::abort();
     }
   }
-  BruteForceKnnJob brute;
-  brute.blob = &v;
-  brute.query = q;
-  brute.k = 3;
-  brute.out_neighbours = out;
-  if (brute.run() != Result::ok) std::abort();
+  if (test::brute_force_neighbours(v, q, std::span(out).first(3)) != Result::ok) std::abort();
   Pose pose;
   const std::uint32_t last = v.pose_count() - 1;
   if (v.load_pose(0, &pose) != Result::ok || v.load_pose(last, &pose) != Result::ok) std::abort();
