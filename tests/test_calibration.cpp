@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "calibration_test_support.h"
+#include "shared_database_support.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/bake/motion_ops.h"
 #include "sparsecap/core/blob.h"
@@ -43,37 +44,14 @@ using namespace sparsecap;
 
 namespace {
 
-/// A small database baked from shared clips, kept alive for the suite.
-struct Database {
-  tools::BlobBytes bytes;
-  BlobView view;
-  Skeleton skeleton;
-  SensorSet set;
-  Pose tpose;
-};
-
-Database bake_from(const char* glob) {
-  const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
-  REQUIRE(m.ok());
-  Database db;
-  db.bytes = bake::bake_database(bake::select_sources(m.manifest, {glob}, {}), {});
-  REQUIRE(verify_blob(db.bytes, BlobVerifyLevel::kFull, &db.view) == Result::ok);
-  REQUIRE(db.view.load_skeleton(&db.skeleton) == Result::ok);
-  REQUIRE(db.view.load_sensor_set(&db.set) == Result::ok);
-  REQUIRE(db.view.load_calibration_pose(&db.tpose) == Result::ok);
-  return db;
-}
+using Database = test::SharedDatabase;
 
 const Database& database() {
-  static const Database db = bake_from("cmu-daz/014/14_04.bvh");
+  static const Database db = test::bake_shared_database({"cmu-daz/014/14_04.bvh"});
   return db;
 }
 
-const sim::SimulationSource& performer() {
-  static const sim::SimulationSource source =
-      sim::load_simulation_source(test::mocap_dir() / "cmu-daz/135/martial_04.bvh", 0.01f, 120.0, true);
-  return source;
-}
+const sim::SimulationSource& performer() { return test::shared_performer(); }
 
 sim::Simulation simulate(const sim::SimulationOptions& options, const sim::SimulationSource& source = performer(),
                          const Database& db = database()) {
@@ -510,7 +488,7 @@ TEST_CASE("a database T-pose that differs from the performer's shows in the offs
   // cmu-daz/088's frame-0 T-pose leans the other way from subject 135's: hands and feet differ
   // by 3.7-5.1 cm (upper body rolled by about 4 degrees in all). The calibration absorbs the
   // difference into the offsets: the quality still passes, the errors grow by about that much.
-  static const Database other = bake_from("cmu-daz/088/88_01.bvh");
+  static const Database other = test::bake_shared_database({"cmu-daz/088/88_01.bvh"});
   sim::SimulationOptions o;
   o.seed = 101;
   const Trial t = run_trial(o, other, 0.06f);

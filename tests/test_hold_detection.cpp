@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "calibration_test_support.h"
+#include "shared_database_support.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/tpose_detector.h"
@@ -29,37 +30,16 @@ using namespace sparsecap;
 
 namespace {
 
-struct Database {
-  tools::BlobBytes bytes;
-  BlobView view;
-  Skeleton skeleton;
-  SensorSet set;
-  Pose tpose;
-};
+using Database = test::SharedDatabase;
 
 // 14_04 (whose T-pose is subject 135's to 1 mm) and 88_01 (another family T-pose): enough for
 // the detector and the calibration, which need the skeleton and the candidate T-poses.
 const Database& database() {
-  static const Database db = [] {
-    const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
-    REQUIRE(m.ok());
-    Database d;
-    d.bytes = bake::bake_database(
-        bake::select_sources(m.manifest, {"cmu-daz/014/14_04.bvh", "cmu-daz/088/88_01.bvh"}, {}), {});
-    REQUIRE(verify_blob(d.bytes, BlobVerifyLevel::kFull, &d.view) == Result::ok);
-    REQUIRE(d.view.load_skeleton(&d.skeleton) == Result::ok);
-    REQUIRE(d.view.load_sensor_set(&d.set) == Result::ok);
-    REQUIRE(d.view.load_calibration_pose(&d.tpose) == Result::ok);
-    return d;
-  }();
+  static const Database db = test::bake_shared_database({"cmu-daz/014/14_04.bvh", "cmu-daz/088/88_01.bvh"});
   return db;
 }
 
-const sim::SimulationSource& performer() {
-  static const sim::SimulationSource source =
-      sim::load_simulation_source(test::mocap_dir() / "cmu-daz/135/martial_04.bvh", 0.01f, 120.0, true);
-  return source;
-}
+const sim::SimulationSource& performer() { return test::shared_performer(); }
 
 /// The realistic performer at the limits: 3 mm per axis and 1 degree of noise, 1.5 cm of sway
 /// at the pelvis (3 cm at the hands), 2 mm of tremor, and the arms of the performer's own
