@@ -112,6 +112,22 @@ struct Scene {
     }
     return {longest, end};
   }
+  /// Receives until the daemon exits (up to timeout_s), then stops the emulator (SIGTERM);
+  /// the daemon's wait status.
+  int wait_daemon_then_stop_emulator(pid_t daemon, pid_t emulator, double timeout_s) {
+    const int status = receiver.pump_until_exit(daemon, timeout_s);
+    test::stop_program(emulator, SIGTERM);
+    return status;
+  }
+  /// Receives until enough() (CHECKed; up to timeout_s after start_s), then stops the daemon
+  /// (SIGTERM, as systemd does) and the emulator; the daemon's wait status.
+  int stop_when_enough(pid_t daemon, pid_t emulator, const std::function<bool()>& enough, double timeout_s) {
+    const bool done = pump_until_enough(enough, timeout_s);
+    ::kill(daemon, SIGTERM);
+    const int status = wait_daemon_then_stop_emulator(daemon, emulator, 15.0);
+    CHECK(done);
+    return status;
+  }
   std::string logs() const {
     std::ifstream a(daemon_log), b(emulator_log);
     std::stringstream s;
@@ -189,11 +205,8 @@ TEST_CASE("emulator -> sparsecap run -> VMC and BVH: every frame accounted for, 
   Scene scene("accuracy");
   // Until 160 poses arrived after the emulator's T-pose hold and blend (3.5 s), then SIGTERM.
   const auto [daemon, emulator] = scene.start_both(0.0);
-  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(4.5, 1e9) >= 160; }, 90.0);
-  ::kill(daemon, SIGTERM);
-  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
-  CHECK(enough);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.stop_when_enough(
+      daemon, emulator, [&] { return scene.poses_between(4.5, 1e9) >= 160; }, 90.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
@@ -299,8 +312,7 @@ TEST_CASE("a take lasts as long as the stream: the frame time is the measured pe
   // A 120 Hz tracker on a saturated link: 5 records of 38 bytes a cycle, 11,520 bytes/s, so
   // 60.63 Hz, which 1/round(rate) would write as 1/61 s (-0.6 %).
   const auto [daemon, emulator] = scene.start_both(7.0, {"--rate", "120"});
-  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.wait_daemon_then_stop_emulator(daemon, emulator, 15.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
@@ -338,11 +350,8 @@ TEST_CASE("an arms-down hold before the T-pose: the live calibration measures th
   // machine, where the bring-up took 2 s and the hold was missed (a T-pose-only scale, 0.984);
   // 4 s leave the detector's 0.75 s still window with a bring-up of up to 3 s.
   const auto [daemon, emulator] = scene.start_both(0.0, {"--arms-down-hold", "4"});
-  const bool enough = scene.pump_until_enough([&] { return scene.poses_between(0.0, 1e9) >= 80; }, 60.0);
-  ::kill(daemon, SIGTERM);
-  const int status = scene.receiver.pump_until_exit(daemon, 15.0);
-  CHECK(enough);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.stop_when_enough(
+      daemon, emulator, [&] { return scene.poses_between(0.0, 1e9) >= 80; }, 60.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   REQUIRE(WEXITSTATUS(status) == 0);
@@ -381,8 +390,7 @@ TEST_CASE("an emulator reboot is survived, and so is the pty pulled away and bro
   // The reopen backoff doubles (0.5, 1, 2 s): streaming again by about 14 s.
   scene.receiver.pump_until(scene.start_s + 16.0);
   ::kill(daemon, SIGTERM);  // as systemd stops it
-  const int status = scene.receiver.pump_until_exit(daemon, 10.0);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.wait_daemon_then_stop_emulator(daemon, emulator, 10.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
@@ -428,8 +436,7 @@ TEST_CASE("ulimit -f 100: the daemon streams on to its summary, the take reads b
   REQUIRE(limit_s > 0.0);
   scene.receiver.pump_until(scene.start_s + limit_s + 2.0);
   ::kill(daemon, SIGTERM);
-  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.wait_daemon_then_stop_emulator(daemon, emulator, 20.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));  // not killed by SIGXFSZ
   CHECK(WEXITSTATUS(status) == 0);
@@ -461,8 +468,7 @@ TEST_CASE("a sensor lost before the T-pose is named; a lost pelvis is not live; 
       0.0, {"--arms-down-hold", "5", "--fault", "lost:station=3:at=0:for=6.5,lost:station=1:at=11:for=2"});
   scene.receiver.pump_until(scene.start_s + 14.0);
   ::kill(daemon, SIGTERM);
-  const int status = scene.receiver.pump_until_exit(daemon, 20.0);
-  test::stop_program(emulator, SIGTERM);
+  const int status = scene.wait_daemon_then_stop_emulator(daemon, emulator, 20.0);
   INFO(scene.logs());
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 0);
