@@ -26,16 +26,7 @@ namespace {
 
 const std::string kToken = "s3cret-console-token-0123";
 
-int connect_to(int port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  REQUIRE(fd >= 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<std::uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0);
-  return fd;
-}
+using sparsecap::test::connect_to;
 
 /// The decimal number right after the first occurrence of prefix in text (at least one digit),
 /// or -1 when there is none. (No std::regex: GCC 12 warns inside it under the sanitizers.)

@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "counting_allocator.h"
+#include "socket_test_support.h"
 #include "sparsecap/core/sample_gate.h"
 #include "sparsecap/hal/is900_encoder.h"
 #include "sparsecap/hal/is900_protocol.h"
@@ -245,10 +246,7 @@ TEST_CASE("the control port allocates nothing while requests and garbage arrive"
   REQUIRE(port.open("127.0.0.1", 0) == "");
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
   REQUIRE(fd >= 0);
-  sockaddr_in to{};
-  to.sin_family = AF_INET;
-  to.sin_port = htons(static_cast<std::uint16_t>(port.port()));
-  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const sockaddr_in to = test::loopback_address(port.port());
   // /VMC/Ext/Set/Calib/Exec ,i 0 in a bundle, and bytes that are not OSC.
   static constexpr char kExec[] = "#bundle\0\0\0\0\0\0\0\0\1\0\0\0\x20/VMC/Ext/Set/Calib/Exec\0,i\0\0\0\0\0\0";
   static constexpr char kGarbage[] = "\xff\xfe not OSC at all";

@@ -14,6 +14,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "socket_test_support.h"
 #include "sparsecap/live/control_input.h"
 #include "sparsecap/live/live_calibration.h"
 #include "sparsecap/live/run_config.h"
@@ -105,10 +106,7 @@ TEST_CASE("a UDP control port counts requests and garbage, never blocks") {
   CHECK(port.poll() == 0);  // nothing waiting: returns at once
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
   REQUIRE(fd >= 0);
-  sockaddr_in to{};
-  to.sin_family = AF_INET;
-  to.sin_port = htons(static_cast<std::uint16_t>(port.port()));
-  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const sockaddr_in to = test::loopback_address(port.port());
   auto send = [&](const std::vector<std::uint8_t>& bytes) {
     REQUIRE(::sendto(fd, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof to) ==
             static_cast<ssize_t>(bytes.size()));

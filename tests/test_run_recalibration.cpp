@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include "run_daemon_test_support.h"
+#include "socket_test_support.h"
 #include "sparsecap/bake/bake.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -42,9 +43,7 @@ std::string read_text(const std::filesystem::path& path) {
 int free_udp_port() {
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
   REQUIRE(fd >= 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  sockaddr_in a = test::loopback_address(0);
   REQUIRE(::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0);
   socklen_t length = sizeof a;
   REQUIRE(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &length) == 0);
@@ -144,10 +143,7 @@ TEST_CASE(
     lo_send(to, "/VMC/Ext/Set/Calib/Ready", "");
     // Garbage first, through a plain socket (liblo sends only OSC).
     const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<std::uint16_t>(control_port));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    const sockaddr_in a = test::loopback_address(control_port);
     (void)::sendto(fd, garbage, sizeof garbage, 0, reinterpret_cast<const sockaddr*>(&a), sizeof a);
     ::close(fd);
     lo_send(to, "/VMC/Ext/Set/Calib/Exec", "i", 0);
