@@ -222,14 +222,8 @@ class Bench {
       row["db_poses"] = r.db_poses;
       row["k"] = r.k;
       row["impl"] = r.impl;
-      row["p50_us"] = tools::json_rounded(r.p50_us, 6);
-      row["p99_us"] = tools::json_rounded(r.p99_us, 6);
-      row["max_us"] = tools::json_rounded(r.max_us, 6);
-      if (r.recall < 0) {
-        row["recall"] = nullptr;  // no ground truth at this size
-      } else {
-        row["recall"] = tools::json_rounded(r.recall, 6);
-      }
+      tools::add_latency_us(row, r.p50_us, r.p99_us, r.max_us);
+      row["recall"] = tools::json_measured(r.recall);  // null: no ground truth at this size
       row["leaves"] = tools::json_rounded(r.leaves, 6);
       row["full_distances"] = tools::json_rounded(r.full_distances, 6);
       rows.push_back(std::move(row));

@@ -324,14 +324,8 @@ std::string stage_rows_to_json(const std::vector<StageRow>& rows) {
     row["method"] = r.method;
     row["db_poses"] = r.db_poses;
     row["k"] = r.k;
-    row["p50_us"] = tools::json_rounded(r.p50_us, 6);
-    row["p99_us"] = tools::json_rounded(r.p99_us, 6);
-    row["max_us"] = tools::json_rounded(r.max_us, 6);
-    if (r.instructions < 0) {
-      row["instructions"] = nullptr;  // not measured (no perf counters)
-    } else {
-      row["instructions"] = tools::json_rounded(r.instructions, 6);
-    }
+    tools::add_latency_us(row, r.p50_us, r.p99_us, r.max_us);
+    row["instructions"] = tools::json_measured(r.instructions);  // null: no perf counters
     out.push_back(std::move(row));
   }
   return tools::json_rows_text(out);

@@ -42,4 +42,15 @@ inline double json_rounded(double value, int significant_digits) {
   return rounded;
 }
 
+/// A measured number to 6 significant digits, or null when it is negative (not measured: no
+/// ground truth, no perf counters).
+inline JsonRow json_measured(double value) { return value < 0 ? JsonRow(nullptr) : JsonRow(json_rounded(value, 6)); }
+
+/// The benchmarks' latency columns, in this order: p50_us, p99_us, max_us (6 significant digits).
+inline void add_latency_us(JsonRow& row, double p50_us, double p99_us, double max_us) {
+  row["p50_us"] = json_rounded(p50_us, 6);
+  row["p99_us"] = json_rounded(p99_us, 6);
+  row["max_us"] = json_rounded(max_us, 6);
+}
+
 }  // namespace sparsecap::tools
