@@ -28,6 +28,21 @@ function(sparsecap_add_test name)
   set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1500)
 endfunction()
 
+# sparsecap_add_program_suite(NAME [LIBS...] [NEEDS_SHARED])
+#   A suite that runs the programs (`sparsecap`, `sparsecap-tool`) as child processes, with
+#   run_daemon_test_support.cpp and the programs' paths; the caller adds its ctest tests.
+function(sparsecap_add_program_suite name)
+  cmake_parse_arguments(ARG "NEEDS_SHARED" "" "LIBS" ${ARGN})
+  add_executable(${name} ${name}.cpp run_daemon_test_support.cpp suite_flags.cpp)
+  target_link_libraries(${name} PRIVATE sparsecap_test_main ${ARG_LIBS} sparsecap_take_check sparsecap::live sparsecap_liblo)
+  if(ARG_NEEDS_SHARED)
+    target_compile_definitions(${name} PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1)
+  endif()
+  target_compile_definitions(${name} PRIVATE
+                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
+  add_dependencies(${name} sparsecap sparsecap-tool)
+endfunction()
+
 sparsecap_add_test(test_core_math SOURCES test_core_math.cpp)
 sparsecap_add_test(test_sensor_features SOURCES test_sensor_features.cpp)
 sparsecap_add_test(test_sensor_filter SOURCES test_sensor_filter.cpp)
@@ -153,11 +168,7 @@ endif()
 # The capture daemon end to end (docs/run.md): emulator on a pty -> `sparsecap run` -> VMC to a
 # liblo server in the test, and the BVH take. Child processes and ptys: host builds only.
 if(NOT CMAKE_CROSSCOMPILING)
-  add_executable(test_run_daemon test_run_daemon.cpp run_daemon_test_support.cpp suite_flags.cpp)
-  target_link_libraries(test_run_daemon PRIVATE sparsecap_test_main sparsecap_bake sparsecap_take_check sparsecap::live sparsecap_liblo)
-  target_compile_definitions(test_run_daemon PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
-                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
-  add_dependencies(test_run_daemon sparsecap sparsecap-tool)
+  sparsecap_add_program_suite(test_run_daemon LIBS sparsecap_bake NEEDS_SHARED)
   # One ctest test per case, so that ctest -j runs them side by side.
   foreach(case accuracy timing arms_down faults kill ulimit lost)
     if(case STREQUAL accuracy)
@@ -179,11 +190,7 @@ if(NOT CMAKE_CROSSCOMPILING)
     set_tests_properties(test_run_daemon_${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
   endforeach()
   # Both programs on bad input files and paths (no shared data needed: the golden blob).
-  add_executable(test_program_inputs test_program_inputs.cpp run_daemon_test_support.cpp suite_flags.cpp)
-  target_link_libraries(test_program_inputs PRIVATE sparsecap_test_main sparsecap_take_check sparsecap::live sparsecap_liblo)
-  target_compile_definitions(test_program_inputs PRIVATE
-                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
-  add_dependencies(test_program_inputs sparsecap sparsecap-tool)
+  sparsecap_add_program_suite(test_program_inputs)
   add_test(NAME test_program_inputs COMMAND test_program_inputs)
   set_tests_properties(test_program_inputs PROPERTIES TIMEOUT 120)
 endif()
@@ -209,11 +216,7 @@ sparsecap_add_test(test_live_control SOURCES test_live_control.cpp LIBS sparseca
 # request and the 'c' key recalibrate mid-run; a request that finds no hold keeps the old one; every conformance recording (../shared/recordings) calibrates
 # live through `sim-is900 --recording`. Host builds only (child processes and ptys).
 if(NOT CMAKE_CROSSCOMPILING)
-  add_executable(test_run_recalibration test_run_recalibration.cpp run_daemon_test_support.cpp suite_flags.cpp)
-  target_link_libraries(test_run_recalibration PRIVATE sparsecap_test_main sparsecap_bake sparsecap_take_check sparsecap::live sparsecap_liblo)
-  target_compile_definitions(test_run_recalibration PRIVATE SPARSECAP_TEST_NEEDS_SHARED=1
-                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
-  add_dependencies(test_run_recalibration sparsecap sparsecap-tool)
+  sparsecap_add_program_suite(test_run_recalibration LIBS sparsecap_bake NEEDS_SHARED)
   add_test(NAME test_run_recalibration_triggers COMMAND test_run_recalibration "--test-case=SIGUSR1 then*")
   add_test(NAME test_run_recalibration_failed COMMAND test_run_recalibration "--test-case=a request that finds no hold*")
   add_test(NAME test_run_recalibration_recordings COMMAND test_run_recalibration "--test-case=every conformance recording*")
@@ -234,11 +237,7 @@ if(SPARSECAP_CONSOLE AND TARGET sparsecap-tool)
   sparsecap_add_test(test_console_server SOURCES test_console_server.cpp counting_allocator.cpp
                      LIBS sparsecap::console sparsecap_sim)
   # Hostile HTTP against the running daemon (child processes, a pty).
-  add_executable(test_console_http test_console_http.cpp run_daemon_test_support.cpp suite_flags.cpp)
-  target_link_libraries(test_console_http PRIVATE sparsecap_test_main sparsecap_take_check sparsecap::live sparsecap_liblo)
-  target_compile_definitions(test_console_http PRIVATE
-                             SPARSECAP_PROGRAM="$<TARGET_FILE:sparsecap>" SPARSECAP_TOOL_PROGRAM="$<TARGET_FILE:sparsecap-tool>")
-  add_dependencies(test_console_http sparsecap sparsecap-tool)
+  sparsecap_add_program_suite(test_console_http)
   add_test(NAME test_console_http COMMAND test_console_http)
   set_tests_properties(test_console_http PROPERTIES TIMEOUT 180)
   add_test(NAME browser_console
