@@ -546,19 +546,9 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
 
   // Standardise: per-dimension mean; per-term scale sqrt(c_term / total variance of the term),
   // so each term's expected squared distance is its weight.
-  std::vector<double> mean(d, 0.0), var(d, 0.0);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < d; ++k) mean[k] += raw_features[i * d + k];
-  }
-  for (double& m : mean) m /= static_cast<double>(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < d; ++k) {
-      const double dev = raw_features[i * d + k] - mean[k];
-      var[k] += dev * dev;
-    }
-  }
-  for (double& v : var) v /= static_cast<double>(n);
-  contents.normalisation_mean.assign(mean.begin(), mean.end());
+  const tools::FeatureMoments moments = tools::feature_moments(raw_features, d);
+  const std::vector<double>& var = moments.variance;
+  contents.normalisation_mean.assign(moments.mean.begin(), moments.mean.end());
   contents.normalisation_scale.assign(d, 1.0f);
   std::size_t k0 = 0;
   for (int t = 0; t < kFeatureTermCount; ++t) {
@@ -572,13 +562,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     for (std::size_t k = k0; k < k0 + width; ++k) contents.normalisation_scale[k] = static_cast<float>(scale);
     k0 += width;
   }
-  contents.features.resize(n * d);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < d; ++k) {
-      contents.features[i * d + k] =
-          (raw_features[i * d + k] - contents.normalisation_mean[k]) * contents.normalisation_scale[k];
-    }
-  }
+  contents.standardise_features(raw_features);
   contents.calibration_pose = calibration;
   contents.source_hash = hasher.digest();
 

@@ -741,6 +741,35 @@ void BlobContents::append_pose(const Pose& pose, std::span<const float> standard
   features.insert(features.end(), standardised_features.begin(), standardised_features.end());
 }
 
+void BlobContents::standardise_features(std::span<const float> raw) {
+  const std::size_t d = normalisation_mean.size();
+  const std::size_t n = d > 0 ? raw.size() / d : 0;
+  features.resize(n * d);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) {
+      features[i * d + k] = (raw[i * d + k] - normalisation_mean[k]) * normalisation_scale[k];
+    }
+  }
+}
+
+FeatureMoments feature_moments(std::span<const float> raw, std::size_t dimension) {
+  const std::size_t d = dimension;
+  const std::size_t n = d > 0 ? raw.size() / d : 0;
+  FeatureMoments m{std::vector<double>(d, 0.0), std::vector<double>(d, 0.0)};
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) m.mean[k] += raw[i * d + k];
+  }
+  for (double& v : m.mean) v /= static_cast<double>(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t k = 0; k < d; ++k) {
+      const double dev = raw[i * d + k] - m.mean[k];
+      m.variance[k] += dev * dev;
+    }
+  }
+  for (double& v : m.variance) v /= static_cast<double>(n);
+  return m;
+}
+
 BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuildReport* out_report) {
   // ---- validate the contents
   validate_poses(c);

@@ -209,17 +209,7 @@ BlobContents make_synthetic_database(const SyntheticDatabaseOptions& o) {
   // Normalisation from the database's own statistics: unit variance per dimension, then the
   // square root of the term's metric weight, so squared distances weigh terms by c.
   const std::size_t n = o.pose_count;
-  std::vector<double> mean(udim, 0.0), var(udim, 0.0);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t r = 0; r < udim; ++r) mean[r] += raw[i * udim + r];
-  }
-  for (double& v : mean) v /= static_cast<double>(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t r = 0; r < udim; ++r) {
-      const double d = raw[i * udim + r] - mean[r];
-      var[r] += d * d;
-    }
-  }
+  const FeatureMoments moments = feature_moments(raw, udim);
   c.normalisation_mean.resize(udim);
   c.normalisation_scale.resize(udim);
   // Term of each dimension in the term-major layout (docs of sensor_features.h).
@@ -230,17 +220,12 @@ BlobContents make_synthetic_database(const SyntheticDatabaseOptions& o) {
     if (w <= 0.0f) continue;
     const std::size_t width = static_cast<std::size_t>(feature_term_width(term) * c.sensor_set.count);
     for (std::size_t k = 0; k < width; ++k, ++r) {
-      const double sd = std::sqrt(var[r] / static_cast<double>(n));
-      c.normalisation_mean[r] = static_cast<float>(mean[r]);
+      const double sd = std::sqrt(moments.variance[r]);
+      c.normalisation_mean[r] = static_cast<float>(moments.mean[r]);
       c.normalisation_scale[r] = static_cast<float>(std::sqrt(static_cast<double>(w)) / (sd > 1e-9 ? sd : 1.0));
     }
   }
-  c.features.resize(n * udim);
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t k = 0; k < udim; ++k) {
-      c.features[i * udim + k] = (raw[i * udim + k] - c.normalisation_mean[k]) * c.normalisation_scale[k];
-    }
-  }
+  c.standardise_features(raw);
 
   // Poses driven by the same latent motion.
   const auto joints = static_cast<std::size_t>(o.joint_count);

@@ -101,7 +101,20 @@ struct BlobContents {
   int feature_dimension() const { return sensor_set.feature_dimension(); }
   /// Appends one pose (root translation and every joint's rotation) and its feature vector.
   void append_pose(const Pose& pose, std::span<const float> standardised_features);
+  /// features = the rows of raw (N x D, row-major) standardised with normalisation_mean and
+  /// normalisation_scale (D numbers each, D = their size).
+  void standardise_features(std::span<const float> raw);
 };
+
+/// Per-dimension mean and variance (divided by N) of raw feature vectors, in double: what a
+/// bake standardises its features with.
+struct FeatureMoments {
+  std::vector<double> mean;
+  std::vector<double> variance;
+};
+/// The moments of N = raw.size() / dimension rows of `dimension` numbers (row-major), summed
+/// row by row in order. N must be at least 1.
+FeatureMoments feature_moments(std::span<const float> raw, std::size_t dimension);
 
 struct BlobBuildOptions {
   /// The PCA keeps the fewest components whose variance reaches this fraction of the total...
