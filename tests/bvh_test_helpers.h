@@ -1,4 +1,5 @@
-// Comparisons of BVH clips shared by the BVH suites.
+// Comparisons of BVH clips, and a skeleton with the writers' awkward cases, shared by the BVH
+// suites.
 #pragma once
 
 #include <doctest/doctest.h>
@@ -10,9 +11,24 @@
 #include <string>
 #include <string_view>
 
+#include "sparsecap/core/skeleton.h"
 #include "sparsecap/tools/bvh.h"
 
 namespace sparsecap::test {
+
+/// Joints not in depth-first order (both ends after both arms); an End Site on a leaf
+/// (left_end) and one on a joint with a child (right); offsets that are not whole centimetres.
+inline Skeleton awkward_bvh_skeleton() {
+  Skeleton skeleton;
+  REQUIRE(skeleton.add_joint("root", kNoJoint, Vec3(0.013f, 0.97f, -0.0021f)) == Result::ok);
+  REQUIRE(skeleton.add_joint("left", 0, Vec3(0.1f, 0, 0.0333f)) == Result::ok);
+  REQUIRE(skeleton.add_joint("right", 0, Vec3(-0.1f, 0, 0)) == Result::ok);
+  REQUIRE(skeleton.add_joint("left_end", 1, Vec3(0, -0.5f, 0)) == Result::ok);
+  REQUIRE(skeleton.add_joint("right_end", 2, Vec3(0, -0.47f, 1e-7f)) == Result::ok);
+  REQUIRE(skeleton.set_end_site(3, Vec3(0, -0.07f, 0.01f)) == Result::ok);
+  REQUIRE(skeleton.set_end_site(2, Vec3(0.3f, 0, 0)) == Result::ok);
+  return skeleton;
+}
 
 /// True when both spans hold the same floats bit for bit (so -0 differs from 0).
 inline bool bitwise_equal(std::span<const float> a, std::span<const float> b) {

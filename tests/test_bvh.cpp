@@ -506,16 +506,8 @@ TEST_CASE("Pose -> clip -> text -> clip -> Pose keeps rotations for all six Eule
 }
 
 TEST_CASE("the board's take writer (sparsecap replay) writes the bytes of tools/bvh's default export, take fields") {
-  // Not in depth-first order, End Sites on a leaf and on a joint with a child, offsets and
-  // translations that are not whole centimetres, an odd frame time.
-  Skeleton skeleton;
-  REQUIRE(skeleton.add_joint("root", kNoJoint, Vec3(0.013f, 0.97f, -0.0021f)) == Result::ok);
-  REQUIRE(skeleton.add_joint("left", 0, Vec3(0.1f, 0, 0.0333f)) == Result::ok);
-  REQUIRE(skeleton.add_joint("right", 0, Vec3(-0.1f, 0, 0)) == Result::ok);
-  REQUIRE(skeleton.add_joint("left_end", 1, Vec3(0, -0.5f, 0)) == Result::ok);
-  REQUIRE(skeleton.add_joint("right_end", 2, Vec3(0, -0.47f, 1e-7f)) == Result::ok);
-  REQUIRE(skeleton.set_end_site(3, Vec3(0, -0.07f, 0.01f)) == Result::ok);
-  REQUIRE(skeleton.set_end_site(2, Vec3(0.3f, 0, 0)) == Result::ok);
+  // The awkward skeleton, translations that are not whole centimetres, an odd frame time.
+  const Skeleton skeleton = test::awkward_bvh_skeleton();
   std::mt19937 rng(17);
   const std::vector<Pose> poses = random_poses(skeleton, 50, rng, 3.0f);
   const double frame_time = 4.13 / 247.0;

@@ -15,6 +15,7 @@
 
 #include <unistd.h>
 
+#include "bvh_test_helpers.h"
 #include "sparsecap/live/bvh_recorder.h"
 #include "sparsecap/platform/bvh_writer.h"
 #include "sparsecap/tools/bvh.h"
@@ -34,18 +35,10 @@ std::string read_text(const std::string& path) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-/// Not in depth-first order; an End Site on a leaf, one on a joint with a child, and a leaf
-/// without one (it gets none); offsets that are not whole centimetres.
+/// The awkward skeleton of the BVH suites plus a leaf without an End Site (it gets none).
 Skeleton test_skeleton() {
-  Skeleton skeleton;
-  REQUIRE(skeleton.add_joint("root", kNoJoint, Vec3(0.013f, 0.97f, -0.0021f)) == Result::ok);
-  REQUIRE(skeleton.add_joint("left", 0, Vec3(0.1f, 0, 0.0333f)) == Result::ok);
-  REQUIRE(skeleton.add_joint("right", 0, Vec3(-0.1f, 0, 0)) == Result::ok);
-  REQUIRE(skeleton.add_joint("left_end", 1, Vec3(0, -0.5f, 0)) == Result::ok);
-  REQUIRE(skeleton.add_joint("right_end", 2, Vec3(0, -0.47f, 1e-7f)) == Result::ok);
-  REQUIRE(skeleton.add_joint("spine", 0, Vec3(0, 0.21f, -0.004f)) == Result::ok);  // leaf, no End Site
-  REQUIRE(skeleton.set_end_site(3, Vec3(0, -0.07f, 0.01f)) == Result::ok);
-  REQUIRE(skeleton.set_end_site(2, Vec3(0.3f, 0, 0)) == Result::ok);
+  Skeleton skeleton = test::awkward_bvh_skeleton();
+  REQUIRE(skeleton.add_joint("spine", 0, Vec3(0, 0.21f, -0.004f)) == Result::ok);
   return skeleton;
 }
 
