@@ -148,9 +148,10 @@ sparsecap_add_test(test_is900_emulator SOURCES test_is900_emulator.cpp LIBS spar
 if(NOT CMAKE_CROSSCOMPILING)
   sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator sparsecap::hal_is900 NEEDS_SHARED)
 endif()
-# The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends.
+# The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends; the
+# box is the IS-900 emulator.
 sparsecap_add_test(test_hal_sources SOURCES test_hal_sources.cpp
-                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake)
+                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake sparsecap_is900_emulator)
 if(CMAKE_CROSSCOMPILING)
   # qemu-user (the cross emulator) cannot start threads here: the pty test runs single-threaded.
   target_compile_definitions(test_hal_sources PRIVATE SPARSECAP_TEST_NO_THREADS=1)

@@ -1,8 +1,8 @@
 // The tracker sources of hal (docs/hal.md): the IS-900 driver's bring-up, watchdog and reconnect
-// state machine against a scripted transport on a manual clock (the box answers with
-// encoder-built replies), a box already streaming ASCII, wrong units, silence, a pulled cable,
+// state machine against the IS-900 emulator (tools/is900_emulator, docs/is900-emulator.md) on a
+// manual clock: a box already streaming ASCII, wrong units, silence, a reboot, a pulled cable,
 // the raw capture and its replay, the frame replay and fake backends, and the driver over a real
-// pseudo-terminal with a device thread.
+// pseudo-terminal with the emulator's loop.
 #include <doctest/doctest.h>
 
 #include <fcntl.h>
@@ -16,9 +16,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #if !SPARSECAP_TEST_NO_THREADS
 #include <thread>
 #endif
@@ -27,190 +27,96 @@
 #include "sparsecap/hal/fake_source.h"
 #include "sparsecap/hal/frame_replay_source.h"
 #include "sparsecap/hal/is900_capture.h"
-#include "sparsecap/hal/is900_encoder.h"
 #include "sparsecap/hal/is900_source.h"
 #include "sparsecap/hal/serial_transport.h"
+#include "sparsecap/is900_emulator/is900_emulator.h"
+#include "sparsecap/is900_emulator/pty_link.h"
 
 using namespace sparsecap;
 using namespace sparsecap::hal;
+using sparsecap::emu::Is900BoxConfig;
+using sparsecap::emu::Is900Emulator;
+using sparsecap::emu::Is900EmulatorOptions;
 
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
 
 // ---------------------------------------------------------------------------------------------
-// A simulated IS-900: commands in, replies and records out (no I/O, no threads, no clock).
+// The box: the emulator with two sensors on stations 1 and 4
 // ---------------------------------------------------------------------------------------------
 
-struct DeviceModel {
-  std::vector<char> stations{'1', '4'};  ///< stations that report, in order
-  bool binary = true;
-  bool centimetres = false;  ///< power-up: inches, so the driver must set the units
-  bool continuous = false;
-  std::map<char, std::vector<std::uint8_t>> lists;  ///< per station; absent: the saved 2,4,1
-  bool short_status = false;
-  int ignore_units = 0;  ///< `u`/`U` commands to ignore
-  bool answer_list_query = true;
-  bool in_flight_after_stop = false;  ///< after `c`, half a record still comes out
-  double rate_hz = 100.0;
-  double next_frame_s = 0.0;
-  double mz_s = 0.0;
-  std::uint64_t frame = 0;
-  long reboot_after_frames = -1;      ///< after this many frames: reboot into the saved configuration
-  std::vector<std::string> commands;  ///< as received, line commands without CR
-  std::string line;
-  bool in_line = false;
-  Bytes out;  ///< to the host
-
-  static Vec3 position(char station, std::uint64_t k) {
-    const int slot = is900_station_slot(static_cast<std::uint8_t>(station));
-    return Vec3(0.1f * static_cast<float>(slot) + 0.001f * static_cast<float>(k % 500), -0.2f, 1.0f);
-  }
-  static Quat orientation(char station, std::uint64_t k) {
-    const int slot = is900_station_slot(static_cast<std::uint8_t>(station));
-    return Quat(
-        Eigen::AngleAxisf(0.01f * static_cast<float>(k % 500) + 0.1f * static_cast<float>(slot), Vec3::UnitZ()));
-  }
-  static bool lost(char station, std::uint64_t k) { return station == '4' && k % 7 == 3; }
-
-  void receive(std::span<const std::uint8_t> bytes, double now) {
-    for (const std::uint8_t b : bytes) {
-      if (in_line) {
-        if (b == '\r' || b == '\n') {
-          in_line = false;
-          command(line, now);
-        } else {
-          line.push_back(static_cast<char>(b));
-        }
-        continue;
-      }
-      if (b == 'O' || b == 'M' || b == 'l') {
-        in_line = true;
-        line.assign(1, static_cast<char>(b));
-        continue;
-      }
-      command(std::string(1, static_cast<char>(b)), now);
+/// What the trackers do: 500 updates, looping. Sensor s moves along x and turns about z; sensor 1
+/// (station 4) loses tracking every seventh update.
+std::vector<TrackerFrame> box_clip() {
+  std::vector<TrackerFrame> clip(500);
+  for (std::size_t k = 0; k < clip.size(); ++k) {
+    TrackerFrame& f = clip[k];
+    f.time_s = 0.01 * static_cast<double>(k);
+    f.sensor_count = 2;
+    for (std::size_t s = 0; s < 2; ++s) {
+      TrackerSample& sample = f.samples[s];
+      sample.position = Vec3(0.1f * static_cast<float>(s) + 0.001f * static_cast<float>(k), -0.2f, 1.0f);
+      sample.orientation =
+          Quat(Eigen::AngleAxisf(0.01f * static_cast<float>(k) + 0.1f * static_cast<float>(s), Vec3::UnitZ()));
+      sample.tracked = !(s == 1 && k % 7 == 3);
     }
   }
+  return clip;
+}
 
-  void command(const std::string& c, double now) {
-    commands.push_back(c);
-    if (c == "c") {
-      continuous = false;
-      if (in_flight_after_stop) {
-        Bytes r = record(stations.front(), frame);
-        out.insert(out.end(), r.begin(), r.begin() + static_cast<long>(r.size() / 2));
-      }
-    } else if (c == "C") {
-      continuous = true;
-      next_frame_s = now + 1.0 / rate_hz;
-    } else if (c == "S") {
-      Is900StatusValues v;
-      v.binary = binary;
-      v.centimetres = centimetres;
-      v.continuous = continuous;
-      std::array<std::uint8_t, 64> buf{};
-      int n = 0;
-      REQUIRE(encode_is900_status_record(v, short_status ? Is900StatusLength::short_ : Is900StatusLength::full, buf,
-                                         &n) == Result::ok);
-      out.insert(out.end(), buf.begin(), buf.begin() + n);
-    } else if (c == "u" || c == "U") {
-      if (ignore_units > 0) {
-        --ignore_units;
-      } else {
-        centimetres = c == "u";
-      }
-    } else if (c == "f") {
-      binary = true;
-    } else if (c == "F") {
-      binary = false;
-    } else if (c == "MZ") {
-      mz_s = now;
-    } else if (c.size() >= 2 && c[0] == 'O') {
-      const char station = c[1];
-      if (c.size() == 2) {
-        if (!answer_list_query) return;
-        const std::vector<std::uint8_t> codes = list_of(station);
-        std::array<std::uint8_t, 128> buf{};
-        int n = 0;
-        REQUIRE(encode_is900_output_list_reply(station, codes, buf, &n) == Result::ok);
-        out.insert(out.end(), buf.begin(), buf.begin() + n);
-      } else {
-        std::vector<std::uint8_t> codes;
-        const char* p = c.c_str() + 2;
-        while (*p == ',') {
-          codes.push_back(static_cast<std::uint8_t>(std::strtol(p + 1, const_cast<char**>(&p), 10)));
-        }
-        lists[station] = codes;
-      }
-    }
-  }
+/// A box with sensors on stations 1 and 4 at 100 Hz, saved (so switched on) polled, ASCII, inches,
+/// list 2,4,1: powered up, not streaming. A reboot takes 0.5 s.
+Is900EmulatorOptions quiet_box() {
+  Is900EmulatorOptions o;
+  o.update_rate_hz = 100.0;
+  o.reboot_s = 0.5;
+  o.station_ids = "14";
+  o.saved_config = emu::factory_config(0);
+  o.saved_config->enabled_mask = 1u << 0 | 1u << 3;
+  o.saved_config->continuous = false;
+  return o;
+}
 
-  std::vector<std::uint8_t> list_of(char station) const {
-    const auto it = lists.find(station);
-    return it != lists.end() ? it->second : std::vector<std::uint8_t>{2, 4, 1};
-  }
+/// Saved continuous ASCII in inches with the driver's list 2,11,21,40,1: switched on, it streams.
+Is900BoxConfig streaming_ascii_config() {
+  Is900BoxConfig c = *quiet_box().saved_config;
+  c.continuous = true;
+  for (Is900OutputList& list : c.output_lists) list = Is900OutputList::recommended();
+  return c;
+}
 
-  Bytes record(char station, std::uint64_t k) const {
-    Is900OutputList list;
-    std::vector<int> codes;
-    for (const std::uint8_t c : list_of(station)) codes.push_back(c);
-    REQUIRE(list.set(codes) == Result::ok);
-    Is900Format format;
-    format.mode = binary ? Is900Mode::binary : Is900Mode::ascii;
-    format.units = centimetres ? Is900Units::centimetres : Is900Units::inches;
-    Is900RecordValues v;
-    v.station = station;
-    v.position_m = position(station, k);
-    v.orientation = orientation(station, k);
-    v.timestamp = static_cast<float>(static_cast<double>(k) * 10.0);
-    v.tracking_status = lost(station, k) ? 0 : 200;
-    std::array<std::uint8_t, 256> buf{};
-    int n = 0;
-    REQUIRE(encode_is900_data_record(v, list, format, buf, &n) == Result::ok);
-    return Bytes(buf.begin(), buf.begin() + n);
-  }
-
-  bool due(double now) const { return continuous && now >= next_frame_s; }
-
-  /// One update: a record of every reporting station (or the reboot).
-  void produce(double now) {
-    if (reboot_after_frames >= 0 && frame == static_cast<std::uint64_t>(reboot_after_frames)) {
-      reboot_after_frames = -1;
-      continuous = false;
-      binary = false;
-      centimetres = false;
-      lists.clear();
-      return;
-    }
-    for (const char s : stations) {
-      const Bytes r = record(s, frame);
-      out.insert(out.end(), r.begin(), r.end());
-    }
-    ++frame;
-    next_frame_s = now + 1.0 / rate_hz;
-  }
-};
-
-// ---------------------------------------------------------------------------------------------
-// The scripted transport: the model on a manual clock.
-// ---------------------------------------------------------------------------------------------
-
-struct ScriptedTransport final : SerialTransport {
-  DeviceModel& dev;
+/// The serial port of a box on a manual clock. What the box sends while the port is closed is
+/// lost; a read waits on the clock in 1 ms steps until the box has sent something.
+struct BoxTransport final : SerialTransport {
   ManualClock& clock;
+  Is900Emulator* box = nullptr;
+  double origin_s = 0.0;  ///< clock time of the box's time 0 (switched on)
   bool plugged = true;
   bool opened = false;
-  int chunk = 48;  ///< bytes per read, so records split across reads
+  int chunk = 48;  ///< bytes per read at most, so records split across reads
   std::vector<double> open_times;
   std::vector<std::string> writes;
   std::string written;
+  std::size_t queued_at_open = 0;  ///< bytes the box still had to send when the port last opened
+  std::size_t queued_at_stop = 0;  ///< bytes the box still had to send after the last `c`
+  Bytes pending;                   ///< sent by the box, not yet read
 
-  ScriptedTransport(DeviceModel& d, ManualClock& c) : dev(d), clock(c) {}
+  explicit BoxTransport(ManualClock& c) : clock(c) {}
+  double box_time() const { return clock.now_s() - origin_s; }
+  void run_box() {
+    box->advance(box_time(), &pending);
+    if (!opened || !plugged) pending.clear();
+  }
+  void to_box(std::string_view text) {
+    box->receive({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()}, box_time());
+  }
 
   Result open(const SerialSettings&) override {
     open_times.push_back(clock.now_s());
     if (!plugged) return Result::io_error;
+    run_box();
+    queued_at_open = box->queued();
     opened = true;
     return Result::ok;
   }
@@ -219,19 +125,16 @@ struct ScriptedTransport final : SerialTransport {
   Result read(std::span<std::uint8_t> out, double timeout_s, int* out_count) override {
     *out_count = 0;
     if (!opened || !plugged) return Result::io_error;
-    if (dev.out.empty()) {
-      if (dev.continuous && dev.next_frame_s <= clock.now_s() + timeout_s) {
-        clock.sleep_until(dev.next_frame_s);
-        dev.produce(clock.now_s());
-      }
-      if (dev.out.empty()) {
-        clock.advance(timeout_s);
-        return Result::timeout;
-      }
+    const double end = clock.now_s() + timeout_s;
+    run_box();
+    while (pending.empty() && clock.now_s() < end) {
+      clock.sleep_until(std::min(end, clock.now_s() + 0.001));
+      run_box();
     }
-    const std::size_t n = std::min({dev.out.size(), out.size(), static_cast<std::size_t>(chunk)});
-    std::copy_n(dev.out.begin(), n, out.begin());
-    dev.out.erase(dev.out.begin(), dev.out.begin() + static_cast<long>(n));
+    if (pending.empty()) return Result::timeout;
+    const std::size_t n = std::min({pending.size(), out.size(), static_cast<std::size_t>(chunk)});
+    std::copy_n(pending.begin(), n, out.begin());
+    pending.erase(pending.begin(), pending.begin() + static_cast<long>(n));
     *out_count = static_cast<int>(n);
     return Result::ok;
   }
@@ -239,40 +142,43 @@ struct ScriptedTransport final : SerialTransport {
     if (!opened || !plugged) return Result::io_error;
     writes.emplace_back(bytes.begin(), bytes.end());
     written.append(bytes.begin(), bytes.end());
-    dev.receive(bytes, clock.now_s());
+    box->receive(bytes, box_time());
+    if (writes.back() == "c") queued_at_stop = box->queued();
     return Result::ok;
   }
   Result flush_input() override {
     if (!opened || !plugged) return Result::io_error;
-    dev.out.clear();
+    run_box();
+    pending.clear();
     return Result::ok;
   }
 };
 
-Is900SerialSourceConfig driver_config(std::initializer_list<char> stations = {'1', '4'}) {
+Is900SerialSourceConfig driver_config() {
   Is900SerialSourceConfig c;
   REQUIRE(c.serial.set_path("/dev/ttyS0") == Result::ok);
-  const std::vector<char> ids(stations);
+  const std::vector<char> ids{'1', '4'};
   REQUIRE(c.link.stations.set(ids) == Result::ok);
   return c;
 }
 
 const std::string kBringup = "cSuSO1,2,11,21,40,1\rO1\rO4,2,11,21,40,1\rO4\rfMT\rMZ\rC";
 
-/// The frame carries the values the model sent for one update k (found from sensor 0).
-void check_frame_values(const SourceFrame& f, const std::vector<char>& stations) {
-  const float x0 = f.frame.samples[0].position.x() -
-                   0.1f * static_cast<float>(is900_station_slot(static_cast<std::uint8_t>(stations[0])));
-  const auto k = static_cast<std::uint64_t>(std::lround(x0 / 0.001f));
-  for (std::size_t s = 0; s < stations.size(); ++s) {
+/// The frame carries what the box sent in one update cycle: the one its device time (item 21,
+/// counted from the box's MZ) falls on, and that cycle's samples of the clip.
+void check_frame_values(const SourceFrame& f, const Is900Emulator& box) {
+  CHECK(f.has_device_time);
+  const double cycle = (f.device_time_s + box.timestamp_zero_s()) * box.options().update_rate_hz;
+  const auto k = static_cast<std::uint64_t>(std::llround(cycle));
+  CHECK(std::fabs(cycle - static_cast<double>(k)) < 1e-3);
+  const TrackerFrame& sent = box.frame_of_cycle(k);
+  for (std::size_t s = 0; s < static_cast<std::size_t>(sent.sensor_count); ++s) {
     const TrackerSample& sample = f.frame.samples[s];
     CHECK(f.updated[s]);
-    CHECK((sample.position - DeviceModel::position(stations[s], k)).norm() < 1e-5f);
-    CHECK(std::fabs(std::fabs(sample.orientation.dot(DeviceModel::orientation(stations[s], k))) - 1.0f) < 1e-5f);
-    CHECK(sample.tracked == !DeviceModel::lost(stations[s], k));
+    CHECK((sample.position - sent.samples[s].position).norm() < 1e-5f);
+    CHECK(std::fabs(std::fabs(sample.orientation.dot(sent.samples[s].orientation)) - 1.0f) < 1e-5f);
+    CHECK(sample.tracked == sent.samples[s].tracked);
   }
-  CHECK(f.has_device_time);
-  CHECK(f.device_time_s == doctest::Approx(static_cast<double>(k) * 0.01).epsilon(1e-6));
 }
 
 /// Reads frames until n arrived or max_s of clock time passed.
@@ -290,22 +196,29 @@ std::vector<SourceFrame> read_frames(TrackerSource& src, Clock& clock, int n, do
   return frames;
 }
 
-/// A driver on a scripted box on a manual clock: r.dev tweaks go before r.start().
+/// The driver on a box on a manual clock: box options and config tweaks go before start().
 struct Rig {
   ManualClock clock;
-  DeviceModel dev;
-  ScriptedTransport link{dev, clock};
+  Is900EmulatorOptions box_options = quiet_box();
+  double box_on_s = 0.0;  ///< the box was switched on this long before start()
+  std::optional<Is900Emulator> box;
+  BoxTransport link{clock};
   Is900SerialSourceConfig config = driver_config();
   std::optional<Is900SerialSource> source;
 
   explicit Rig(double t0 = 0.0) : clock(t0) {}
-  Is900SerialSource& start(SerialTransport* transport = nullptr) {
-    source.emplace(config, transport != nullptr ? *transport : link, clock);
+  Is900SerialSource& start() {
+    box.emplace(box_clip(), box_options);
+    link.box = &*box;
+    link.origin_s = clock.now_s() - box_on_s;
+    source.emplace(config, link, clock);
     REQUIRE(source->open() == Result::ok);
     REQUIRE(source->start() == Result::ok);
     return *source;
   }
   std::vector<SourceFrame> frames(int n, double max_s) { return read_frames(*source, clock, n, max_s); }
+  /// The box reboots now (as by ^Y: a power glitch, or someone at its serial console).
+  void reboot_box() { link.to_box("\x19"); }
 };
 
 std::string temp_path(const char* name) {
@@ -378,14 +291,14 @@ TEST_CASE("TrackerSource enforces the call order") {
 }
 
 // ---------------------------------------------------------------------------------------------
-// IS-900 driver against the scripted transport
+// IS-900 driver against the emulator on a manual clock
 // ---------------------------------------------------------------------------------------------
 
 TEST_CASE("IS-900 bring-up sends the commands in order and streams frames") {
   for (const bool short_status : {false, true}) {
     CAPTURE(short_status);
     Rig r(100.0);
-    r.dev.short_status = short_status;
+    if (short_status) r.box_options.faults = emu::parse_faults("status54");
     Is900SerialSource& src = r.start();
     CHECK(src.state() == SourceState::disconnected);
 
@@ -396,12 +309,12 @@ TEST_CASE("IS-900 bring-up sends the commands in order and streams frames") {
     const std::vector<std::string> expected{
         "c", "S", "u", "S", "O1,2,11,21,40,1\r", "O1\r", "O4,2,11,21,40,1\r", "O4\r", "f", "MT\r", "MZ\r", "C"};
     CHECK(r.link.writes == expected);
-    CHECK(r.dev.centimetres);
-    CHECK(r.dev.binary);
+    CHECK(r.box->config().format.units == Is900Units::centimetres);
+    CHECK(r.box->config().format.mode == Is900Mode::binary);
     // Host times on the manual clock: the stop settle (0.25 s) precedes the first status.
     CHECK(frames.front().frame.time_s > 100.25);
     for (std::size_t i = 0; i < frames.size(); ++i) {
-      check_frame_values(frames[i], {'1', '4'});
+      check_frame_values(frames[i], *r.box);
       CHECK(frames[i].frame.sensor_count == 2);
       if (i > 0) {
         CHECK(frames[i].sequence == frames[i - 1].sequence + 1);
@@ -418,6 +331,7 @@ TEST_CASE("IS-900 bring-up sends the commands in order and streams frames") {
     CHECK(s.units_mismatches == 0);
     CHECK(s.output_lists_unverified == 0);
     CHECK(s.system_records == 4);  // two status records, two list replies
+    CHECK(r.box->stats().system_records == 4);
     CHECK(s.bytes_sent == kBringup.size());
     CHECK(s.watchdog_resets == 0);
     CHECK(s.reconnects == 0);
@@ -431,55 +345,55 @@ TEST_CASE("IS-900 driver returns only the newest frame when several completed") 
   Is900SerialSource& src = r.start();
   REQUIRE(r.frames(1, 5.0).size() == 1);
   // Three updates pile up before the host reads.
-  for (int i = 0; i < 3; ++i) r.dev.produce(r.clock.now_s());
+  r.clock.advance(3.0 / r.box_options.update_rate_hz);
   SourceFrame f;
   REQUIRE(src.read_frame(0.0, &f) == Result::ok);
   CHECK(src.stats().frames_superseded == 2);
-  check_frame_values(f, {'1', '4'});
+  check_frame_values(f, *r.box);
   CHECK(f.sequence == 3);
 }
 
 TEST_CASE("IS-900 driver tolerates a box without output-list replies") {
   Rig r;
-  r.dev.answer_list_query = false;
+  r.box_options.faults = emu::parse_faults("nolist");
   Is900SerialSource& src = r.start();
   REQUIRE(r.frames(10, 5.0).size() == 10);
   CHECK(r.link.written == kBringup);
+  CHECK(r.box->stats().list_queries_unanswered == 2);
   CHECK(src.stats().output_lists_unverified == 2);
 }
 
 TEST_CASE("IS-900 driver stops a box already streaming ASCII") {
   Rig r;
-  r.dev.binary = false;
-  r.dev.continuous = true;
-  r.dev.in_flight_after_stop = true;
-  r.dev.lists['1'] = {2, 11, 21, 40, 1};
-  r.dev.lists['4'] = {2, 11, 21, 40, 1};
-  // The port opens in the middle of a record.
-  const Bytes partial = r.dev.record('4', 0);
-  r.dev.out.assign(partial.begin() + 9, partial.end());
+  r.box_options.saved_config = streaming_ascii_config();
+  // Streaming for a while when the port opens: ASCII at 100 Hz fills the link, so the port opens
+  // in the middle of a record and `c` arrives in the middle of another, whose rest still comes.
+  r.box_on_s = 1.0037;
   Is900SerialSource& src = r.start();
   const std::vector<SourceFrame> frames = r.frames(20, 5.0);
   REQUIRE(frames.size() == 20);
+  CHECK(r.link.queued_at_open > 0);
+  CHECK(r.link.queued_at_stop > 0);
   CHECK(r.link.written == kBringup);
-  CHECK(r.dev.binary);
-  CHECK(src.stats().bytes_discarded > 0);  // the tail and the in-flight half record, drained
-  for (const SourceFrame& f : frames) check_frame_values(f, {'1', '4'});
+  CHECK(r.box->config().format.mode == Is900Mode::binary);
+  CHECK(src.stats().bytes_discarded > 0);  // the tail and the in-flight rest after `c`, drained
+  for (const SourceFrame& f : frames) check_frame_values(f, *r.box);
 }
 
 TEST_CASE("IS-900 driver notices wrong units through the status record") {
   SUBCASE("the box ignores the first u: retried") {
     Rig r;
-    r.dev.ignore_units = 1;
+    r.box_options.faults = emu::parse_faults("units:count=1");
     Is900SerialSource& src = r.start();
     REQUIRE(r.frames(5, 5.0).size() == 5);
     CHECK(r.link.written == "cSuSuSO1,2,11,21,40,1\rO1\rO4,2,11,21,40,1\rO4\rfMT\rMZ\rC");
+    CHECK(r.box->stats().units_ignored == 1);
     CHECK(src.stats().units_mismatches == 1);
     CHECK(src.stats().bringup_failures == 0);
   }
-  SUBCASE("the box never takes the units: reported, retried after backoff") {
+  SUBCASE("the box takes no units for 3 s: reported, retried after backoff") {
     Rig r;
-    r.dev.ignore_units = 1000000;
+    r.box_options.faults = emu::parse_faults("units:count=0:at=0:for=3");
     Is900SerialSource& src = r.start();
     CHECK(r.frames(1, 3.0).empty());
     CHECK(src.state() != SourceState::streaming);
@@ -490,8 +404,8 @@ TEST_CASE("IS-900 driver notices wrong units through the status record") {
     CHECK(r.link.written.find('O') == std::string::npos);  // never configured stations, never streamed
     CHECK(r.link.written.find('C') == std::string::npos);
     CHECK(r.link.open_times.size() >= 2);  // reopened after the abandoned bring-up
-    // The box is fixed: the driver recovers on its own.
-    r.dev.ignore_units = 0;
+    CHECK(r.box->stats().units_ignored == src.stats().units_mismatches);
+    // From 3 s the box takes them: the driver recovers on its own.
     REQUIRE(r.frames(5, 20.0).size() == 5);
     CHECK(src.state() == SourceState::streaming);
     CHECK(src.stats().reconnects == 1);
@@ -500,38 +414,25 @@ TEST_CASE("IS-900 driver notices wrong units through the status record") {
 
 TEST_CASE("IS-900 driver abandons bring-up without status and reopens") {
   Rig r;
-  // A box that says nothing (rebooting): S is never answered.
-  struct Mute final : SerialTransport {
-    ScriptedTransport& inner;
-    bool mute = true;
-    explicit Mute(ScriptedTransport& i) : inner(i) {}
-    Result open(const SerialSettings& s) override { return inner.open(s); }
-    void close() override { inner.close(); }
-    bool is_open() const override { return inner.is_open(); }
-    Result read(std::span<std::uint8_t> out, double t, int* n) override {
-      if (mute) inner.dev.out.clear();
-      return inner.read(out, t, n);
-    }
-    Result write(std::span<const std::uint8_t> b) override { return inner.write(b); }
-    Result flush_input() override { return inner.flush_input(); }
-  } mute(r.link);
-  Is900SerialSource& src = r.start(&mute);
+  // A box rebooting for 4 s from the start: deaf and silent, S is never answered.
+  r.box_options.reboot_s = 4.0;
+  r.box_options.faults = emu::parse_faults("reboot:at=0");
+  Is900SerialSource& src = r.start();
   CHECK(r.frames(1, 4.0).empty());
   CHECK(r.link.written.rfind("cSSS", 0) == 0);  // three status attempts, one second apart
   CHECK(src.stats().bringup_failures >= 1);
   CHECK(std::string(src.last_error()).find("status") != std::string::npos);
-  mute.mute = false;
+  CHECK(r.box->stats().reboots == 1);
   REQUIRE(r.frames(3, 20.0).size() == 3);
-  r.source.reset();  // the source closes its transport: before `mute` (declared after r) goes
 }
 
 TEST_CASE("IS-900 watchdog: silence for 2 s means a full reconfiguration") {
   Rig r;
-  r.dev.reboot_after_frames = 30;  // then back in its saved configuration: ASCII, inches, polled
   Is900SerialSource& src = r.start();
   const std::vector<SourceFrame> before = r.frames(30, 5.0);
   REQUIRE(before.size() == 30);
   const double last = before.back().frame.time_s;
+  r.reboot_box();  // then back in its saved configuration: ASCII, inches, polled
   std::vector<SourceFrame> after = r.frames(10, 10.0);
   REQUIRE(after.size() == 10);
   CHECK(src.stats().watchdog_resets == 1);
@@ -540,7 +441,7 @@ TEST_CASE("IS-900 watchdog: silence for 2 s means a full reconfiguration") {
   CHECK(after.front().frame.time_s - last > 2.0);
   CHECK(after.front().frame.time_s - last < 3.0);
   CHECK(r.link.open_times.size() == 1);  // the port stayed open
-  for (const SourceFrame& f : after) check_frame_values(f, {'1', '4'});
+  for (const SourceFrame& f : after) check_frame_values(f, *r.box);
 }
 
 TEST_CASE("IS-900 driver reconnects with backoff after the cable is pulled") {
@@ -569,7 +470,7 @@ TEST_CASE("IS-900 driver reconnects with backoff after the cable is pulled") {
   CHECK(src.stats().reconnects == 1);
   CHECK(src.backoff_s() == r.config.backoff_initial_s);
   CHECK(r.link.written == kBringup + kBringup);
-  for (const SourceFrame& f : frames) check_frame_values(f, {'1', '4'});
+  for (const SourceFrame& f : frames) check_frame_values(f, *r.box);
 }
 
 TEST_CASE("A missing station makes incomplete frames with held, untracked samples") {
@@ -577,7 +478,7 @@ TEST_CASE("A missing station makes incomplete frames with held, untracked sample
   Is900SerialSource& src = r.start();
   const std::vector<SourceFrame> good = r.frames(5, 5.0);
   REQUIRE(good.size() == 5);
-  r.dev.stations = {'1'};  // station 4 stops reporting
+  r.link.to_box("l4,0\r");  // station 4 is switched off at the box: it stops reporting
   const std::vector<SourceFrame> frames = r.frames(5, 5.0);
   REQUIRE(frames.size() == 5);
   for (const SourceFrame& f : frames) {
@@ -594,15 +495,19 @@ TEST_CASE("Raw capture written by the driver replays to the same frames") {
   std::vector<SourceFrame> live;
   {
     Rig r;
-    r.dev.binary = false;  // already streaming ASCII, then a reboot: drains, resets, two bring-ups
-    r.dev.continuous = true;
-    r.dev.in_flight_after_stop = true;
-    r.dev.reboot_after_frames = 25;
+    // Already streaming ASCII, then a reboot: drains, resets, two bring-ups.
+    r.box_options.saved_config = streaming_ascii_config();
+    r.box_on_s = 1.0037;
     RawCaptureWriter writer;
     REQUIRE(writer.open(path.c_str()) == Result::ok);
     r.config.capture = &writer;
     Is900SerialSource& src = r.start();
-    live = r.frames(40, 20.0);
+    live = r.frames(25, 20.0);
+    REQUIRE(live.size() == 25);
+    CHECK(r.link.queued_at_stop > 0);
+    r.reboot_box();
+    const std::vector<SourceFrame> after = r.frames(15, 20.0);
+    live.insert(live.end(), after.begin(), after.end());
     REQUIRE(live.size() == 40);
     CHECK(src.stats().watchdog_resets == 1);
     CHECK(src.stats().frames_superseded == 0);
@@ -790,7 +695,7 @@ struct Pty {
     REQUIRE(::grantpt(master) == 0);
     REQUIRE(::unlockpt(master) == 0);
     slave = ::ptsname(master);
-    // Non-blocking, so a device thread never hangs on a full buffer when the host stops reading.
+    // Non-blocking, so a read of the master never hangs when nothing was written.
     REQUIRE(::fcntl(master, F_SETFL, ::fcntl(master, F_GETFL) | O_NONBLOCK) == 0);
   }
   ~Pty() {
@@ -798,41 +703,27 @@ struct Pty {
   }
 };
 
-/// The device side of a pty: reads commands from the master, sends replies and due records.
-void service_pty_device(int master, DeviceModel& dev, const Clock& clock) {
-  std::array<std::uint8_t, 256> buf{};
-  ssize_t n = 0;
-  while ((n = ::read(master, buf.data(), buf.size())) > 0) {
-    dev.receive(std::span<const std::uint8_t>(buf.data(), static_cast<std::size_t>(n)), clock.now_s());
-  }
-  if (dev.due(clock.now_s())) dev.produce(clock.now_s());
-  std::size_t done = 0;
-  while (done < dev.out.size()) {
-    const ssize_t w = ::write(master, dev.out.data() + done, dev.out.size() - done);
-    if (w <= 0) break;  // full: the rest is lost, as on a saturated link
-    done += static_cast<std::size_t>(w);
-  }
-  dev.out.clear();
-}
-
-/// The termios transport with the device serviced around every call: the pty test in one thread,
+/// The termios transport with the emulator pumped around every call: the pty test in one thread,
 /// for emulators that cannot run threads (qemu-user under CMAKE_CROSSCOMPILING_EMULATOR).
 struct PumpedTty final : SerialTransport {
   PosixTtyTransport tty;
-  int master;
-  DeviceModel& dev;
+  Is900Emulator& box;
+  emu::PtyLink& link;
   const Clock& clock;
-  PumpedTty(int m, DeviceModel& d, const Clock& c) : master(m), dev(d), clock(c) {}
+  double origin_s;
+  emu::LoopStats stats;
+  PumpedTty(Is900Emulator& b, emu::PtyLink& l, const Clock& c) : box(b), link(l), clock(c), origin_s(c.now_s()) {}
+  void pump() { emu::pump_emulator(box, link, clock.now_s() - origin_s, {}, &stats); }
   Result open(const SerialSettings& s) override { return tty.open(s); }
   void close() override { tty.close(); }
   bool is_open() const override { return tty.is_open(); }
   Result read(std::span<std::uint8_t> out, double timeout_s, int* n) override {
-    service_pty_device(master, dev, clock);
+    pump();
     return tty.read(out, std::min(timeout_s, 0.002), n);
   }
   Result write(std::span<const std::uint8_t> b) override {
     const Result r = tty.write(b);
-    service_pty_device(master, dev, clock);
+    pump();
     return r;
   }
   Result flush_input() override { return tty.flush_input(); }
@@ -840,18 +731,18 @@ struct PumpedTty final : SerialTransport {
 
 }  // namespace
 
-TEST_CASE("IS-900 driver over a real pseudo-terminal with a device thread") {
-  Pty pty;
+TEST_CASE("IS-900 driver over a real pseudo-terminal with the emulator") {
+  emu::PtyLink link(temp_path("is900"));
+  Is900Emulator box(box_clip(), quiet_box());
   SteadyClock clock;
   Is900SerialSourceConfig config = driver_config();
-  REQUIRE(config.serial.set_path(pty.slave) == Result::ok);
+  REQUIRE(config.serial.set_path(link.slave_name()) == Result::ok);
   config.stop_settle_s = 0.05;
   std::vector<SourceFrame> frames;
   SourceStats stats;
 #if SPARSECAP_TEST_NO_THREADS
-  MESSAGE("cross build: the pty device is serviced from the driver's thread");
-  DeviceModel dev;
-  PumpedTty tty(pty.master, dev, clock);
+  MESSAGE("cross build: the emulator is pumped from the driver's thread");
+  PumpedTty tty(box, link, clock);
   Is900SerialSource src(config, tty, clock);
   REQUIRE(src.open() == Result::ok);
   REQUIRE(src.start() == Result::ok);
@@ -859,14 +750,7 @@ TEST_CASE("IS-900 driver over a real pseudo-terminal with a device thread") {
   stats = src.stats();
 #else
   std::atomic<bool> stop{false};
-  std::thread device([&] {
-    DeviceModel dev;
-    while (!stop.load()) {
-      pollfd pfd{pty.master, POLLIN, 0};
-      (void)::poll(&pfd, 1, 2);
-      service_pty_device(pty.master, dev, clock);
-    }
-  });
+  std::thread device([&] { (void)emu::run_emulator_loop(box, link, stop); });
   PosixTtyTransport tty;
   Is900SerialSource src(config, tty, clock);
   REQUIRE(src.open() == Result::ok);
@@ -883,12 +767,11 @@ TEST_CASE("IS-900 driver over a real pseudo-terminal with a device thread") {
   CHECK(stats.bringups == 1);
   CHECK(stats.units_mismatches == 0);
   CHECK(stats.output_lists_unverified == 0);
-  for (const SourceFrame& f : frames) check_frame_values(f, {'1', '4'});
+  for (const SourceFrame& f : frames) check_frame_values(f, box);
   // Host times are monotonic seconds and increase.
   for (std::size_t i = 1; i < frames.size(); ++i) CHECK(frames[i].frame.time_s >= frames[i - 1].frame.time_s);
   src.close();
 }
-
 TEST_CASE("PosixTtyTransport reports a hang-up; libserialport and missing devices fail cleanly") {
   SerialSettings settings;
   REQUIRE(settings.set_path("/dev/sparsecap-no-such-device") == Result::ok);

@@ -498,8 +498,20 @@ TEST_CASE("fault lists") {
     CHECK(emu::format_fault(again[0]) == emu::format_fault(one));
   }
   CHECK(emu::parse_faults("").empty());
+  const std::vector<emu::FaultSpec> g = emu::parse_faults("units,units:count=0:at=1:for=2,nolist");
+  REQUIRE(g.size() == 3);
+  CHECK(g[0].kind == FaultKind::units_ignored);
+  CHECK(g[0].count == 1);
+  CHECK(g[0].at_s == 0.0);
+  CHECK(g[0].for_s == 0.0);
+  CHECK(g[1].count == 0);
+  CHECK(g[1].for_s == 2.0);
+  CHECK(g[2].kind == FaultKind::no_list_reply);
+  for (const emu::FaultSpec& one : g)
+    CHECK(emu::format_fault(emu::parse_faults(emu::format_fault(one))[0]) == emu::format_fault(one));
   for (const char* bad : {"noise", "split:p=0.1", "garbage:p=2", "lost:station=Z", "silence:for=3:every=2",
-                          "split:max=0", "bitflip:p", "garbage:max=1.5", "at=3"}) {
+                          "split:max=0", "bitflip:p", "garbage:max=1.5", "at=3", "units:count=1.5", "units:count=-1",
+                          "units:every=2", "nolist:at=1", "lost:count=2"}) {
     CAPTURE(bad);
     CHECK_THROWS_AS(emu::parse_faults(bad), std::invalid_argument);
   }
@@ -623,6 +635,80 @@ TEST_CASE("VRPN's driver, byte for byte: 4 stations, list 2,11,21,0 (a space las
   for (int i = 0; i < 4; ++i)
     CHECK(per_sensor[static_cast<std::size_t>(i)] == vrpn.reports[static_cast<std::size_t>(i)]);
   CHECK(b.matching_records() == b.sink.data.size());
+}
+
+TEST_CASE("faults: u/U ignored, O{n} queries unanswered") {
+  Bench b(with_faults("units:count=2,nolist"));
+  b.run(0.2);
+  b.send("c");
+  b.run(0.1);
+  b.sink = {};
+  for (const char* units : {"u", "u", "u"}) {
+    b.send(units);
+    b.send("S");
+  }
+  b.send("O2,2,11,21,40,1\r");
+  b.send("O2\r");
+  b.run(0.05);
+  REQUIRE(b.sink.status.size() == 3);
+  CHECK_FALSE(b.sink.status[0].centimetres);  // the first two u dropped
+  CHECK_FALSE(b.sink.status[1].centimetres);
+  CHECK(b.sink.status[2].centimetres);
+  CHECK(b.emulator.stats().units_ignored == 2);
+  CHECK(b.sink.output_lists.empty());  // set, but not answered
+  CHECK(b.emulator.stats().list_queries_unanswered == 1);
+  CHECK(b.emulator.config().output_lists[1].codes().size() == 5);
+  Bench window(with_faults("units:count=0:at=1:for=0.5"));
+  window.run(1.2);
+  window.send("u");
+  window.run(0.5);
+  CHECK(window.emulator.config().format.units == hal::Is900Units::inches);
+  window.send("u");
+  CHECK(window.emulator.config().format.units == hal::Is900Units::centimetres);
+}
+
+TEST_CASE("station IDs: sensors on ports 1, 3, 5; a saved configuration that does not stream") {
+  Is900EmulatorOptions options;
+  options.station_ids = "135";
+  options.saved_config = emu::factory_config(5);  // stations 1-5 enabled; 2 and 4 have no sensor
+  options.saved_config->continuous = false;
+  Bench b(options);
+  CHECK(b.emulator.station_count() == 3);
+  b.run(0.5);
+  CHECK(b.emulator.stats().cycles == 0);  // switched on polled
+  b.send("l*\r");
+  b.run(0.05);
+  REQUIRE(b.sink.station_states.size() == 1);
+  CHECK(b.sink.station_states[0].enabled_mask == 0x15u);
+  b.parser.reset();
+  REQUIRE(b.parser.configure(test::is900_recommended_config()) == Result::ok);
+  for (int i = 1; i <= 5; ++i) b.send("O" + std::to_string(i) + ",2,11,21,40,1\r");
+  b.send("ufMZ\rC");
+  b.sink = {};
+  b.run(0.5);
+  REQUIRE(b.sink.data.size() >= 3 * 25);
+  for (std::size_t i = 0; i < b.sink.data.size(); ++i) {
+    const hal::Is900DataEvent& e = b.sink.data[i].event;
+    CHECK(e.station == "135"[i % 3]);  // in station order, sensor 0, 1, 2 of the clip
+    const TrackerSample& sent = b.emulator
+                                    .frame_of_cycle(static_cast<std::uint64_t>(
+                                        std::llround((b.emulator.timestamp_zero_s() + e.timestamp * 1e-3) * 60.0)))
+                                    .samples[i % 3];
+    CHECK((e.sample.position - sent.position).cwiseAbs().maxCoeff() < 1e-5f);
+  }
+  b.send("c");
+  for (const char* ids : {"11", "1D", "1234567", "12"}) {
+    CAPTURE(ids);
+    Is900EmulatorOptions o;
+    o.station_ids = ids;
+    if (std::string_view(ids) == "12") o.stations = 3;
+    CHECK_THROWS_AS(Is900Emulator(test::is900_emulator_playback().frames, o), std::invalid_argument);
+  }
+  // After a reboot: the saved configuration again (polled, binary off, inches).
+  b.send("\x19");
+  b.run(b.emulator.options().reboot_s + 0.1);
+  CHECK_FALSE(b.emulator.config().continuous);
+  CHECK(b.emulator.config().format.units == hal::Is900Units::inches);
 }
 
 TEST_CASE("--stations limits the box: absent stations send nothing and read 0 in l*") {

@@ -15,10 +15,11 @@ struct KindName {
   const char* name;
 };
 constexpr KindName kKinds[] = {
-    {FaultKind::split, "split"},     {FaultKind::garbage, "garbage"},
-    {FaultKind::bitflip, "bitflip"}, {FaultKind::unknown_station, "unknown"},
-    {FaultKind::silence, "silence"}, {FaultKind::reboot, "reboot"},
-    {FaultKind::lost, "lost"},       {FaultKind::short_status, "status54"},
+    {FaultKind::split, "split"},         {FaultKind::garbage, "garbage"},
+    {FaultKind::bitflip, "bitflip"},     {FaultKind::unknown_station, "unknown"},
+    {FaultKind::silence, "silence"},     {FaultKind::reboot, "reboot"},
+    {FaultKind::lost, "lost"},           {FaultKind::short_status, "status54"},
+    {FaultKind::units_ignored, "units"}, {FaultKind::no_list_reply, "nolist"},
 };
 
 const char* kind_name(FaultKind kind) {
@@ -56,7 +57,13 @@ FaultSpec defaults(FaultKind kind) {
       f.max_bytes = 7;
       f.gap_ms = 5.0;
       break;
-    case FaultKind::short_status: break;
+    case FaultKind::units_ignored:
+      f.at_s = 0.0;
+      f.for_s = 0.0;
+      f.count = 1;
+      break;
+    case FaultKind::short_status:
+    case FaultKind::no_list_reply: break;
   }
   return f;
 }
@@ -89,8 +96,9 @@ void set_key(FaultSpec& f, std::string_view item, std::string_view key, std::str
   const NumberKey numbers[] = {
       {"p", &FaultSpec::p, bit(FaultKind::garbage) | bit(FaultKind::bitflip) | bit(FaultKind::unknown_station)},
       {"gap", &FaultSpec::gap_ms, bit(FaultKind::split)},
-      {"at", &FaultSpec::at_s, bit(FaultKind::silence) | bit(FaultKind::reboot) | bit(FaultKind::lost)},
-      {"for", &FaultSpec::for_s, bit(FaultKind::silence) | bit(FaultKind::lost)},
+      {"at", &FaultSpec::at_s,
+       bit(FaultKind::silence) | bit(FaultKind::reboot) | bit(FaultKind::lost) | bit(FaultKind::units_ignored)},
+      {"for", &FaultSpec::for_s, bit(FaultKind::silence) | bit(FaultKind::lost) | bit(FaultKind::units_ignored)},
       {"every", &FaultSpec::every_s, bit(FaultKind::silence) | bit(FaultKind::reboot) | bit(FaultKind::lost)},
   };
   for (const NumberKey& n : numbers) {
@@ -105,6 +113,11 @@ void set_key(FaultSpec& f, std::string_view item, std::string_view key, std::str
     const double v = parse_number(item, key, value);
     if (v < 1.0 || v > 64.0 || v != std::floor(v)) fail(item, "max is a whole number of bytes, 1 to 64");
     f.max_bytes = static_cast<int>(v);
+  } else if (key == "count") {
+    allowed(bit(FaultKind::units_ignored));
+    const double v = parse_number(item, key, value);
+    if (v > 1e6 || v != std::floor(v)) fail(item, "count is a whole number of commands, 0 to 1000000");
+    f.count = static_cast<int>(v);
   } else if (key == "station") {
     allowed(bit(FaultKind::lost) | bit(FaultKind::unknown_station));
     if (value.size() != 1 || hal::is900_station_slot(static_cast<std::uint8_t>(value[0])) < 0) {
@@ -133,7 +146,7 @@ std::vector<FaultSpec> parse_faults(std::string_view list) {
       if (name == k.name) kind = &k;
     }
     if (kind == nullptr) {
-      fail(item, "unknown fault (split, garbage, bitflip, unknown, silence, reboot, lost, status54)");
+      fail(item, "unknown fault (split, garbage, bitflip, unknown, silence, reboot, lost, status54, units, nolist)");
     }
     FaultSpec f = defaults(kind->kind);
     std::size_t pos = colon;
@@ -169,6 +182,10 @@ std::string format_fault(const FaultSpec& f) {
       std::snprintf(text, sizeof text, "lost:station=%c:at=%g:for=%g:every=%g", f.station, f.at_s, f.for_s, f.every_s);
       break;
     case FaultKind::short_status: std::snprintf(text, sizeof text, "status54"); break;
+    case FaultKind::units_ignored:
+      std::snprintf(text, sizeof text, "units:count=%d:at=%g:for=%g", f.count, f.at_s, f.for_s);
+      break;
+    case FaultKind::no_list_reply: std::snprintf(text, sizeof text, "nolist"); break;
   }
   return text;
 }

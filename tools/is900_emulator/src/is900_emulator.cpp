@@ -47,14 +47,43 @@ Is900Emulator::Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOpti
     throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(station_count_) +
                                 " stations (the clip's sensors), not " + std::to_string(options_.stations));
   }
-  if (options_.stations > 0) station_count_ = options_.stations;
+  sensor_of_slot_.fill(-1);
+  const std::string& ids = options_.station_ids;
+  if (!ids.empty()) {
+    if (static_cast<int>(ids.size()) > station_count_ ||
+        (options_.stations != 0 && options_.stations != static_cast<int>(ids.size()))) {
+      throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "' for " + std::to_string(station_count_) +
+                                  " sensors and a station count of " + std::to_string(options_.stations));
+    }
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(ids[i]));
+      if (slot < 0 || sensor_of_slot_[static_cast<std::size_t>(slot)] >= 0) {
+        throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': '" + ids[i] +
+                                    "' is no station ID (1-9, A-C) or comes twice");
+      }
+      sensor_of_slot_[static_cast<std::size_t>(slot)] = static_cast<int>(i);
+    }
+    station_count_ = static_cast<int>(ids.size());
+  } else {
+    if (options_.stations > 0) station_count_ = options_.stations;
+    for (int i = 0; i < station_count_; ++i) sensor_of_slot_[static_cast<std::size_t>(i)] = i;
+  }
+  for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
+    if (sensor_of_slot_[static_cast<std::size_t>(slot)] >= 0) present_mask_ |= 1u << slot;
+  }
   if (options_.baud < 300) throw std::invalid_argument("IS-900 emulator: baud below 300");
   if (!(options_.update_rate_hz > 0.0) || !std::isfinite(options_.update_rate_hz)) {
     throw std::invalid_argument("IS-900 emulator: the update rate must be positive");
   }
   if (!(options_.reboot_s > 0.0)) throw std::invalid_argument("IS-900 emulator: the reboot time must be positive");
   bytes_per_s_ = options_.baud / 10.0;
-  config_ = saved_ = factory_config(station_count_);
+  if (options_.saved_config) {
+    saved_ = *options_.saved_config;
+  } else {
+    saved_ = factory_config(0);
+    saved_.enabled_mask = present_mask_;
+  }
+  config_ = saved_;
   for (const FaultSpec& f : options_.faults) {
     if (f.kind == FaultKind::reboot) next_reboot_fault_s_.push_back(f.at_s);
   }
@@ -92,10 +121,18 @@ bool Is900Emulator::output_blocked(double t) const {
   return false;
 }
 
+bool Is900Emulator::units_command_dropped(double t) const {
+  const FaultSpec* f = fault(FaultKind::units_ignored);
+  return f != nullptr && t >= f->at_s && (f->for_s <= 0.0 || t < f->at_s + f->for_s) &&
+         (f->count <= 0 || stats_.units_ignored < static_cast<std::uint64_t>(f->count));
+}
+
 int Is900Emulator::cycle_bytes() const {
   int total = 0;
-  for (int slot = 0; slot < station_count_; ++slot) {
-    if ((config_.enabled_mask >> slot) & 1u) total += config_.output_lists[slot].record_bytes(config_.format);
+  for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
+    if (((config_.enabled_mask & present_mask_) >> slot) & 1u) {
+      total += config_.output_lists[slot].record_bytes(config_.format);
+    }
   }
   return std::max(total, 1);
 }
@@ -198,21 +235,25 @@ void Is900Emulator::queue_record(std::span<const std::uint8_t> bytes, bool data)
 
 void Is900Emulator::run_cycle(std::uint64_t k, double t, bool polled) {
   const TrackerFrame& frame = frame_of_cycle(k);
-  for (int slot = 0; slot < station_count_; ++slot) {
-    if ((config_.enabled_mask >> slot) & 1u) queue_data_record(slot, frame, t, polled);
+  int first_slot = -1;
+  for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
+    if (first_slot < 0 && ((present_mask_ >> slot) & 1u)) first_slot = slot;
+    if (((config_.enabled_mask & present_mask_) >> slot) & 1u) queue_data_record(slot, frame, t, polled);
   }
   ++stats_.cycles;
   const FaultSpec* unknown = fault(FaultKind::unknown_station);
   if (unknown != nullptr && rng_.uniform() < unknown->p) {
-    // A station nobody configured, with station 1's list so that a parser can frame it.
+    // A station nobody configured, with the first station's list so that a parser can frame it.
+    const TrackerSample& first = frame.samples[static_cast<std::size_t>(sensor_of_slot_[first_slot])];
     hal::Is900RecordValues v;
     v.station = unknown->station;
-    v.position_m = frame.samples[0].position + Vec3(0.5f, 0.0f, 0.0f);
-    v.orientation = frame.samples[0].orientation;
+    v.position_m = first.position + Vec3(0.5f, 0.0f, 0.0f);
+    v.orientation = first.orientation;
     v.timestamp = 0.0f;
     std::array<std::uint8_t, hal::kIs900MaxDataRecordBytes> buffer{};
     int size = 0;
-    if (hal::encode_is900_data_record(v, config_.output_lists[0], config_.format, buffer, &size) == Result::ok) {
+    if (hal::encode_is900_data_record(v, config_.output_lists[first_slot], config_.format, buffer, &size) ==
+        Result::ok) {
       queue_.insert(queue_.end(), buffer.begin(), buffer.begin() + size);
       ++stats_.unknown_station_records;
     }
@@ -220,7 +261,7 @@ void Is900Emulator::run_cycle(std::uint64_t k, double t, bool polled) {
 }
 
 void Is900Emulator::queue_data_record(int slot, const TrackerFrame& frame, double t, bool polled) {
-  const TrackerSample& sample = frame.samples[static_cast<std::size_t>(slot)];
+  const TrackerSample& sample = frame.samples[static_cast<std::size_t>(sensor_of_slot_[slot])];
   const char id = hal::is900_station_id(slot);
   hal::Is900RecordValues v;
   v.station = id;
@@ -360,8 +401,15 @@ void Is900Emulator::command_byte(std::uint8_t c, double t) {
       break;
     case 'F': config_.format.mode = hal::Is900Mode::ascii; break;
     case 'f': config_.format.mode = hal::Is900Mode::binary; break;
-    case 'U': config_.format.units = hal::Is900Units::inches; break;
-    case 'u': config_.format.units = hal::Is900Units::centimetres; break;
+    case 'U':
+    case 'u':
+      if (units_command_dropped(t)) {
+        --stats_.commands;
+        ++stats_.units_ignored;
+        break;
+      }
+      config_.format.units = c == 'u' ? hal::Is900Units::centimetres : hal::Is900Units::inches;
+      break;
     case 'S': reply_status(); break;
     case 'P': {
       const auto k = static_cast<std::uint64_t>(std::floor(t * options_.update_rate_hz));
@@ -387,6 +435,10 @@ void Is900Emulator::line_command(double t) {
     const int slot = slot_of(line[1]);
     if (line.size() == 2) {
       ++stats_.commands;
+      if (fault(FaultKind::no_list_reply) != nullptr) {
+        ++stats_.list_queries_unanswered;
+        return;
+      }
       reply(hal::encode_is900_output_list_reply(hal::is900_station_id(slot), config_.output_lists[slot].codes(), buffer,
                                                 &size));
       return;
@@ -415,9 +467,8 @@ void Is900Emulator::line_command(double t) {
     }
   } else if (line[0] == 'l' && line == "l*") {
     ++stats_.commands;
-    const std::uint32_t present = (1u << station_count_) - 1u;
-    reply(hal::encode_is900_station_state_reply(config_.enabled_mask & present, hal::kIs900StationStateFlags, buffer,
-                                                &size));
+    reply(hal::encode_is900_station_state_reply(config_.enabled_mask & present_mask_, hal::kIs900StationStateFlags,
+                                                buffer, &size));
     return;
   } else if (line[0] == 'l' && line.size() == 4 && slot_of(line[1]) >= 0 && line[2] == ',' &&
              (line[3] == '0' || line[3] == '1')) {

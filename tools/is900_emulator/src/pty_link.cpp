@@ -75,6 +75,29 @@ int PtyLink::unread_bytes() const {
 
 void PtyLink::drop_unread() { (void)tcflush(slave_, TCIFLUSH); }
 
+void pump_emulator(Is900Emulator& emulator, PtyLink& link, double now_s, const LoopOptions& options, LoopStats* stats) {
+  std::array<std::uint8_t, 512> in{};
+  for (;;) {
+    const ssize_t n = ::read(link.master_fd(), in.data(), in.size());
+    if (n < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) fail_errno("read pty");
+    if (n <= 0) break;
+    stats->bytes_read += static_cast<std::uint64_t>(n);
+    emulator.receive({in.data(), static_cast<std::size_t>(n)}, now_s);
+  }
+  std::vector<std::uint8_t> out;
+  emulator.advance(now_s, &out);
+  if (out.empty()) return;
+  if (link.unread_bytes() > options.max_unread_bytes) {
+    stats->bytes_dropped += static_cast<std::uint64_t>(link.unread_bytes());
+    link.drop_unread();
+  }
+  const ssize_t n = ::write(link.master_fd(), out.data(), out.size());
+  if (n < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) fail_errno("write pty");
+  const std::size_t written = n > 0 ? static_cast<std::size_t>(n) : 0;
+  stats->bytes_written += written;
+  stats->bytes_dropped += out.size() - written;
+}
+
 LoopStats run_emulator_loop(Is900Emulator& emulator, PtyLink& link, const std::atomic<bool>& stop,
                             const LoopOptions& options) {
   using Clock = std::chrono::steady_clock;
@@ -82,33 +105,10 @@ LoopStats run_emulator_loop(Is900Emulator& emulator, PtyLink& link, const std::a
   const auto now_s = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
   const int timeout_ms = std::max(1, static_cast<int>(options.tick_s * 1000.0 + 0.5));
   LoopStats stats;
-  std::array<std::uint8_t, 512> in{};
-  std::vector<std::uint8_t> out;
   while (!stop.load() && !emulator.finished()) {
     pollfd p{link.master_fd(), POLLIN, 0};
-    const int ready = ::poll(&p, 1, timeout_ms);
-    if (ready < 0 && errno != EINTR) fail_errno("poll");
-    if (ready > 0 && (p.revents & POLLIN) != 0) {
-      const ssize_t n = ::read(link.master_fd(), in.data(), in.size());
-      if (n < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) fail_errno("read pty");
-      if (n > 0) {
-        stats.bytes_read += static_cast<std::uint64_t>(n);
-        emulator.receive({in.data(), static_cast<std::size_t>(n)}, now_s());
-      }
-    }
-    out.clear();
-    emulator.advance(now_s(), &out);
-    if (!out.empty()) {
-      if (link.unread_bytes() > options.max_unread_bytes) {
-        stats.bytes_dropped += static_cast<std::uint64_t>(link.unread_bytes());
-        link.drop_unread();
-      }
-      const ssize_t n = ::write(link.master_fd(), out.data(), out.size());
-      if (n < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) fail_errno("write pty");
-      const std::size_t written = n > 0 ? static_cast<std::size_t>(n) : 0;
-      stats.bytes_written += written;
-      stats.bytes_dropped += out.size() - written;
-    }
+    if (::poll(&p, 1, timeout_ms) < 0 && errno != EINTR) fail_errno("poll");
+    pump_emulator(emulator, link, now_s(), options, &stats);
   }
   return stats;
 }

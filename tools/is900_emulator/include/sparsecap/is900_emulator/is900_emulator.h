@@ -15,6 +15,7 @@
 #include <array>
 #include <cstdint>
 #include <deque>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -39,6 +40,8 @@ enum class FaultKind : std::uint8_t {
   reboot,           ///< a reboot (as ^Y) at `at`, repeated every `every` s (0: once)
   lost,             ///< station reports status 0, position frozen, during [at, at + for)
   short_status,     ///< status records of 54 bytes instead of 55
+  units_ignored,    ///< `u`/`U` dropped: the first `count` (0: all) from `at` s on, for `for` s (0: no end)
+  no_list_reply,    ///< `O{n}` CR queries unanswered (firmware without the reply); `O{n},...` still sets the list
 };
 
 /// One fault of a --fault list. Only the fields of its kind are used.
@@ -47,14 +50,16 @@ struct FaultSpec {
   double p = 0.05;       ///< garbage, bitflip, unknown_station
   int max_bytes = 7;     ///< split: largest piece; garbage: largest burst
   double gap_ms = 5.0;   ///< split: largest pause between pieces
-  double at_s = 5.0;     ///< silence, reboot, lost: first start
-  double for_s = 3.0;    ///< silence, lost: duration
+  double at_s = 5.0;     ///< silence, reboot, lost, units_ignored: first start
+  double for_s = 3.0;    ///< silence, lost: duration; units_ignored: duration, 0 for no end
   double every_s = 0.0;  ///< silence, reboot, lost: period (0: once)
   char station = '2';    ///< lost: the station; unknown_station: the ID sent ('7' by default)
+  int count = 1;         ///< units_ignored: how many `u`/`U` are dropped (0: every one in the window)
 };
 
 /// Parses a fault list: faults separated by commas, each `kind[:key=value]...`, kinds split,
-/// garbage, bitflip, unknown, silence, reboot, lost, status54 (see docs/is900-emulator.md).
+/// garbage, bitflip, unknown, silence, reboot, lost, status54, units, nolist (see
+/// docs/is900-emulator.md).
 /// An empty list gives no faults. Throws std::invalid_argument naming the offending item.
 std::vector<FaultSpec> parse_faults(std::string_view list);
 /// The fault written back in the syntax parse_faults reads, every parameter explicit.
@@ -93,6 +98,14 @@ struct Is900EmulatorOptions {
   /// Stations the box has: the first `stations` sensors of the frames become stations 1, 2, ...
   /// (0: one station per sensor). The others are absent: no records, `0` in the `l*` reply.
   int stations = 0;
+  /// The IDs of the stations with a sensor, in the frames' sensor order, instead of 1, 2, ...:
+  /// "14" makes sensor 0 station 1 and sensor 1 station 4 (sensors plugged into ports 1 and 4;
+  /// stations 2 and 3 absent). Records still go out in station order. Empty: `stations` decides.
+  std::string station_ids;
+  /// The configuration saved in the box (^K) before it was switched on: what it powers up in and
+  /// comes back with after a reboot, enables as given (an enabled station without a sensor sends
+  /// nothing). Empty: factory_config() with the stations that have a sensor enabled.
+  std::optional<Is900BoxConfig> saved_config;
 };
 
 /// What the emulator did since construction.
@@ -111,8 +124,10 @@ struct Is900EmulatorStats {
   std::uint64_t lost_samples = 0;  ///< records sent with tracking status 0
   std::uint64_t reboots = 0;
   std::uint64_t host_bytes = 0;
-  std::uint64_t commands = 0;          ///< commands recognised and executed
-  std::uint64_t ignored_commands = 0;  ///< accepted and ignored (alignment, filters, unknown)
+  std::uint64_t commands = 0;                 ///< commands recognised and executed
+  std::uint64_t ignored_commands = 0;         ///< accepted and ignored (alignment, filters, unknown)
+  std::uint64_t units_ignored = 0;            ///< `u`/`U` dropped by the units_ignored fault (not in commands)
+  std::uint64_t list_queries_unanswered = 0;  ///< `O{n}` queries the no_list_reply fault left unanswered
 };
 
 /// The tracker state machine. frames: the clip, one TrackerFrame per update cycle, sensors in
@@ -120,8 +135,9 @@ struct Is900EmulatorStats {
 class Is900Emulator {
  public:
   /// Throws std::invalid_argument for no frames, a sensor count outside 1..kMaxSensors, a
-  /// station count outside 0..sensor count, a baud below 300, a rate or reboot time not
-  /// positive.
+  /// station count outside 0..sensor count, station IDs that are no IS-900 IDs, repeat one,
+  /// outnumber the sensors or disagree with a station count, a baud below 300, a rate or reboot
+  /// time not positive.
   Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOptions options);
 
   /// Host bytes received at now_s (>= every earlier time). Commands take effect at now_s;
@@ -139,8 +155,10 @@ class Is900Emulator {
   const Is900BoxConfig& saved_config() const { return saved_; }
   const Is900EmulatorStats& stats() const { return stats_; }
   const Is900EmulatorOptions& options() const { return options_; }
-  /// Stations with a sensor (options.stations, or every sensor of the frames).
+  /// Stations with a sensor (options.station_ids, options.stations, or every sensor of the frames).
   int station_count() const { return station_count_; }
+  /// Emulator time item 21 (timestamps) counts from: the last `MZ`, or the end of the last boot.
+  double timestamp_zero_s() const { return timestamp_zero_s_; }
   std::size_t frame_count() const { return frames_.size(); }
   /// The clip frame update cycle k plays (k modulo the length when looping, the last one past
   /// the end otherwise).
@@ -160,12 +178,15 @@ class Is900Emulator {
   void reply_status();
   bool window_active(const FaultSpec& f, double t) const;
   bool output_blocked(double t) const;
+  bool units_command_dropped(double t) const;
   int cycle_bytes() const;
   const FaultSpec* fault(FaultKind kind) const;
 
   std::vector<TrackerFrame> frames_;
   Is900EmulatorOptions options_;
   int station_count_ = 0;
+  std::uint32_t present_mask_ = 0;                            // bit slot: the station has a sensor
+  std::array<int, hal::kIs900MaxStations> sensor_of_slot_{};  // -1: absent
   double bytes_per_s_ = 0.0;
   Is900BoxConfig config_{};
   Is900BoxConfig saved_{};

@@ -53,8 +53,15 @@ struct LoopOptions {
   int max_unread_bytes = 2048;
 };
 
+/// One turn of the loop at emulator time now_s, without waiting: the host's bytes waiting on the
+/// master go to the emulator, then what it sends by now_s goes out in one write() (unread bytes
+/// beyond options.max_unread_bytes dropped first). For a caller that runs the loop itself, e.g.
+/// around a driver's transport calls where no thread can be started. Adds to *stats.
+void pump_emulator(Is900Emulator& emulator, PtyLink& link, double now_s, const LoopOptions& options, LoopStats* stats);
+
 /// Runs emulator on link in real time (emulator time 0 = the call) until stop is set or the
-/// emulator has finished. Each advance() output is one write(). Returns what it moved.
+/// emulator has finished: pump_emulator() whenever the host sent bytes or a tick passed.
+/// Returns what it moved.
 LoopStats run_emulator_loop(Is900Emulator& emulator, PtyLink& link, const std::atomic<bool>& stop,
                             const LoopOptions& options = {});
 
