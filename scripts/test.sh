@@ -10,15 +10,15 @@
 #   fuzz     clang libFuzzer targets, each run for a bounded time from the committed corpus
 #   format   every tracked C++ file as .clang-format says (clang-format-14; seconds, run first)
 # Usage: scripts/test.sh [CONFIG...]   (default: all of them, in that order)
-# Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 36: five
-# targets, the 3 minutes three targets had at 60 s) is the time each fuzz target runs; BUILD_ROOT (default build/) holds the build trees.
+# Environment: SPARSECAP_SKIP_INSTALL=1 skips the package step; FUZZ_SECONDS (default 30: six
+# targets in the 3 minutes five had at 36 s) is the time each fuzz target runs; BUILD_ROOT (default build/) holds the build trees.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 configs=("$@")
 [ ${#configs[@]} -gt 0 ] || configs=(format release asan aarch64 armhf fuzz)
 build_root=${BUILD_ROOT:-build}
-fuzz_seconds=${FUZZ_SECONDS:-36}
+fuzz_seconds=${FUZZ_SECONDS:-30}
 # One more job than cores: the compiles are memory-light and some time goes to I/O.
 jobs=$(( $(nproc) + 1 ))
 

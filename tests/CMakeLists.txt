@@ -89,6 +89,20 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_is900_parser PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_is900_parser_corpus COMMAND fuzz_is900_parser -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/is900)
+  # The IS-900 emulator's fault list and host command parsers, with the emulator, hal and core:
+  #   build/tests/fuzz_emulator_commands -max_total_time=60 -dict=tests/fuzz/emulator.dict $(mktemp -d) tests/fuzz/corpus/emulator
+  add_executable(fuzz_emulator_commands fuzz/fuzz_emulator_commands.cpp
+                 ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/is900_emulator.cpp
+                 ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/faults.cpp ${PROJECT_SOURCE_DIR}/tools/sim/src/random.cpp
+                 ${sparsecap_hal_sources} ${sparsecap_core_sources})
+  target_include_directories(fuzz_emulator_commands PRIVATE ${PROJECT_SOURCE_DIR}/tools/is900_emulator/include
+                             ${PROJECT_SOURCE_DIR}/tools/sim/include
+                             $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
+                             $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(fuzz_emulator_commands PRIVATE Eigen3::Eigen sparsecap_warnings)
+  target_compile_options(fuzz_emulator_commands PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_emulator_commands PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_emulator_commands_corpus COMMAND fuzz_emulator_commands -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/emulator)
   #   build/tests/fuzz_recording_reader -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/recording
   # The tracker recording reader (CSV) of `sparsecap replay`, and the conversion to frames.
   add_executable(fuzz_recording_reader fuzz/fuzz_recording_reader.cpp ${PROJECT_SOURCE_DIR}/platform/replay/src/recording.cpp)
@@ -122,7 +136,7 @@ if(SPARSECAP_FUZZ)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.
   add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
-                                                   fuzz_toml_config ${sparsecap_fuzz_console})
+                                                   fuzz_toml_config fuzz_emulator_commands ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp LIBS sparsecap_sim)
