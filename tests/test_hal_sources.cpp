@@ -704,7 +704,8 @@ struct Pty {
 };
 
 /// The termios transport with the emulator pumped around every call: the pty test in one thread,
-/// for emulators that cannot run threads (qemu-user under CMAKE_CROSSCOMPILING_EMULATOR).
+/// for cross builds whose tests run under qemu-user (CMAKE_CROSSCOMPILING_EMULATOR), which cannot
+/// start threads here.
 struct PumpedTty final : SerialTransport {
   PosixTtyTransport tty;
   Is900Emulator& box;
