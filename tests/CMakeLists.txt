@@ -111,6 +111,17 @@ if(SPARSECAP_FUZZ)
                               $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
                               $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>
                      LIBS Eigen3::Eigen)
+  # The IS-900 emulator's fault list and host command parsers, with the emulator, hal and core:
+  #   build/tests/fuzz_emulator_commands -max_total_time=60 -dict=tests/fuzz/emulator.dict $(mktemp -d) tests/fuzz/corpus/emulator
+  sparsecap_add_fuzz(fuzz_emulator_commands CORPUS emulator
+                     SOURCES ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/is900_emulator.cpp
+                             ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/faults.cpp
+                             ${PROJECT_SOURCE_DIR}/tools/sim/src/random.cpp ${sparsecap_hal_sources}
+                             ${sparsecap_core_sources}
+                     INCLUDES ${PROJECT_SOURCE_DIR}/tools/is900_emulator/include ${PROJECT_SOURCE_DIR}/tools/sim/include
+                              $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
+                              $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>
+                     LIBS Eigen3::Eigen)
   #   build/tests/fuzz_recording_reader -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/recording
   # The tracker recording reader (CSV) of `sparsecap replay`, and the conversion to frames.
   sparsecap_add_fuzz(fuzz_recording_reader CORPUS recording SOURCES ${PROJECT_SOURCE_DIR}/platform/replay/src/recording.cpp
@@ -132,7 +143,7 @@ if(SPARSECAP_FUZZ)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.
   add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
-                                                   fuzz_toml_config ${sparsecap_fuzz_console})
+                                                   fuzz_toml_config fuzz_emulator_commands ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp LIBS sparsecap_sim)
@@ -158,9 +169,10 @@ sparsecap_add_test(test_is900_emulator SOURCES test_is900_emulator.cpp LIBS spar
 if(NOT CMAKE_CROSSCOMPILING)
   sparsecap_add_test(test_is900_emulator_pty SOURCES test_is900_emulator_pty.cpp LIBS sparsecap_is900_emulator sparsecap::hal_is900 NEEDS_SHARED)
 endif()
-# The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends.
+# The hardware layer (docs/hal.md): bring-up, watchdog, reconnect, capture replay, backends; the
+# box is the IS-900 emulator.
 sparsecap_add_test(test_hal_sources SOURCES test_hal_sources.cpp
-                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake)
+                   LIBS sparsecap::hal sparsecap::hal_is900 sparsecap::hal_replay sparsecap::hal_fake sparsecap_is900_emulator)
 if(CMAKE_CROSSCOMPILING)
   # qemu-user (the cross emulator) cannot start threads here: the pty test runs single-threaded.
   target_compile_definitions(test_hal_sources PRIVATE SPARSECAP_TEST_NO_THREADS=1)
