@@ -164,7 +164,7 @@ TEST_CASE("replaying the recording eval writes gives eval's own input and poses"
   }
 }
 
-TEST_CASE("confidence: the nearest-pose distance is reported, and far from the database the pose blends to IK only") {
+TEST_CASE("confidence: the nearest-pose distance is reported, and far from the database the pose is IK only's") {
   SmallDatabase& db = database();
   Skeleton skeleton;
   const eval::EvalTake take = held_out_take(db, &skeleton);
@@ -182,7 +182,7 @@ TEST_CASE("confidence: the nearest-pose distance is reported, and far from the d
   const JointIndex abdomen = skeleton.find("abdomen");
   REQUIRE(abdomen >= 0);
   ReconstructedFrame a, b, c;
-  float far_vs_ik = 0.0f, near_vs_ik = 0.0f;
+  float far_vs_ik = 0.0f, near_vs_ik = 0.0f, far_vs_ik_any_joint = 0.0f;
   int finite_distances = 0;
   const std::size_t frames = std::min<std::size_t>(300, take.frames.size());
   REQUIRE(frames > 100);
@@ -194,10 +194,17 @@ TEST_CASE("confidence: the nearest-pose distance is reported, and far from the d
     const auto j = static_cast<std::size_t>(abdomen);
     far_vs_ik = std::max(far_vs_ik, rotation_angle_between(b.pose.local_rotations[j], c.pose.local_rotations[j]));
     near_vs_ik = std::max(near_vs_ik, rotation_angle_between(a.pose.local_rotations[j], c.pose.local_rotations[j]));
+    for (int joint = 0; joint < skeleton.joint_count(); ++joint) {
+      const auto i = static_cast<std::size_t>(joint);
+      far_vs_ik_any_joint =
+          std::max(far_vs_ik_any_joint, rotation_angle_between(b.pose.local_rotations[i], c.pose.local_rotations[i]));
+    }
   }
   CHECK(finite_distances == static_cast<int>(frames));
   // The temporal filter only smooths toward the same T-pose rotation: equal to IK only's.
   CHECK(far_vs_ik < 1e-3f);
+  // The limbs too: the swivel goes to IK only's with the pose (krr's own weight is 0.5).
+  CHECK(far_vs_ik_any_joint < 1e-3f);
   CHECK(near_vs_ik > 0.05f);  // the model moves the spine
 }
 

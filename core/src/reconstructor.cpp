@@ -251,8 +251,11 @@ struct Reconstructor::State {
   //     sample's, which out_reference receives per output joint) and the input dimension.
   Result fill_training_rows(int m, std::uint32_t live, std::span<const SensorSample> now, std::span<Quat> out_reference,
                             int* out_din);
-  // 4d. Far from the database: toward the base pose, which IK then bends onto the sensors.
-  void blend_toward_base_pose(float nearest_distance_sq, Pose* pose) const;
+  // 4d. Far from the database: toward the base pose, which IK then bends onto the sensors;
+  //     sets far_weight (0: the model's pose, 1: the base pose).
+  void blend_toward_base_pose(float nearest_distance_sq, Pose* pose);
+  // This frame's share of the base pose (4d); the limb swivels move toward IK only's by as much.
+  float far_weight = 0.0f;
   // 5. The root joint from the reference sensor (sample `reference`).
   Result place_root(const SensorSample& reference, Pose* pose);
   // 7. Two-bone IK of the live limbs onto their sensors, then the spine sensors' rotations.
@@ -286,7 +289,8 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
                        : configured >= 0.0f                             ? configured
                        : leg                                            ? own.leg
                                                                         : own.arm;
-    if (swivel_weight[k] == 0.0f) limb_swivel[k] = LimbSwivel::kKeepPose;  // the same side, without the blend
+    // The same side, without the blend; the far-from-database blend still needs the learnt side.
+    if (swivel_weight[k] == 0.0f && !settings.far_blend_enabled()) limb_swivel[k] = LimbSwivel::kKeepPose;
     any = any || limb_swivel[k] == LimbSwivel::kFromEndSensor;
   }
   if (!any) return Result::ok;
@@ -677,12 +681,14 @@ Result Reconstructor::State::fit_local_model(int m, int k, std::uint32_t live, s
   return Result::ok;
 }
 
-void Reconstructor::State::blend_toward_base_pose(float nearest_distance_sq, Pose* pose) const {
-  if (!(config.far_end > config.far_start) || config.method == ReconstructionMethod::kIkOnly ||
+void Reconstructor::State::blend_toward_base_pose(float nearest_distance_sq, Pose* pose) {
+  far_weight = 0.0f;
+  if (!config.far_blend_enabled() || config.method == ReconstructionMethod::kIkOnly ||
       !(nearest_distance_sq > config.far_start)) {
     return;
   }
   const float w = std::min(1.0f, (nearest_distance_sq - config.far_start) / (config.far_end - config.far_start));
+  far_weight = w;
   for (int j = 1; j < skeleton.joint_count(); ++j) {
     Quat& q = pose->local_rotations[static_cast<std::size_t>(j)];
     q = q.slerp(w, base_pose.local_rotations[static_cast<std::size_t>(j)]).normalized();
@@ -746,7 +752,9 @@ Result Reconstructor::State::limb_pole(int sensor, std::span<const SensorSample>
     if (learnt.norm() > 1e-3f) side = learnt.normalized();
   }
   options->pole = now[kk].orientation * side;
-  if (!(swivel_weight[kk] < 1.0f)) return Result::ok;
+  // Far from the database the pose goes toward the base pose, and the swivel toward IK only's (1).
+  const float weight = swivel_weight[kk] + (1.0f - swivel_weight[kk]) * far_weight;
+  if (!(weight < 1.0f)) return Result::ok;
   // Blend with the side the pose before IK has, both perpendicular to root -> target.
   const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
   if (!*world_current) {
@@ -762,7 +770,7 @@ Result Reconstructor::State::limb_pole(int sensor, std::span<const SensorSample>
     return p.norm() > 1e-6f ? Vec3(p.normalized()) : Vec3::Zero();
   };
   const Vec3 from_pose = perpendicular(joints[static_cast<std::size_t>(limbs[kk].mid)].translation - root);
-  const Vec3 blended = swivel_weight[kk] * perpendicular(options->pole) + (1.0f - swivel_weight[kk]) * from_pose;
+  const Vec3 blended = weight * perpendicular(options->pole) + (1.0f - weight) * from_pose;
   if (blended.norm() > 1e-4f) options->pole = blended;
   return Result::ok;
 }

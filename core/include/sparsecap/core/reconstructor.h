@@ -127,9 +127,11 @@ struct ReconstructorConfig {
   std::uint32_t confidence_max_leaves = 8;
   /// Blend toward IK only when the database is far from the performer: the body joints' rotations
   /// go from the model's (nearest_distance_sq <= far_start) to the T-pose's (>= far_end) before
-  /// IK. far_end <= far_start: off.
+  /// IK, and the limb swivel weights toward IK only's 1 by the same share, so that the far end
+  /// is IK only's pose. far_end <= far_start: off.
   float far_start = 0.0f;
   float far_end = 0.0f;
+  bool far_blend_enabled() const { return far_end > far_start; }
 
   /// True when every field lies in its documented range.
   bool validate() const;
