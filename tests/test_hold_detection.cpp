@@ -10,6 +10,7 @@
 // Needs ../shared (skipped with a message without it).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -245,4 +246,40 @@ TEST_CASE("every conformance recording calibrates with the defaults") {
     CHECK(session->quality.passed);
   }
   MESSAGE(calibrated << " of " << recordings.size() << " conformance recordings calibrated");
+}
+
+TEST_CASE("the conformance scoring's end-effector breakdown is the EE it reports") {
+  if (!test::have_shared_mocap()) {
+    MESSAGE("skipped: ../shared not found");
+    return;
+  }
+  const std::vector<eval::ConformanceRecording> recordings =
+      eval::read_conformance_recordings(test::shared_dir() / "recordings" / "recordings.tsv");
+  const auto quiet = std::find_if(recordings.begin(), recordings.end(),
+                                  [](const eval::ConformanceRecording& r) { return r.name == "martial_03-quiet"; });
+  REQUIRE(quiet != recordings.end());
+  eval::EvalRunOptions options;
+  options.methods = {ReconstructionMethod::kKernelCca};
+  const eval::RecordingResult result = eval::evaluate_recording(database().view, *quiet, options);
+  REQUIRE(result.calibrated);
+  REQUIRE(result.rows.size() == 1);
+  // Hands and ankles: one entry each, whose mean lengths average to the row's EE (the clip has no
+  // head-flipped frame, so both see the same steps).
+  REQUIRE(result.end_effector_bias.size() == 4);
+  double mean_length = 0.0;
+  for (const eval::EndEffectorBias& b : result.end_effector_bias) {
+    INFO(b.joint);
+    CHECK(b.rms_cm >= b.mean_length_cm - 1e-9);
+    CHECK(b.mean_length_cm >= static_cast<double>(b.mean_in_joint_cm.norm()) - 1e-4);
+    CHECK(b.mean_length_cm > 0.0);
+    mean_length += b.mean_length_cm / 4.0;
+  }
+  CHECK(mean_length == doctest::Approx(result.rows[0].metrics.ee_cm).epsilon(1e-4));
+  // With the limbs pinned to the sensors, the error is mostly the mounting offsets' (constant in
+  // the joint's frame): the mean in the joint frame carries most of it for the hands.
+  for (const eval::EndEffectorBias& b : result.end_effector_bias) {
+    if (b.joint.find("Hand") == std::string::npos) continue;
+    INFO(b.joint);
+    CHECK(static_cast<double>(b.mean_in_joint_cm.norm()) > 0.5 * b.rms_cm);
+  }
 }

@@ -348,6 +348,7 @@ int run_eval(const EvalArgs& a) {
     }
     eval::print_recording_table(results, stdout);
     if (a.per_joint) {
+      eval::print_end_effector_bias(results, stdout);
       std::vector<eval::EvalRow> rows;
       for (const eval::RecordingResult& r : results) {
         for (eval::EvalRow row : r.rows) {
@@ -492,7 +493,9 @@ void add_eval_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--filter-beta", a->filter.beta,
                   "Eq. 6 filter: share of the last displacement continued, 0..1 (default 0.4)")
       ->check(CLI::Range(0.0, 1.0));
-  cmd->add_flag("--per-joint", a->per_joint, "Also print each body joint's rotation and position error");
+  cmd->add_flag("--per-joint", a->per_joint,
+                "Also print each body joint's rotation and position error (with --recordings: and each end effector's "
+                "error in its joint's frame)");
   cmd->add_flag("--input-filter", a->input_filter, "Kalman-filter each sensor before features and IK");
   cmd->add_option("--input-filter-process", a->input_filter_process,
                   "Input filter process noise POSITION,ROTATION (m^2/s^3, rad^2/s^3)")

@@ -113,6 +113,39 @@ std::vector<ConformanceRecording> read_conformance_recordings(const std::filesys
   return out;
 }
 
+namespace {
+
+std::vector<EndEffectorBias> end_effector_bias(const Skeleton& skeleton, const std::vector<FrameJoints>& predicted,
+                                               const std::vector<FrameJoints>& truth,
+                                               const std::vector<JointIndex>& end_effectors) {
+  std::vector<EndEffectorBias> out;
+  if (truth.empty()) return out;
+  for (const JointIndex j : end_effectors) {
+    const auto k = static_cast<std::size_t>(j);
+    Eigen::Vector3d mean_in_joint = Eigen::Vector3d::Zero();
+    double squares = 0.0, lengths = 0.0;
+    for (std::size_t s = 0; s < truth.size(); ++s) {
+      Quat world = Quat::Identity();  // the true joint's world rotation: its chain of local rotations
+      for (JointIndex c = j; c != kNoJoint; c = skeleton.parent(c))
+        world = truth[s].local_rotations[static_cast<std::size_t>(c)] * world;
+      const Vec3 e = predicted[s].world_positions[k] - truth[s].world_positions[k];
+      mean_in_joint += (world.conjugate() * e).cast<double>();
+      squares += e.squaredNorm();
+      lengths += e.norm();
+    }
+    const auto n = static_cast<double>(truth.size());
+    EndEffectorBias b;
+    b.joint = std::string(skeleton.name(j));
+    b.rms_cm = 100.0 * std::sqrt(squares / n);
+    b.mean_length_cm = 100.0 * lengths / n;
+    b.mean_in_joint_cm = (100.0 * mean_in_joint / n).cast<float>();
+    out.push_back(std::move(b));
+  }
+  return out;
+}
+
+}  // namespace
+
 RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecording& rec, const EvalRunOptions& options,
                                    const TPoseDetectorOptions& detector) {
   RecordingResult result;
@@ -260,6 +293,8 @@ RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecord
       aligned_predicted.push_back(std::move(f));
       aligned_truth.push_back(truth[s]);
     }
+    if (result.end_effector_bias.empty())
+      result.end_effector_bias = end_effector_bias(skeleton, aligned_predicted, aligned_truth, joints.end_effectors);
     MetricAccumulator acc;
     acc.add_take(aligned_predicted, aligned_truth, joints, 60.0);
     EvalRow row{method_name(method), set.count, "recordings", rec.name, acc.result(), 0.0, 0.0, {}, {}, {}, 0.0};
@@ -311,6 +346,18 @@ void print_recording_table(const std::vector<RecordingResult>& results, std::FIL
     std::fprintf(
         out, "mean over recordings, %s: MPJPE %.2f cm, MPJPE-rr %.2f cm, rot %.1f deg, EE %.2f cm, jitter %.0f m/s^3\n",
         method.c_str(), mpjpe / k, rr / k, rot / k, ee / k, jitter / k);
+  }
+}
+
+void print_end_effector_bias(const std::vector<RecordingResult>& results, std::FILE* out) {
+  std::fprintf(out, "\n| recording | end effector | RMS cm | mean length cm | mean in joint frame cm (x, y, z) |\n");
+  std::fprintf(out, "|---|---|---|---|---|\n");
+  for (const RecordingResult& r : results) {
+    for (const EndEffectorBias& b : r.end_effector_bias) {
+      std::fprintf(out, "| %s | %s | %.2f | %.2f | %.2f, %.2f, %.2f |\n", r.name.c_str(), b.joint.c_str(), b.rms_cm,
+                   b.mean_length_cm, double{b.mean_in_joint_cm.x()}, double{b.mean_in_joint_cm.y()},
+                   double{b.mean_in_joint_cm.z()});
+    }
   }
 }
 

@@ -193,8 +193,13 @@ struct CalibrationOptions {
   /// The arms-down swing also shows which way the body faces: each arm rises sideways, about
   /// the body's forward axis. The horizontal angle between a swing's measured axis and the
   /// database T-pose's forward axis enters J with this RMS (radians: how far a performer's
-  /// swing strays from the frontal plane); 0 leaves the axes out.
-  float swing_axis_rms_rad = degrees_to_radians(4.0f);
+  /// swing strays from the frontal plane); 0 leaves the axes out. Both arms enter, so a swing
+  /// that strays the same way on both sides (both arms raised a little forward of the frontal
+  /// plane turns the two axes opposite ways) cancels in the facing; only the difference between
+  /// the arms remains, hence 2 degrees and not the 4-5 a single arm strays. With it the facing
+  /// from an arms-down hold is within 0.5 degrees of the body's on every conformance recording
+  /// that has one (docs/results.md).
+  float swing_axis_rms_rad = degrees_to_radians(2.0f);
   /// The performer's own T-pose: nobody holds the database's exactly. Per arm, the fit
   /// estimates how far the upper arm hangs below the database T-pose (about the body's forward
   /// axis, at the shoulder) and how far the elbow bends forward (about the vertical, at the

@@ -37,6 +37,19 @@ struct ConformanceRecording {
 std::vector<ConformanceRecording> read_conformance_recordings(const std::filesystem::path& tsv,
                                                               const std::filesystem::path& mocap_folder = {});
 
+/// The error of one end effector (a hand or ankle joint) over a recording's scored steps, after
+/// the alignment: the position error e = predicted - truth, its RMS and mean length, and its
+/// mean expressed in the true joint's own frame (R_joint^T e). With the limb pinned to its
+/// sensor, e is the error of the sensor's mounting offset turned by the joint: a mean in the
+/// joint frame close to the RMS says the error is a constant offset error (calibration), a
+/// small one says it varies (reconstruction). Centimetres.
+struct EndEffectorBias {
+  std::string joint;
+  double rms_cm = 0.0;
+  double mean_length_cm = 0.0;
+  Vec3 mean_in_joint_cm = Vec3::Zero();
+};
+
 /// What one recording gave.
 struct RecordingResult {
   std::string name;
@@ -54,6 +67,8 @@ struct RecordingResult {
   double path_heading_deg = 0.0;
   bool aligned_by_path = false;
   std::vector<EvalRow> rows;  ///< one per method
+  /// Per end effector, for the first method of rows (the product's when run with the defaults).
+  std::vector<EndEffectorBias> end_effector_bias;
 };
 
 /// Calibrates (detector options as given: the defaults are the product's) and reconstructs
@@ -65,5 +80,8 @@ RecordingResult evaluate_recording(const BlobView& blob, const ConformanceRecord
 
 /// Prints the per-recording table (calibration and scores) and the pooled row per method.
 void print_recording_table(const std::vector<RecordingResult>& results, std::FILE* out);
+
+/// Prints RecordingResult::end_effector_bias of every calibrated recording as a table.
+void print_end_effector_bias(const std::vector<RecordingResult>& results, std::FILE* out);
 
 }  // namespace sparsecap::eval
