@@ -42,6 +42,10 @@ sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_
 sparsecap_add_test(test_blob_real SOURCES test_blob_real.cpp LIBS sparsecap_bake nanoflann::nanoflann NEEDS_SHARED)
 if(TARGET sparsecap-tool)
   add_test(NAME tool_inspect_golden COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/data/golden/blob_v1.bin)
+  # Format 1.3: inspect prints the retargeting record (each source's scale and the spread).
+  add_test(NAME tool_inspect_golden_1_3 COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/data/golden/blob_v1_3.bin)
+  set_tests_properties(tool_inspect_golden_1_3 PROPERTIES PASS_REGULAR_EXPRESSION
+                       "retargeting: 2 of 3 source clips[^\n]*scales 0.9375..1.0625, bone-length spread up to 25.0 % \\(18.8 % after scaling\\)\n[^\n]*\n  subject-a/walk.bvh +1.0000 +0.0 +0.0  as baked[^\n]*\n  subject-b/walk.bvh +0.9375 +12.5 +3.1  same hierarchy, 1 joint")
   add_test(NAME tool_inspect_rejects_bad_blob COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob/cyclic_tree)
   set_tests_properties(tool_inspect_rejects_bad_blob PROPERTIES WILL_FAIL TRUE)
 endif()

@@ -33,6 +33,7 @@ using namespace sparsecap;
 constexpr const char* kGoldenV1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1.bin";
 constexpr const char* kGoldenV1_1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_1.bin";
 constexpr const char* kGoldenV1_2 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_2.bin";
+constexpr const char* kGoldenV1_3 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_3.bin";
 constexpr int kK = 8;
 constexpr int kHeldOutQueries = 12;
 constexpr int kPoseQueries = 4;
@@ -301,6 +302,82 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
   }
 }
 
+// Format 1.3: the 1.2 contents plus the bake's retargeting record (RTGT) and a calibration
+// T-pose source in INFO's flags. Regenerate with
+//   SPARSECAP_WRITE_GOLDEN_1_3=tests/data/golden/blob_v1_3.bin build/tests/test_blob_golden
+namespace {
+
+tools::BlobContents golden_v1_3_contents() {
+  tools::BlobContents contents = golden_v1_1_contents();
+  contents.global_model = golden_v1_2_model(contents);
+  contents.calibration_pose_source = 2;  // the skeleton's rest pose
+  contents.retargeting = {{"subject-a/walk.bvh", false, false, 0, 1.0f, 0.0f, 0.0f},
+                          {"subject-b/walk.bvh", true, false, 1, 0.9375f, 0.125f, 0.03125f},
+                          {"other-family/run.bvh", true, true, 0, 1.0625f, 0.25f, 0.1875f}};
+  return contents;
+}
+
+}  // namespace
+
+TEST_CASE("format 1.3 golden: RTGT and the calibration source, read back, skipped by a 1.2 reader's rules") {
+  const tools::BlobContents contents = golden_v1_3_contents();
+  const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
+  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_3")) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  const std::vector<std::byte> file = read_file(kGoldenV1_3);
+  REQUIRE(built.size() == file.size());
+  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  test::AlignedBlob golden(file);
+  BlobView view;
+  REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
+  CHECK(view.header().format_minor == blob::kMinorWithRetargeting);
+  const std::uint32_t source =
+      (view.info().flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
+  CHECK(source == 2u);
+  // Informative: an older reader skips it rather than refusing the blob.
+  CHECK(test::entry_of(file, blob::SectionId::kRetargeting).flags == 0);
+  REQUIRE(view.retargeting().size() == 3);
+  const blob::RetargetRecord& b = view.retargeting()[1];
+  CHECK(std::string(b.name.data()) == "subject-b/walk.bvh");
+  CHECK(b.flags == blob::kRetargetFlagRetargeted);
+  CHECK(b.scale == 0.9375f);
+  CHECK(b.bone_spread == 0.125f);
+  CHECK(b.bone_spread_scaled == 0.03125f);
+  CHECK(b.folded_root_joints == 1);
+  CHECK(view.retargeting()[0].flags == 0);
+  CHECK(view.retargeting()[2].flags == (blob::kRetargetFlagRetargeted | blob::kRetargetFlagThroughMap));
+  // A 1.2 reader sees a newer minor: it skips the optional RTGT and does not check INFO's flags,
+  // which is what stamping 1.3 buys. Emulated: RTGT renamed to an id this reader does not know.
+  test::AlignedBlob renamed(file);
+  blob::SectionEntry e = test::entry_of(renamed.bytes(), blob::SectionId::kRetargeting);
+  e.id = blob::fourcc('R', 'T', 'G', '?');
+  test::write_at(renamed.bytes(), test::entry_offset(renamed.bytes(), blob::SectionId::kRetargeting), e);
+  blob::FileHeader h = test::header_of(renamed.bytes());
+  h.format_minor = blob::kFormatMinor + 1;
+  test::write_at(renamed.bytes(), 0, h);
+  test::refresh_checksums(renamed.bytes());
+  BlobView skipped;
+  REQUIRE(verify_blob(renamed.cbytes(), BlobVerifyLevel::kFull, &skipped) == Result::ok);
+  CHECK(skipped.unknown_section_count() == 1);
+  CHECK(skipped.retargeting().empty());
+  // The same contents without RTGT and with source 0 stay a 1.2 blob, byte for byte.
+  tools::BlobContents plain = contents;
+  plain.retargeting.clear();
+  plain.calibration_pose_source = 0;
+  const tools::BlobBytes v1_2 = tools::build_blob(plain, golden_v1_build());
+  const std::vector<std::byte> file_1_2 = read_file(kGoldenV1_2);
+  CHECK(std::equal(v1_2.begin(), v1_2.end(), file_1_2.begin(), file_1_2.end()));
+  // The older goldens still verify, without RTGT.
+  for (const char* older : {kGoldenV1, kGoldenV1_1, kGoldenV1_2}) {
+    test::AlignedBlob o(read_file(older));
+    BlobView v;
+    CHECK(verify_blob(o.cbytes(), BlobVerifyLevel::kFull, &v) == Result::ok);
+    CHECK(v.retargeting().empty());
+  }
+}
+
 // The seed corpus of the blob fuzz target (tests/fuzz/corpus/blob/): the golden, small valid
 // variants and a few broken ones. Regenerate with
 //   SPARSECAP_WRITE_FUZZ_CORPUS=tests/fuzz/corpus/blob build/tests/test_blob_golden
@@ -341,6 +418,7 @@ TEST_CASE("fuzz seed corpus") {
   const tools::BlobBytes plain = small_blob(40, 2, 3, 3, false, 4);
   add("no_calibration_v1", plain, true);
   add("golden_v1_2", read_file(kGoldenV1_2), true);
+  add("golden_v1_3", read_file(kGoldenV1_3), true);
   {
     // A newer minor version with an optional section this reader does not know.
     test::AlignedBlob b(tiny);
@@ -357,6 +435,22 @@ TEST_CASE("fuzz seed corpus") {
     test::write_at(b.bytes(), info_at, info);
     test::refresh_checksums(b.bytes());
     add("newer_minor_unknown_section", b.cbytes(), true);
+  }
+  {
+    // The smallest blob with RTGT, so that mutations reach its checks quickly.
+    tools::SyntheticDatabaseOptions o;
+    o.pose_count = 12;
+    o.sensor_count = 1;
+    o.latent_dimension = 3;
+    o.joint_count = 2;
+    o.animated_joint_count = 1;
+    o.clip_length = 7;
+    o.seed = 99;
+    tools::BlobContents contents = tools::make_synthetic_database(o);
+    contents.retargeting = {{"a", false, false, 0, 1.0f, 0.0f, 0.0f}, {"b", true, true, 1, 0.5f, 0.25f, 0.125f}};
+    tools::BlobBuildOptions b = golden_v1_build();
+    b.leaf_size = 2;
+    add("tiny_retargeted_v1_3", tools::build_blob(contents, b), true);
   }
   add("truncated_golden", std::span<const std::byte>(golden).first(3000), false);
   {

@@ -58,6 +58,10 @@ const tools::BlobBytes& good_blob() {
     fit.feature_count = 32;
     fit.validation_every = 3;
     contents.global_model = bake::fit_global_model(contents, fit);
+    // And the bake's retargeting record (format 1.3).
+    contents.retargeting = {{"a.bvh", false, false, 0, 1.0f, 0.0f, 0.0f},
+                            {"b.bvh", true, false, 2, 0.91f, 0.1f, 0.02f},
+                            {"c.bvh", true, true, 0, 1.2f, 0.3f, 0.2f}};
     return tools::build_blob(contents, build);
   }();
   return bytes;
@@ -712,7 +716,7 @@ TEST_CASE("platform: mapping and opening blob files") {
 TEST_CASE("further calibration poses (CALX): read back, and only in a blob of minor 1 or later") {
   BlobView view;
   REQUIRE(verify_blob(good(), BlobVerifyLevel::kFull, &view) == Result::ok);
-  CHECK(read_at<std::uint16_t>(good(), offsetof(blob::FileHeader, format_minor)) == blob::kMinorWithGlobalModel);
+  CHECK(read_at<std::uint16_t>(good(), offsetof(blob::FileHeader, format_minor)) == blob::kMinorWithRetargeting);
   REQUIRE(view.calibration_pose_count() == 2);
   Pose first, second, none;
   REQUIRE(view.load_calibration_pose(0, &first) == Result::ok);
@@ -810,4 +814,71 @@ TEST_CASE(
     write_at<float>(b, joints_at + offsetof(blob::GlobalModelJointRecord, rotation), 2.0f);
   });
   CHECK_REJECTS(unit, Result::blob_bad_value, SectionId::kGlobalMeanPose);
+}
+
+TEST_CASE("the retargeting record (RTGT): read back, every field checked, only in a blob of minor 3 or later") {
+  BlobView view;
+  REQUIRE(verify_blob(good(), BlobVerifyLevel::kStructure, &view) == Result::ok);
+  REQUIRE(view.retargeting().size() == 3);
+  CHECK(std::string(view.retargeting()[1].name.data()) == "b.bvh");
+  CHECK(view.retargeting()[1].scale == 0.91f);
+  CHECK(view.retargeting()[1].folded_root_joints == 2);
+  CHECK(view.retargeting()[2].flags == (blob::kRetargetFlagRetargeted | blob::kRetargetFlagThroughMap));
+
+  using H = blob::FileHeader;
+  using R = blob::RetargetRecord;
+  // RTGT is a section of 1.3: a blob stamped 1.2 must not hold it (GMOD and CALX are older).
+  const Outcome old =
+      verify_edited([](std::span<std::byte> b) { write_at<std::uint16_t>(b, offsetof(H, format_minor), 2); });
+  CHECK_REJECTS(old, Result::blob_bad_section_table, SectionId::kRetargeting);
+  // Shapes: the record size, and a count in 1..2^20 (the table stays consistent).
+  const std::uint64_t entry = entry_offset(good(), SectionId::kRetargeting);
+  const Outcome size = verify_edited([&](std::span<std::byte> b) {
+    blob::SectionEntry e = read_at<blob::SectionEntry>(b, entry);
+    e.element_size = 48;
+    e.element_count *= 2;
+    write_at(b, entry, e);
+  });
+  CHECK_REJECTS(size, Result::blob_bad_count, SectionId::kRetargeting);
+  // Values: checked at the structure level (the section is small).
+  const std::uint64_t at = data_offset(SectionId::kRetargeting);
+  const auto edit = [&](std::size_t record, auto mutate) {
+    return verify_edited(
+        [&](std::span<std::byte> b) {
+          const std::uint64_t offset = at + record * sizeof(R);
+          R r = read_at<R>(b, offset);
+          mutate(r);
+          write_at(b, offset, r);
+        },
+        BlobVerifyLevel::kStructure);
+  };
+  CHECK_REJECTS(edit(1, [](R& r) { r.name.fill('x'); }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(1, [](R& r) { r.name.fill('\0'); }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(1, [](R& r) { r.name[40] = 'x'; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(1, [](R& r) { r.scale = kNaN; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(1, [](R& r) { r.scale = 0.0f; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(1, [](R& r) { r.scale = std::numeric_limits<float>::infinity(); }), Result::blob_bad_value,
+                SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.bone_spread = -0.5f; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.bone_spread_scaled = kNaN; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.flags |= 4; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.reserved0 = 1; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.reserved[2] = 1; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(2, [](R& r) { r.folded_root_joints = 1000; }), Result::blob_bad_value, SectionId::kRetargeting);
+  // A source not retargeted says so: scale 1, no spread, no map, nothing folded.
+  CHECK_REJECTS(edit(0, [](R& r) { r.scale = 1.5f; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK_REJECTS(edit(0, [](R& r) { r.flags = blob::kRetargetFlagThroughMap; }), Result::blob_bad_value,
+                SectionId::kRetargeting);
+  CHECK_REJECTS(edit(0, [](R& r) { r.bone_spread = 0.1f; }), Result::blob_bad_value, SectionId::kRetargeting);
+  CHECK(edit(1, [](R& r) { r.scale = 2.0f; }).result == Result::ok);
+  // The builder refuses what the verifier would.
+  tools::SyntheticDatabaseOptions small;
+  small.pose_count = 200;
+  tools::BlobContents bad = tools::make_synthetic_database(small);
+  bad.retargeting = {{"x.bvh", false, false, 0, 0.5f, 0.0f, 0.0f}};
+  CHECK_THROWS_AS((void)tools::build_blob(bad), std::invalid_argument);
+  bad.retargeting = {{"", true, false, 0, 0.5f, 0.0f, 0.0f}};
+  CHECK_THROWS_AS((void)tools::build_blob(bad), std::invalid_argument);
+  bad.retargeting = {{"x.bvh", true, false, 0, kNaN, 0.0f, 0.0f}};
+  CHECK_THROWS_AS((void)tools::build_blob(bad), std::invalid_argument);
 }

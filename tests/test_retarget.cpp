@@ -14,6 +14,7 @@
 #include "sparsecap/bake/retarget.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/tools/blob_retargeting.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -115,12 +116,33 @@ TEST_CASE("a clip scaled by 1.1 and retargeted keeps its joint rotations exactly
   bake::BakeReport report;
   bake::BakeOptions options;
   options.fit_global_model = false;
-  (void)verify(bake::bake_database(src, options, &report));
+  const tools::BlobBytes bytes = bake::bake_database(src, options, &report);
   std::filesystem::remove(file);
   REQUIRE(report.clips.size() == 2);
   CHECK_FALSE(report.clips[0].retargeted);
   CHECK(report.clips[1].retargeted);
   CHECK(report.clips[1].scale == doctest::Approx(1.0 / 1.1).epsilon(1e-5));
+  // The blob keeps both sources' scales and spreads (RTGT, format 1.3), and inspect prints them.
+  const BlobView view = verify(bytes);
+  CHECK(view.header().format_minor == blob::kMinorWithRetargeting);
+  REQUIRE(view.retargeting().size() == 2);
+  const blob::RetargetRecord& original_record = view.retargeting()[0];
+  const blob::RetargetRecord& scaled_record = view.retargeting()[1];
+  CHECK(std::string(original_record.name.data()) == "cmu-iclone/001/001_01.bvh");
+  CHECK(original_record.flags == 0);
+  CHECK(original_record.scale == 1.0f);
+  CHECK(std::string(scaled_record.name.data()) == "scaled");
+  CHECK(scaled_record.flags == blob::kRetargetFlagRetargeted);
+  CHECK(scaled_record.scale == report.clips[1].scale);
+  CHECK(scaled_record.bone_spread == report.clips[1].bone_spread);
+  CHECK(scaled_record.bone_spread_scaled == report.clips[1].bone_spread_scaled);
+  const std::string text = tools::describe_retargeting(view, 0);
+  INFO(text);
+  CHECK(text.find("retargeting: 1 of 2 source clips onto the database skeleton (0 through the joint map), scales "
+                  "0.9091..1.0000, bone-length spread up to 10.0 % (0.0 % after scaling)") != std::string::npos);
+  CHECK(text.find("scaled                                          0.9091       10.0        0.0  same hierarchy") !=
+        std::string::npos);
+  CHECK(text.find("cmu-iclone/001/001_01.bvh") != std::string::npos);
 }
 
 TEST_CASE("a clip of another hierarchy without a joint map is refused naming the first joint that differs") {
@@ -196,6 +218,8 @@ TEST_CASE("a cmu-daz bake says nothing new: its T-pose is a clip's frame") {
   CHECK(report.calibration_source == bake::TPoseSource::kClipFrame);
   CHECK(view.info().flags == blob::kInfoFlagHasCalibrationPose);
   for (const bake::BakeClipReport& c : report.clips) CHECK_FALSE(c.retargeted);
+  CHECK(view.retargeting().empty());  // no RTGT: the blob keeps its format 1.0 bytes
+  CHECK(view.header().format_minor == 0);
 }
 
 TEST_CASE("families mix through the built-in joint map: cmu-iclone clips on the cmu-daz skeleton") {

@@ -56,9 +56,9 @@ bool valid_name(const char* field, std::size_t field_size, std::size_t min_lengt
 }
 
 /// The order verify_shapes() checks the derived section shapes in (the global model's first, as
-/// they follow from GMOD, then INFO's, in the order of docs/blob-format.md); INFO, GMOD and
-/// CALX, whose shapes are checked on their own, are not listed. Every other kind is.
-constexpr std::array<SectionId, blob::kKnownSectionCount - 3> kShapeCheckOrder = {
+/// they follow from GMOD, then INFO's, in the order of docs/blob-format.md); INFO, GMOD, CALX
+/// and RTGT, whose shapes are checked on their own, are not listed. Every other kind is.
+constexpr std::array<SectionId, blob::kKnownSectionCount - 4> kShapeCheckOrder = {
     SectionId::kGlobalProjection,
     SectionId::kGlobalPhases,
     SectionId::kGlobalCoefficients,
@@ -79,8 +79,8 @@ constexpr std::array<SectionId, blob::kKnownSectionCount - 3> kShapeCheckOrder =
 };
 constexpr bool lists_every_derived_shape() {
   for (const blob::SectionKind& k : blob::kSectionKinds) {
-    const bool own =
-        k.id == SectionId::kInfo || k.id == SectionId::kGlobalModel || k.id == SectionId::kCalibrationPoses;
+    const bool own = k.id == SectionId::kInfo || k.id == SectionId::kGlobalModel ||
+                     k.id == SectionId::kCalibrationPoses || k.id == SectionId::kRetargeting;
     int listed = 0;
     for (const SectionId id : kShapeCheckOrder) listed += id == k.id ? 1 : 0;
     if (listed != (own ? 0 : 1)) return false;
@@ -147,6 +147,7 @@ class Verifier {
   Result verify_reduced_points();
   Result verify_global_model_record();
   Result verify_global_model();
+  Result verify_retargeting();
 
   const std::byte* base_;
   std::size_t size_;
@@ -436,6 +437,16 @@ Result Verifier::verify_shapes() {
     if (e->element_count < 1 || e->element_count > blob::kMaxExtraCalibrationPoses) {
       return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), blob::kMaxExtraCalibrationPoses,
                   e->element_count, "further calibration poses not in 1..16");
+    }
+  }
+  if (const SectionEntry* e = section(SectionId::kRetargeting)) {
+    if (e->element_size != sizeof(blob::RetargetRecord)) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_size), sizeof(blob::RetargetRecord),
+                  e->element_size, "RTGT records are not 96 bytes");
+    }
+    if (e->element_count < 1 || e->element_count > blob::kMaxRetargetSources) {
+      return fail(Result::blob_bad_count, e->id, offset_of(&e->element_count), blob::kMaxRetargetSources,
+                  e->element_count, "retargeted source count not in 1..2^20");
     }
   }
   SPARSECAP_VERIFY(verify_global_model_record());
@@ -961,6 +972,40 @@ Result Verifier::verify_global_model() {
   return Result::ok;
 }
 
+// RTGT: one record per source clip; names, finite scales and spreads, known flags, zero
+// reserved bytes, and a source that was not retargeted says so (scale 1, spreads 0).
+Result Verifier::verify_retargeting() {
+  const SectionEntry* e = section(SectionId::kRetargeting);
+  if (e == nullptr) return Result::ok;
+  const auto* records = section_data<blob::RetargetRecord>(SectionId::kRetargeting);
+  constexpr std::uint32_t kKnownFlags = blob::kRetargetFlagRetargeted | blob::kRetargetFlagThroughMap;
+  for (std::uint64_t i = 0; i < e->element_count; ++i) {
+    const blob::RetargetRecord& r = records[i];
+    const auto bad = [&](const void* field, std::uint64_t found, const char* what) {
+      return fail_at(Result::blob_bad_value, SectionId::kRetargeting, field, i, found, what);
+    };
+    if (!valid_name(r.name.data(), r.name.size(), 1)) {
+      return bad(&r, i, "source name empty, unterminated or not zero-padded");
+    }
+    if (!is_finite(r.scale) || !(r.scale > 0.0f)) return bad(&r.scale, 0, "retarget scale not finite and positive");
+    if (!is_finite(r.bone_spread) || !(r.bone_spread >= 0.0f) || !is_finite(r.bone_spread_scaled) ||
+        !(r.bone_spread_scaled >= 0.0f)) {
+      return bad(&r.bone_spread, 0, "bone-length spread not finite and >= 0");
+    }
+    if ((r.flags & ~kKnownFlags) != 0 || r.reserved0 != 0 || !all_zero(r.reserved)) {
+      return bad(&r.flags, r.flags, "unknown retarget flags or reserved bytes set");
+    }
+    if (r.folded_root_joints > static_cast<std::uint32_t>(kMaxJoints)) {
+      return bad(&r.folded_root_joints, r.folded_root_joints, "more folded root joints than kMaxJoints");
+    }
+    if ((r.flags & blob::kRetargetFlagRetargeted) == 0 && (r.flags != 0 || r.scale != 1.0f || r.bone_spread != 0.0f ||
+                                                           r.bone_spread_scaled != 0.0f || r.folded_root_joints != 0)) {
+      return bad(&r.flags, r.flags, "a source not retargeted with a scale, spread, map or folded joints");
+    }
+  }
+  return Result::ok;
+}
+
 Result Verifier::run(detail::BlobLayout* out_layout) {
   SPARSECAP_VERIFY(verify_header());
   SPARSECAP_VERIFY(verify_table());
@@ -974,6 +1019,7 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   SPARSECAP_VERIFY(verify_clips());
   SPARSECAP_VERIFY(verify_calibration());
   SPARSECAP_VERIFY(verify_global_model());
+  SPARSECAP_VERIFY(verify_retargeting());
   if (full()) {
     SPARSECAP_VERIFY(verify_rows(SectionId::kFeatures, info_.pose_count, info_.feature_stride, info_.feature_dimension,
                                  true, "feature not finite"));
@@ -1007,6 +1053,10 @@ Result Verifier::run(detail::BlobLayout* out_layout) {
   if (const SectionEntry* calx = section(SectionId::kCalibrationPoses)) {
     v.more_calibration = base_ + calx->offset;
     v.more_calibration_count = static_cast<std::uint32_t>(calx->element_count);
+  }
+  if (const SectionEntry* rtgt = section(SectionId::kRetargeting)) {
+    v.retargeting = {section_data<blob::RetargetRecord>(SectionId::kRetargeting),
+                     static_cast<std::size_t>(rtgt->element_count)};
   }
   if (section(SectionId::kGlobalModel) != nullptr) {
     const auto* g = section_data<blob::GlobalModelRecord>(SectionId::kGlobalModel);

@@ -3,6 +3,7 @@
 # synthetic database for tests and benchmarks. Allocates and throws; depends on core.
 add_library(sparsecap_blob_builder STATIC
   src/blob_builder.cpp
+  src/blob_retargeting.cpp
   src/synthetic_database.cpp
 )
 target_include_directories(sparsecap_blob_builder PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

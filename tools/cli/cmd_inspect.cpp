@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/platform/mapped_file.h"
+#include "sparsecap/tools/blob_retargeting.h"
 
 namespace sparsecap::cli {
 namespace {
@@ -81,6 +82,7 @@ void print_contents(const BlobView& v, int clips) {
     const std::uint32_t source = (in.flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
     std::printf("calibration T-pose: %s\n", kSources[source]);
   }
+  std::fputs(tools::describe_retargeting(v, clips <= 0 ? 0 : static_cast<std::size_t>(clips)).c_str(), stdout);
   std::printf(
       "features: D = %u (rows of %u floats); PCA d = %u keeps %.1f%% of the variance (total %.4g); tree splits on m = "
       "%u\n",

@@ -581,6 +581,15 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   }
   contents.calibration_pose = calibration;
   contents.source_hash = hasher.digest();
+  // RTGT (format 1.3): every source's scale and spread, written only when some source was
+  // retargeted, so bakes of one skeleton keep their bytes.
+  if (std::any_of(report.clips.begin(), report.clips.end(), [](const BakeClipReport& c) { return c.retargeted; })) {
+    for (const BakeClipReport& c : report.clips) {
+      const std::size_t keep = std::min<std::size_t>(c.name.size(), blob::kMaxClipNameLength);
+      contents.retargeting.push_back({c.name.substr(c.name.size() - keep), c.retargeted, c.through_map,
+                                      c.folded_root_joints, c.scale, c.bone_spread, c.bone_spread_scaled});
+    }
+  }
 
   report.poses = n;
   report.feature_dimension = static_cast<int>(d);

@@ -343,6 +343,24 @@ void validate_clips_and_calibration(const BlobContents& c, const BlobBuildOption
   if (o.leaf_size < 1 || o.leaf_size > static_cast<int>(blob::kMaxLeafSize)) bad_input("leaf size not in 1..256");
 }
 
+// The RTGT records: names that fit, finite scales and spreads, consistent flags.
+void validate_retargeting(const BlobContents& c) {
+  if (c.retargeting.size() > blob::kMaxRetargetSources) bad_input("more than 2^20 retargeted sources");
+  for (const BlobRetargetSource& r : c.retargeting) {
+    if (r.name.empty()) bad_input("a retargeted source without a name");
+    if (!std::isfinite(r.scale) || !(r.scale > 0.0f)) bad_input("retarget scale not finite and positive: " + r.name);
+    if (!std::isfinite(r.bone_spread) || !(r.bone_spread >= 0.0f) || !std::isfinite(r.bone_spread_scaled) ||
+        !(r.bone_spread_scaled >= 0.0f)) {
+      bad_input("bone-length spread not finite and >= 0: " + r.name);
+    }
+    if (r.folded_root_joints < 0 || r.folded_root_joints > kMaxJoints) bad_input("folded root joints: " + r.name);
+    if (!r.retargeted && (r.through_map || r.scale != 1.0f || r.bone_spread != 0.0f || r.bone_spread_scaled != 0.0f ||
+                          r.folded_root_joints != 0)) {
+      bad_input("a source not retargeted with a scale, spread, map or folded joints: " + r.name);
+    }
+  }
+}
+
 // The global model's sizes, values and joints.
 void validate_global_model(const BlobContents& c) {
   if (!c.global_model) return;
@@ -422,6 +440,7 @@ Layout plan_layout(const BlobContents& c, const blob::SectionCounts& counts) {
   for (const blob::SectionKind& kind : blob::kSectionKinds) {
     const bool present = kind.id == SectionId::kCalibrationPose                 ? c.calibration_pose.has_value()
                          : kind.id == SectionId::kCalibrationPoses              ? !c.more_calibration_poses.empty()
+                         : kind.id == SectionId::kRetargeting                   ? !c.retargeting.empty()
                          : kind.presence == blob::SectionPresence::kGlobalModel ? c.global_model.has_value()
                                                                                 : true;
     if (!present) continue;
@@ -472,6 +491,7 @@ class SectionWriter {
     write_clips();
     write_calibration();
     write_global_model();
+    write_retargeting();
   }
 
  private:
@@ -680,6 +700,23 @@ class SectionWriter {
     }
   }
 
+  void write_retargeting() {
+    if (c_.retargeting.empty()) return;
+    std::uint64_t off = offset_of(SectionId::kRetargeting);
+    for (const BlobRetargetSource& source : c_.retargeting) {
+      blob::RetargetRecord r{};
+      copy_name(r.name, source.name, "retargeted source name");
+      r.scale = source.scale;
+      r.bone_spread = source.bone_spread;
+      r.bone_spread_scaled = source.bone_spread_scaled;
+      r.flags = (source.retargeted ? blob::kRetargetFlagRetargeted : 0u) |
+                (source.through_map ? blob::kRetargetFlagThroughMap : 0u);
+      r.folded_root_joints = static_cast<std::uint16_t>(source.folded_root_joints);
+      put(base_, off, r);
+      off += sizeof r;
+    }
+  }
+
   const BlobParts& p_;
   const BlobContents& c_;
   const Layout& layout_;
@@ -708,9 +745,10 @@ void write_table_and_header(const BlobContents& c, const Layout& layout, std::by
   h.magic = blob::kMagic;
   h.format_major = blob::kFormatMajor;
   // The lowest minor that describes this blob, so that older readers keep reading what they can.
-  h.format_minor = c.global_model                     ? blob::kMinorWithGlobalModel
-                   : c.more_calibration_poses.empty() ? std::uint16_t{0}
-                                                      : blob::kMinorWithCalibrationPoses;
+  h.format_minor = !c.retargeting.empty() || c.calibration_pose_source != 0 ? blob::kMinorWithRetargeting
+                   : c.global_model                                         ? blob::kMinorWithGlobalModel
+                   : c.more_calibration_poses.empty()                       ? std::uint16_t{0}
+                                                                            : blob::kMinorWithCalibrationPoses;
   h.endian_marker = blob::kEndianMarker;
   h.size_of_float = sizeof(float);
   h.size_of_index = sizeof(std::uint32_t);
@@ -746,6 +784,7 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
   validate_poses(c);
   validate_clips_and_calibration(c, o);
   validate_global_model(c);
+  validate_retargeting(c);
   const std::size_t n = c.pose_count();
   const auto udim = static_cast<std::size_t>(c.feature_dimension());
 
@@ -785,6 +824,7 @@ BlobBytes build_blob(const BlobContents& c, const BlobBuildOptions& o, BlobBuild
     counts.global_output_dimension = 3 * c.global_model->joints.size();
   }
   counts.listed_count = c.more_calibration_poses.size();
+  counts.listed_source_count = c.retargeting.size();
   const Layout layout = plan_layout(c, counts);
   BlobBytes bytes(static_cast<std::size_t>(layout.file_size), std::byte{0});
 

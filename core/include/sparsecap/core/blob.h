@@ -89,6 +89,7 @@ struct BlobLayout {
   const std::byte* more_calibration = nullptr;
   std::uint32_t more_calibration_count = 0;
   GlobalModelView global_model{};
+  std::span<const blob::RetargetRecord> retargeting;
 };
 }  // namespace detail
 
@@ -159,6 +160,9 @@ class BlobView {
   bool has_global_model() const { return layout_.global_model.record != nullptr; }
   /// The global pose model; its record is null when has_global_model() is false.
   const GlobalModelView& global_model() const { return layout_.global_model; }
+  /// How the bake retargeted each source clip (RTGT, format 1.3): empty when the blob has no
+  /// RTGT (no source needed retargeting, or a blob baked before 1.3).
+  std::span<const blob::RetargetRecord> retargeting() const { return layout_.retargeting; }
   /// Bytes of one POSE record.
   std::uint32_t pose_record_size() const { return blob::pose_record_size(layout_.info->animated_joint_count); }
 

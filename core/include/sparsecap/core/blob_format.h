@@ -26,12 +26,16 @@ inline constexpr std::array<char, 8> kMagic = {'S', 'P', 'C', 'A', 'P', 'D', 'B'
 inline constexpr std::uint16_t kFormatMajor = 1;
 /// Format minor version: a newer minor only adds optional sections or uses reserved fields; a
 /// reader accepts it, reports the sections it does not know and ignores them.
-inline constexpr std::uint16_t kFormatMinor = 2;
+inline constexpr std::uint16_t kFormatMinor = 3;
 /// The minor that introduced CALX. A writer stamps the lowest minor that describes its blob, so a
 /// blob without CALX stays 1.0 and 1.0 readers read it.
 inline constexpr std::uint16_t kMinorWithCalibrationPoses = 1;
 /// The minor that introduced the global pose model (GMOD, GPRJ, GPHS, GCOE, GMEA).
 inline constexpr std::uint16_t kMinorWithGlobalModel = 2;
+/// The minor that introduced the bake's retargeting record (RTGT) and the calibration T-pose
+/// source (DatabaseInfo::flags bits 1-2). A writer stamps it when the blob has RTGT or a non-zero
+/// source, so that 1.0-1.2 readers skip both instead of refusing the blob.
+inline constexpr std::uint16_t kMinorWithRetargeting = 3;
 /// Written as a native u32 by a little-endian writer: bytes 04 03 02 01 on disk.
 inline constexpr std::uint32_t kEndianMarker = 0x01020304u;
 /// Every section (and the section table) starts at a multiple of this many bytes, and the
@@ -104,6 +108,7 @@ enum class SectionId : std::uint32_t {
   kGlobalPhases = fourcc('G', 'P', 'H', 'S'),        ///< R floats: phases, in [0, 2 pi]
   kGlobalCoefficients = fourcc('G', 'C', 'O', 'E'),  ///< R + 1 rows of output_dimension floats
   kGlobalMeanPose = fourcc('G', 'M', 'E', 'A'),      ///< GlobalModelJointRecord per output joint
+  kRetargeting = fourcc('R', 'T', 'G', 'T'),         ///< RetargetRecord per source clip (1.3, optional)
 };
 
 /// Four-character name of a section id ("INFO"), or "????" for a non-printable id. Writes
@@ -118,6 +123,9 @@ inline constexpr std::uint32_t kMaxGlobalFeatures = 8192;
 /// Most regulariser candidates GMOD records.
 inline constexpr std::uint32_t kMaxRidgeCandidates = 8;
 
+/// Most records of the RTGT section (one per source clip of the bake).
+inline constexpr std::uint32_t kMaxRetargetSources = 1u << 20;
+
 /// Index of a section kind in kKnownSections, or -1.
 int known_section_index(std::uint32_t id);
 
@@ -131,6 +139,8 @@ inline constexpr std::uint32_t kInfoFlagHasCalibrationPose = 1u << 0;
 /// DatabaseInfo::flags bits 1-2 (only with CALI): where the bake took CALI from, 0 a clip's
 /// T-pose frame (every blob baked before these bits), 1 a given frame, 2 the skeleton's rest
 /// pose, 3 a pose synthesised from the skeleton (tools/bake/calibration_tpose.h). Informative.
+/// Format 1.3 (kMinorWithRetargeting); a reader also accepts them in a blob of an older minor,
+/// as the builder wrote them for a while before stamping 1.3.
 inline constexpr std::uint32_t kInfoCalibrationSourceShift = 1;
 inline constexpr std::uint32_t kInfoFlagCalibrationSourceMask = 3u << kInfoCalibrationSourceShift;
 
@@ -350,12 +360,38 @@ struct GlobalModelJointRecord {
 static_assert(std::is_trivially_copyable_v<GlobalModelJointRecord>);
 static_assert(sizeof(GlobalModelJointRecord) == 20);
 
+/// RetargetRecord::flags bit: the source's skeleton was not the database's (within 0.1 mm), so
+/// its poses were retargeted; without it scale is 1, the spreads 0 and the other fields 0.
+inline constexpr std::uint32_t kRetargetFlagRetargeted = 1u << 0;
+/// RetargetRecord::flags bit: the source has another hierarchy and was mapped through the joint
+/// map (docs/retargeting.md); only with kRetargetFlagRetargeted.
+inline constexpr std::uint32_t kRetargetFlagThroughMap = 1u << 1;
+
+/// RTGT: how the bake turned one source clip into poses of the database skeleton (96 bytes), one
+/// record per source clip in bake order (docs/retargeting.md). Informative: nothing at run time
+/// reads it; `sparsecap-tool inspect` prints it.
+struct RetargetRecord {
+  std::array<char, kMaxClipNameLength + 1> name;  ///< source name (its last 63 bytes), non-empty, zero-padded
+  float scale;                                    ///< root translation scale (leg-length ratio), finite, > 0
+  float bone_spread;                      ///< largest relative bone-length difference from the database skeleton, >= 0
+  float bone_spread_scaled;               ///< the same after scaling the source by `scale`, >= 0
+  std::uint32_t flags;                    ///< kRetargetFlagRetargeted, kRetargetFlagThroughMap
+  std::uint16_t folded_root_joints;       ///< single-child joints above the root folded into it, <= kMaxJoints
+  std::uint16_t reserved0;                ///< zero
+  std::array<std::uint32_t, 3> reserved;  ///< zero
+};
+static_assert(std::is_trivially_copyable_v<RetargetRecord> && std::is_standard_layout_v<RetargetRecord>);
+static_assert(sizeof(RetargetRecord) == 96);
+static_assert(offsetof(RetargetRecord, scale) == 64);
+static_assert(offsetof(RetargetRecord, flags) == 76);
+static_assert(offsetof(RetargetRecord, folded_root_joints) == 80);
+
 // ---- the section kinds ---------------------------------------------------------------------
 
 /// Which blobs hold a section kind.
 enum class SectionPresence : std::uint8_t {
   kAlways = 0,       ///< every blob
-  kOptional = 1,     ///< when the database has it (CALI; CALX, which needs CALI)
+  kOptional = 1,     ///< when the database has it (CALI; CALX, which needs CALI; RTGT)
   kGlobalModel = 2,  ///< the global pose model: a blob holds all of these or none
 };
 
@@ -372,6 +408,7 @@ enum class SectionCount : std::uint8_t {
   kGlobalFeaturesPlusOne = 8,  ///< R + 1
   kGlobalOutputJoints = 9,     ///< GlobalModelRecord::output_joint_count
   kListed = 10,                ///< as the section table lists it, 1..kMaxExtraCalibrationPoses (CALX)
+  kListedSources = 11,         ///< as the section table lists it, 1..kMaxRetargetSources (RTGT)
 };
 
 /// What a section's element size follows from.
@@ -391,7 +428,8 @@ struct SectionKind {
   std::uint16_t minor;  ///< the format minor that introduced it
   SectionPresence presence;
   /// The builder sets kSectionFlagRequired: a reader that does not know the kind must reject
-  /// the blob. Off only for the global model, an extra method an older reader may skip.
+  /// the blob. Off only for the global model, an extra method an older reader may skip, and RTGT,
+  /// which is informative.
   bool required_flag;
   /// A bulk array (one row per pose): its checksum and values are checked at the full level only.
   bool bulk;
@@ -401,7 +439,7 @@ struct SectionKind {
 };
 
 /// Every section kind of this format version, in the order the builder writes them.
-inline constexpr std::array<SectionKind, 20> kSectionKinds = {{
+inline constexpr std::array<SectionKind, 21> kSectionKinds = {{
     // id                            minor                        presence                       flag   bulk   count
     // element                              record size
     {SectionId::kInfo, 0, SectionPresence::kAlways, true, false, SectionCount::kOne, SectionElement::kRecord,
@@ -438,6 +476,8 @@ inline constexpr std::array<SectionKind, 20> kSectionKinds = {{
      SectionCount::kGlobalFeaturesPlusOne, SectionElement::kOutputRow, 0},
     {SectionId::kGlobalMeanPose, kMinorWithGlobalModel, SectionPresence::kGlobalModel, false, false,
      SectionCount::kGlobalOutputJoints, SectionElement::kRecord, sizeof(GlobalModelJointRecord)},
+    {SectionId::kRetargeting, kMinorWithRetargeting, SectionPresence::kOptional, false, false,
+     SectionCount::kListedSources, SectionElement::kRecord, sizeof(RetargetRecord)},
     {SectionId::kReducedPoints, 0, SectionPresence::kAlways, true, true, SectionCount::kPoses,
      SectionElement::kReducedRow, 0},
     {SectionId::kFeatures, 0, SectionPresence::kAlways, true, true, SectionCount::kPoses, SectionElement::kFeatureRow,
@@ -476,12 +516,13 @@ constexpr const SectionKind* section_kind(std::uint32_t id) {
 }
 
 /// The numbers the sections' shapes follow from: DatabaseInfo's and (with the global model)
-/// GlobalModelRecord's, and CALX's listed count.
+/// GlobalModelRecord's, and CALX's and RTGT's listed counts.
 struct SectionCounts {
   std::uint64_t joint_count = 0, pose_count = 0, animated_joint_count = 0, clip_count = 0;
   std::uint64_t feature_stride = 0, pca_dimension = 0, reduced_stride = 0, node_count = 0;
   std::uint64_t global_feature_count = 0, global_output_joint_count = 0, global_output_dimension = 0;
-  std::uint64_t listed_count = 0;  ///< SectionCount::kListed
+  std::uint64_t listed_count = 0;         ///< SectionCount::kListed
+  std::uint64_t listed_source_count = 0;  ///< SectionCount::kListedSources
 };
 
 /// Element count and element size of one section.
@@ -505,6 +546,7 @@ constexpr SectionShape section_shape(const SectionKind& kind, const SectionCount
     case SectionCount::kGlobalFeaturesPlusOne: s.element_count = c.global_feature_count + 1; break;
     case SectionCount::kGlobalOutputJoints: s.element_count = c.global_output_joint_count; break;
     case SectionCount::kListed: s.element_count = c.listed_count; break;
+    case SectionCount::kListedSources: s.element_count = c.listed_source_count; break;
   }
   switch (kind.element) {
     case SectionElement::kRecord: s.element_size = kind.record_size; break;

@@ -50,6 +50,16 @@ struct BlobClip {
   std::uint32_t flags = 0;                ///< free for the bake (e.g. mirrored); not interpreted
 };
 
+/// How the bake retargeted one source clip (an RTGT record, format 1.3; docs/retargeting.md).
+struct BlobRetargetSource {
+  std::string name;  ///< source name, 1..63 bytes
+  bool retargeted = false;
+  bool through_map = false;  ///< only when retargeted
+  int folded_root_joints = 0;
+  float scale = 1.0f;  ///< 1 when not retargeted
+  float bone_spread = 0.0f, bone_spread_scaled = 0.0f;
+};
+
 /// The global pose model (GMOD ... GMEA, format 1.2) in memory; see blob::GlobalModelRecord for
 /// how the runtime evaluates it.
 struct GlobalModelContents {
@@ -92,6 +102,8 @@ struct BlobContents {
   /// Further calibration T-poses (CALX, format 1.1; at most blob::kMaxExtraCalibrationPoses;
   /// needs calibration_pose). Empty: the blob is written as format 1.0.
   std::vector<Pose> more_calibration_poses;
+  /// Per source clip, how it was retargeted (RTGT, format 1.3); empty: no RTGT section.
+  std::vector<BlobRetargetSource> retargeting;
   /// The global pose model (format 1.2); absent: no GMOD ... GMEA sections.
   std::optional<GlobalModelContents> global_model;
   /// Hash of the sources the contents were made from (SourceHasher).
