@@ -41,7 +41,7 @@ inline const SyntheticMocap& synthetic_mocap() {
     for (std::uint64_t seed = 1; seed <= 4; ++seed) {
       const std::filesystem::path file = dir / ("synth_" + std::to_string(seed) + ".bvh");
       REQUIRE_NOTHROW(sim::write_humanoid_clip(file, {20.0, 60.0, seed}));
-      sources.push_back({"synthetic/" + file.filename().string(), file, 60.0, true, 0.01f});
+      sources.push_back({"synthetic/" + file.filename().string(), file, 60.0, true, 0.01f, {}});
     }
     const std::filesystem::path held_out = dir / "synth_9.bvh";
     REQUIRE_NOTHROW(sim::write_humanoid_clip(held_out, {20.0, 60.0, 9}));

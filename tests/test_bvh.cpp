@@ -1,7 +1,8 @@
 // BVH reader, writer and conversion on hand-written files: a corpus of broken files (each
 // rejected on the right line), line endings, unusual channel layouts checked through FK,
 // bit-exact write/read round trips, Pose -> clip -> Pose for every Euler order, the power-loss
-// and frame options, and the clips.tsv parser.
+// and frame options, the clips.tsv parser, and the ASF/AMC reader (which reads into the same
+// clips) on a hand-written skeleton and its broken variants.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -23,6 +24,7 @@
 #include "bvh_test_helpers.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/platform/bvh_writer.h"
+#include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/bvh_repair.h"
@@ -842,4 +844,240 @@ TEST_CASE("clips.tsv: columns by name, values checked, errors on the right line"
     CAPTURE(r.error->message);
     CHECK(r.error->message.find(b.message) != std::string::npos);
   }
+}
+
+// ---- ASF/AMC (tools/asf_amc.h) -----------------------------------------------------------
+
+namespace {
+
+const std::vector<std::string> kAsfLines = {
+    "# a hand-written skeleton",   // 1
+    ":version 1.10",               // 2
+    ":name test",                  // 3
+    ":units",                      // 4
+    "  mass 1.0",                  // 5
+    "  length 0.5",                // 6
+    "  angle deg",                 // 7
+    ":documentation",              // 8
+    "   free text: begin end",     // 9
+    ":root",                       // 10
+    "   order TX TY TZ RX RY RZ",  // 11
+    "   axis XYZ",                 // 12
+    "   position 0 0 0",           // 13
+    "   orientation 0 0 0",        // 14
+    ":bonedata",                   // 15
+    "  begin",                     // 16
+    "     id 1",                   // 17
+    "     name spine",             // 18
+    "     direction 0 1 0",        // 19
+    "     length 2",               // 20
+    "     axis 0 0 0 XYZ",         // 21
+    "    dof rx ry rz",            // 22
+    "    limits (-10.0 10.0)",     // 23
+    "           (-10.0 10.0)",     // 24
+    "           (-10.0 10.0)",     // 25
+    "  end",                       // 26
+    "  begin",                     // 27
+    "     id 2",                   // 28
+    "     name arm",               // 29
+    "     direction 1 0 0",        // 30
+    "     length 3",               // 31
+    "     axis 0 0 90 XYZ",        // 32
+    "    dof rx",                  // 33
+    "  end",                       // 34
+    "  begin",                     // 35
+    "     id 3",                   // 36
+    "     name hip",               // 37
+    "     direction 0 -2 0",       // 38 (not unit: normalised)
+    "     length 1",               // 39
+    "     axis 0 0 0 XYZ",         // 40
+    "  end",                       // 41
+    ":hierarchy",                  // 42
+    "  begin",                     // 43
+    "    root spine hip",          // 44
+    "    spine arm",               // 45
+    "  end",                       // 46
+};
+
+const std::vector<std::string> kAmcLines = {
+    "#!OML:ASF test.asf",  // 1
+    ":FULLY-SPECIFIED",    // 2
+    ":DEGREES",            // 3
+    "1",                   // 4
+    "root 1 2 3 0 0 0",    // 5
+    "spine 0 0 0",         // 6
+    "arm 90",              // 7
+    "2",                   // 8
+    "root 1 2 3 0 0 90",   // 9
+    "arm 0",               // 10
+    "spine 0 0 0",         // 11
+};
+
+std::string join_lines(const std::vector<std::string>& lines, const char* ending = "\r\n") {
+  std::string text;
+  for (const std::string& line : lines) text += line + ending;
+  return text;
+}
+
+Vec3 world_point(const Skeleton& skeleton, const Pose& pose, std::string_view joint, bool end_site) {
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  const ForwardKinematicsJob fk{&skeleton, &pose, world};
+  REQUIRE(fk.run() == Result::ok);
+  const JointIndex j = skeleton.find(joint);
+  REQUIRE(j != kNoJoint);
+  const Transform& t = world[static_cast<std::size_t>(j)];
+  return end_site ? Vec3(t.translation + t.rotation * skeleton.end_site_offset(j)) : t.translation;
+}
+
+}  // namespace
+
+TEST_CASE("ASF/AMC: joints at their bones' starts, rotations C M C^-1, CMU's length unit") {
+  const AsfAmcReadResult r = read_asf_amc(join_lines(kAsfLines), join_lines(kAmcLines));
+  REQUIRE_MESSAGE(r.ok(), error_text(r.error, r.error_in_amc ? "test.amc" : "test.asf"));
+  CHECK(r.metres_per_unit == doctest::Approx(0.0254 / 0.5));
+  const BvhClip& clip = r.clip;
+  REQUIRE(clip.joints.size() == 4);  // root, then depth-first: spine, arm, hip
+  CHECK(clip.joints[0].name == "root");
+  CHECK(clip.joints[1].name == "spine");
+  CHECK(clip.joints[2].name == "arm");
+  CHECK(clip.joints[3].name == "hip");
+  CHECK(clip.joints[2].parent == 1);
+  CHECK(clip.joints[3].parent == 0);
+  CHECK((clip.joints[2].offset - Vec3(0, 2, 0)).norm() < 1e-6f);  // the spine bone's vector
+  CHECK(clip.joints[3].offset.norm() == 0.0f);                    // under the root: at the root
+  CHECK_FALSE(clip.joints[1].has_end_site);
+  CHECK((clip.joints[2].end_site_offset - Vec3(3, 0, 0)).norm() < 1e-6f);
+  CHECK((clip.joints[3].end_site_offset - Vec3(0, -1, 0)).norm() < 1e-6f);  // direction normalised
+  CHECK(clip.joints[3].channels.empty());                                   // no dof: no channels
+  CHECK(clip.frame_count == 2);
+  CHECK(clip.frame_time_s == doctest::Approx(1.0 / 120.0));
+  Skeleton skeleton;
+  REQUIRE(bvh_to_skeleton(clip, 1.0f, skeleton) == Result::ok);
+  Pose pose;
+  // Frame 1: the arm's axis is Rz(90), so its rx 90 turns it about world +Y: the tip at -Z.
+  REQUIRE(bvh_frame_to_pose(clip, 0, 1.0f, pose) == Result::ok);
+  CHECK((world_point(skeleton, pose, "arm", false) - Vec3(1, 4, 3)).norm() < 1e-5f);
+  CHECK((world_point(skeleton, pose, "arm", true) - Vec3(1, 4, 0)).norm() < 1e-5f);
+  CHECK((world_point(skeleton, pose, "hip", true) - Vec3(1, 1, 3)).norm() < 1e-5f);
+  // Frame 2: the root turned 90 degrees about Z (bones listed in another order).
+  REQUIRE(bvh_frame_to_pose(clip, 1, 1.0f, pose) == Result::ok);
+  CHECK((world_point(skeleton, pose, "arm", false) - Vec3(-1, 2, 3)).norm() < 1e-5f);
+  CHECK((world_point(skeleton, pose, "arm", true) - Vec3(-1, 5, 3)).norm() < 1e-5f);
+  CHECK((world_point(skeleton, pose, "hip", true) - Vec3(2, 2, 3)).norm() < 1e-5f);
+  // Radians, by the AMC's keyword or the ASF's unit; and the rate option.
+  std::vector<std::string> radians = kAmcLines;
+  radians[2] = ":RADIANS";
+  radians[6] = "arm 1.5707963";
+  AsfAmcReadOptions at_60;
+  at_60.fps = 60.0;
+  const AsfAmcReadResult r2 = read_asf_amc(join_lines(kAsfLines, "\n"), join_lines(radians, "\n"), at_60);
+  REQUIRE(r2.ok());
+  CHECK(r2.clip.frame_time_s == doctest::Approx(1.0 / 60.0));
+  REQUIRE(bvh_frame_to_pose(r2.clip, 0, 1.0f, pose) == Result::ok);
+  CHECK((world_point(skeleton, pose, "arm", true) - Vec3(1, 4, 0)).norm() < 1e-5f);
+}
+
+TEST_CASE("ASF/AMC: broken files are rejected on the right line of the right file") {
+  struct Broken {
+    bool amc;
+    int line;  // 1-based line to replace (0: none)
+    std::string text;
+    bool remove;
+    int error_line;
+    std::string needle;
+  };
+  const std::vector<Broken> cases = {
+      {false, 2, "HIERARCHY", false, 2, "not an ASF skeleton"},
+      {false, 6, "  length 0", false, 6, "length unit must be positive"},
+      {false, 7, "  angle grad", false, 7, "deg or rad"},
+      {false, 15, ":bones", false, 15, "unknown ASF section"},
+      {false, 19, "     direction 0 1", false, 19, "three numbers"},
+      {false, 20, "     length nan", false, 20, "finite number"},
+      {false, 20, "     length -1", false, 20, "negative"},
+      {false, 22, "    dof rx tx", false, 22, "translation dof"},
+      {false, 22, "    dof rx rx", false, 22, "listed twice"},
+      {false, 22, "    dof l", false, 22, "length dof"},
+      {false, 22, "    dof rw", false, 22, "expected a dof"},
+      {false, 29, "     name spine", false, 27, "used twice"},
+      {false, 29, "     name root", false, 27, "used twice"},
+      {false, 32, "     axis 0 0 90 XXY", false, 32, "order such as XYZ"},
+      {false, 31, "     colour red", false, 31, "unknown bone field"},
+      {false, 30, "", true, 27, "needs a name, a direction"},
+      {false, 45, "    spine leg", false, 45, "unknown bone 'leg'"},
+      {false, 45, "    arm spine", false, 45, "parent twice"},
+      {false, 45, "", true, 27, "not reached from the root"},
+      {false, 46, "", true, 0, "begin ... end"},
+      {true, 2, "HIERARCHY", false, 2, "not an AMC motion"},
+      {true, 2, ":SEMI-SPECIFIED", false, 2, "unknown AMC keyword"},
+      {true, 4, "root 1 2 3 0 0 0", false, 4, "not an AMC motion"},
+      {true, 7, "arm 90 1", false, 7, "1 dofs, found 2 values"},
+      {true, 5, "root 1 2 3 0 0 inf", false, 5, "finite number"},
+      {true, 7, "nose 1", false, 7, "unknown bone 'nose'"},
+      {true, 8, "3", false, 8, "does not follow"},
+      {true, 6, "", true, 7, "frame 1 lacks bone 'spine'"},
+      {true, 10, "arm 0\nspine 0 0 0", false, 12, "given twice"},
+      {true, 10, "", true, 10, "frame 2 lacks bone 'arm'"},
+  };
+  for (const Broken& b : cases) {
+    CAPTURE(b.amc);
+    CAPTURE(b.line);
+    CAPTURE(b.text);
+    std::vector<std::string> asf = kAsfLines, amc = kAmcLines;
+    std::vector<std::string>& edited = b.amc ? amc : asf;
+    if (b.remove) {
+      edited.erase(edited.begin() + (b.line - 1));
+    } else {
+      edited[static_cast<std::size_t>(b.line - 1)] = b.text;
+    }
+    for (const char* ending : {"\n", "\r\n"}) {
+      const AsfAmcReadResult r = read_asf_amc(join_lines(asf, ending), join_lines(amc, ending));
+      REQUIRE_FALSE(r.ok());
+      CHECK(r.error_in_amc == b.amc);
+      CHECK(r.error->line == b.error_line);
+      CHECK_MESSAGE(r.error->message.find(b.needle) != std::string::npos, r.error->message);
+      CHECK(r.clip.joints.empty());
+    }
+  }
+  // No frame at all, and empty files.
+  const AsfAmcReadResult empty_amc = read_asf_amc(join_lines(kAsfLines), ":FULLY-SPECIFIED\n");
+  REQUIRE_FALSE(empty_amc.ok());
+  CHECK(empty_amc.error->message.find("no frame") != std::string::npos);
+  CHECK_FALSE(read_asf_amc("", join_lines(kAmcLines)).ok());
+  // A BVH handed over as the skeleton says what it is not.
+  const AsfAmcReadResult bvh = read_asf_amc("HIERARCHY\nROOT a\n", join_lines(kAmcLines));
+  REQUIRE_FALSE(bvh.ok());
+  CHECK(bvh.error->format("a.asf") ==
+        "a.asf:1: not an ASF skeleton: expected a ':' keyword such as ':version', found "
+        "'HIERARCHY'");
+  AsfAmcReadOptions bad_rate;
+  bad_rate.fps = -1.0;
+  CHECK_FALSE(read_asf_amc(join_lines(kAsfLines), join_lines(kAmcLines), bad_rate).ok());
+}
+
+TEST_CASE("ASF/AMC files: type and size checked before reading, the ASF found by CMU's naming") {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("sparsecap-asf-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "folder.amc");
+  std::ofstream(dir / "07.asf", std::ios::binary) << join_lines(kAsfLines);
+  std::ofstream(dir / "07_02.AMC", std::ios::binary) << join_lines(kAmcLines);
+  CHECK(is_amc_path(dir / "07_02.AMC"));
+  CHECK(is_asf_path(dir / "07.asf"));
+  CHECK_FALSE(is_amc_path(dir / "07.asf"));
+  const std::optional<std::filesystem::path> asf = find_asf_for_amc(dir / "07_02.AMC");
+  REQUIRE(asf.has_value());
+  CHECK(*asf == dir / "07.asf");
+  const AsfAmcReadResult read = read_asf_amc_files(*asf, dir / "07_02.AMC");
+  CHECK(read.ok());
+  // A folder is refused unread, as the BVH reader refuses it.
+  const AsfAmcReadResult folder = read_asf_amc_files(*asf, dir / "folder.amc");
+  REQUIRE_FALSE(folder.ok());
+  CHECK(folder.error_in_amc);
+  CHECK(folder.error->line == 0);
+  CHECK_FALSE(read_asf_amc_files(dir / "missing.asf", dir / "07_02.AMC").ok());
+  // Two skeletons and no CMU name: which one is not guessed.
+  std::ofstream(dir / "other.asf", std::ios::binary) << join_lines(kAsfLines);
+  std::ofstream(dir / "take.amc", std::ios::binary) << join_lines(kAmcLines);
+  CHECK_FALSE(find_asf_for_amc(dir / "take.amc").has_value());
+  std::filesystem::remove_all(dir);
 }

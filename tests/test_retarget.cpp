@@ -112,7 +112,7 @@ TEST_CASE("a clip scaled by 1.1 and retargeted keeps its joint rotations exactly
   const std::filesystem::path file = std::filesystem::temp_directory_path() / "sparsecap_retarget_scaled.bvh";
   REQUIRE(!tools::write_bvh_file(file, scaled));
   std::vector<bake::BakeSource> src = sources({"cmu-iclone/001/001_01.bvh"});
-  src.push_back({"scaled", file, 60.0, false, 0.01f});
+  src.push_back({"scaled", file, 60.0, false, 0.01f, {}});
   bake::BakeReport report;
   bake::BakeOptions options;
   options.fit_global_model = false;
@@ -268,4 +268,45 @@ TEST_CASE("joint map files: JOINT BONE lines, comments, and errors that name the
   CHECK_THROWS_WITH_AS(bake::parse_joint_map("hip Hips\nhip Spine\n", "m.txt"), doctest::Contains("m.txt:2"),
                        bake::BakeError);
   CHECK_THROWS_AS(bake::parse_joint_map("# nothing\n", "m.txt"), bake::BakeError);
+}
+
+TEST_CASE("CMU's ASF/AMC clips bake like BVH: two subjects, the second retargeted, sensors from the preset") {
+  const std::filesystem::path dir = test::mocap_dir() / "cmu-hahne/asf-amc";
+  // The ASF of each AMC is found by CMU's naming (01_01.amc -> 01.asf); units are the ASF's.
+  const std::vector<bake::BakeSource> src = {{"asf-amc/01_01.amc", dir / "01_01.amc", 0.0, false, 0.01f, {}},
+                                             {"asf-amc/11_01.amc", dir / "11_01.amc", 0.0, false, 0.01f, {}}};
+  bake::BakeOptions options;
+  options.fit_global_model = false;
+  bake::BakeReport report;
+  const BlobView view = verify(bake::bake_database(src, options, &report));
+  REQUIRE(report.clips.size() == 2);
+  CHECK_FALSE(report.clips[0].retargeted);
+  CHECK(report.clips[1].retargeted);
+  CHECK_FALSE(report.clips[1].through_map);
+  CHECK(report.clips[1].scale > 0.8f);
+  CHECK(report.clips[1].scale < 1.25f);
+  CHECK(report.clips[0].poses == 1376);  // 2751 frames at 120 Hz, resampled to 60
+  CHECK(view.joint_count() == 31);
+  REQUIRE(view.retargeting().size() == 2);
+  CHECK(view.retargeting()[1].scale == report.clips[1].scale);
+  // The cmu-hahne preset knows the ASF names: the pelvis is the root, the hands the wrists.
+  SensorSet sensors;
+  REQUIRE(view.load_sensor_set(&sensors) == Result::ok);
+  const auto joint_of = [&](const char* sensor) {
+    return std::string(
+        view.joints()[static_cast<std::size_t>(sensors.sensors[static_cast<std::size_t>(sensors.find(sensor))].joint)]
+            .name.data());
+  };
+  CHECK(joint_of("pelvis") == "root");
+  CHECK(joint_of("lhand") == "lwrist");
+  CHECK(joint_of("rankle") == "rfoot");
+  // No T-pose frame and legs 20 degrees out at rest: a synthesised calibration T-pose.
+  CHECK(report.calibration_source == bake::TPoseSource::kSynthesised);
+  // Standing height in metres: CMU units of 0.0254 / 0.45 m.
+  Pose pose;
+  Skeleton skeleton;
+  REQUIRE(view.load_skeleton(&skeleton) == Result::ok);
+  REQUIRE(view.load_calibration_pose(&pose) == Result::ok);
+  const std::vector<Vec3> p = world_positions(skeleton, pose);
+  CHECK(p[static_cast<std::size_t>(skeleton.find("head"))].y() == doctest::Approx(1.6).epsilon(0.1));
 }

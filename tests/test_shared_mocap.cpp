@@ -13,6 +13,7 @@
 
 #include "bvh_test_helpers.h"
 #include "sparsecap/core/forward_kinematics.h"
+#include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 #include "sparsecap/tools/clip_manifest.h"
@@ -169,4 +170,108 @@ TEST_CASE("the manifest's read options: true frame rate and the T-pose dropped")
   const ClipManifestEntry& hahne = entry(manifest, "cmu-hahne/001/01_01.bvh");
   CHECK(hahne.metres_per_unit() == kMetresPerCmuUnit);
   CHECK(entry(manifest, "cmu-iclone/001/001_01.bvh").metres_per_unit() == kMetresPerCentimetre);
+}
+
+TEST_CASE("CMU's ASF/AMC original of 01_01 and Hahne's BVH conversion of it agree joint for joint") {
+  const std::filesystem::path dir = mocap_dir() / "cmu-hahne";
+  const AsfAmcReadResult amc = read_asf_amc_files(dir / "asf-amc/01.asf", dir / "asf-amc/01_01.amc");
+  REQUIRE_MESSAGE(amc.ok(), error_text(amc.error, amc.error_in_amc ? "01_01.amc" : "01.asf"));
+  const BvhClip bvh = read_clip(dir / "001/01_01.bvh");
+  // CMU's units: 0.0254 / 0.45 m, the README's 0.0564 rounded.
+  CHECK(amc.metres_per_unit == doctest::Approx(0.0254 / 0.45).epsilon(1e-6));
+  CHECK(amc.metres_per_unit == doctest::Approx(kMetresPerCmuUnit).epsilon(1e-3));
+  // The conversion's known differences: the BVH has a T-pose frame 0 added (BVH frame k + 1 is
+  // AMC frame k), its own joint names, its numbers rounded (offsets to 5 decimals), and it drops
+  // the length of every bone with several children (thorax, lwrist, rwrist): their children sit
+  // at the bone's start (OFFSET 0 0 0), the neck and shoulders 2.06 units (11.6 cm) lower than
+  // the ASF puts them, fingers and thumbs 1.7 units (9.8 cm) nearer the elbow. The comparison
+  // moves them there too.
+  REQUIRE(bvh.frame_count == amc.clip.frame_count + 1);
+  CHECK(amc.clip.frame_time_s == doctest::Approx(bvh.frame_time_s).epsilon(1e-3));
+  const std::vector<std::pair<const char*, const char*>> names = {{"root", "Hips"},
+                                                                  {"lhipjoint", "LHipJoint"},
+                                                                  {"lfemur", "LeftUpLeg"},
+                                                                  {"ltibia", "LeftLeg"},
+                                                                  {"lfoot", "LeftFoot"},
+                                                                  {"ltoes", "LeftToeBase"},
+                                                                  {"rhipjoint", "RHipJoint"},
+                                                                  {"rfemur", "RightUpLeg"},
+                                                                  {"rtibia", "RightLeg"},
+                                                                  {"rfoot", "RightFoot"},
+                                                                  {"rtoes", "RightToeBase"},
+                                                                  {"lowerback", "LowerBack"},
+                                                                  {"upperback", "Spine"},
+                                                                  {"thorax", "Spine1"},
+                                                                  {"lowerneck", "Neck"},
+                                                                  {"upperneck", "Neck1"},
+                                                                  {"head", "Head"},
+                                                                  {"lclavicle", "LeftShoulder"},
+                                                                  {"lhumerus", "LeftArm"},
+                                                                  {"lradius", "LeftForeArm"},
+                                                                  {"lwrist", "LeftHand"},
+                                                                  {"lhand", "LeftFingerBase"},
+                                                                  {"lfingers", "LFingers"},
+                                                                  {"lthumb", "LThumb"},
+                                                                  {"rclavicle", "RightShoulder"},
+                                                                  {"rhumerus", "RightArm"},
+                                                                  {"rradius", "RightForeArm"},
+                                                                  {"rwrist", "RightHand"},
+                                                                  {"rhand", "RightFingerBase"},
+                                                                  {"rfingers", "RFingers"},
+                                                                  {"rthumb", "RThumb"}};
+  REQUIRE(amc.clip.joints.size() == names.size());
+  REQUIRE(bvh.joints.size() == names.size());
+  BvhClip as_hahne = amc.clip;
+  std::vector<int> children(as_hahne.joints.size(), 0);
+  for (const BvhJoint& j : as_hahne.joints) {
+    if (j.parent >= 0) ++children[static_cast<std::size_t>(j.parent)];
+  }
+  std::set<std::string> moved;
+  for (BvhJoint& j : as_hahne.joints) {
+    if (j.parent > 0 && children[static_cast<std::size_t>(j.parent)] > 1) {
+      moved.insert(as_hahne.joints[static_cast<std::size_t>(j.parent)].name);
+      j.offset = Vec3::Zero();
+    }
+  }
+  CHECK(moved == std::set<std::string>{"thorax", "lwrist", "rwrist"});
+  // Both in the BVH's metres per unit, so that only the conversions are compared.
+  Skeleton amc_skeleton, bvh_skeleton;
+  REQUIRE(bvh_to_skeleton(as_hahne, kMetresPerCmuUnit, amc_skeleton) == Result::ok);
+  REQUIRE(bvh_to_skeleton(bvh, kMetresPerCmuUnit, bvh_skeleton) == Result::ok);
+  float worst_m = 0.0f, worst_end_m = 0.0f;
+  std::string worst_joint;
+  int worst_frame = 0;
+  for (int f = 0; f < amc.clip.frame_count; ++f) {
+    const std::vector<Transform> a = frame_world(as_hahne, amc_skeleton, f, kMetresPerCmuUnit);
+    const std::vector<Transform> b = frame_world(bvh, bvh_skeleton, f + 1, kMetresPerCmuUnit);
+    for (const auto& [asf_name, bvh_name] : names) {
+      const float d = (joint_position(amc_skeleton, a, asf_name) - joint_position(bvh_skeleton, b, bvh_name)).norm();
+      if (d > worst_m) {
+        worst_m = d;
+        worst_joint = asf_name;
+        worst_frame = f;
+      }
+    }
+    // The fingertips: End Sites, where rotation differences show most.
+    for (const auto& [asf_name, bvh_name] : {std::pair{"lfingers", "LFingers"}, std::pair{"rthumb", "RThumb"}}) {
+      const JointIndex ja = amc_skeleton.find(asf_name), jb = bvh_skeleton.find(bvh_name);
+      const Vec3 ea = a[static_cast<std::size_t>(ja)].translation +
+                      a[static_cast<std::size_t>(ja)].rotation * amc_skeleton.end_site_offset(ja);
+      const Vec3 eb = b[static_cast<std::size_t>(jb)].translation +
+                      b[static_cast<std::size_t>(jb)].rotation * bvh_skeleton.end_site_offset(jb);
+      worst_end_m = std::max(worst_end_m, (ea - eb).norm());
+    }
+  }
+  MESSAGE("ASF/AMC against the BVH conversion, " << amc.clip.frame_count << " frames x 31 joints: worst "
+                                                 << worst_m * 1000.0f << " mm (" << worst_joint << ", frame "
+                                                 << worst_frame << "), fingertips " << worst_end_m * 1000.0f << " mm");
+  // Measured: 0.0054 mm (float rounding of the two conversions); the tolerance is 0.1 mm.
+  CHECK(worst_m < 1e-4f);
+  CHECK(worst_end_m < 1e-4f);
+  // The other shared pair reads too: subject 11's own bone lengths, the same 31 joints.
+  const AsfAmcReadResult other = read_asf_amc_files(dir / "asf-amc/11.asf", dir / "asf-amc/11_01.amc");
+  REQUIRE_MESSAGE(other.ok(), error_text(other.error, other.error_in_amc ? "11_01.amc" : "11.asf"));
+  CHECK(other.clip.joints.size() == names.size());
+  CHECK(other.clip.frame_count > 500);
+  for (std::size_t j = 0; j < names.size(); ++j) CHECK(other.clip.joints[j].name == amc.clip.joints[j].name);
 }

@@ -84,6 +84,28 @@ const std::vector<HumanoidBoneMap>& family_bone_maps() {
         {"RightHip", "RightUpperLeg"},
         {"RightKnee", "RightLowerLeg"},
         {"RightAnkle", "RightFoot"}}},
+      // CMU's own ASF/AMC skeleton (tools/asf_amc.h: a joint at its bone's start, so lwrist is
+      // the wrist); the same joints as Hahne's MotionBuilder-friendly conversion.
+      {"cmu-asf",
+       {{"root", "Hips"},
+        {"upperback", "Spine"},
+        {"thorax", "Chest"},
+        {"lowerneck", "Neck"},
+        {"head", "Head"},
+        {"lclavicle", "LeftShoulder"},
+        {"lhumerus", "LeftUpperArm"},
+        {"lradius", "LeftLowerArm"},
+        {"lwrist", "LeftHand"},
+        {"rclavicle", "RightShoulder"},
+        {"rhumerus", "RightUpperArm"},
+        {"rradius", "RightLowerArm"},
+        {"rwrist", "RightHand"},
+        {"lfemur", "LeftUpperLeg"},
+        {"ltibia", "LeftLowerLeg"},
+        {"lfoot", "LeftFoot"},
+        {"rfemur", "RightUpperLeg"},
+        {"rtibia", "RightLowerLeg"},
+        {"rfoot", "RightFoot"}}},
   };
   return kMaps;
 }

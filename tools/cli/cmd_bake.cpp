@@ -1,4 +1,4 @@
-// sparsecap-tool bake: BVH clips (files or a clips.tsv manifest) into a motion database blob.
+// sparsecap-tool bake: BVH or ASF/AMC clips (files or a clips.tsv manifest) into a motion database blob.
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,6 +9,7 @@
 
 #include "commands.h"
 #include "sparsecap/bake/bake.h"
+#include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh_pose.h"
 
 namespace sparsecap::cli {
@@ -60,8 +61,17 @@ int run_bake(const BakeArgs& a) {
         return 1;
       }
     }
+    std::string asf;  // an ASF file names the skeleton of the AMC files after it
     for (const std::string& f : a.files) {
-      sources.push_back({f, f, a.fps, a.files_tpose, units ? *units : tools::guess_metres_per_unit(f)});
+      if (tools::is_asf_path(f)) {
+        asf = f;
+        continue;
+      }
+      sources.push_back({f, f, a.fps, a.files_tpose, units ? *units : tools::guess_metres_per_unit(f), asf});
+    }
+    if (sources.empty()) {
+      std::fprintf(stderr, "sparsecap-tool bake: no clip: an ASF file is a skeleton; give AMC files after it\n");
+      return 1;
     }
   }
   bake::BakeOptions options;
@@ -178,7 +188,7 @@ int run_bake(const BakeArgs& a) {
 
 void add_bake_command(CLI::App& app, int& exit_status) {
   auto args = std::make_shared<BakeArgs>();
-  CLI::App* cmd = app.add_subcommand("bake", "Bake BVH clips into a motion database blob");
+  CLI::App* cmd = app.add_subcommand("bake", "Bake BVH or ASF/AMC clips into a motion database blob");
   cmd->add_option("-o,--output", args->output, "Blob file to write")->required();
   cmd->add_option("--preset", args->preset,
                   "Sensor preset: cmu-daz, cmu-iclone, cmu-hahne (default: the one that fits)");
@@ -196,7 +206,9 @@ void add_bake_command(CLI::App& app, int& exit_status) {
   auto* manifest = cmd->add_option("--manifest", args->manifest, "A manifest in the clips.tsv format");
   cmd->add_option("--include", args->includes, "Glob on the manifest's path column; repeatable")->needs(manifest);
   cmd->add_option("--exclude", args->excludes, "Glob on the manifest's path column; repeatable")->needs(manifest);
-  auto* files = cmd->add_option("files", args->files, "BVH files (instead of --manifest)");
+  auto* files = cmd->add_option("files", args->files,
+                                "BVH files, or AMC files each after its ASF skeleton (else SUBJECT.asf beside it) "
+                                "(instead of --manifest)");
   files->excludes(manifest);
   cmd->add_flag("--tpose", args->files_tpose, "BVH files: frame 0 is a T-pose (calibration reference)")->needs(files);
   cmd->add_option("--fps", args->fps, "BVH files: true frame rate, overriding the headers")->needs(files);

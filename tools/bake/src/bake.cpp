@@ -15,6 +15,7 @@
 #include "sparsecap/bake/retarget.h"
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/sensor_features.h"
+#include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 
@@ -57,12 +58,14 @@ const std::vector<Preset>& presets() {
         {"rankle", {"CC_Base_R_Foot"}},
         {"head", {"CC_Base_Head"}}}},
       {"cmu-hahne",
-       {{"pelvis", {"Hips"}},
-        {"lhand", {"LeftHand", "LeftWrist"}},
-        {"rhand", {"RightHand", "RightWrist"}},
-        {"lankle", {"LeftFoot", "LeftAnkle"}},
-        {"rankle", {"RightFoot", "RightAnkle"}},
-        {"head", {"Head"}}}},
+       // Hahne's two BVH skeletons, then CMU's ASF bone names (tools/asf_amc.h: a joint sits at
+       // its bone's start, so lwrist is the wrist and lfoot the ankle).
+       {{"pelvis", {"Hips", "root"}},
+        {"lhand", {"LeftHand", "LeftWrist", "lwrist"}},
+        {"rhand", {"RightHand", "RightWrist", "rwrist"}},
+        {"lankle", {"LeftFoot", "LeftAnkle", "lfoot"}},
+        {"rankle", {"RightFoot", "RightAnkle", "rfoot"}},
+        {"head", {"Head", "head"}}}},
   };
   return kPresets;
 }
@@ -156,7 +159,7 @@ std::vector<BakeSource> select_sources(const tools::ClipManifest& manifest, cons
   for (const tools::ClipManifestEntry& e : manifest.clips) {
     if (!includes.empty() && !matches_any(e.path, includes)) continue;
     if (matches_any(e.path, excludes)) continue;
-    out.push_back({e.path, e.file, e.true_fps, e.frame0_is_tpose, e.metres_per_unit()});
+    out.push_back({e.path, e.file, e.true_fps, e.frame0_is_tpose, e.metres_per_unit(), {}});
   }
   if (out.empty()) throw BakeError("no clip of the manifest matches the --include/--exclude globs");
   return out;
@@ -230,15 +233,52 @@ LimbJoints preset_limbs(const Skeleton& skeleton) {
 
 namespace {
 
-// A BVH file read whole: its clip and skeleton (BakeError naming it when unreadable).
+// A clip file read whole: its clip, skeleton and units (BakeError naming it when unreadable).
 struct ReadClip {
   tools::BvhClip clip;
   Skeleton skeleton;
   std::vector<std::string> warnings;
+  float metres_per_unit = 0.01f;  ///< the source's, or an ASF's own
 };
 
+// An AMC motion and its ASF skeleton (asf_file, else found by CMU's naming): read into the BVH
+// clip form, in the ASF's units.
+ReadClip read_amc_clip(const std::string& name, const std::filesystem::path& file,
+                       const std::filesystem::path& asf_file, double fps, tools::SourceHasher* hasher) {
+  std::filesystem::path asf = asf_file;
+  if (asf.empty()) {
+    const std::optional<std::filesystem::path> found = tools::find_asf_for_amc(file);
+    if (!found) {
+      throw BakeError(name +
+                      ": no ASF skeleton for this AMC file (looked for SUBJECT.asf, then the folder's only .asf)");
+    }
+    asf = *found;
+  }
+  std::string asf_text, amc_text;
+  if (const std::optional<tools::TextError> e = platform::read_text_file(asf, asf_text)) {
+    throw BakeError(asf.string() + ": " + e->message);
+  }
+  if (const std::optional<tools::TextError> e = platform::read_text_file(file, amc_text)) {
+    throw BakeError(file.string() + ": " + e->message);
+  }
+  if (hasher != nullptr) {
+    hasher->add(asf.string(), std::as_bytes(std::span<const char>(asf_text.data(), asf_text.size())));
+    hasher->add(name, std::as_bytes(std::span<const char>(amc_text.data(), amc_text.size())));
+  }
+  tools::AsfAmcReadOptions read_options;
+  read_options.fps = fps;
+  tools::AsfAmcReadResult read = tools::read_asf_amc(asf_text, amc_text, read_options);
+  if (!read.ok()) throw BakeError(read.error->format(read.error_in_amc ? name : asf.string()));
+  ReadClip out{std::move(read.clip), {}, {}, read.metres_per_unit};
+  if (tools::bvh_to_skeleton(out.clip, out.metres_per_unit, out.skeleton) != Result::ok) {
+    throw BakeError(name + ": its hierarchy cannot be a skeleton");
+  }
+  return out;
+}
+
 ReadClip read_clip(const std::string& name, const std::filesystem::path& file, double fps, float metres_per_unit,
-                   tools::SourceHasher* hasher) {
+                   tools::SourceHasher* hasher, const std::filesystem::path& asf_file = {}) {
+  if (tools::is_amc_path(file)) return read_amc_clip(name, file, asf_file, fps, hasher);
   std::string text;
   if (const std::optional<tools::TextError> e = platform::read_text_file(file, text)) {
     throw BakeError(file.string() + ": " + e->message);
@@ -249,7 +289,7 @@ ReadClip read_clip(const std::string& name, const std::filesystem::path& file, d
   read_options.trust_frame_lines = true;  // a take cut by a crash reads by its complete lines
   tools::BvhReadResult read = tools::read_bvh(text, read_options);
   if (!read.ok()) throw BakeError(read.error->format(name));
-  ReadClip out{std::move(read.clip), {}, std::move(read.warnings)};
+  ReadClip out{std::move(read.clip), {}, std::move(read.warnings), metres_per_unit};
   if (tools::bvh_to_skeleton(out.clip, metres_per_unit, out.skeleton) != Result::ok) {
     throw BakeError(name + ": its hierarchy cannot be a skeleton");
   }
@@ -277,7 +317,7 @@ Pose read_given_tpose(const std::string& spec, const Skeleton& canonical, const 
     throw BakeError("--tpose-from '" + spec + "': the file has " + std::to_string(read.clip.frame_count) + " frames");
   }
   Pose pose;
-  if (tools::bvh_frame_to_pose(read.clip, frame, tools::guess_metres_per_unit(file), pose) != Result::ok) {
+  if (tools::bvh_frame_to_pose(read.clip, frame, read.metres_per_unit, pose) != Result::ok) {
     throw BakeError("--tpose-from '" + spec + "': the frame cannot be converted to a pose");
   }
   if (read.skeleton.same_structure(canonical, 1e-4f)) return pose;
@@ -357,7 +397,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     std::vector<std::string> names;
     for (const BakeSource& source : sources) {
       skeletons.push_back(without_root_chain(
-          read_clip(source.name, source.file, source.fps, source.metres_per_unit, nullptr).skeleton));
+          read_clip(source.name, source.file, source.fps, source.metres_per_unit, nullptr, source.asf_file).skeleton));
       names.push_back(source.name);
     }
     canonical = without_root_chain(mean_skeleton(skeletons, names));
@@ -377,7 +417,8 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
   for (std::size_t source_index = 0; source_index < sources.size(); ++source_index) {
     const BakeSource& source = sources[source_index];
     const auto t0 = Clock::now();
-    const ReadClip read = read_clip(source.name, source.file, source.fps, source.metres_per_unit, &hasher);
+    const ReadClip read =
+        read_clip(source.name, source.file, source.fps, source.metres_per_unit, &hasher, source.asf_file);
     for (const std::string& warning : read.warnings) report.warnings.push_back(source.name + ": " + warning);
     const tools::BvhClip& clip = read.clip;
     const Skeleton& skeleton = read.skeleton;
@@ -406,7 +447,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
         clip_map = file_map ? *file_map : JointMap::builtin_for(skeleton);
         if (!canonical_tpose) canonical_tpose = calibration ? *calibration : skeleton_tpose(contents.skeleton, limbs);
         Pose frame0;
-        if (source.frame0_is_tpose && tools::bvh_frame_to_pose(clip, 0, source.metres_per_unit, frame0) == Result::ok) {
+        if (source.frame0_is_tpose && tools::bvh_frame_to_pose(clip, 0, read.metres_per_unit, frame0) == Result::ok) {
           clip_tpose = frame0;
         } else {
           clip_tpose = skeleton_tpose(skeleton, preset_limbs(skeleton));
@@ -426,7 +467,7 @@ tools::BlobBytes bake_database(const std::vector<BakeSource>& sources, const Bak
     const int first_frame = source.frame0_is_tpose ? 1 + options.blend_in_frames : 0;
     std::vector<Pose> all(static_cast<std::size_t>(std::max(0, clip.frame_count)));
     for (int f = 0; f < clip.frame_count; ++f) {
-      if (tools::bvh_frame_to_pose(clip, f, source.metres_per_unit, all[static_cast<std::size_t>(f)]) != Result::ok) {
+      if (tools::bvh_frame_to_pose(clip, f, read.metres_per_unit, all[static_cast<std::size_t>(f)]) != Result::ok) {
         throw BakeError(source.name + ": frame " + std::to_string(f) + " cannot be converted to a pose");
       }
       if (retarget) all[static_cast<std::size_t>(f)] = retarget->apply(all[static_cast<std::size_t>(f)]);

@@ -10,6 +10,7 @@
 #include "sparsecap/core/sensor_features.h"
 #include "sparsecap/core/tracker_sample.h"
 #include "sparsecap/sim/random.h"
+#include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
 
@@ -392,10 +393,23 @@ SimulationSource load_simulation_source(const std::filesystem::path& file, float
   const auto fail = [&](const std::string& why) {
     throw std::invalid_argument("load_simulation_source: " + file.string() + ": " + why);
   };
-  tools::BvhReadOptions read;
-  read.fps_override = fps;
-  const tools::BvhReadResult r = tools::read_bvh_file(file, read);
-  if (!r.ok()) fail(r.error->format(file.string()));
+  tools::BvhReadResult r;
+  if (tools::is_amc_path(file)) {
+    // An AMC clip with its ASF skeleton (CMU's naming), in the ASF's own units.
+    const std::optional<std::filesystem::path> asf = tools::find_asf_for_amc(file);
+    if (!asf) fail("no ASF skeleton for this AMC file (looked for SUBJECT.asf, then the folder's only .asf)");
+    tools::AsfAmcReadOptions read;
+    read.fps = fps;
+    tools::AsfAmcReadResult amc = tools::read_asf_amc_files(*asf, file, read);
+    if (!amc.ok()) fail(amc.error->format(amc.error_in_amc ? file.string() : asf->string()));
+    r.clip = std::move(amc.clip);
+    metres_per_unit = amc.metres_per_unit;
+  } else {
+    tools::BvhReadOptions read;
+    read.fps_override = fps;
+    r = tools::read_bvh_file(file, read);
+    if (!r.ok()) fail(r.error->format(file.string()));
+  }
   SimulationSource source;
   if (tools::bvh_to_skeleton(r.clip, metres_per_unit, source.skeleton) != Result::ok) fail("bad skeleton");
   source.rate_hz = 1.0 / r.clip.frame_time_s;

@@ -12,7 +12,7 @@
 namespace sparsecap::platform {
 
 struct HumanoidBoneMap {
-  const char* family;                                      ///< "cmu-daz", "cmu-iclone", "cmu-hahne-mb", "cmu-hahne-max"
+  const char* family;  ///< "cmu-daz", "cmu-iclone", "cmu-hahne-mb", "cmu-hahne-max", "cmu-asf"
   std::vector<std::pair<std::string, std::string>> bones;  ///< joint name -> HumanBodyBones name
 };
 

@@ -1,4 +1,4 @@
-// The database bake: BVH clips in, a verified-format blob out (docs/blob-format.md).
+// The database bake: BVH (or ASF/AMC) clips in, a verified-format blob out (docs/blob-format.md).
 // Reads every source, converts it to the database skeleton's poses, drops the converter's
 // T-pose and blend-in frames and corrupt (head-flipped) frames, resamples to the database rate,
 // optionally mirrors, computes the heading-frame sensor features of every pose, standardises
@@ -37,7 +37,11 @@ struct BakeSource {
   /// File frame 0 is a T-pose: it becomes the calibration reference (the first one seen) and
   /// file frames [0, blend_in_frames] are not searchable poses.
   bool frame0_is_tpose = false;
+  /// Metres per file unit of a BVH file (an AMC clip uses its ASF's `:units length`).
   float metres_per_unit = 0.01f;
+  /// An AMC clip's ASF skeleton; empty: found by CMU's naming (tools/asf_amc.h
+  /// find_asf_for_amc). Unused for BVH files.
+  std::filesystem::path asf_file;
 };
 
 /// Sources from a manifest: rows whose path matches any include glob (all rows when there is

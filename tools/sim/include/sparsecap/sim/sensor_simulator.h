@@ -180,7 +180,9 @@ struct SimulationSource {
   double rate_hz = 0.0;
 };
 
-/// Reads a BVH clip for simulation at its true rate fps (0: the header's). Throws
+/// Reads a BVH clip (or an AMC clip with its ASF skeleton, found by CMU's naming, in the ASF's
+/// units instead of metres_per_unit: tools/asf_amc.h) for simulation at its true rate fps (0:
+/// the header's; 120 Hz for AMC). Throws
 /// std::invalid_argument naming the file when it cannot be read or converted or has no motion
 /// left.
 SimulationSource load_simulation_source(const std::filesystem::path& file, float metres_per_unit, double fps,
