@@ -68,6 +68,14 @@ if(SPARSECAP_FUZZ)
   target_compile_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
   target_link_options(fuzz_bvh_reader PRIVATE ${sparsecap_fuzz_flags})
   add_test(NAME fuzz_bvh_reader_corpus COMMAND fuzz_bvh_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/bvh)
+  # The ASF/AMC reader (input split at its first zero byte: ASF, then AMC), same sources:
+  #   build/tests/fuzz_asfamc_reader -max_total_time=30 -dict=tests/fuzz/asfamc.dict $(mktemp -d) tests/fuzz/corpus/asfamc
+  add_executable(fuzz_asfamc_reader fuzz/fuzz_asfamc_reader.cpp ${sparsecap_bvh_sources})
+  target_include_directories(fuzz_asfamc_reader PRIVATE $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(fuzz_asfamc_reader PRIVATE sparsecap::core sparsecap::platform sparsecap_warnings)
+  target_compile_options(fuzz_asfamc_reader PRIVATE ${sparsecap_fuzz_flags})
+  target_link_options(fuzz_asfamc_reader PRIVATE ${sparsecap_fuzz_flags})
+  add_test(NAME fuzz_asfamc_reader_corpus COMMAND fuzz_asfamc_reader -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/asfamc)
   # The blob verifier (and the queries on whatever it accepts), with all of core instrumented:
   #   build/tests/fuzz_blob_verifier -max_total_time=60 $(mktemp -d) tests/fuzz/corpus/blob
   get_target_property(sparsecap_core_sources sparsecap_core SOURCES)
@@ -125,7 +133,7 @@ if(SPARSECAP_FUZZ)
     set(sparsecap_fuzz_console fuzz_console_http)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.
-  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
+  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_asfamc_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
                                                    fuzz_toml_config ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)

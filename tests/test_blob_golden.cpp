@@ -90,6 +90,19 @@ std::vector<std::byte> read_file(const char* path) {
   return bytes;
 }
 
+/// The committed golden's bytes, checked equal to a blob built today (written to the file the
+/// environment variable write_env names first, when it is set: regenerating).
+std::vector<std::byte> golden_bytes_equal_to(const tools::BlobBytes& built, const char* path, const char* write_env) {
+  if (const char* out = std::getenv(write_env)) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  std::vector<std::byte> file = read_file(path);
+  REQUIRE(built.size() == file.size());
+  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  return file;
+}
+
 }  // namespace
 
 TEST_CASE("the committed version 1 golden blob verifies and answers the recorded neighbours") {
@@ -185,13 +198,7 @@ TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder
   const tools::BlobContents contents = golden_v1_1_contents();
   const Pose& other = contents.more_calibration_poses.front();
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
-  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_1")) {
-    tools::write_blob_file(out, built);
-    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
-  }
-  const std::vector<std::byte> file = read_file(kGoldenV1_1);
-  REQUIRE(built.size() == file.size());
-  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_1, "SPARSECAP_WRITE_GOLDEN_1_1");
   test::AlignedBlob golden(file);
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
@@ -245,13 +252,7 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
   tools::BlobContents contents = golden_v1_1_contents();
   contents.global_model = golden_v1_2_model(contents);
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
-  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_2")) {
-    tools::write_blob_file(out, built);
-    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
-  }
-  const std::vector<std::byte> file = read_file(kGoldenV1_2);
-  REQUIRE(built.size() == file.size());
-  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_2, "SPARSECAP_WRITE_GOLDEN_1_2");
   test::AlignedBlob golden(file);
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
@@ -322,13 +323,7 @@ tools::BlobContents golden_v1_3_contents() {
 TEST_CASE("format 1.3 golden: RTGT and the calibration source, read back, skipped by a 1.2 reader's rules") {
   const tools::BlobContents contents = golden_v1_3_contents();
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
-  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_3")) {
-    tools::write_blob_file(out, built);
-    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
-  }
-  const std::vector<std::byte> file = read_file(kGoldenV1_3);
-  REQUIRE(built.size() == file.size());
-  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_3, "SPARSECAP_WRITE_GOLDEN_1_3");
   test::AlignedBlob golden(file);
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
@@ -384,7 +379,7 @@ TEST_CASE("format 1.3 golden: RTGT and the calibration source, read back, skippe
 // Without the variable the test checks that the valid seeds still verify.
 namespace {
 
-tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int animated, bool calibration, int leaf) {
+tools::BlobContents small_contents(std::uint32_t poses, int sensors, int joints, int animated, bool calibration) {
   tools::SyntheticDatabaseOptions o;
   o.pose_count = poses;
   o.sensor_count = sensors;
@@ -394,9 +389,17 @@ tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int an
   o.clip_length = poses / 2 + 1;
   o.calibration_pose = calibration;
   o.seed = 99;
+  return tools::make_synthetic_database(o);
+}
+
+tools::BlobBytes small_blob(const tools::BlobContents& contents, int leaf) {
   tools::BlobBuildOptions b = golden_v1_build();
   b.leaf_size = leaf;
-  return tools::build_blob(tools::make_synthetic_database(o), b);
+  return tools::build_blob(contents, b);
+}
+
+tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int animated, bool calibration, int leaf) {
+  return small_blob(small_contents(poses, sensors, joints, animated, calibration), leaf);
 }
 
 }  // namespace
@@ -438,19 +441,9 @@ TEST_CASE("fuzz seed corpus") {
   }
   {
     // The smallest blob with RTGT, so that mutations reach its checks quickly.
-    tools::SyntheticDatabaseOptions o;
-    o.pose_count = 12;
-    o.sensor_count = 1;
-    o.latent_dimension = 3;
-    o.joint_count = 2;
-    o.animated_joint_count = 1;
-    o.clip_length = 7;
-    o.seed = 99;
-    tools::BlobContents contents = tools::make_synthetic_database(o);
+    tools::BlobContents contents = small_contents(12, 1, 2, 1, false);
     contents.retargeting = {{"a", false, false, 0, 1.0f, 0.0f, 0.0f}, {"b", true, true, 1, 0.5f, 0.25f, 0.125f}};
-    tools::BlobBuildOptions b = golden_v1_build();
-    b.leaf_size = 2;
-    add("tiny_retargeted_v1_3", tools::build_blob(contents, b), true);
+    add("tiny_retargeted_v1_3", small_blob(contents, 2), true);
   }
   add("truncated_golden", std::span<const std::byte>(golden).first(3000), false);
   {
