@@ -1014,6 +1014,8 @@ TEST_CASE("ASF/AMC: broken files are rejected on the right line of the right fil
       {true, 5, "root 1 2 3 0 0 inf", false, 5, "finite number"},
       {true, 7, "nose 1", false, 7, "unknown bone 'nose'"},
       {true, 8, "3", false, 8, "does not follow"},
+      {true, 4, "9223372036854775807", false, 8, "does not follow"},
+      {true, 4, "-5", false, 8, "does not follow"},
       {true, 6, "", true, 7, "frame 1 lacks bone 'spine'"},
       {true, 10, "arm 0\nspine 0 0 0", false, 12, "given twice"},
       {true, 10, "", true, 10, "frame 2 lacks bone 'arm'"},

@@ -3,7 +3,7 @@
 // with every computable checksum refreshed (so mutations reach the deeper checks of counts,
 // tree, permutation, values). Inputs are copied into a 64-byte aligned buffer first, as a
 // mapping would be. Whatever verifies must then be usable without a fault: queries of both
-// kinds, brute force, poses, clips.
+// kinds, brute force, poses, clips, the retargeting records.
 //   build-fuzz/tests/fuzz_blob_verifier -max_total_time=60 build-fuzz/blob-work tests/fuzz/corpus/blob
 #include <cstddef>
 #include <cstdint>
@@ -59,6 +59,11 @@ void exercise(const BlobView& v, const std::uint8_t* data, std::size_t size) {
   std::uint32_t next = 0;
   (void)v.pose_in_same_clip(last, -1, &next);
   if (v.clip_of_pose(last) < 0) std::abort();
+  // RTGT as inspect prints it: every record verified, so names end and scales are usable.
+  for (const blob::RetargetRecord& r : v.retargeting()) {
+    if (std::memchr(r.name.data(), '\0', r.name.size()) == nullptr || !(r.scale > 0.0f) || !(r.bone_spread >= 0.0f))
+      std::abort();
+  }
 }
 
 void verify_all_levels(std::span<const std::byte> bytes, const std::uint8_t* data, std::size_t size) {

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -454,7 +455,7 @@ class AsfAmcParser {
       std::int64_t frame = 0;
       if (line.words.size() == 1 && detail::parse_int64(first, frame)) {
         if (frame_count_ > 0 && !finish_frame(seen, line.number)) return false;
-        if (previous >= 0 && frame != previous + 1) {
+        if (frame_count_ > 0 && (previous == std::numeric_limits<std::int64_t>::max() || frame != previous + 1)) {
           return fail_amc(line.number,
                           "frame " + std::to_string(frame) + " does not follow frame " + std::to_string(previous));
         }
