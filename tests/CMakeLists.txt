@@ -57,6 +57,10 @@ sparsecap_add_test(test_blob_golden SOURCES test_blob_golden.cpp LIBS sparsecap_
 sparsecap_add_test(test_blob_real SOURCES test_blob_real.cpp LIBS sparsecap_bake nanoflann::nanoflann NEEDS_SHARED)
 if(TARGET sparsecap-tool)
   add_test(NAME tool_inspect_golden COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/data/golden/blob_v1.bin)
+  # Format 1.3: inspect prints the retargeting record (each source's scale and the spread).
+  add_test(NAME tool_inspect_golden_1_3 COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/data/golden/blob_v1_3.bin)
+  set_tests_properties(tool_inspect_golden_1_3 PROPERTIES PASS_REGULAR_EXPRESSION
+                       "retargeting: 2 of 3 source clips[^\n]*scales 0.9375..1.0625, bone-length spread up to 25.0 % \\(18.8 % after scaling\\)\n[^\n]*\n  subject-a/walk.bvh +1.0000 +0.0 +0.0  as baked[^\n]*\n  subject-b/walk.bvh +0.9375 +12.5 +3.1  same hierarchy, 1 joint")
   add_test(NAME tool_inspect_rejects_bad_blob COMMAND sparsecap-tool inspect ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/blob/cyclic_tree)
   set_tests_properties(tool_inspect_rejects_bad_blob PROPERTIES WILL_FAIL TRUE)
 endif()
@@ -95,6 +99,11 @@ if(SPARSECAP_FUZZ)
   endfunction()
   get_target_property(sparsecap_bvh_sources sparsecap_bvh SOURCES)
   sparsecap_add_fuzz(fuzz_bvh_reader CORPUS bvh SOURCES ${sparsecap_bvh_sources}
+                     INCLUDES $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>
+                     LIBS sparsecap::core sparsecap::platform)
+  # The ASF/AMC reader (input split at its first zero byte: ASF, then AMC), same sources:
+  #   build/tests/fuzz_asfamc_reader -max_total_time=30 -dict=tests/fuzz/asfamc.dict $(mktemp -d) tests/fuzz/corpus/asfamc
+  sparsecap_add_fuzz(fuzz_asfamc_reader CORPUS asfamc SOURCES ${sparsecap_bvh_sources}
                      INCLUDES $<TARGET_PROPERTY:sparsecap_bvh,INTERFACE_INCLUDE_DIRECTORIES>
                      LIBS sparsecap::core sparsecap::platform)
   # The blob verifier (and the queries on whatever it accepts), with all of core instrumented:
@@ -142,8 +151,9 @@ if(SPARSECAP_FUZZ)
     set(sparsecap_fuzz_console fuzz_console_http)
   endif()
   # Everything the fuzz step of scripts/test.sh builds.
-  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_blob_verifier fuzz_is900_parser fuzz_recording_reader
-                                                   fuzz_toml_config fuzz_emulator_commands ${sparsecap_fuzz_console})
+  add_custom_target(sparsecap_fuzz_targets DEPENDS fuzz_bvh_reader fuzz_asfamc_reader fuzz_blob_verifier fuzz_is900_parser
+                                                   fuzz_recording_reader fuzz_toml_config fuzz_emulator_commands
+                                                   ${sparsecap_fuzz_console})
 endif()
 sparsecap_add_test(test_bake SOURCES test_bake.cpp LIBS sparsecap_bake NEEDS_SHARED)
 sparsecap_add_test(test_ik_filter SOURCES test_ik_filter.cpp counting_allocator.cpp LIBS sparsecap_sim)

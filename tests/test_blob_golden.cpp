@@ -33,6 +33,7 @@ using namespace sparsecap;
 constexpr const char* kGoldenV1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1.bin";
 constexpr const char* kGoldenV1_1 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_1.bin";
 constexpr const char* kGoldenV1_2 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_2.bin";
+constexpr const char* kGoldenV1_3 = SPARSECAP_SOURCE_DIR "/tests/data/golden/blob_v1_3.bin";
 constexpr int kK = 8;
 constexpr int kHeldOutQueries = 12;
 constexpr int kPoseQueries = 4;
@@ -87,6 +88,19 @@ std::vector<std::byte> read_file(const char* path) {
   std::vector<std::byte> bytes(chars.size());
   std::memcpy(bytes.data(), chars.data(), chars.size());
   return bytes;
+}
+
+/// The committed golden's bytes, checked equal to a blob built today (written to the file the
+/// environment variable write_env names first, when it is set: regenerating).
+std::vector<std::byte> golden_bytes_equal_to(const tools::BlobBytes& built, const char* path, const char* write_env) {
+  if (const char* out = std::getenv(write_env)) {
+    tools::write_blob_file(out, built);
+    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
+  }
+  std::vector<std::byte> file = read_file(path);
+  REQUIRE(built.size() == file.size());
+  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  return file;
 }
 
 }  // namespace
@@ -174,13 +188,7 @@ TEST_CASE("format 1.1 golden: CALX, read back, and reproduced by today's builder
   const tools::BlobContents contents = golden_v1_1_contents();
   const Pose& other = contents.more_calibration_poses.front();
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
-  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_1")) {
-    tools::write_blob_file(out, built);
-    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
-  }
-  const std::vector<std::byte> file = read_file(kGoldenV1_1);
-  REQUIRE(built.size() == file.size());
-  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_1, "SPARSECAP_WRITE_GOLDEN_1_1");
   test::AlignedBlob golden(file);
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
@@ -234,13 +242,7 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
   tools::BlobContents contents = golden_v1_1_contents();
   contents.global_model = golden_v1_2_model(contents);
   const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
-  if (const char* out = std::getenv("SPARSECAP_WRITE_GOLDEN_1_2")) {
-    tools::write_blob_file(out, built);
-    MESSAGE("wrote " << out << " (" << built.size() << " bytes)");
-  }
-  const std::vector<std::byte> file = read_file(kGoldenV1_2);
-  REQUIRE(built.size() == file.size());
-  CHECK(std::equal(built.begin(), built.end(), file.begin()));
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_2, "SPARSECAP_WRITE_GOLDEN_1_2");
   test::AlignedBlob golden(file);
   BlobView view;
   REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
@@ -291,13 +293,83 @@ TEST_CASE("format 1.2 golden: the global pose model, evaluated as documented, re
   }
 }
 
+// Format 1.3: the 1.2 contents plus the bake's retargeting record (RTGT) and a calibration
+// T-pose source in INFO's flags. Regenerate with
+//   SPARSECAP_WRITE_GOLDEN_1_3=tests/data/golden/blob_v1_3.bin build/tests/test_blob_golden
+namespace {
+
+tools::BlobContents golden_v1_3_contents() {
+  tools::BlobContents contents = golden_v1_1_contents();
+  contents.global_model = golden_v1_2_model(contents);
+  contents.calibration_pose_source = 2;  // the skeleton's rest pose
+  contents.retargeting = {{"subject-a/walk.bvh", false, false, 0, 1.0f, 0.0f, 0.0f},
+                          {"subject-b/walk.bvh", true, false, 1, 0.9375f, 0.125f, 0.03125f},
+                          {"other-family/run.bvh", true, true, 0, 1.0625f, 0.25f, 0.1875f}};
+  return contents;
+}
+
+}  // namespace
+
+TEST_CASE("format 1.3 golden: RTGT and the calibration source, read back, skipped by a 1.2 reader's rules") {
+  const tools::BlobContents contents = golden_v1_3_contents();
+  const tools::BlobBytes built = tools::build_blob(contents, golden_v1_build());
+  const std::vector<std::byte> file = golden_bytes_equal_to(built, kGoldenV1_3, "SPARSECAP_WRITE_GOLDEN_1_3");
+  test::AlignedBlob golden(file);
+  BlobView view;
+  REQUIRE(verify_blob(golden.cbytes(), BlobVerifyLevel::kFull, &view) == Result::ok);
+  CHECK(view.header().format_minor == blob::kMinorWithRetargeting);
+  const std::uint32_t source =
+      (view.info().flags & blob::kInfoFlagCalibrationSourceMask) >> blob::kInfoCalibrationSourceShift;
+  CHECK(source == 2u);
+  // Informative: an older reader skips it rather than refusing the blob.
+  CHECK(test::entry_of(file, blob::SectionId::kRetargeting).flags == 0);
+  REQUIRE(view.retargeting().size() == 3);
+  const blob::RetargetRecord& b = view.retargeting()[1];
+  CHECK(std::string(b.name.data()) == "subject-b/walk.bvh");
+  CHECK(b.flags == blob::kRetargetFlagRetargeted);
+  CHECK(b.scale == 0.9375f);
+  CHECK(b.bone_spread == 0.125f);
+  CHECK(b.bone_spread_scaled == 0.03125f);
+  CHECK(b.folded_root_joints == 1);
+  CHECK(view.retargeting()[0].flags == 0);
+  CHECK(view.retargeting()[2].flags == (blob::kRetargetFlagRetargeted | blob::kRetargetFlagThroughMap));
+  // A 1.2 reader sees a newer minor: it skips the optional RTGT and does not check INFO's flags,
+  // which is what stamping 1.3 buys. Emulated: RTGT renamed to an id this reader does not know.
+  test::AlignedBlob renamed(file);
+  blob::SectionEntry e = test::entry_of(renamed.bytes(), blob::SectionId::kRetargeting);
+  e.id = blob::fourcc('R', 'T', 'G', '?');
+  test::write_at(renamed.bytes(), test::entry_offset(renamed.bytes(), blob::SectionId::kRetargeting), e);
+  blob::FileHeader h = test::header_of(renamed.bytes());
+  h.format_minor = blob::kFormatMinor + 1;
+  test::write_at(renamed.bytes(), 0, h);
+  test::refresh_checksums(renamed.bytes());
+  BlobView skipped;
+  REQUIRE(verify_blob(renamed.cbytes(), BlobVerifyLevel::kFull, &skipped) == Result::ok);
+  CHECK(skipped.unknown_section_count() == 1);
+  CHECK(skipped.retargeting().empty());
+  // The same contents without RTGT and with source 0 stay a 1.2 blob, byte for byte.
+  tools::BlobContents plain = contents;
+  plain.retargeting.clear();
+  plain.calibration_pose_source = 0;
+  const tools::BlobBytes v1_2 = tools::build_blob(plain, golden_v1_build());
+  const std::vector<std::byte> file_1_2 = read_file(kGoldenV1_2);
+  CHECK(std::equal(v1_2.begin(), v1_2.end(), file_1_2.begin(), file_1_2.end()));
+  // The older goldens still verify, without RTGT.
+  for (const char* older : {kGoldenV1, kGoldenV1_1, kGoldenV1_2}) {
+    test::AlignedBlob o(read_file(older));
+    BlobView v;
+    CHECK(verify_blob(o.cbytes(), BlobVerifyLevel::kFull, &v) == Result::ok);
+    CHECK(v.retargeting().empty());
+  }
+}
+
 // The seed corpus of the blob fuzz target (tests/fuzz/corpus/blob/): the golden, small valid
 // variants and a few broken ones. Regenerate with
 //   SPARSECAP_WRITE_FUZZ_CORPUS=tests/fuzz/corpus/blob build/tests/test_blob_golden
 // Without the variable the test checks that the valid seeds still verify.
 namespace {
 
-tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int animated, bool calibration, int leaf) {
+tools::BlobContents small_contents(std::uint32_t poses, int sensors, int joints, int animated, bool calibration) {
   tools::SyntheticDatabaseOptions o;
   o.pose_count = poses;
   o.sensor_count = sensors;
@@ -307,9 +379,17 @@ tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int an
   o.clip_length = poses / 2 + 1;
   o.calibration_pose = calibration;
   o.seed = 99;
+  return tools::make_synthetic_database(o);
+}
+
+tools::BlobBytes small_blob(const tools::BlobContents& contents, int leaf) {
   tools::BlobBuildOptions b = golden_v1_build();
   b.leaf_size = leaf;
-  return tools::build_blob(tools::make_synthetic_database(o), b);
+  return tools::build_blob(contents, b);
+}
+
+tools::BlobBytes small_blob(std::uint32_t poses, int sensors, int joints, int animated, bool calibration, int leaf) {
+  return small_blob(small_contents(poses, sensors, joints, animated, calibration), leaf);
 }
 
 }  // namespace
@@ -331,6 +411,7 @@ TEST_CASE("fuzz seed corpus") {
   const tools::BlobBytes plain = small_blob(40, 2, 3, 3, false, 4);
   add("no_calibration_v1", plain, true);
   add("golden_v1_2", read_file(kGoldenV1_2), true);
+  add("golden_v1_3", read_file(kGoldenV1_3), true);
   {
     // A newer minor version with an optional section this reader does not know.
     test::AlignedBlob b(tiny);
@@ -347,6 +428,12 @@ TEST_CASE("fuzz seed corpus") {
     test::write_at(b.bytes(), info_at, info);
     test::refresh_checksums(b.bytes());
     add("newer_minor_unknown_section", b.cbytes(), true);
+  }
+  {
+    // The smallest blob with RTGT, so that mutations reach its checks quickly.
+    tools::BlobContents contents = small_contents(12, 1, 2, 1, false);
+    contents.retargeting = {{"a", false, false, 0, 1.0f, 0.0f, 0.0f}, {"b", true, true, 1, 0.5f, 0.25f, 0.125f}};
+    add("tiny_retargeted_v1_3", small_blob(contents, 2), true);
   }
   add("truncated_golden", std::span<const std::byte>(golden).first(3000), false);
   {
