@@ -254,6 +254,31 @@ TEST_CASE("known scale, one sensor, bad input, a pose that is not the T-pose") {
   REQUIRE(wrong.run() == Result::ok);
   CHECK_FALSE(q.passed);
   MESSAGE("arms down: " << std::string(q.failure) << "; largest offset " << q.max_offset_translation_m << " m");
+  // The failure names what it measured: a value beyond its limit, in a unit (and the sensor
+  // when the check is one sensor's).
+  CHECK(q.failure_limit > 0.0f);
+  CHECK(std::string(q.failure_unit).size() > 0);
+  CHECK((q.failure_value > q.failure_limit || q.failure_value < q.failure_limit));
+  if (std::string(q.failure).find("mounting offset") != std::string::npos) {
+    CHECK(q.failure_sensor == q.max_offset_translation_sensor);
+    CHECK(q.failure_value == doctest::Approx(100.0f * q.max_offset_translation_m));
+  }
+  {
+    TPoseCheck check;
+    check.rejection = TPoseRejection::kCalibrationFailed;
+    check.detail = q.failure;
+    check.sensor = q.failure_sensor;
+    check.value = q.failure_value;
+    check.limit = q.failure_limit;
+    check.unit = q.failure_unit;
+    std::array<char, 256> text{};
+    (void)format_check(check, h.set, text);
+    const std::string said = text.data();
+    INFO(said);
+    CHECK(said.find(q.failure) != std::string::npos);
+    CHECK(said.find("(limit ") != std::string::npos);
+    CHECK(said.find(q.failure_unit) != std::string::npos);
+  }
 
   // Moving samples fail the stillness check.
   const TPoseSamples moving =
@@ -261,6 +286,9 @@ TEST_CASE("known scale, one sensor, bad input, a pose that is not the T-pose") {
   CalibrationJob moved{&h.skeleton, &h.tpose, &h.set, &moving, {}, {}, nullptr, &c, &q};
   REQUIRE(moved.run() == Result::ok);
   CHECK_FALSE(q.passed);
+  CHECK(q.failure_sensor >= 0);
+  CHECK(q.failure_sensor < h.set.count);
+  CHECK(q.failure_value > q.failure_limit);
 }
 
 TEST_CASE("the detector: waiting, holding, calibrated; reset; bad steps") {

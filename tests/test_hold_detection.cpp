@@ -126,6 +126,58 @@ TEST_CASE("the realistic performer calibrates: noise per axis, sway, tremor, own
   CHECK(sum_joint_cm / trials < 5.0);
 }
 
+TEST_CASE("a performer whose own T-pose is 15 degrees off calibrates on every test clip") {
+  if (!test::have_shared_mocap()) {
+    MESSAGE("skipped: ../shared/mocap not found");
+    return;
+  }
+  // The dev split's clips at the issue's limit (arms 7.5-15 degrees low, elbows bent as much),
+  // without an arms-down hold: the narrow own-pose prior alone pushed the rest of such a pose
+  // into the offsets and the scale, and failed the pair-scale check on some of them.
+  const Database& db = database();
+  static TPoseDetector detector;
+  int trials = 0, wide = 0;
+  double sum_joint_cm = 0.0;
+  for (const char* clip : {"cmu-daz/135/martial_06.bvh", "cmu-daz/salsa-060-061/salsa_07.bvh",
+                           "cmu-daz/salsa-060-061/salsa_22.bvh", "cmu-daz/088/88_11.bvh"}) {
+    const tools::ClipManifestResult m = tools::read_clip_manifest(test::mocap_dir() / "clips.tsv");
+    REQUIRE(m.ok());
+    const tools::ClipManifestEntry* entry = m.manifest.find(clip);
+    REQUIRE(entry != nullptr);
+    const sim::SimulationSource source =
+        sim::load_simulation_source(test::mocap_dir() / clip, entry->metres_per_unit(), entry->true_fps, true);
+    REQUIRE(source.tpose.has_value());
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      const sim::SimulationOptions o = realistic(seed * 31, 15.0f);
+      const sim::Simulation s =
+          sim::simulate(source.skeleton, &*source.tpose, source.motion, source.rate_hz, db.set, o);
+      const std::vector<TrackerFrame> frames = frames_of(s, db.set);
+      REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+      (void)test::feed_until_calibrated(detector, frames);
+      std::array<char, 240> why{};
+      (void)format_check(detector.best_check(), db.set, why);
+      const std::string context = std::string(clip) + ", seed " + std::to_string(o.seed) + ": " + why.data();
+      INFO(context);
+      CHECK(detector.state() == TPoseState::kCalibrated);
+      if (detector.state() != TPoseState::kCalibrated) continue;
+      ++trials;
+      const CalibrationQuality& q = detector.quality();
+      const double lowered = radians_to_degrees(std::max(q.arm_lowered_rad[0], q.arm_lowered_rad[1]));
+      if (lowered > 6.0) ++wide;
+      sum_joint_cm +=
+          test::joint_error(detector.calibration(), s, frames, static_cast<std::size_t>(s.truth.motion_start_step()))
+              .mean_cm;
+    }
+  }
+  MESSAGE(trials << " of 12 calibrated; " << wide
+                 << " with an arm estimated more than 6 degrees low; sensor joint error "
+                 << sum_joint_cm / std::max(trials, 1) << " cm");
+  // The wide hypothesis of the mixture prior (CalibrationOptions::own_tpose_wide_rms_rad) sees
+  // the lowered arms in most trials; a single 5-degree prior saw them in 3 of 12.
+  CHECK(wide >= 9);
+  CHECK(sum_joint_cm / std::max(trials, 1) < 3.3);  // 3.54 cm with the single prior
+}
+
 TEST_CASE("on demand: the still window at the requested time, and a truthful reason when there is none") {
   if (!test::have_shared_mocap()) {
     MESSAGE("skipped: ../shared/mocap not found");

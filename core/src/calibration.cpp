@@ -25,6 +25,11 @@ Quat normalised(const Quat& q) {
 
 Quatd yaw(double psi) { return Quatd(Eigen::AngleAxisd(psi, Vec3d::UnitY())); }
 
+// 1 / sigma^2 per axis of an isotropic 3-D error whose vector RMS is rms: sigma = rms / sqrt(3),
+// so that |e|^2 / sigma^2 is -2 log of its density (up to a constant). The options give the
+// vector RMS (a 3-6 cm offset in a random direction is 4.5 cm RMS, 2.6 cm per axis).
+double per_axis_inverse_variance(float rms) { return 3.0 / (double{rms} * rms); }
+
 // Angle between two unit quaternions in [0, pi], independent of their signs.
 double angle_between(const Quatd& a, const Quatd& b) {
   const double d = std::min(1.0, std::abs(a.dot(b)));
@@ -325,7 +330,7 @@ PivotReport measure_pivots(const CalibrationJob& job, const std::array<Transform
     report.min_swing_rad = std::min(report.min_swing_rad, static_cast<float>(swing));
     report.max_axis_residual_m = std::max(report.max_axis_residual_m, static_cast<float>(along));
   }
-  d->inv_sigma_p_sq = 1.0 / (double{job.options.pivot_rms_m} * job.options.pivot_rms_m);
+  d->inv_sigma_p_sq = per_axis_inverse_variance(job.options.pivot_rms_m);
   d->inv_sigma_axis_sq = job.options.swing_axis_rms_rad > 0.0f
                              ? 1.0 / (double{job.options.swing_axis_rms_rad} * job.options.swing_axis_rms_rad)
                              : 0.0;
@@ -602,7 +607,8 @@ bool CalibrationJob::validate() const {
   const CalibrationOptions& o = options;
   if (!positive_finite(o.offset_translation_rms_m) || !positive_finite(o.offset_rotation_rms_rad) ||
       !positive_finite(o.fallback_scale) || !positive_finite(o.pivot_rms_m) || !std::isfinite(o.known_scale) ||
-      o.known_scale < 0.0f || !std::isfinite(o.floor_height_m)) {
+      o.known_scale < 0.0f || !std::isfinite(o.floor_height_m) || !std::isfinite(o.own_tpose_rms_rad) ||
+      o.own_tpose_rms_rad < 0.0f || !std::isfinite(o.own_tpose_wide_rms_rad) || o.own_tpose_wide_rms_rad < 0.0f) {
     return false;
   }
   if (fixed_frame != nullptr && (!std::isfinite(fixed_frame->facing_yaw_rad) || !finite(fixed_frame->translation) ||
@@ -652,8 +658,8 @@ FitData fit_data(const CalibrationJob& job, const std::array<Transform, kMaxJoin
   d.joint_centroid /= n;
   for (int i = 0; i < n; ++i)
     d.joint_spread_sq += (d.joint_position[static_cast<std::size_t>(i)] - d.joint_centroid).squaredNorm();
-  d.inv_sigma_t_sq = 1.0 / (double{job.options.offset_translation_rms_m} * job.options.offset_translation_rms_m);
-  d.inv_sigma_r_sq = 1.0 / (double{job.options.offset_rotation_rms_rad} * job.options.offset_rotation_rms_rad);
+  d.inv_sigma_t_sq = per_axis_inverse_variance(job.options.offset_translation_rms_m);
+  d.inv_sigma_r_sq = per_axis_inverse_variance(job.options.offset_rotation_rms_rad);
   d.known_scale = job.options.known_scale;
   d.fallback_scale = job.options.fallback_scale;
   return d;
@@ -663,8 +669,9 @@ FitData fit_data(const CalibrationJob& job, const std::array<Transform, kMaxJoin
 // lowering and elbow bend, CalibrationOptions::own_tpose_rms_rad).
 class FrameSolver {
  public:
-  explicit FrameSolver(const CalibrationJob& job)
-      : job_(job), inv_sigma_pose_(job.options.own_tpose_rms_rad > 0.0f ? 1.0 / job.options.own_tpose_rms_rad : 0.0) {}
+  // sigma_pose: the arms' prior RMS (radians); 0 holds the database T-pose exactly.
+  FrameSolver(const CalibrationJob& job, double sigma_pose)
+      : job_(job), inv_sigma_pose_(sigma_pose > 0.0 ? 1.0 / sigma_pose : 0.0) {}
 
   // The arms whose pose is estimated: each hand sensor with a shoulder whose database arm is out.
   void add_arms(const std::array<Transform, kMaxJoints>& world, const Vec3d& placement, const FitData& d) {
@@ -724,6 +731,8 @@ class FrameSolver {
     }
     return true;
   }
+
+  int arm_count() const { return arm_count_; }
 
   // The arms' pose prior cost, and their estimates into q.
   double report_arms(CalibrationQuality* q) const {
@@ -785,12 +794,22 @@ bool check_pivot_scale(const CalibrationJob& job, FrameSolver& solver, FitData* 
 
 // The mounting offsets of c (its frame set) from the fitted T-pose, and their figures in q;
 // out_moved / out_turned when a sensor was not still during the T-pose window.
+// A failed check of CalibrationQuality: on which sensor (-1: the whole body), the value and the
+// limit it broke, in unit.
+struct CheckFailure {
+  int sensor = -1;
+  float value = 0.0f;
+  float limit = 0.0f;
+  const char* unit = "";
+  bool failed() const { return limit > 0.0f; }
+};
+
 void fit_offsets(const CalibrationJob& job, const FitData& d, const FrameFit& frame, Calibration* c,
-                 CalibrationQuality* q, double* out_translation_sq, double* out_rotation_sq, bool* out_moved,
-                 bool* out_turned) {
+                 CalibrationQuality* q, double* out_translation_sq, double* out_rotation_sq, CheckFailure* out_moved,
+                 CheckFailure* out_turned) {
   const TPoseSamples& tpose = *job.tpose;
   const CalibrationThresholds& thresholds = job.thresholds;
-  bool moved = false, turned = false;
+  CheckFailure moved, turned;
   double translation_sq = 0.0, rotation_sq = 0.0;
   for (int i = 0; i < d.n; ++i) {
     const auto k = static_cast<std::size_t>(i);
@@ -805,18 +824,29 @@ void fit_offsets(const CalibrationJob& job, const FitData& d, const FrameFit& fr
     const float a = rotation_angle_between(offset.rotation, Quat::Identity());
     translation_sq += double{t} * t;
     rotation_sq += double{a} * a;
-    q->max_offset_translation_m = std::max(q->max_offset_translation_m, t);
-    q->max_offset_rotation_rad = std::max(q->max_offset_rotation_rad, a);
+    if (t > q->max_offset_translation_m || q->max_offset_translation_sensor < 0) {
+      q->max_offset_translation_m = t;
+      q->max_offset_translation_sensor = i;
+    }
+    if (a > q->max_offset_rotation_rad || q->max_offset_rotation_sensor < 0) {
+      q->max_offset_rotation_rad = a;
+      q->max_offset_rotation_sensor = i;
+    }
     q->position_spread_m = std::max(q->position_spread_m, tpose.position_spread_m[k]);
     q->rotation_spread_rad = std::max(q->rotation_spread_rad, tpose.rotation_spread_rad[k]);
     const bool hand = i == job.sensor_set->find("lhand") || i == job.sensor_set->find("rhand");
-    if (!(tpose.position_spread_m[k] <= position_spread_limit(thresholds.stillness, tpose, i, hand)) ||
-        !(tpose.position_noise_m[k] <= thresholds.stillness.max_position_noise_m)) {
-      moved = true;
+    const float spread_limit = position_spread_limit(thresholds.stillness, tpose, i, hand);
+    if (!moved.failed() && !(tpose.position_spread_m[k] <= spread_limit)) {
+      moved = {i, 100.0f * tpose.position_spread_m[k], 100.0f * spread_limit, "cm"};
+    } else if (!moved.failed() && !(tpose.position_noise_m[k] <= thresholds.stillness.max_position_noise_m)) {
+      moved = {i, 100.0f * tpose.position_noise_m[k], 100.0f * thresholds.stillness.max_position_noise_m, "cm"};
     }
-    if (!(tpose.rotation_spread_rad[k] <= rotation_spread_limit(thresholds.stillness, tpose, i)) ||
-        !(tpose.rotation_noise_rad[k] <= thresholds.stillness.max_rotation_noise_rad)) {
-      turned = true;
+    const float turn_limit = rotation_spread_limit(thresholds.stillness, tpose, i);
+    if (!turned.failed() && !(tpose.rotation_spread_rad[k] <= turn_limit)) {
+      turned = {i, radians_to_degrees(tpose.rotation_spread_rad[k]), radians_to_degrees(turn_limit), "deg"};
+    } else if (!turned.failed() && !(tpose.rotation_noise_rad[k] <= thresholds.stillness.max_rotation_noise_rad)) {
+      turned = {i, radians_to_degrees(tpose.rotation_noise_rad[k]),
+                radians_to_degrees(thresholds.stillness.max_rotation_noise_rad), "deg"};
     }
   }
   *out_translation_sq = translation_sq;
@@ -843,57 +873,78 @@ void pair_scale_spread(const FitData& d, const FrameFit& frame, CalibrationQuali
   q->scale_spread = q->scale_pairs >= 2 ? static_cast<float>((highest_pair - lowest_pair) / frame.scale) : 0.0f;
 }
 
-// The first check the calibration fails, or "" (CalibrationQuality::failure).
-const char* first_failure(const CalibrationThresholds& th, const Calibration& c, const CalibrationQuality& q,
-                          bool moved, bool turned) {
-  if (moved) return "the sensors moved during the T-pose window (position spread)";
-  if (turned) return "the sensors turned during the T-pose window (rotation spread)";
-  if (!(c.scale >= th.min_scale && c.scale <= th.max_scale)) return "the body scale is implausible";
-  if (!(q.scale_spread <= th.max_scale_spread)) return "sensor pairs disagree on the body scale";
-  if (!(q.max_offset_translation_m <= th.max_offset_translation_m)) {
-    return "a sensor lies too far from its joint in the T-pose (mounting offset too large)";
+// The first check the calibration fails into q (CalibrationQuality::failure and its sensor,
+// value and limit); "" when every check passes.
+void first_failure(const CalibrationThresholds& th, const Calibration& c, const CheckFailure& moved,
+                   const CheckFailure& turned, CalibrationQuality* q) {
+  const auto fail = [q](const char* what, const CheckFailure& check) {
+    q->failure = what;
+    q->failure_sensor = check.sensor;
+    q->failure_value = check.value;
+    q->failure_limit = check.limit;
+    q->failure_unit = check.unit;
+  };
+  if (moved.failed()) return fail("the sensors moved during the T-pose window (position spread)", moved);
+  if (turned.failed()) return fail("the sensors turned during the T-pose window (rotation spread)", turned);
+  if (!(c.scale >= th.min_scale))
+    return fail("the body scale is implausible", {-1, 100.0f * c.scale, 100.0f * th.min_scale, "%"});
+  if (!(c.scale <= th.max_scale))
+    return fail("the body scale is implausible", {-1, 100.0f * c.scale, 100.0f * th.max_scale, "%"});
+  if (!(q->scale_spread <= th.max_scale_spread)) {
+    return fail("sensor pairs disagree on the body scale",
+                {-1, 100.0f * q->scale_spread, 100.0f * th.max_scale_spread, "%"});
   }
-  if (!(q.max_offset_rotation_rad <= th.max_offset_rotation_rad)) {
-    return "a sensor is turned too far from its joint in the T-pose (mounting rotation too large)";
+  if (!(q->max_offset_translation_m <= th.max_offset_translation_m)) {
+    return fail("a sensor lies too far from its joint in the T-pose (mounting offset too large)",
+                {q->max_offset_translation_sensor, 100.0f * q->max_offset_translation_m,
+                 100.0f * th.max_offset_translation_m, "cm"});
   }
-  return "";
+  if (!(q->max_offset_rotation_rad <= th.max_offset_rotation_rad)) {
+    return fail("a sensor is turned too far from its joint in the T-pose (mounting rotation too large)",
+                {q->max_offset_rotation_sensor, radians_to_degrees(q->max_offset_rotation_rad),
+                 radians_to_degrees(th.max_offset_rotation_rad), "deg"});
+  }
+  fail("", CheckFailure{});
 }
 
 }  // namespace
 
-Result CalibrationJob::run() const {
-  if (!validate()) return Result::invalid_argument;
-  const int n = sensor_set->count;
+namespace {
 
-  // The database T-pose, optionally standing on the floor, and the readings in model axes.
-  std::array<Transform, kMaxJoints> world;
-  const ForwardKinematicsJob fk{skeleton, calibration_pose, std::span<Transform>(world.data(), world.size())};
-  if (fk.run() != Result::ok) return Result::invalid_argument;
-  const Vec3d placement = tpose_placement(*this, world);
-  const Quatd model_axes_from_is900 = is900_from_model_axes().cast<double>().conjugate();
-  FitData d = fit_data(*this, world, placement, model_axes_from_is900);
-  const PivotReport measured_pivots =
-      arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
+// One hypothesis about the held arms, solved and judged: the calibration, its quality, and
+// J + 2 k log(sigma_pose) (k the arms' estimated angles), the prior's normalisation included so
+// that hypotheses with different priors compare as -2 log posterior.
+struct Hypothesis {
+  Calibration calibration{};
+  CalibrationQuality quality{};
+  double score = std::numeric_limits<double>::infinity();
+};
 
-  // The frame, with the performer's own arms; the pivots kept only when they agree on the scale.
-  FrameSolver solver(*this);
+// Solves the calibration with the arms' prior RMS sigma_pose; false when a fit fails.
+bool solve_hypothesis(const CalibrationJob& job, const std::array<Transform, kMaxJoints>& world, const Vec3d& placement,
+                      const Quatd& model_axes_from_is900, const FitData& data, const PivotReport& measured_pivots,
+                      double sigma_pose, Hypothesis* out) {
+  const int n = job.sensor_set->count;
+  FitData d = data;
+  FrameSolver solver(job, sigma_pose);
   solver.add_arms(world, placement, d);
   FrameFit frame;
-  if (!solver.fit_with_arms(&d, &frame)) return Result::invalid_argument;
+  if (!solver.fit_with_arms(&d, &frame)) return false;
   PivotReport pivots = measured_pivots;
-  if (!check_pivot_scale(*this, solver, &d, &frame, &pivots)) return Result::invalid_argument;
+  if (!check_pivot_scale(job, solver, &d, &frame, &pivots)) return false;
 
-  // The calibration and its quality.
-  Calibration c;
+  Calibration& c = out->calibration;
+  c = Calibration{};
   c.sensor_count = n;
   c.facing_yaw_rad = static_cast<float>(frame.psi);
   c.scale = static_cast<float>(frame.scale);
   c.model_from_tracker.rotation = normalised((yaw(frame.psi) * model_axes_from_is900).cast<float>());
   c.model_from_tracker.translation = frame.translation.cast<float>();
-  CalibrationQuality q;
-  bool moved = false, turned = false;
+  CalibrationQuality& q = out->quality;
+  q = CalibrationQuality{};
+  CheckFailure moved, turned;
   double translation_sq = 0.0, rotation_sq = 0.0;
-  fit_offsets(*this, d, frame, &c, &q, &translation_sq, &rotation_sq, &moved, &turned);
+  fit_offsets(job, d, frame, &c, &q, &translation_sq, &rotation_sq, &moved, &turned);
   const double pose_cost = solver.report_arms(&q);
   q.offset_cost = static_cast<float>(translation_sq * d.inv_sigma_t_sq + rotation_sq * d.inv_sigma_r_sq +
                                      pivot_cost(d, yaw(frame.psi), frame.translation, frame.scale) +
@@ -907,11 +958,47 @@ Result CalibrationJob::run() const {
   q.rms_offset_translation_m = static_cast<float>(std::sqrt(translation_sq / n));
   q.rms_offset_rotation_rad = static_cast<float>(std::sqrt(rotation_sq / n));
   pair_scale_spread(d, frame, &q);
-  q.failure = first_failure(thresholds, c, q, moved, turned);
+  first_failure(job.thresholds, c, moved, turned, &q);
   q.passed = q.failure[0] == '\0';
+  const int estimated_angles = 2 * solver.arm_count();
+  out->score = q.offset_cost + (sigma_pose > 0.0 ? 2.0 * estimated_angles * std::log(sigma_pose) : 0.0);
+  return true;
+}
 
-  *out_calibration = c;
-  if (out_quality != nullptr) *out_quality = q;
+}  // namespace
+
+Result CalibrationJob::run() const {
+  if (!validate()) return Result::invalid_argument;
+
+  // The database T-pose, optionally standing on the floor, and the readings in model axes.
+  std::array<Transform, kMaxJoints> world;
+  const ForwardKinematicsJob fk{skeleton, calibration_pose, std::span<Transform>(world.data(), world.size())};
+  if (fk.run() != Result::ok) return Result::invalid_argument;
+  const Vec3d placement = tpose_placement(*this, world);
+  const Quatd model_axes_from_is900 = is900_from_model_axes().cast<double>().conjugate();
+  FitData d = fit_data(*this, world, placement, model_axes_from_is900);
+  const PivotReport measured_pivots =
+      arms_down != nullptr ? measure_pivots(*this, world, placement, model_axes_from_is900, &d) : PivotReport{};
+
+  // The frame, with the performer's own arms (the pivots kept only when they agree on the
+  // scale), under each hypothesis of CalibrationOptions: a performer close to the database's
+  // T-pose and, when set, one who holds their own, farther off. The more probable one is kept,
+  // except that one passing its checks is preferred to one that does not.
+  Hypothesis best;
+  if (!solve_hypothesis(*this, world, placement, model_axes_from_is900, d, measured_pivots, options.own_tpose_rms_rad,
+                        &best)) {
+    return Result::invalid_argument;
+  }
+  if (options.own_tpose_rms_rad > 0.0f && options.own_tpose_wide_rms_rad > options.own_tpose_rms_rad) {
+    Hypothesis wide;
+    if (solve_hypothesis(*this, world, placement, model_axes_from_is900, d, measured_pivots,
+                         options.own_tpose_wide_rms_rad, &wide)) {
+      const bool better = wide.quality.passed == best.quality.passed ? wide.score < best.score : wide.quality.passed;
+      if (better) best = wide;
+    }
+  }
+  *out_calibration = best.calibration;
+  if (out_quality != nullptr) *out_quality = best.quality;
   return Result::ok;
 }
 

@@ -41,7 +41,11 @@ int format_check(const TPoseCheck& check, const SensorSet& set, std::span<char> 
                            ? set.sensors[static_cast<std::size_t>(check.sensor)].name_view().data()
                            : "";
   int n = 0;
-  if (check.detail != nullptr && check.detail[0] != '\0') {
+  if (check.detail != nullptr && check.detail[0] != '\0' && check.limit > 0.0f) {
+    n = std::snprintf(out.data(), out.size(), "%s: %s: %s%s%.1f %s (limit %.1f %s)", what, check.detail, sensor,
+                      sensor[0] != '\0' ? " " : "", static_cast<double>(check.value), check.unit,
+                      static_cast<double>(check.limit), check.unit);
+  } else if (check.detail != nullptr && check.detail[0] != '\0') {
     n = std::snprintf(out.data(), out.size(), "%s: %s", what, check.detail);
   } else if (check.limit > 0.0f) {
     n = std::snprintf(out.data(), out.size(), "%s: %s%s%.1f %s (limit %.1f %s)", what, sensor,
@@ -472,6 +476,12 @@ Result TPoseDetector::calibrate_from(const TPoseSamples& window, double time_s) 
     c.rejection = TPoseRejection::kCalibrationFailed;
     c.stage = 8;
     c.detail = found ? quality_.failure : "the calibration could not be solved";
+    if (found) {
+      c.sensor = quality_.failure_sensor;
+      c.value = quality_.failure_value;
+      c.limit = quality_.failure_limit;
+      c.unit = quality_.failure_unit;
+    }
     return wait(c);
   }
   state_ = TPoseState::kCalibrated;

@@ -167,9 +167,11 @@ struct CalibrationApplyJob {
 
 /// Priors and conventions of the fit.
 struct CalibrationOptions {
-  /// Typical size of a mounting offset: RMS translation (metres) and RMS rotation angle
-  /// (radians). Only their ratio matters; it weighs the sensors' orientations against their
-  /// positions when the facing yaw is chosen. Defaults: offsets of 3-6 cm and 5-15 degrees.
+  /// Typical size of a mounting offset: RMS length of its translation (metres) and RMS angle of
+  /// its rotation (radians), as vectors; the fit weighs each axis with a third of their
+  /// variance (an isotropic prior: 4.5 cm RMS is 2.6 cm per axis). They weigh the sensors'
+  /// orientations against their positions when the facing yaw is chosen, and the offsets
+  /// against the pivots and the held arms. Defaults: offsets of 3-6 cm and 5-15 degrees.
   float offset_translation_rms_m = 0.045f;
   float offset_rotation_rms_rad = degrees_to_radians(10.4f);
   /// > 0: the performer's scale is known (e.g. measured height / database height) and not fitted.
@@ -186,8 +188,8 @@ struct CalibrationOptions {
   /// mark of a CalibrationFrame). Changes nothing when the frame is fitted.
   bool center_tpose_horizontally = false;
   /// Typical error of a shoulder pivot measured from the arms-down hold (CalibrationJob::
-  /// arms_down), metres: weighs the pivots against the sensors (whose weight is
-  /// offset_translation_rms_m). It covers what a real performer adds to a rigid swing: a
+  /// arms_down), metres, RMS length as a vector like offset_translation_rms_m: weighs the
+  /// pivots against the sensors. It covers what a real performer adds to a rigid swing: a
   /// shrug, a bent elbow.
   float pivot_rms_m = 0.01f;
   /// The arms-down swing also shows which way the body faces: each arm rises sideways, about
@@ -207,8 +209,18 @@ struct CalibrationOptions {
   /// about the forearm moves no sensor position: the hold cannot tell it from the mounting
   /// rotation, which takes it.) The arm's joints are found from the hand sensors
   /// ("lhand", "rhand": the joint, its parent the elbow, its grandparent the shoulder). 0 holds
-  /// the database T-pose exactly.
-  float own_tpose_rms_rad = degrees_to_radians(5.0f);
+  /// the database T-pose exactly. This is the narrow hypothesis: a performer who holds close
+  /// to the database's T-pose.
+  float own_tpose_rms_rad = degrees_to_radians(3.0f);
+  /// The wide hypothesis, for a performer whose T-pose is farther off the database's (up to 15
+  /// degrees and more: arms low, elbows bent): the same estimate with this prior RMS. The job
+  /// keeps the hypothesis of higher posterior probability (J plus the prior's normalisation,
+  /// 2 log sigma per estimated angle), or the one that passes its quality checks when only one
+  /// does: a mixture prior, narrow near the database's T-pose and wide beyond it, because a
+  /// single prior either drags a real performer's own pose towards the database's (the offsets
+  /// take the rest and the scale follows) or invents one for a performer who holds it exactly.
+  /// Ignored when not larger than own_tpose_rms_rad, or when that is 0.
+  float own_tpose_wide_rms_rad = degrees_to_radians(12.0f);
 };
 
 /// Pass/fail limits of CalibrationQuality.
@@ -280,6 +292,16 @@ struct CalibrationQuality {
   bool passed = false;
   /// The first failed check as a static string ("" when passed); never null.
   const char* failure = "";
+  /// Of that check: the sensor it measured (set index; -1 for the whole body), the value
+  /// measured and the limit it broke, in failure_unit ("cm", "deg" or "%": a scale in per cent;
+  /// never null). 0, 0, "" when passed.
+  int failure_sensor = -1;
+  float failure_value = 0.0f;
+  float failure_limit = 0.0f;
+  const char* failure_unit = "";
+  /// The sensors of max_offset_translation_m and max_offset_rotation_rad (-1 before the fit).
+  int max_offset_translation_sensor = -1;
+  int max_offset_rotation_sensor = -1;
 };
 
 /// The shared part of a calibration, when it is known rather than fitted: a studio that
