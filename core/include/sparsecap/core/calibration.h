@@ -198,10 +198,11 @@ struct CalibrationOptions {
   /// swing strays from the frontal plane); 0 leaves the axes out. Both arms enter, so a swing
   /// that strays the same way on both sides (both arms raised a little forward of the frontal
   /// plane turns the two axes opposite ways) cancels in the facing; only the difference between
-  /// the arms remains, hence 2 degrees and not the 4-5 a single arm strays. With it the facing
-  /// from an arms-down hold is within 0.5 degrees of the body's on every conformance recording
-  /// that has one (docs/results.md).
-  float swing_axis_rms_rad = degrees_to_radians(2.0f);
+  /// the arms remains, hence 1.2 degrees and not the 4-5 a single arm strays (it weighs the
+  /// axes against the offsets' rotation prior, 6 degrees per axis). With it the facing from an
+  /// arms-down hold is within 0.5 degrees of the body's on every conformance recording that has
+  /// one (docs/results.md).
+  float swing_axis_rms_rad = degrees_to_radians(1.2f);
   /// The performer's own T-pose: nobody holds the database's exactly. Per arm, the fit
   /// estimates how far the upper arm hangs below the database T-pose (about the body's forward
   /// axis, at the shoulder) and how far the elbow bends forward (about the vertical, at the
