@@ -11,22 +11,16 @@
 #include <string>
 #include <string_view>
 
+#include "bvh_clip_checks.h"
+#include "fuzz_support.h"
 #include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
-#include "sparsecap/tools/bvh_pose.h"
-
-namespace {
-
-void require(bool condition) {
-  if (!condition) std::abort();
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sparsecap;
   using namespace sparsecap::tools;
-  const std::string_view input(reinterpret_cast<const char*>(data), size);
+  using fuzz::require;
+  const std::string_view input = fuzz::input_text(data, size);
   const std::size_t split = input.find('\0');
   const std::string_view asf = input.substr(0, split);
   const std::string_view amc = split == std::string_view::npos ? std::string_view() : input.substr(split + 1);
@@ -40,16 +34,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const BvhClip& clip = read.clip;
   require(!check_bvh_clip(clip).has_value());
   require(std::isfinite(read.metres_per_unit) && read.metres_per_unit > 0.0f);
-  Skeleton skeleton;
-  require(succeeded(bvh_to_skeleton(clip, read.metres_per_unit, skeleton)));
-  Pose pose;
-  for (int f = 0; f < clip.frame_count && f < 4; ++f) {
-    require(succeeded(bvh_frame_to_pose(clip, f, read.metres_per_unit, pose)));
-  }
-  std::string written;
-  require(!write_bvh(clip, written).has_value());
-  const BvhReadResult again = read_bvh(written);
-  require(again.ok());
-  require(again.clip.joints.size() == clip.joints.size() && again.clip.motion == clip.motion);
+  fuzz::require_clip_converts_and_round_trips(clip, read.metres_per_unit);
   return 0;
 }

@@ -7,9 +7,9 @@
 #include <string>
 #include <string_view>
 
+#include "bvh_clip_checks.h"
 #include "fuzz_support.h"
 #include "sparsecap/tools/bvh.h"
-#include "sparsecap/tools/bvh_pose.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace sparsecap;
@@ -27,15 +27,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   require(clip.motion.size() ==
           static_cast<std::size_t>(clip.frame_count) * static_cast<std::size_t>(clip.channel_count()));
 
-  Skeleton skeleton;
-  require(succeeded(bvh_to_skeleton(clip, 0.01f, skeleton)));
-  Pose pose;
-  for (int f = 0; f < clip.frame_count && f < 4; ++f) require(succeeded(bvh_frame_to_pose(clip, f, 0.01f, pose)));
-
-  std::string written;
-  require(!write_bvh(clip, written).has_value());
-  const BvhReadResult again = read_bvh(written);
-  require(again.ok());
-  require(again.clip.joints.size() == clip.joints.size() && again.clip.motion == clip.motion);
+  fuzz::require_clip_converts_and_round_trips(clip, 0.01f);
   return 0;
 }
