@@ -51,11 +51,13 @@ std::vector<Vec3> world_positions(const Skeleton& skeleton, const Pose& pose) {
   return out;
 }
 
+// A view of bytes, which must outlive it (not a temporary).
 BlobView verify(const tools::BlobBytes& bytes) {
   BlobView view;
   REQUIRE(verify_blob(bytes, BlobVerifyLevel::kFull, &view) == Result::ok);
   return view;
 }
+BlobView verify(tools::BlobBytes&&) = delete;
 
 // The clip with every OFFSET, End Site and position channel times factor: the same motion
 // played by a body `factor` times as large.
@@ -278,7 +280,8 @@ TEST_CASE("CMU's ASF/AMC clips bake like BVH: two subjects, the second retargete
   bake::BakeOptions options;
   options.fit_global_model = false;
   bake::BakeReport report;
-  const BlobView view = verify(bake::bake_database(src, options, &report));
+  const tools::BlobBytes bytes = bake::bake_database(src, options, &report);  // the view reads these
+  const BlobView view = verify(bytes);
   REQUIRE(report.clips.size() == 2);
   CHECK_FALSE(report.clips[0].retargeted);
   CHECK(report.clips[1].retargeted);
