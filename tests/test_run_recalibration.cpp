@@ -212,8 +212,11 @@ TEST_CASE(
   CHECK_FALSE(std::filesystem::exists(takes / "take-005.bvh"));
   CHECK(frames == value("recorded"));
 
-  // The stream: poses throughout, "calibrating" (2) during the requests, never a gap of the
-  // length of a restart (bring-up and a new hold: well over a second).
+  // The stream: poses throughout, "calibrating" (2) during the requests, and no stall of the
+  // stream. That no frame is lost is proven above by the takes against the daemon's counters;
+  // the gap bound only catches a stream that stops while a calibration is made. It is 2 s, not
+  // the 1 s it was: a loaded CI machine (ctest -j3 on 2 cores beside a sanitizer build) stalled
+  // the receiver alone for 1.22 s once.
   int calibrating_poses = 0;
   double first_pose_s = -1.0, previous_s = -1.0, longest_gap_s = 0.0;
   for (const test::VmcFrame& v : receiver.frames) {
@@ -226,7 +229,7 @@ TEST_CASE(
   MESSAGE("VMC: " << receiver.frames.size() << " bundles, " << calibrating_poses
                   << " poses while calibrating, longest gap " << longest_gap_s << " s");
   CHECK(calibrating_poses > 45);  // three countdowns of 1 s at 60 Hz, and the holds after them
-  CHECK(longest_gap_s < 1.0);
+  CHECK(longest_gap_s < 2.0);
   CHECK(static_cast<double>(receiver.frames.size()) >= 0.99 * received);
 }
 
