@@ -517,6 +517,43 @@ TEST_CASE("fault lists") {
   }
 }
 
+TEST_CASE("saved-configuration lists (--saved-config): changes to a base, written back in full") {
+  const emu::Is900BoxConfig factory = emu::factory_config(2);
+  CHECK(emu::format_box_config(factory) == "continuous,ascii,inches,ms,list=2:4:1,enabled=12");
+  const emu::Is900BoxConfig c =
+      emu::parse_box_config("polled,binary,cm,us,list=2:11:21:40:1,listB=2:11:1,enabled=14b", factory);
+  CHECK_FALSE(c.continuous);
+  CHECK(c.format.mode == hal::Is900Mode::binary);
+  CHECK(c.format.units == hal::Is900Units::centimetres);
+  CHECK(c.timestamp_us);
+  CHECK(c.enabled_mask == (1u << 0 | 1u << 3 | 1u << 10));
+  CHECK(c.output_lists[3].codes().size() == 5);
+  CHECK(c.output_lists[10].codes().size() == 3);
+  const std::string text = emu::format_box_config(c);
+  CHECK(text == "polled,binary,cm,us,list=2:11:21:40:1,listB=2:11:1,enabled=14B");
+  // Read back onto any base, the same configuration.
+  CHECK(emu::format_box_config(emu::parse_box_config(text, emu::factory_config(0))) == text);
+  // Unchanged settings keep the base's; an empty list is the base.
+  const emu::Is900BoxConfig polled = emu::parse_box_config("polled", factory);
+  CHECK(emu::format_box_config(polled) == "polled,ascii,inches,ms,list=2:4:1,enabled=12");
+  CHECK(emu::format_box_config(emu::parse_box_config("", factory)) == emu::format_box_config(factory));
+  CHECK(emu::parse_box_config("enabled=none", factory).enabled_mask == 0u);
+  for (const char* bad :
+       {"streaming", "polled,continuous", "cm,cm", "list=", "list=2:3:1", "list=2,11", "list=2::1",
+        "list=1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1:1", "listD=2:1", "list4=2:1,list=2:1",
+        "list4=2:1,list4=2:4:1", "enabled=", "enabled=1Z", "enabled=11", "polled=1", "enabled"}) {
+    CAPTURE(bad);
+    CHECK_THROWS_AS((void)emu::parse_box_config(bad, factory), std::invalid_argument);
+  }
+  // The emulator powers up in it.
+  Is900EmulatorOptions options;
+  options.saved_config = emu::parse_box_config("polled,binary", emu::factory_config(5));
+  Bench b(options);
+  b.run(0.3);
+  CHECK(b.emulator.stats().cycles == 0);
+  CHECK(b.emulator.config().format.mode == hal::Is900Mode::binary);
+}
+
 }  // namespace sparsecap
 
 namespace sparsecap {

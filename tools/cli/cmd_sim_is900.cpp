@@ -1,7 +1,9 @@
 // sparsecap-tool sim-is900: an IS-900 tracker emulator on a pseudo-terminal, playing a BVH clip
 // through the sensor simulator, or a tracker recording as it is (docs/is900-emulator.md).
+#include <array>
 #include <atomic>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <stdexcept>
@@ -31,7 +33,35 @@ struct SimIs900Args {
   bool no_offsets = false, no_noise = false;
   double arms_down_hold_s = 0.0;
   int stations = 0;
+  std::string station_ids, saved_config;
 };
+
+/// The configuration saved in the box: --saved-config's changes to the factory one with the
+/// stations that have a sensor enabled (sensor_of_slot: emu::station_sensors).
+emu::Is900BoxConfig saved_config_of(const std::string& changes,
+                                    const std::array<int, hal::kIs900MaxStations>& sensor_of_slot) {
+  emu::Is900BoxConfig factory = emu::factory_config(0);
+  for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
+    if (sensor_of_slot[static_cast<std::size_t>(slot)] >= 0) factory.enabled_mask |= 1u << slot;
+  }
+  return emu::parse_box_config(changes, factory);
+}
+
+/// CLI11 check of --station-ids: IS-900 station IDs, each once (the count is checked against
+/// the clip's sensors when it is read).
+std::string check_station_ids(const std::string& ids) {
+  std::uint32_t seen = 0;
+  for (const char c : ids) {
+    const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(c));
+    if (slot < 0) return std::string("'") + c + "' is no station ID (1-9, A-C)";
+    if (((seen >> slot) & 1u) != 0) return std::string("station ") + c + " comes twice";
+    seen |= 1u << slot;
+  }
+  if (ids.empty() || ids.size() > static_cast<std::size_t>(kMaxSensors)) {
+    return "one to " + std::to_string(kMaxSensors) + " station IDs, one per sensor";
+  }
+  return {};
+}
 
 int run_sim_is900(const SimIs900Args& a) {
   emu::ClipPlaybackOptions playback_options;
@@ -55,6 +85,11 @@ int run_sim_is900(const SimIs900Args& a) {
   options.seed = a.seed;
   options.faults = emu::parse_faults(a.faults);
   options.stations = a.stations;
+  options.station_ids = a.station_ids;
+  if (playback.frames.empty()) throw std::invalid_argument("no frames to play");
+  const std::array<int, hal::kIs900MaxStations> sensor_of_slot =
+      emu::station_sensors(options, playback.frames.front().sensor_count);
+  if (!a.saved_config.empty()) options.saved_config = saved_config_of(a.saved_config, sensor_of_slot);
   emu::Is900Emulator emulator(playback.frames, options);
 
   // Handlers before the link exists, so that a signal always ends in the link's removal.
@@ -79,11 +114,16 @@ int run_sim_is900(const SimIs900Args& a) {
                 playback.frames.size(), playback.rate_hz, a.once ? "once" : "looping");
   }
   std::printf("sim-is900: stations");
-  for (std::size_t i = 0; i < static_cast<std::size_t>(emulator.station_count()); ++i) {
-    std::printf(" %zu=%s", i + 1, playback.sensor_names[i].c_str());
+  for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
+    const int sensor = sensor_of_slot[static_cast<std::size_t>(slot)];
+    if (sensor >= 0) {
+      std::printf(" %c=%s", hal::is900_station_id(slot),
+                  playback.sensor_names[static_cast<std::size_t>(sensor)].c_str());
+    }
   }
-  std::printf("; %d baud (%d bytes/s); reboot %.1f s; power-up: continuous ASCII, inches, list 2,4,1\n", a.baud,
-              a.baud / 10, a.reboot_s);
+  std::printf("; %d baud (%d bytes/s); reboot %.1f s\n", a.baud, a.baud / 10, a.reboot_s);
+  std::printf("sim-is900: power-up (%s): %s\n", options.saved_config ? "--saved-config" : "factory",
+              emu::format_box_config(emulator.saved_config()).c_str());
   for (const emu::FaultSpec& f : options.faults) std::printf("sim-is900: fault %s\n", emu::format_fault(f).c_str());
   std::printf("sim-is900: %s -> %s (Ctrl-C to stop)\n", link.link_path().c_str(), link.slave_name().c_str());
   std::fflush(stdout);
@@ -121,7 +161,8 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
   cmd->add_option("--fault", a->faults,
                   "Faults, comma-separated, each kind[:key=value...]: split[:max=7:gap=5] garbage[:p=0.05:max=8] "
                   "bitflip[:p=0.01] unknown[:p=0.05:station=7] silence[:at=5:for=3:every=0] reboot[:at=10:every=0] "
-                  "lost[:station=2:at=4:for=2:every=0] status54");
+                  "lost[:station=2:at=4:for=2:every=0] status54 units[:count=1:at=0:for=0] nolist "
+                  "(docs/is900-emulator.md)");
   cmd->add_option("--reboot-time", a->reboot_s, "Seconds the box is silent after ^Y (a real one: 15-20)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--tpose-hold", a->tpose_hold_s, "Seconds of T-pose before the motion")
@@ -134,11 +175,32 @@ void add_sim_is900_command(CLI::App& app, int& exit_status) {
          "Seconds the performer first holds the arms down, then raises them into the T-pose (a second calibration hold "
          "that measures the shoulders; 0: none, the default). The daemon's bring-up takes the first half second or so")
       ->check(CLI::NonNegativeNumber);
+  CLI::Option* stations =
+      cmd->add_option("--stations", a->stations,
+                      "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as "
+                      "stations 1-N; the others send nothing and read 0 in the l* reply (default: all 5; VRPN's "
+                      "driver handles 4)")
+          ->check(CLI::PositiveNumber);
+  cmd->add_option("--station-ids", a->station_ids,
+                  "Stations the sensors are plugged into, one ID (1-9, A-C) per sensor in sensor order: 14 puts "
+                  "pelvis on station 1 and lhand on station 4, 2 and 3 absent (instead of --stations; records still "
+                  "go out in station order)")
+      ->check(check_station_ids)
+      ->excludes(stations);
   cmd->add_option(
-         "--stations", a->stations,
-         "Stations the box has: the first N sensors (1 pelvis, 2 lhand, 3 rhand, 4 lankle, 5 rankle) as stations 1-N; "
-         "the others send nothing and read 0 in the l* reply (default: all 5; VRPN's driver handles 4)")
-      ->check(CLI::PositiveNumber);
+         "--saved-config", a->saved_config,
+         "Configuration saved in the box (^K) before it was switched on: it powers up in it and returns to it after "
+         "a reboot. Changes to the factory one (continuous, ascii, inches, ms, list=2:4:1, every station with a "
+         "sensor enabled), comma-separated: continuous|polled, ascii|binary, inches|cm, ms|us, list=CODES (every "
+         "station), list{ID}=CODES (one station), enabled=IDS|none. E.g. polled,binary,cm,list=2:11:21:40:1")
+      ->check([](const std::string& changes) {
+        try {
+          (void)emu::parse_box_config(changes, emu::factory_config(0));
+          return std::string{};
+        } catch (const std::invalid_argument& e) {
+          return std::string(e.what());
+        }
+      });
   cmd->add_flag("--no-offsets", a->no_offsets, "Trackers without mounting offsets");
   cmd->add_flag("--no-noise", a->no_noise, "Trackers without noise");
   cmd->callback(

@@ -5,6 +5,7 @@
 add_library(sparsecap_is900_emulator STATIC
   src/is900_emulator.cpp
   src/faults.cpp
+  src/box_config.cpp
   src/clip_playback.cpp
   src/recording_playback.cpp
   src/pty_link.cpp

@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "list_items.h"
 #include "sparsecap/is900_emulator/is900_emulator.h"
 
 namespace sparsecap::emu {
@@ -133,12 +134,7 @@ void set_key(FaultSpec& f, std::string_view item, std::string_view key, std::str
 
 std::vector<FaultSpec> parse_faults(std::string_view list) {
   std::vector<FaultSpec> out;
-  std::size_t start = 0;
-  while (start < list.size()) {
-    const std::size_t end = std::min(list.find(',', start), list.size());
-    const std::string_view item = list.substr(start, end - start);
-    start = end + 1;
-    if (item.empty()) continue;
+  for (const std::string_view item : detail::list_items(list)) {
     const std::size_t colon = std::min(item.find(':'), item.size());
     const std::string_view name = item.substr(0, colon);
     const KindName* kind = nullptr;

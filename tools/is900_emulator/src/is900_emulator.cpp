@@ -35,39 +35,48 @@ Is900BoxConfig factory_config(int station_count) {
   return c;
 }
 
+std::array<int, hal::kIs900MaxStations> station_sensors(const Is900EmulatorOptions& options, int sensor_count) {
+  if (sensor_count < 1 || sensor_count > kMaxSensors) {
+    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(kMaxSensors) + " sensors, not " +
+                                std::to_string(sensor_count));
+  }
+  if (options.stations < 0 || options.stations > sensor_count) {
+    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(sensor_count) +
+                                " stations (the clip's sensors), not " + std::to_string(options.stations));
+  }
+  std::array<int, hal::kIs900MaxStations> sensor_of_slot{};
+  sensor_of_slot.fill(-1);
+  const std::string& ids = options.station_ids;
+  if (ids.empty()) {
+    const int count = options.stations > 0 ? options.stations : sensor_count;
+    for (int i = 0; i < count; ++i) sensor_of_slot[static_cast<std::size_t>(i)] = i;
+    return sensor_of_slot;
+  }
+  if (static_cast<int>(ids.size()) > sensor_count) {
+    throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': " + std::to_string(ids.size()) +
+                                " stations for " + std::to_string(sensor_count) + " sensors");
+  }
+  if (options.stations != 0 && options.stations != static_cast<int>(ids.size())) {
+    throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "' for a station count of " +
+                                std::to_string(options.stations));
+  }
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(ids[i]));
+    if (slot < 0 || sensor_of_slot[static_cast<std::size_t>(slot)] >= 0) {
+      throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': '" + ids[i] +
+                                  "' is no station ID (1-9, A-C) or comes twice");
+    }
+    sensor_of_slot[static_cast<std::size_t>(slot)] = static_cast<int>(i);
+  }
+  return sensor_of_slot;
+}
+
 Is900Emulator::Is900Emulator(std::vector<TrackerFrame> frames, Is900EmulatorOptions options)
     : frames_(std::move(frames)), options_(std::move(options)), rng_(options_.seed) {
   if (frames_.empty()) throw std::invalid_argument("IS-900 emulator: no frames to play");
-  station_count_ = frames_.front().sensor_count;
-  if (station_count_ < 1 || station_count_ > kMaxSensors) {
-    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(kMaxSensors) + " sensors, not " +
-                                std::to_string(station_count_));
-  }
-  if (options_.stations < 0 || options_.stations > station_count_) {
-    throw std::invalid_argument("IS-900 emulator: 1 to " + std::to_string(station_count_) +
-                                " stations (the clip's sensors), not " + std::to_string(options_.stations));
-  }
-  sensor_of_slot_.fill(-1);
-  const std::string& ids = options_.station_ids;
-  if (!ids.empty()) {
-    if (static_cast<int>(ids.size()) > station_count_ ||
-        (options_.stations != 0 && options_.stations != static_cast<int>(ids.size()))) {
-      throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "' for " + std::to_string(station_count_) +
-                                  " sensors and a station count of " + std::to_string(options_.stations));
-    }
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(ids[i]));
-      if (slot < 0 || sensor_of_slot_[static_cast<std::size_t>(slot)] >= 0) {
-        throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': '" + ids[i] +
-                                    "' is no station ID (1-9, A-C) or comes twice");
-      }
-      sensor_of_slot_[static_cast<std::size_t>(slot)] = static_cast<int>(i);
-    }
-    station_count_ = static_cast<int>(ids.size());
-  } else {
-    if (options_.stations > 0) station_count_ = options_.stations;
-    for (int i = 0; i < station_count_; ++i) sensor_of_slot_[static_cast<std::size_t>(i)] = i;
-  }
+  sensor_of_slot_ = station_sensors(options_, frames_.front().sensor_count);
+  station_count_ = 0;
+  for (const int sensor : sensor_of_slot_) station_count_ += sensor >= 0 ? 1 : 0;
   for (int slot = 0; slot < hal::kIs900MaxStations; ++slot) {
     if (sensor_of_slot_[static_cast<std::size_t>(slot)] >= 0) present_mask_ |= 1u << slot;
   }

@@ -82,6 +82,21 @@ struct Is900BoxConfig {
 /// sensor enabled, output list 2,4,1 (position, Euler angles, CR LF) on every station.
 Is900BoxConfig factory_config(int station_count);
 
+/// Parses a saved-configuration list (sim-is900 --saved-config, docs/is900-emulator.md): items
+/// separated by commas, each a change to base, applied in order: `continuous` / `polled`,
+/// `ascii` / `binary`, `inches` / `cm`, `ms` / `us` (timestamp unit), `list=CODES` (every
+/// station's output list, codes separated by ':', as `O{n},...` takes them: 2:11:21:40:1),
+/// `list{ID}=CODES` (station ID's, 1-9 or A-C, after `list=` if both), `enabled=IDS` (exactly
+/// these stations, e.g. `enabled=14`, or `enabled=none`). An empty list gives base. Throws
+/// std::invalid_argument naming the offending item: an unknown item, a setting given twice
+/// (`polled,continuous` too), an unknown item code or one more than kIs900MaxOutputItems, an
+/// empty list, an ID that is no station ID or comes twice.
+Is900BoxConfig parse_box_config(std::string_view list, const Is900BoxConfig& base);
+/// The configuration in the syntax parse_box_config reads, every setting explicit, a station's
+/// list only where it differs from station 1's: parse_box_config turns it back into the same
+/// configuration whatever base, when every output list is set (factory_config's are).
+std::string format_box_config(const Is900BoxConfig& config);
+
 struct Is900EmulatorOptions {
   int baud = 115200;              ///< link speed; bytes per second = baud / 10
   double update_rate_hz = 120.0;  ///< tracker update cycles per second = frames of the clip per second
@@ -107,6 +122,13 @@ struct Is900EmulatorOptions {
   /// nothing). Empty: factory_config() with the stations that have a sensor enabled.
   std::optional<Is900BoxConfig> saved_config;
 };
+
+/// The sensor of each station slot (-1: no sensor there) that options give frames of
+/// sensor_count sensors: options.station_ids, else the first options.stations sensors (0: all)
+/// on stations 1, 2, ... Throws std::invalid_argument as the emulator's constructor does for
+/// a sensor or station count out of range and for station IDs that are no IS-900 IDs, repeat
+/// one, outnumber the sensors or disagree with the station count.
+std::array<int, hal::kIs900MaxStations> station_sensors(const Is900EmulatorOptions& options, int sensor_count);
 
 /// What the emulator did since construction.
 struct Is900EmulatorStats {
