@@ -120,11 +120,12 @@ if(SPARSECAP_FUZZ)
                               $<TARGET_PROPERTY:sparsecap_hal,INTERFACE_INCLUDE_DIRECTORIES>
                               $<TARGET_PROPERTY:sparsecap_core,INTERFACE_INCLUDE_DIRECTORIES>
                      LIBS Eigen3::Eigen)
-  # The IS-900 emulator's fault list and host command parsers, with the emulator, hal and core:
+  # The IS-900 emulator's fault list, saved-configuration and host command parsers, with the emulator, hal and core:
   #   build/tests/fuzz_emulator_commands -max_total_time=60 -dict=tests/fuzz/emulator.dict $(mktemp -d) tests/fuzz/corpus/emulator
   sparsecap_add_fuzz(fuzz_emulator_commands CORPUS emulator
                      SOURCES ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/is900_emulator.cpp
                              ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/faults.cpp
+                             ${PROJECT_SOURCE_DIR}/tools/is900_emulator/src/box_config.cpp
                              ${PROJECT_SOURCE_DIR}/tools/sim/src/random.cpp ${sparsecap_hal_sources}
                              ${sparsecap_core_sources}
                      INCLUDES ${PROJECT_SOURCE_DIR}/tools/is900_emulator/include ${PROJECT_SOURCE_DIR}/tools/sim/include

@@ -1,10 +1,11 @@
-// libFuzzer target of the IS-900 emulator's parsers (docs/is900-emulator.md): the --fault list
-// and the host command stream. The first input byte picks the box (station IDs, the saved
-// configuration, the baud), the second the length of a fault list that follows as text; the rest
-// is host bytes in pieces, each `step` (0.5 ms units) `length` (mod 32) then that many bytes.
-// Invariants: a fault list parses or throws std::invalid_argument, and what parses formats back
-// to itself; the emulator takes any bytes without crashing, never sends more than the link
-// carries (baud / 10 bytes a second), counts every host byte and at most one command per byte,
+// libFuzzer target of the IS-900 emulator's parsers (docs/is900-emulator.md): the --fault list,
+// the --saved-config list and the host command stream. The first input byte picks the box
+// (station IDs, the saved configuration, the baud; bit 5: the text is a saved-configuration list
+// instead of a fault list), the second the length of the text that follows; the rest is host
+// bytes in pieces, each `step` (0.5 ms units) `length` (mod 32) then that many bytes.
+// Invariants: a fault list or a saved-configuration list parses or throws
+// std::invalid_argument, and what parses formats back to itself; the emulator takes any bytes without crashing, never
+// sends more than the link carries (baud / 10 bytes a second), counts every host byte and at most one command per byte,
 // and enables only stations that exist.
 //   build-fuzz/tests/fuzz_emulator_commands -max_total_time=60 -dict=tests/fuzz/emulator.dict \
 //       build-fuzz/emulator-work tests/fuzz/corpus/emulator
@@ -12,7 +13,9 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <stdexcept>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -61,6 +64,21 @@ std::vector<emu::FaultSpec> checked_faults(std::string_view text) {
   return faults;
 }
 
+/// The saved configuration text parses to, or none when it is refused; what parses formats to a
+/// list that parses back to the same text.
+std::optional<emu::Is900BoxConfig> checked_saved_config(std::string_view text) {
+  const emu::Is900BoxConfig base = emu::factory_config(3);
+  emu::Is900BoxConfig config;
+  try {
+    config = emu::parse_box_config(text, base);
+  } catch (const std::invalid_argument&) {
+    return std::nullopt;
+  }
+  const std::string written = emu::format_box_config(config);
+  require(emu::format_box_config(emu::parse_box_config(written, base)) == written);
+  return config;
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -68,7 +86,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::uint8_t box = data[0];
   const std::size_t fault_bytes = std::min<std::size_t>(data[1] % 64, size - 2);
   emu::Is900EmulatorOptions options;
-  options.faults = checked_faults({reinterpret_cast<const char*>(data + 2), fault_bytes});
+  const std::string_view text{reinterpret_cast<const char*>(data + 2), fault_bytes};
+  if ((box & 0x20) == 0) options.faults = checked_faults(text);
   constexpr int kBauds[] = {115200, 19200, 9600, 300};
   options.baud = kBauds[(box >> 3) & 3];
   options.update_rate_hz = 100.0;
@@ -78,6 +97,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     options.saved_config = emu::factory_config(3);
     options.saved_config->continuous = false;
     if ((box & 4) != 0) options.saved_config->format.mode = hal::Is900Mode::binary;
+  }
+  if ((box & 0x20) != 0) {
+    if (std::optional<emu::Is900BoxConfig> saved = checked_saved_config(text)) options.saved_config = *saved;
   }
   emu::Is900Emulator emulator(clip(), options);
 
