@@ -11,6 +11,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -61,6 +62,28 @@ std::vector<TrackerFrame> frames_of(const sim::Simulation& s, const SensorSet& s
   return sim::to_tracker_frames(s.recording, set);
 }
 
+/// One simulated take of source with options, fed to a freshly initialised detector until it
+/// calibrates or the take ends.
+struct DetectedTake {
+  sim::Simulation simulation;
+  std::vector<TrackerFrame> frames;
+  int calibrated_at = -1;  ///< the frame the detector calibrated at (test::feed_until_calibrated)
+  std::string why;         ///< the detector's best check, formatted (the rejection text)
+};
+
+DetectedTake detect(TPoseDetector& detector, const Database& db, const sim::SimulationSource& source,
+                    const sim::SimulationOptions& options) {
+  DetectedTake take{
+      sim::simulate(source.skeleton, &*source.tpose, source.motion, source.rate_hz, db.set, options), {}, -1, {}};
+  take.frames = frames_of(take.simulation, db.set);
+  REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
+  take.calibrated_at = test::feed_until_calibrated(detector, take.frames);
+  std::array<char, 240> why{};
+  (void)format_check(detector.best_check(), db.set, why);
+  take.why = why.data();
+  return take;
+}
+
 }  // namespace
 
 TEST_CASE("the realistic performer calibrates: noise per axis, sway, tremor, own T-pose up to 15 degrees") {
@@ -77,15 +100,12 @@ TEST_CASE("the realistic performer calibrates: noise per axis, sway, tremor, own
       for (const bool arms_down : {false, true}) {
         sim::SimulationOptions o = realistic(seed * 17 + static_cast<std::uint64_t>(own), own);
         o.arms_down_hold_s = arms_down ? 2.0 : 0.0;
-        const sim::Simulation s = sim::simulate(performer().skeleton, &*performer().tpose, performer().motion,
-                                                performer().rate_hz, db.set, o);
-        const std::vector<TrackerFrame> frames = frames_of(s, db.set);
-        REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
-        const int at = test::feed_until_calibrated(detector, frames);
-        std::array<char, 200> why{};
-        (void)format_check(detector.best_check(), db.set, why);
+        const DetectedTake take = detect(detector, db, performer(), o);
+        const sim::Simulation& s = take.simulation;
+        const std::vector<TrackerFrame>& frames = take.frames;
+        const int at = take.calibrated_at;
         const std::string context = "own T-pose " + std::to_string(own) + " deg, seed " + std::to_string(o.seed) +
-                                    (arms_down ? ", arms down first" : "") + ": " + why.data();
+                                    (arms_down ? ", arms down first" : "") + ": " + take.why;
         INFO(context);
         REQUIRE(detector.state() == TPoseState::kCalibrated);
         // Within the T-pose hold, not in the motion.
@@ -129,14 +149,9 @@ TEST_CASE("a performer whose own T-pose is 15 degrees off calibrates on every te
     REQUIRE(source.tpose.has_value());
     for (std::uint64_t seed = 1; seed <= 3; ++seed) {
       const sim::SimulationOptions o = realistic(seed * 31, 15.0f);
-      const sim::Simulation s =
-          sim::simulate(source.skeleton, &*source.tpose, source.motion, source.rate_hz, db.set, o);
-      const std::vector<TrackerFrame> frames = frames_of(s, db.set);
-      REQUIRE(detector.init(&db.skeleton, &db.tpose, &db.set) == Result::ok);
-      (void)test::feed_until_calibrated(detector, frames);
-      std::array<char, 240> why{};
-      (void)format_check(detector.best_check(), db.set, why);
-      const std::string context = std::string(clip) + ", seed " + std::to_string(o.seed) + ": " + why.data();
+      const DetectedTake take = detect(detector, db, source, o);
+      const sim::Simulation& s = take.simulation;
+      const std::string context = std::string(clip) + ", seed " + std::to_string(o.seed) + ": " + take.why;
       INFO(context);
       CHECK(detector.state() == TPoseState::kCalibrated);
       if (detector.state() != TPoseState::kCalibrated) continue;
@@ -144,9 +159,9 @@ TEST_CASE("a performer whose own T-pose is 15 degrees off calibrates on every te
       const CalibrationQuality& q = detector.quality();
       const double lowered = radians_to_degrees(std::max(q.arm_lowered_rad[0], q.arm_lowered_rad[1]));
       if (lowered > 6.0) ++wide;
-      sum_joint_cm +=
-          test::joint_error(detector.calibration(), s, frames, static_cast<std::size_t>(s.truth.motion_start_step()))
-              .mean_cm;
+      sum_joint_cm += test::joint_error(detector.calibration(), s, take.frames,
+                                        static_cast<std::size_t>(s.truth.motion_start_step()))
+                          .mean_cm;
     }
   }
   MESSAGE(trials << " of 12 calibrated; " << wide
