@@ -11,6 +11,7 @@
 
 #include "bvh_test_helpers.h"
 #include "sparsecap/bake/bake.h"
+#include "sparsecap/bake/calibration_tpose.h"
 #include "sparsecap/bake/retarget.h"
 #include "sparsecap/core/blob.h"
 #include "sparsecap/core/forward_kinematics.h"
@@ -211,6 +212,123 @@ TEST_CASE("every cmu-iclone clip bakes into one database, calibrated from a synt
   CHECK(p[static_cast<std::size_t>(limbs.lhand)].x() > 0.5f);  // left on +X
 }
 
+namespace {
+
+std::vector<Quat> world_rotations(const Skeleton& skeleton, const Pose& pose) {
+  std::vector<Transform> world(static_cast<std::size_t>(skeleton.joint_count()));
+  ForwardKinematicsJob fk{&skeleton, &pose, world};
+  REQUIRE(fk.run() == Result::ok);
+  std::vector<Quat> out;
+  for (const Transform& t : world) out.push_back(t.rotation);
+  return out;
+}
+
+float angle_deg(const Quat& a, const Quat& b) { return radians_to_degrees(a.angularDistance(b)); }
+
+}  // namespace
+
+TEST_CASE("a synthesised T-pose turns legs that point up at rest through the side: their front stays in front") {
+  // Every bone along +Y at rest, as cmu-iclone's, with offsets a little off the axis either way:
+  // the least rotation of a thigh onto straight down left its twist to those few millimetres.
+  for (const float tilt : {-0.003f, 0.0f, 0.003f}) {
+    CAPTURE(tilt);
+    Skeleton s;
+    JointIndex hip = 0, spine = 0, head = 0, lthigh = 0, lshin = 0, lfoot = 0, rthigh = 0, rshin = 0, rfoot = 0;
+    JointIndex lcollar = 0, lupper = 0, lfore = 0, lhand = 0, rcollar = 0, rupper = 0, rfore = 0, rhand = 0;
+    REQUIRE(s.add_joint("hip", kNoJoint, Vec3(0.0f, 1.0f, 0.0f), &hip) == Result::ok);
+    REQUIRE(s.add_joint("lthigh", hip, Vec3(0.1f, -0.02f, 0.0f), &lthigh) == Result::ok);
+    REQUIRE(s.add_joint("lshin", lthigh, Vec3(tilt, 0.45f, -tilt), &lshin) == Result::ok);
+    REQUIRE(s.add_joint("lfoot", lshin, Vec3(-tilt, 0.45f, tilt), &lfoot) == Result::ok);
+    REQUIRE(s.add_joint("ltoe", lfoot, Vec3(0.0f, 0.14f, 0.0f)) == Result::ok);
+    REQUIRE(s.add_joint("rthigh", hip, Vec3(-0.1f, -0.02f, 0.0f), &rthigh) == Result::ok);
+    REQUIRE(s.add_joint("rshin", rthigh, Vec3(-tilt, 0.45f, tilt), &rshin) == Result::ok);
+    REQUIRE(s.add_joint("rfoot", rshin, Vec3(tilt, 0.45f, -tilt), &rfoot) == Result::ok);
+    REQUIRE(s.add_joint("rtoe", rfoot, Vec3(0.0f, 0.14f, 0.0f)) == Result::ok);
+    REQUIRE(s.add_joint("spine", hip, Vec3(0.0f, 0.1f, tilt), &spine) == Result::ok);
+    REQUIRE(s.add_joint("head", spine, Vec3(0.0f, 0.5f, 0.0f), &head) == Result::ok);
+    REQUIRE(s.add_joint("headtop", head, Vec3(0.0f, 0.2f, 0.0f)) == Result::ok);
+    REQUIRE(s.add_joint("lcollar", spine, Vec3(0.05f, 0.4f, 0.0f), &lcollar) == Result::ok);
+    REQUIRE(s.add_joint("lupper", lcollar, Vec3(tilt, 0.15f, 0.0f), &lupper) == Result::ok);
+    REQUIRE(s.add_joint("lfore", lupper, Vec3(0.0f, 0.3f, tilt), &lfore) == Result::ok);
+    REQUIRE(s.add_joint("lhand", lfore, Vec3(-tilt, 0.25f, 0.0f), &lhand) == Result::ok);
+    REQUIRE(s.add_joint("lfinger", lhand, Vec3(0.0f, 0.1f, 0.0f)) == Result::ok);
+    REQUIRE(s.add_joint("rcollar", spine, Vec3(-0.05f, 0.4f, 0.0f), &rcollar) == Result::ok);
+    REQUIRE(s.add_joint("rupper", rcollar, Vec3(-tilt, 0.15f, 0.0f), &rupper) == Result::ok);
+    REQUIRE(s.add_joint("rfore", rupper, Vec3(0.0f, 0.3f, -tilt), &rfore) == Result::ok);
+    REQUIRE(s.add_joint("rhand", rfore, Vec3(tilt, 0.25f, 0.0f), &rhand) == Result::ok);
+    REQUIRE(s.add_joint("rfinger", rhand, Vec3(0.0f, 0.1f, 0.0f)) == Result::ok);
+    bake::LimbJoints limbs;
+    limbs.pelvis = hip;
+    limbs.lhand = lhand;
+    limbs.rhand = rhand;
+    limbs.lfoot = lfoot;
+    limbs.rfoot = rfoot;
+    limbs.head = head;
+    const Pose tpose = bake::synthesise_tpose(s, limbs);
+    std::string why;
+    CHECK_MESSAGE(bake::is_tpose(s, tpose, limbs, {2.0f, 2.0f}, &why), why);
+    const std::vector<Quat> world = world_rotations(s, tpose);
+    for (JointIndex j : {lthigh, lshin, rthigh, rshin}) {
+      CAPTURE(s.name(j));
+      const Vec3 front = world[static_cast<std::size_t>(j)] * Vec3::UnitZ();
+      CHECK(front.z() > 0.99f);  // the rest pose's front (+Z) still forward: turned about +Z
+    }
+    for (JointIndex j : {lfoot, rfoot}) {
+      CAPTURE(s.name(j));
+      const Vec3 side = world[static_cast<std::size_t>(j)] * Vec3::UnitX();
+      CHECK(side.x() < -0.99f);  // the foot turned about its side axis only: its top up
+    }
+    // Arms and spine: the least rotation, as before (about +Z for the arms, +X for the spine).
+    CHECK((world[static_cast<std::size_t>(lupper)] * Vec3::UnitZ()).z() > 0.99f);
+    CHECK((world[static_cast<std::size_t>(rupper)] * Vec3::UnitZ()).z() > 0.99f);
+    CHECK((world[static_cast<std::size_t>(head)] * Vec3::UnitX()).x() > 0.99f);
+  }
+}
+
+TEST_CASE("cmu-iclone's synthesised T-pose has the legs of its clips: thighs, shins and feet near a standing frame") {
+  // The IK-only method keeps the calibration T-pose's twist of every limb bone, and the clips
+  // mapped through it (the joint map) inherit it: a thigh turned ~150 degrees about itself gave
+  // IK only a 55-67 degree rotation error on this family (docs/results.md).
+  const tools::BvhClip clip = read_clip(test::mocap_dir() / "cmu-iclone/001/001_01.bvh");
+  const Skeleton skeleton = skeleton_of(clip);
+  const bake::LimbJoints limbs = bake::preset_limbs(skeleton);
+  REQUIRE(limbs.complete(skeleton));
+  bake::TPoseSource source = bake::TPoseSource::kClipFrame;
+  const Pose tpose = bake::skeleton_tpose(skeleton, limbs, &source);
+  REQUIRE(source == bake::TPoseSource::kSynthesised);
+  std::vector<JointIndex> legs;
+  for (JointIndex foot : {limbs.lfoot, limbs.rfoot}) {
+    legs.push_back(foot);
+    legs.push_back(skeleton.parent(foot));
+    legs.push_back(skeleton.parent(skeleton.parent(foot)));
+  }
+  // The frame nearest the T-pose's legs (standing), and each leg bone's local rotation there.
+  float best = 1e9f;
+  std::vector<float> at_best;
+  for (int f = 0; f < clip.frame_count; f += 5) {
+    Pose pose;
+    REQUIRE(tools::bvh_frame_to_pose(clip, f, 0.01f, pose) == Result::ok);
+    std::vector<float> angles;
+    float sum = 0.0f;
+    for (JointIndex j : legs) {
+      const auto k = static_cast<std::size_t>(j);
+      angles.push_back(angle_deg(pose.local_rotations[k], tpose.local_rotations[k]));
+      sum += angles.back();
+    }
+    if (sum < best) {
+      best = sum;
+      at_best = angles;
+    }
+  }
+  // There thighs 12-17 and feet 13-14 degrees off, calves 26-31 (this walk never straightens
+  // the knee); before, thighs 150-155 and feet 105-114.
+  REQUIRE(at_best.size() == legs.size());
+  for (std::size_t i = 0; i < legs.size(); ++i) {
+    CAPTURE(skeleton.name(legs[i]));
+    CHECK(at_best[i] < 45.0f);
+  }
+}
+
 TEST_CASE("a cmu-daz bake says nothing new: its T-pose is a clip's frame") {
   bake::BakeOptions options;
   options.fit_global_model = false;
@@ -236,10 +354,18 @@ TEST_CASE("families mix through the built-in joint map: cmu-iclone clips on the 
   REQUIRE(report.clips.size() == 2);
   CHECK(report.clips[1].through_map);
   CHECK(view.info().joint_count == 43u);
-  // Walking on the daz body: feet as high above the floor as in the clip (at daz size) and
-  // the head above the hips.
+  // Walking on the daz body: feet as high above the floor as in the clip (at daz size), within
+  // what the daz T-pose's own leg angles carry over (its right knee is bent 14 degrees, thigh 8
+  // forward: a raised right leg lifts the daz foot up to 12 cm above the clip's), and the head
+  // above the hips.
   Skeleton skeleton;
   REQUIRE(view.load_skeleton(&skeleton) == Result::ok);
+  Pose daz_tpose;
+  REQUIRE(view.load_calibration_pose(&daz_tpose) == Result::ok);
+  // Standing, a daz thigh turns as in its T-pose: the clip's thighs relative to cmu-iclone's
+  // synthesised T-pose carry no turn about themselves (before, that T-pose's thighs were turned
+  // ~150 degrees about themselves, and so were the mapped daz thighs).
+  float nearest_thigh_deg[2] = {180.0f, 180.0f};
   const bake::LimbJoints limbs = bake::preset_limbs(skeleton);
   const tools::BvhClip iclone = read_clip(test::mocap_dir() / "cmu-iclone/003/003_01.bvh");
   const Skeleton iclone_skeleton = skeleton_of(iclone);
@@ -255,10 +381,18 @@ TEST_CASE("families mix through the built-in joint map: cmu-iclone clips on the 
     for (const auto& [foot, iclone_foot] :
          {std::pair{limbs.lfoot, iclone_limbs.lfoot}, std::pair{limbs.rfoot, iclone_limbs.rfoot}}) {
       CHECK(std::abs(p[static_cast<std::size_t>(foot)].y() -
-                     report.clips[1].scale * q[static_cast<std::size_t>(iclone_foot)].y()) < 0.06f);
+                     report.clips[1].scale * q[static_cast<std::size_t>(iclone_foot)].y()) < 0.13f);
+    }
+    for (int side = 0; side < 2; ++side) {
+      const auto thigh =
+          static_cast<std::size_t>(skeleton.parent(skeleton.parent(side == 0 ? limbs.lfoot : limbs.rfoot)));
+      nearest_thigh_deg[side] =
+          std::min(nearest_thigh_deg[side], angle_deg(pose.local_rotations[thigh], daz_tpose.local_rotations[thigh]));
     }
     CHECK(p[static_cast<std::size_t>(limbs.head)].y() > p[static_cast<std::size_t>(limbs.pelvis)].y() + 0.3f);
   }
+  CHECK(nearest_thigh_deg[0] < 30.0f);
+  CHECK(nearest_thigh_deg[1] < 30.0f);
 }
 
 TEST_CASE("joint map files: JOINT BONE lines, comments, and errors that name the line") {

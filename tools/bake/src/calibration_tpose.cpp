@@ -54,6 +54,22 @@ JointIndex find_thumb(const Skeleton& skeleton, JointIndex hand) {
   return kNoJoint;
 }
 
+// The turn that points the world direction `bone` along `target` (both unit): the least
+// rotation, except for a bone pointing more than 120 degrees away from its target. Near 180
+// degrees the least rotation's axis, and so the bone's twist, is left to the rest offsets'
+// rounding (cmu-iclone's legs point up at rest: the thighs came out turned 100-160 degrees about
+// themselves, knees and toes backward, against its clips). Such a bone first turns about the
+// forward axis (+Z: in the frontal plane, through the side, so that its front stays in front),
+// by the angle between the two directions seen from the front, and then by the least rotation
+// that remains.
+Quat turn_onto(const Vec3& bone, const Vec3& target) {
+  if (bone.dot(target) > -0.5f) return Quat::FromTwoVectors(bone, target);
+  const float cross = bone.x() * target.y() - bone.y() * target.x();
+  const float dot = bone.x() * target.x() + bone.y() * target.y();
+  const Quat frontal(Eigen::AngleAxisf(std::atan2(cross, dot), Vec3::UnitZ()));
+  return (Quat::FromTwoVectors(frontal * bone, target) * frontal).normalized();
+}
+
 float elevation_deg(const Vec3& d) {
   return radians_to_degrees(std::asin(std::clamp(d.normalized().y(), -1.0f, 1.0f)));
 }
@@ -192,7 +208,7 @@ Pose synthesise_tpose(const Skeleton& skeleton, const LimbJoints& limbs) {
     if (!target[k].isZero()) {
       const Vec3 bone = bone_direction(skeleton, j, toward[k]);
       if (bone.norm() > 1e-6f) {
-        w = (Quat::FromTwoVectors(w * bone.normalized(), target[k]) * w).normalized();
+        w = (turn_onto(w * bone.normalized(), target[k]) * w).normalized();
         const bool is_hand = j == limbs.lhand || j == limbs.rhand;
         if (const JointIndex thumb = is_hand ? find_thumb(skeleton, j) : kNoJoint; thumb != kNoJoint) {
           // Palm down: turn about the arm until the thumb's side points forward (+Z).

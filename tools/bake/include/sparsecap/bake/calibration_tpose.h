@@ -55,7 +55,9 @@ bool is_tpose(const Skeleton& skeleton, const Pose& pose, const LimbJoints& limb
 /// degrees down; collars, upper arms, forearms and hands sideways (+X left, -X right), each hand
 /// turned about the arm so that its thumb (a child whose name contains "thumb", any case) points
 /// forward, i.e. the palm down; every other joint keeps its rest rotation. A bone's direction is
-/// its child's rest offset toward the limb's end (or the longest child, or the End Site). The
+/// its child's rest offset toward the limb's end (or the longest child, or the End Site). A bone
+/// pointing more than 120 degrees from its target (a leg pointing up at rest) first turns about
+/// +Z (through the side, its front staying in front), then by the least rotation. The
 /// root stands at the origin horizontally, its lowest joint on the floor (y = 0). Returns the rest
 /// pose unchanged when limbs is incomplete.
 Pose synthesise_tpose(const Skeleton& skeleton, const LimbJoints& limbs);
