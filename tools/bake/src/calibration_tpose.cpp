@@ -57,7 +57,7 @@ JointIndex find_thumb(const Skeleton& skeleton, JointIndex hand) {
 // The turn that points the world direction `bone` along `target` (both unit): the least
 // rotation, except for a bone pointing more than 120 degrees away from its target. Near 180
 // degrees the least rotation's axis, and so the bone's twist, is left to the rest offsets'
-// rounding (cmu-iclone's legs point up at rest: the thighs came out turned 100-160 degrees about
+// rounding (cmu-iclone's legs point up at rest: the thighs came out turned 150-155 degrees about
 // themselves, knees and toes backward, against its clips). Such a bone first turns about the
 // forward axis (+Z: in the frontal plane, through the side, so that its front stays in front),
 // by the angle between the two directions seen from the front, and then by the least rotation
