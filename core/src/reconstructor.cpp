@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <numbers>
+
+#include <Eigen/SVD>
 
 #include "sparsecap/core/forward_kinematics.h"
 #include "sparsecap/core/global_pose_model.h"
@@ -140,7 +143,9 @@ bool ReconstructorConfig::validate() const {
          k <= kMaxNeighbours && regression.validate() && knn_epsilon >= 0.0f && is_valid(filter) &&
          (enabled_sensors & 1u) != 0 && bridge_s >= 0.0f && feature_dt_s >= 0.0f && input_filter_options.validate() &&
          leg_swivel_weight <= 1.0f && arm_swivel_weight <= 1.0f && !std::isnan(leg_swivel_weight) &&
-         !std::isnan(arm_swivel_weight) && std::isfinite(far_start) && std::isfinite(far_end);
+         !std::isnan(arm_swivel_weight) && std::isfinite(far_start) && std::isfinite(far_end) &&
+         std::isfinite(torso_align_prior) && std::isfinite(torso_reach_prior) && torso_max_turn_deg >= 0.0f &&
+         std::isfinite(torso_max_turn_deg);
 }
 
 MethodSwivelWeight method_swivel_weight(ReconstructionMethod method) {
@@ -182,6 +187,10 @@ struct Reconstructor::State {
   std::array<Eigen::Matrix<float, kSwivelFeatures, 3>, kMaxSensors> swivel_model{};
   std::array<bool, kMaxSensors> has_swivel_model{};
   std::array<float, kMaxSensors> swivel_weight{};
+  // Limbs whose end joint lies above the pelvis in the base pose (arms), and the joint the torso
+  // lean turns about: the root's child that every arm hangs from (kNoJoint: no lean).
+  std::array<bool, kMaxSensors> arm{};
+  JointIndex torso_pivot = kNoJoint;
   // Sensors in IK order: limbs whose root is nearer the skeleton's root first, so a spine chain
   // (a head tracker's chest-neck-head) is solved before the arms hanging off it.
   std::array<int, kMaxSensors> ik_order{};
@@ -213,8 +222,8 @@ struct Reconstructor::State {
   TemporalFilter filter;
   std::array<Transform, kMaxJoints> world{};
 
-  // Sets limb_swivel from the config (legs: end joint below the pelvis sensor's joint in the
-  // base pose) and learns swivel_in_end for the limbs that take it from their end sensor.
+  // Sets limb_swivel and arm from the config (legs: end joint below the pelvis sensor's joint in
+  // the base pose) and learns swivel_in_end for the limbs that take it from their end sensor.
   Result learn_limb_swivels(const BlobView& database, const ReconstructorConfig& settings);
   Pose work;
   std::array<float, kMaxFeatureDimension> raw{};
@@ -258,6 +267,13 @@ struct Reconstructor::State {
   float far_weight = 0.0f;
   // 5. The root joint from the reference sensor (sample `reference`).
   Result place_root(const SensorSample& reference, Pose* pose);
+  // 5a. The torso lean (ReconstructorConfig::torso_align_prior): turn_torso with the hands,
+  //     then with the reach, each when its prior is not negative.
+  Result lean_torso(std::uint32_t live, std::span<const SensorSample> now, Pose* pose);
+  // 5b. Turns *pose's torso_pivot (world frame, about its joint) by the shrunk rotation carrying
+  //     the live arms' hands onto their sensors (reach false) or their shoulders beyond reach
+  //     toward them (reach true).
+  Result turn_torso(std::uint32_t live, std::span<const SensorSample> now, bool reach, float prior, Pose* pose);
   // 7. Two-bone IK of the live limbs onto their sensors, then the spine sensors' rotations.
   Result solve_limbs(std::uint32_t live, std::span<const SensorSample> now, Pose* pose);
   // 7a. The IK pole of a limb whose swivel comes from its end sensor; may run FK of `pose` into
@@ -282,6 +298,7 @@ Result Reconstructor::State::learn_limb_swivels(const BlobView& database, const 
     const auto k = static_cast<std::size_t>(i);
     if (!has_limb[k]) continue;
     const bool leg = joints[static_cast<std::size_t>(limbs[k].end)].translation.y() < pelvis_height;
+    arm[k] = !leg;
     limb_swivel[k] = leg ? settings.leg_swivel : settings.arm_swivel;
     const MethodSwivelWeight own = method_swivel_weight(settings.method);
     const float configured = leg ? settings.leg_swivel_weight : settings.arm_swivel_weight;
@@ -400,6 +417,19 @@ Result Reconstructor::init(const BlobView& blob, const ReconstructorConfig& conf
     s->has_limb[k] = succeeded(limb_chain_from_end(s->skeleton, s->sensor_set.sensors[k].joint, &s->limbs[k]));
   }
   if (Result r = s->learn_limb_swivels(blob, config); failed(r)) return r;
+  // The torso pivot: the root's child on every arm's way to the root (none without a pelvis
+  // sensor, or when arms hang from different children).
+  for (int i = s->first_limb_sensor(); i < s->sensor_set.count && s->reference_on_root; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (!s->has_limb[k] || !s->arm[k]) continue;
+    JointIndex j = s->limbs[k].root;
+    while (j > 0 && s->skeleton.parent(j) > 0) j = s->skeleton.parent(j);
+    if (j <= 0 || (s->torso_pivot != kNoJoint && s->torso_pivot != j)) {
+      s->torso_pivot = kNoJoint;
+      break;
+    }
+    s->torso_pivot = j;
+  }
   {
     std::array<int, kMaxSensors> depth{};
     for (int i = 0; i < s->sensor_set.count; ++i) {
@@ -738,6 +768,59 @@ Result Reconstructor::State::place_root(const SensorSample& reference, Pose* pos
   return Result::ok;
 }
 
+Result Reconstructor::State::lean_torso(std::uint32_t live, std::span<const SensorSample> now, Pose* pose) {
+  if (torso_pivot == kNoJoint || config.method == ReconstructionMethod::kIkOnly) return Result::ok;
+  if (config.torso_align_prior >= 0.0f) {
+    if (Result r = turn_torso(live, now, false, config.torso_align_prior, pose); failed(r)) return r;
+  }
+  if (config.torso_reach_prior >= 0.0f) {
+    if (Result r = turn_torso(live, now, true, config.torso_reach_prior, pose); failed(r)) return r;
+  }
+  return Result::ok;
+}
+
+Result Reconstructor::State::turn_torso(std::uint32_t live, std::span<const SensorSample> now, bool reach, float prior,
+                                        Pose* pose) {
+  const std::span<Transform> joints(world.data(), static_cast<std::size_t>(skeleton.joint_count()));
+  if (Result r = ForwardKinematicsJob{&skeleton, pose, joints}.run(); failed(r)) return r;
+  const Vec3 pivot = joints[static_cast<std::size_t>(torso_pivot)].translation;
+  const auto at = [&](JointIndex j) { return joints[static_cast<std::size_t>(j)].translation; };
+  // Cross-covariance of the model's points (relative to the pivot) with where they should be.
+  Eigen::Matrix3f h = Eigen::Matrix3f::Zero();
+  float scale_sq = 0.0f;
+  for (int i = first_limb_sensor(); i < sensor_set.count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (!has_limb[k] || !arm[k] || spine_sensor[k] || (live & (1u << i)) == 0) continue;
+    const Vec3 shoulder = at(limbs[k].root), elbow = at(limbs[k].mid), hand = at(limbs[k].end);
+    Vec3 from = hand - pivot, to = now[k].position - pivot;
+    if (reach) {
+      const float length = (elbow - shoulder).norm() + (hand - elbow).norm();
+      const Vec3 toward = now[k].position - shoulder;
+      const float beyond = toward.norm() - length;
+      from = shoulder - pivot;
+      to = beyond > 0.0f ? Vec3(from + toward.normalized() * beyond) : from;
+    }
+    h += from * to.transpose();
+    scale_sq += (shoulder - pivot).squaredNorm();
+  }
+  if (!(scale_sq > 0.0f)) return Result::ok;  // no live arm
+  h += prior * scale_sq * Eigen::Matrix3f::Identity();
+  // The rotation maximising trace(R h) (Kabsch), proper.
+  const Eigen::JacobiSVD<Eigen::Matrix3f> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3f sign = Eigen::Matrix3f::Identity();
+  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0f) sign(2, 2) = -1.0f;
+  const Eigen::Matrix3f best = svd.matrixV() * sign * svd.matrixU().transpose();
+  Vec3 turn = rotation_log(Quat(best).normalized());
+  const float most = config.torso_max_turn_deg * (std::numbers::pi_v<float> / 180.0f);
+  if (!turn.allFinite()) return Result::ok;
+  if (turn.norm() > most) turn *= most / turn.norm();
+  turn *= 1.0f - far_weight;  // far from the database: toward IK only's pose
+  const Quat parent = joints[static_cast<std::size_t>(skeleton.parent(torso_pivot))].rotation;
+  const Quat turned = rotation_exp(turn) * joints[static_cast<std::size_t>(torso_pivot)].rotation;
+  pose->local_rotations[static_cast<std::size_t>(torso_pivot)] = (parent.conjugate() * turned).normalized();
+  return Result::ok;
+}
+
 Result Reconstructor::State::limb_pole(int sensor, std::span<const SensorSample> now, const Pose& pose,
                                        bool* world_current, TwoBoneIkOptions* options) {
   const auto kk = static_cast<std::size_t>(sensor);
@@ -860,6 +943,7 @@ Result Reconstructor::step(const SensorFrame& frame, ReconstructedFrame* out) {
   // at the reference sensor, turned to its heading (yaw only: the root keeps the base pose's tilt).
   const auto t_pose = Clock::now();
   if (Result r = s.place_root(now[0], &pose); failed(r)) return r;
+  if (Result r = s.lean_torso(sensors.live, now, &pose); failed(r)) return r;
   out->times.pose_us = micros_since(t_pose);
 
   // 6. Temporal filter.

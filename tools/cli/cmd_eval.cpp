@@ -55,6 +55,9 @@ struct EvalArgs {
   std::string input_filter_kind = "kalman";
   std::vector<float> one_euro;
   float far_start = 0.0f, far_end = 0.0f;
+  float torso_align_prior = ReconstructorConfig{}.torso_align_prior;
+  float torso_reach_prior = ReconstructorConfig{}.torso_reach_prior;
+  float torso_max_turn_deg = ReconstructorConfig{}.torso_max_turn_deg;
   std::uint32_t knn_leaves = ReconstructorConfig{}.knn_max_leaves;
   bool per_joint = false;
   float arm_swivel_weight = ReconstructorConfig{}.arm_swivel_weight,
@@ -266,6 +269,9 @@ int run_eval(const EvalArgs& a) {
   }
   options.base.far_start = a.far_start;
   options.base.far_end = a.far_end;
+  options.base.torso_align_prior = a.torso_align_prior;
+  options.base.torso_reach_prior = a.torso_reach_prior;
+  options.base.torso_max_turn_deg = a.torso_max_turn_deg;
   options.out_dir = a.out_dir;
   options.keep_positions = !a.report_dir.empty();
   sim::SimulationOptions sim_options;
@@ -506,6 +512,12 @@ void add_eval_command(CLI::App& app, int& exit_status) {
       ->delimiter(',');
   cmd->add_option("--far-blend", a->far_start, "Blend toward IK only from this nearest squared feature distance...");
   cmd->add_option("--far-blend-end", a->far_end, "...reaching IK only at this one (above --far-blend; default off)");
+  cmd->add_option("--torso-align-prior", a->torso_align_prior,
+                  "Torso lean onto the hand sensors (not ik): prior toward no turn (default 2; negative: off)");
+  cmd->add_option("--torso-reach-prior", a->torso_reach_prior,
+                  "Torso lean toward hands beyond reach (not ik): prior toward no turn (default 0.02; negative: off)");
+  cmd->add_option("--torso-max-turn", a->torso_max_turn_deg, "Torso lean: most turn per step, degrees (default 20)")
+      ->check(CLI::Range(0.0f, 180.0f));
   cmd->add_flag("--arms-down", a->arms_down,
                 "The performer first holds the arms down for 1 s, then the T-pose (a second calibration hold that "
                 "measures the shoulders)");

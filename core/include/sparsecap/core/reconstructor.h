@@ -132,6 +132,21 @@ struct ReconstructorConfig {
   float far_start = 0.0f;
   float far_end = 0.0f;
   bool far_blend_enabled() const { return far_end > far_start; }
+  /// Torso lean from the hand sensors (every method but kIkOnly, with a pelvis sensor): after the
+  /// root is placed, the torso turns about its lowest joint (the child of the root on the way to
+  /// the arms) by the rotation that best carries the model's hands onto the live hand sensors
+  /// (weighted least squares, Kabsch), shrunk toward no turn by a prior of torso_align_prior x the
+  /// summed squared pivot-shoulder distances; then by the rotation that moves each shoulder toward
+  /// its hand sensor by as much as the hand lies beyond the arm's reach (prior torso_reach_prior).
+  /// Each turn is at most torso_max_turn_deg and, far from the database, shrinks with the far
+  /// blend's share (so its far end stays IK only's pose). A negative prior turns that step off.
+  /// The model's torso is its weakest part on an unseen performer: the regression predicts a
+  /// spine posture from other performers' (docs/results.md, cmu-iclone cross-subject, "Why 005
+  /// lost"); its arms relative to the torso hold up better. Defaults chosen there (align 2: the
+  /// weakest prior that leaves every dev split cell no worse).
+  float torso_align_prior = 2.0f;
+  float torso_reach_prior = 0.02f;
+  float torso_max_turn_deg = 20.0f;
 
   /// True when every field lies in its documented range.
   bool validate() const;
