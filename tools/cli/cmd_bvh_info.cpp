@@ -13,7 +13,6 @@
 
 #include "commands.h"
 #include "sparsecap/core/forward_kinematics.h"
-#include "sparsecap/platform/text_file.h"
 #include "sparsecap/tools/asf_amc.h"
 #include "sparsecap/tools/bvh.h"
 #include "sparsecap/tools/bvh_pose.h"
@@ -109,14 +108,10 @@ std::optional<ReadClip> read_bvh_clip(const std::string& file, const BvhInfoOpti
   return out;
 }
 
-/// Reads an AMC motion with its ASF skeleton (asf, else found by CMU's naming), in the ASF's
-/// units; nullopt (after printing "FILE:LINE: message" for the file at fault) when it fails.
+/// Reads an AMC motion with its ASF skeleton (asf, else found by CMU's naming, as bake does), in
+/// the ASF's units; nullopt (after printing "FILE:LINE: message" for the file at fault) when it
+/// fails.
 std::optional<ReadClip> read_amc_clip(const std::string& file, const std::string& asf, const BvhInfoOptions& options) {
-  std::string amc_text, asf_text;
-  if (const std::optional<platform::TextError> e = platform::read_text_file(file, amc_text)) {
-    std::fprintf(stderr, "%s\n", e->format(file).c_str());
-    return std::nullopt;
-  }
   std::string skeleton = asf;
   if (skeleton.empty()) {
     const std::optional<std::filesystem::path> found = tools::find_asf_for_amc(file);
@@ -129,13 +124,9 @@ std::optional<ReadClip> read_amc_clip(const std::string& file, const std::string
     }
     skeleton = found->string();
   }
-  if (const std::optional<platform::TextError> e = platform::read_text_file(skeleton, asf_text)) {
-    std::fprintf(stderr, "%s\n", e->format(skeleton).c_str());
-    return std::nullopt;
-  }
   tools::AsfAmcReadOptions read_options;
   read_options.fps = options.fps;
-  tools::AsfAmcReadResult read = tools::read_asf_amc(asf_text, amc_text, read_options);
+  tools::AsfAmcReadResult read = tools::read_asf_amc_files(skeleton, file, read_options);
   if (!read.ok()) {
     std::fprintf(stderr, "%s\n", read.error->format(read.error_in_amc ? file : skeleton).c_str());
     return std::nullopt;

@@ -47,20 +47,18 @@ emu::Is900BoxConfig saved_config_of(const std::string& changes,
   return emu::parse_box_config(changes, factory);
 }
 
-/// CLI11 check of --station-ids: IS-900 station IDs, each once (the count is checked against
-/// the clip's sensors when it is read).
+/// CLI11 check of --station-ids: what emu::station_sensors refuses for as many sensors as a box
+/// can have (the count is checked against the clip's sensors when it is read).
 std::string check_station_ids(const std::string& ids) {
-  std::uint32_t seen = 0;
-  for (const char c : ids) {
-    const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(c));
-    if (slot < 0) return std::string("'") + c + "' is no station ID (1-9, A-C)";
-    if (((seen >> slot) & 1u) != 0) return std::string("station ") + c + " comes twice";
-    seen |= 1u << slot;
+  if (ids.empty()) return "one to " + std::to_string(kMaxSensors) + " station IDs, one per sensor";
+  emu::Is900EmulatorOptions options;
+  options.station_ids = ids;
+  try {
+    (void)emu::station_sensors(options, kMaxSensors);
+    return {};
+  } catch (const std::invalid_argument& e) {
+    return e.what();
   }
-  if (ids.empty() || ids.size() > static_cast<std::size_t>(kMaxSensors)) {
-    return "one to " + std::to_string(kMaxSensors) + " station IDs, one per sensor";
-  }
-  return {};
 }
 
 int run_sim_is900(const SimIs900Args& a) {

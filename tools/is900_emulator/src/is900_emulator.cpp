@@ -62,9 +62,12 @@ std::array<int, hal::kIs900MaxStations> station_sensors(const Is900EmulatorOptio
   }
   for (std::size_t i = 0; i < ids.size(); ++i) {
     const int slot = hal::is900_station_slot(static_cast<std::uint8_t>(ids[i]));
-    if (slot < 0 || sensor_of_slot[static_cast<std::size_t>(slot)] >= 0) {
+    if (slot < 0) {
       throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': '" + ids[i] +
-                                  "' is no station ID (1-9, A-C) or comes twice");
+                                  "' is no station ID (1-9, A-C)");
+    }
+    if (sensor_of_slot[static_cast<std::size_t>(slot)] >= 0) {
+      throw std::invalid_argument("IS-900 emulator: station IDs '" + ids + "': station " + ids[i] + " comes twice");
     }
     sensor_of_slot[static_cast<std::size_t>(slot)] = static_cast<int>(i);
   }
